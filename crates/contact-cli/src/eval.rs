@@ -1,0 +1,175 @@
+//! `contactid eval`: simulated contacts in, accuracy and timing per link out.
+//!
+//! The truth is sampled on one model (full-resolution mesh) and estimated with another (the 2k mesh), as the
+//! thesis's estimator works with its model mesh while the real surface is finer. Both models must share the
+//! kinematics. Errors: |ΔF| and |Δp| to the candidate nearest the truth (the thesis's metric) and to the
+//! selected candidate; "fail" counts estimates with no candidate at all.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use contact_core::sim::{ForceDirection, Simulator};
+use contact_core::{
+    Config, Estimator, IIWA_TORQUE_SIGMA, Method, ModelOptions, RobotModel, assets,
+};
+
+use crate::MethodArg;
+
+pub struct Options {
+    pub robot: Option<PathBuf>,
+    pub truth: Option<PathBuf>,
+    pub cases: usize,
+    pub links: Vec<usize>,
+    pub methods: Vec<MethodArg>,
+    pub noise_free: bool,
+    pub seed: u64,
+    pub markdown: Option<PathBuf>,
+}
+
+#[derive(Default)]
+struct Stats {
+    values: Vec<f64>,
+}
+
+impl Stats {
+    fn push(&mut self, v: f64) {
+        self.values.push(v);
+    }
+    fn mean(&self) -> f64 {
+        self.values.iter().sum::<f64>() / self.values.len().max(1) as f64
+    }
+    fn std(&self) -> f64 {
+        let m = self.mean();
+        let n = self.values.len();
+        if n < 2 {
+            return 0.0;
+        }
+        (self.values.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64).sqrt()
+    }
+    fn max(&self) -> f64 {
+        self.values.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+#[derive(Default)]
+struct LinkReport {
+    cases: usize,
+    failed: usize,
+    wrong_link: usize,
+    df_nearest: Stats,
+    dp_nearest: Stats,
+    dp_selected: Stats,
+    micros: Stats,
+}
+
+pub fn run(options: &Options) -> Result<(), String> {
+    let load = |path: &Option<PathBuf>, default: PathBuf| {
+        let path = path.clone().unwrap_or(default);
+        RobotModel::from_urdf(&path, &ModelOptions::default())
+            .map_err(|e| format!("{}: {e}", path.display()))
+    };
+    let model = load(&options.robot, assets::iiwa14_2k_urdf())?;
+    let truth_model = load(&options.truth, assets::iiwa14_urdf())?;
+    if model.n_joints() != truth_model.n_joints() {
+        return Err("the estimator and truth models have different joint counts".into());
+    }
+    for &k in &options.links {
+        if truth_model.surface(k).is_none() {
+            return Err(format!("link {k} has no surface in the truth model"));
+        }
+    }
+    let sigma = if model.n_joints() == IIWA_TORQUE_SIGMA.len() {
+        IIWA_TORQUE_SIGMA.to_vec()
+    } else {
+        return Err("eval uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into());
+    };
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{} contacts on links {:?}, |F| = 100 N in the μ = 0.6 cone, noise: {}, seed {}",
+        options.cases,
+        options.links,
+        if options.noise_free {
+            "none"
+        } else {
+            "Table 4.8"
+        },
+        options.seed
+    );
+    let _ = writeln!(
+        out,
+        "\n| method | link | cases | mean/std/max nearest |ΔF| [N] | mean/std/max nearest |Δp| [mm] | mean selected |Δp| [mm] | wrong link % | fail % | mean T_c [µs] |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+    for &method_arg in &options.methods {
+        let method = match method_arg {
+            MethodArg::Conventional => Method::Conventional,
+            MethodArg::Enhanced => Method::Enhanced,
+        };
+        let config = Config {
+            method,
+            ..Config::default()
+        };
+        let mut estimator = Estimator::new(&model, config).map_err(|e| e.to_string())?;
+        let mut sim = Simulator::new(&truth_model, options.seed);
+        let mut reports: Vec<LinkReport> = options
+            .links
+            .iter()
+            .map(|_| LinkReport::default())
+            .collect();
+        for i in 0..options.cases {
+            let slot = i % options.links.len();
+            let link = options.links[slot];
+            let q = sim.random_configuration(0.0);
+            let contact = sim
+                .contact(&q, link, 100.0, ForceDirection::FrictionCone { mu: 0.6 })
+                .ok_or("link without surface")?;
+            let mut tau = sim.torques(&q, &contact);
+            if !options.noise_free {
+                sim.add_noise(&mut tau, &sigma);
+            }
+            let start = Instant::now();
+            let estimate = estimator.estimate(&q, &tau).map_err(|e| e.to_string())?;
+            let elapsed = start.elapsed().as_secs_f64() * 1e6;
+            let r = &mut reports[slot];
+            r.cases += 1;
+            r.micros.push(elapsed);
+            match (estimate.nearest_to(&contact.point), estimate.selected()) {
+                (Some(nearest), Some(selected)) => {
+                    r.df_nearest.push((nearest.force - contact.force).norm());
+                    r.dp_nearest
+                        .push(1e3 * (nearest.point - contact.point).norm());
+                    r.dp_selected
+                        .push(1e3 * (selected.point - contact.point).norm());
+                    if selected.link != link {
+                        r.wrong_link += 1;
+                    }
+                }
+                _ => r.failed += 1,
+            }
+        }
+        for (r, link) in reports.iter().zip(&options.links) {
+            let _ = writeln!(
+                out,
+                "| {method:?} | {link} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} |",
+                r.cases,
+                r.df_nearest.mean(),
+                r.df_nearest.std(),
+                r.df_nearest.max(),
+                r.dp_nearest.mean(),
+                r.dp_nearest.std(),
+                r.dp_nearest.max(),
+                r.dp_selected.mean(),
+                100.0 * r.wrong_link as f64 / r.cases.max(1) as f64,
+                100.0 * r.failed as f64 / r.cases.max(1) as f64,
+                r.micros.mean(),
+            );
+        }
+    }
+    print!("{out}");
+    if let Some(path) = &options.markdown {
+        std::fs::write(path, &out).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(())
+}

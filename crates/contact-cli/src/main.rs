@@ -1,0 +1,89 @@
+//! `contactid`: command-line front of contact-core.
+
+mod eval;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+#[derive(Parser)]
+#[command(
+    name = "contactid",
+    version,
+    about = "Where a robot is touched and how hard, from its joint torques"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum MethodArg {
+    Conventional,
+    Enhanced,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Accuracy and timing on simulated contacts (thesis §4.4 protocol: |F| = 100 N inside the friction cone,
+    /// Table 4.8 noise, ground truth on the full-resolution mesh).
+    ///
+    /// Example: contactid eval --cases 1000 --links 5,6,7
+    Eval {
+        /// URDF the estimator uses (default: bundled iiwa 14 with 2k-triangle meshes).
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// URDF the ground truth is sampled on (default: bundled full-resolution iiwa 14).
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Number of simulated contacts.
+        #[arg(long, default_value_t = 1000)]
+        cases: usize,
+        /// Links to touch, 1-based.
+        #[arg(long, value_delimiter = ',', default_values_t = [5, 6, 7])]
+        links: Vec<usize>,
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MethodArg::Conventional, MethodArg::Enhanced])]
+        methods: Vec<MethodArg>,
+        /// Turn off the torque noise.
+        #[arg(long)]
+        noise_free: bool,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Write the table as Markdown to this file as well.
+        #[arg(long)]
+        markdown: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Eval {
+            robot,
+            truth,
+            cases,
+            links,
+            methods,
+            noise_free,
+            seed,
+            markdown,
+        } => eval::run(&eval::Options {
+            robot,
+            truth,
+            cases,
+            links,
+            methods,
+            noise_free,
+            seed,
+            markdown,
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("contactid: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,25 @@
+//! Paths of the robot models bundled in the repository's `assets/` folder (used by tests, benches and tools
+//! run from a checkout).
+
+use std::path::PathBuf;
+
+/// The repository's `assets/` folder.
+pub fn dir() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets"))
+}
+
+pub fn iiwa14_urdf() -> PathBuf {
+    dir().join("iiwa/iiwa14.urdf")
+}
+
+pub fn iiwa14_2k_urdf() -> PathBuf {
+    dir().join("iiwa/iiwa14_2k.urdf")
+}
+
+pub fn panda_urdf() -> PathBuf {
+    dir().join("panda/panda.urdf")
+}
+
+pub fn ur10e_urdf() -> PathBuf {
+    dir().join("ur10e/ur10e.urdf")
+}

@@ -1,0 +1,166 @@
+//! What one call of the estimator returns: a fixed-capacity list of candidates, the kind of answer and the
+//! selected candidate. Reused between calls, so producing it never allocates.
+
+use nalgebra::{Matrix6, Point3, Vector3};
+
+/// Most candidates one estimate holds; further ones are counted in [`Estimate::dropped`].
+pub const MAX_CANDIDATES: usize = 16;
+
+/// The kind of answer the torques allow (thesis §4.3.1 "Resume of singular cases").
+#[non_exhaustive]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// All torques under their detection threshold (1.12).
+    NoContact,
+    /// Exactly one feasible (F, p).
+    Unique,
+    /// Several isolated feasible (F, p): the action line pierces the surface more than once inside the cone,
+    /// or several links of the k-range are feasible.
+    Multiple,
+    /// The action line is known (rank deficiency d = 1) but no feasible surface point lies on it.
+    NoIntersection,
+    /// The torques leave a solution set of dimension d ≥ 2 for every link of the k-range.
+    Singular,
+}
+
+impl Kind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Kind::NoContact => "no_contact",
+            Kind::Unique => "unique",
+            Kind::Multiple => "multiple",
+            Kind::NoIntersection => "no_intersection",
+            Kind::Singular => "singular",
+        }
+    }
+}
+
+/// Which computation produced a candidate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Origin {
+    /// Action line ∩ mesh (Algorithm 9).
+    Conventional,
+    /// Constrained Gauss–Newton on the face plane (Algorithm 13).
+    Enhanced,
+}
+
+impl Origin {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Origin::Conventional => "conventional",
+            Origin::Enhanced => "enhanced",
+        }
+    }
+}
+
+/// One feasible contact hypothesis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    /// Link index k, 1..=n (the thesis's k).
+    pub link: usize,
+    /// Application point p in the world frame [m].
+    pub point: Point3<f64>,
+    /// Force F in the world frame [N], pushing into the link.
+    pub force: Vector3<f64>,
+    /// Face of the link surface holding p.
+    pub face: usize,
+    /// Σ_τ⁻²-weighted squared torque residual over all n joints: Σ_i (τ_i − [J_kᵀF]_i)² / σ_i².
+    pub residual: f64,
+    /// Covariance of (F, p) [N, m], 6×6, where the linearisation defines one: (4.32)+(4.34) for the
+    /// conventional method, (4.42) for the enhanced one.
+    pub covariance: Option<Matrix6<f64>>,
+    pub origin: Origin,
+}
+
+/// Result of [`crate::Estimator::estimate`].
+#[derive(Clone, Debug)]
+pub struct Estimate {
+    pub(crate) kind: Kind,
+    pub(crate) k_range: Option<(usize, usize)>,
+    pub(crate) rank_deficiency: Option<usize>,
+    pub(crate) candidates: [Candidate; MAX_CANDIDATES],
+    pub(crate) len: usize,
+    pub(crate) dropped: usize,
+    pub(crate) selected: Option<usize>,
+}
+
+const EMPTY: Candidate = Candidate {
+    link: 0,
+    point: Point3::new(0.0, 0.0, 0.0),
+    force: Vector3::new(0.0, 0.0, 0.0),
+    face: 0,
+    residual: 0.0,
+    covariance: None,
+    origin: Origin::Conventional,
+};
+
+impl Default for Estimate {
+    fn default() -> Self {
+        Self {
+            kind: Kind::NoContact,
+            k_range: None,
+            rank_deficiency: None,
+            candidates: [EMPTY; MAX_CANDIDATES],
+            len: 0,
+            dropped: 0,
+            selected: None,
+        }
+    }
+}
+
+impl Estimate {
+    pub fn kind(&self) -> Kind {
+        self.kind
+    }
+    /// (k_min, k_max) of (4.26); `None` when no contact was detected.
+    pub fn k_range(&self) -> Option<(usize, usize)> {
+        self.k_range
+    }
+    /// Smallest rank deficiency d of D_k over the links tried (§4.3.1); `None` when no contact was detected.
+    pub fn rank_deficiency(&self) -> Option<usize> {
+        self.rank_deficiency
+    }
+    pub fn candidates(&self) -> &[Candidate] {
+        &self.candidates[..self.len]
+    }
+    /// Candidates that did not fit in the fixed capacity.
+    pub fn dropped(&self) -> usize {
+        self.dropped
+    }
+    pub fn selected(&self) -> Option<&Candidate> {
+        self.selected.map(|i| &self.candidates[i])
+    }
+    /// The candidate nearest to `p` (the thesis's accuracy metric measures this one).
+    pub fn nearest_to(&self, p: &Point3<f64>) -> Option<&Candidate> {
+        self.candidates()
+            .iter()
+            .min_by(|a, b| (a.point - p).norm().total_cmp(&(b.point - p).norm()))
+    }
+
+    pub(crate) fn clear(&mut self) {
+        self.kind = Kind::NoContact;
+        self.k_range = None;
+        self.rank_deficiency = None;
+        self.len = 0;
+        self.dropped = 0;
+        self.selected = None;
+    }
+
+    /// Adds a candidate unless one at the same point already exists (a line through a shared mesh edge hits
+    /// both faces).
+    pub(crate) fn push(&mut self, c: Candidate) {
+        if self
+            .candidates()
+            .iter()
+            .any(|o| o.link == c.link && (o.point - c.point).norm() < 1e-9)
+        {
+            return;
+        }
+        if self.len < MAX_CANDIDATES {
+            self.candidates[self.len] = c;
+            self.len += 1;
+        } else {
+            self.dropped += 1;
+        }
+    }
+}

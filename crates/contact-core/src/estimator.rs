@@ -1,0 +1,401 @@
+//! The estimator: owns every buffer it needs, runs the pipeline of thesis §4.2/§4.4 per call, and never
+//! allocates or panics after [`Estimator::new`].
+//!
+//! Pipeline per call: validate input → forward kinematics → k-range (4.26) → for each k, from k_max down:
+//! the wrench solution set of the extended system (4.2)–(4.4) → action line(s) (4.9)–(4.11) → all
+//! intersections with Ω_k through the BVH, friction-cone filtered (4.13) (Algorithm 9) → optionally the
+//! constrained Gauss–Newton refinement (Algorithm 13) → covariances (4.32), (4.34), (4.42) → selection.
+
+use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
+
+use crate::estimate::{Candidate, Estimate, Kind, Origin};
+use crate::friction::in_friction_cone;
+use crate::kinematics::Kinematics;
+use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
+use crate::refine::{FaceContact, RefineSettings, refine};
+use crate::wrench::{ActionLine, ExtendedSystem, chi2_bound, k_range};
+
+/// Which point-estimation method runs after the wrench solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Method {
+    /// Algorithm 9 as published: the plain pseudoinverse of (4.4), then action line ∩ mesh with the
+    /// friction-cone filter. Its covariance is the sandwich (4.31)–(4.32).
+    Conventional,
+    /// The Σ_τ⁻²-weighted solve of (4.4), action line ∩ mesh, then the face-constrained weighted Gauss–Newton
+    /// of Algorithm 13.
+    #[default]
+    Enhanced,
+}
+
+impl Method {
+    pub const ALL: [Method; 2] = [Method::Conventional, Method::Enhanced];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Conventional => "conventional",
+            Method::Enhanced => "enhanced",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| format!("unknown method '{s}': expected one of conventional, enhanced"))
+    }
+}
+
+/// Estimator settings. Defaults are the thesis's iiwa values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// Per-joint torque noise σ_i [N·m]; default Table 4.8 (iiwa): [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1].
+    pub torque_sigma: Vec<f64>,
+    /// Coulomb friction coefficient μ of (1.17); default 0.6 (§5.3.1).
+    pub friction: f64,
+    /// Detection threshold δ_τ,i = `detection_sigmas` · σ_i of (1.12).
+    pub detection_sigmas: f64,
+    pub method: Method,
+    /// Iteration bound of Algorithm 13.
+    pub max_refine_iterations: usize,
+    /// Convergence tolerance ε_p of Algorithm 13 [m].
+    pub refine_tolerance: f64,
+    /// Slack on the joint limits before q is rejected [rad].
+    pub joint_limit_tolerance: f64,
+}
+
+/// Table 4.8: torque sensor noise of the iiwa [N·m].
+pub const IIWA_TORQUE_SIGMA: [f64; 7] = [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1];
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            torque_sigma: IIWA_TORQUE_SIGMA.to_vec(),
+            friction: 0.6,
+            detection_sigmas: 4.0,
+            method: Method::Enhanced,
+            max_refine_iterations: 10,
+            refine_tolerance: 1e-9,
+            joint_limit_tolerance: 1e-6,
+        }
+    }
+}
+
+/// Why a configuration cannot drive an estimator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("torque_sigma has {got} entries, the robot has {expected} joints")]
+    SigmaLength { expected: usize, got: usize },
+    #[error("torque_sigma[{index}] = {value}: each σ must be finite and > 0")]
+    SigmaValue { index: usize, value: f64 },
+    #[error("friction = {0}: μ must be ≥ 0 (use f64::INFINITY for a 180° cone)")]
+    Friction(f64),
+    #[error("detection_sigmas = {0}: must be finite and ≥ 0")]
+    Detection(f64),
+    #[error("refine_tolerance = {0}: must be finite and > 0")]
+    Tolerance(f64),
+}
+
+/// Why one call could not produce an estimate. The estimator's state is unchanged by a failed call.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum EstimateError {
+    #[error("q has {got} entries, the robot has {expected} joints")]
+    QLength { expected: usize, got: usize },
+    #[error("tau_ext has {got} entries, the robot has {expected} joints")]
+    TauLength { expected: usize, got: usize },
+    #[error("q[{index}] = {value} is not finite")]
+    QNotFinite { index: usize, value: f64 },
+    #[error("tau_ext[{index}] = {value} is not finite")]
+    TauNotFinite { index: usize, value: f64 },
+    #[error("q[{index}] = {value} is outside the joint limits [{lower}, {upper}]")]
+    JointLimit {
+        index: usize,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
+}
+
+/// Real-time contact estimator over one robot model.
+pub struct Estimator<'m> {
+    model: &'m RobotModel,
+    config: Config,
+    /// 1/σ_i².
+    weights: [f64; MAX_JOINTS],
+    /// σ_i².
+    variances: [f64; MAX_JOINTS],
+    thresholds: [f64; MAX_JOINTS],
+    kin: Kinematics,
+    estimate: Estimate,
+}
+
+impl<'m> Estimator<'m> {
+    /// Validates `config` against `model` and preallocates everything a call needs.
+    pub fn new(model: &'m RobotModel, config: Config) -> Result<Self, ConfigError> {
+        let n = model.n_joints();
+        if config.torque_sigma.len() != n {
+            return Err(ConfigError::SigmaLength {
+                expected: n,
+                got: config.torque_sigma.len(),
+            });
+        }
+        let mut weights = [0.0; MAX_JOINTS];
+        let mut variances = [0.0; MAX_JOINTS];
+        let mut thresholds = [0.0; MAX_JOINTS];
+        for (i, &s) in config.torque_sigma.iter().enumerate() {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(ConfigError::SigmaValue { index: i, value: s });
+            }
+            weights[i] = 1.0 / (s * s);
+            variances[i] = s * s;
+            thresholds[i] = config.detection_sigmas * s;
+        }
+        if config.friction.is_nan() || config.friction < 0.0 {
+            return Err(ConfigError::Friction(config.friction));
+        }
+        if !(config.detection_sigmas.is_finite() && config.detection_sigmas >= 0.0) {
+            return Err(ConfigError::Detection(config.detection_sigmas));
+        }
+        if !(config.refine_tolerance.is_finite() && config.refine_tolerance > 0.0) {
+            return Err(ConfigError::Tolerance(config.refine_tolerance));
+        }
+        Ok(Self {
+            model,
+            config,
+            weights,
+            variances,
+            thresholds,
+            kin: Kinematics::new(model),
+            estimate: Estimate::default(),
+        })
+    }
+
+    pub fn model(&self) -> &'m RobotModel {
+        self.model
+    }
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+    /// Kinematics of the last successful call.
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// Estimates the contact(s) explaining `tau_ext` at `q`. No heap allocation, no panic.
+    pub fn estimate(&mut self, q: &[f64], tau_ext: &[f64]) -> Result<&Estimate, EstimateError> {
+        self.validate(q, tau_ext)?;
+        let n = self.model.n_joints();
+        self.kin.update(self.model, q);
+        self.estimate.clear();
+        let (weights, variances) = (self.weights, self.variances);
+        let (weights, variances) = (&weights[..n], &variances[..n]);
+        // Algorithm 9 solves (4.4) with the plain pseudoinverse; the enhanced pipeline weights by Σ_τ⁻².
+        let row_weights = match self.config.method {
+            Method::Conventional => &[1.0; MAX_JOINTS][..n],
+            Method::Enhanced => weights,
+        };
+        let Some((k_min, k_max)) = k_range(
+            &self.kin,
+            tau_ext,
+            weights,
+            variances,
+            &self.thresholds[..n],
+        ) else {
+            return Ok(&self.estimate);
+        };
+        self.estimate.k_range = Some((k_min, k_max));
+        let mut any_line = false;
+        let mut best_d = usize::MAX;
+        for k in (k_min..=k_max).rev() {
+            let p0 = self.kin.joint_origin(k);
+            let system = ExtendedSystem::build(&self.kin, tau_ext, row_weights, variances, k, p0);
+            let mut wrenches = [Vector6::zeros(); 2];
+            let (count, cov_w) = match system.solve_unique() {
+                Some((w, cov)) => {
+                    wrenches[0] = w;
+                    (1, Some(cov))
+                }
+                None => {
+                    let family = system.solution_family();
+                    best_d = best_d.min(family.null_dim.max(1));
+                    (family.pure_forces(&mut wrenches), None)
+                }
+            };
+            if cov_w.is_some() {
+                best_d = 1;
+            }
+            let Some(surface) = self.model.surface(k) else {
+                continue;
+            };
+            for w in &wrenches[..count] {
+                if let Some(line) = ActionLine::from_wrench(&p0, w) {
+                    any_line = true;
+                    self.intersect(k, surface, &line, &p0, w, cov_w.as_ref(), tau_ext);
+                }
+            }
+        }
+        self.estimate.rank_deficiency = Some(best_d);
+        self.finish(any_line);
+        Ok(&self.estimate)
+    }
+
+    fn validate(&self, q: &[f64], tau: &[f64]) -> Result<(), EstimateError> {
+        self.model
+            .check_configuration(q, self.config.joint_limit_tolerance)?;
+        let n = self.model.n_joints();
+        if tau.len() != n {
+            return Err(EstimateError::TauLength {
+                expected: n,
+                got: tau.len(),
+            });
+        }
+        if let Some((index, &value)) = tau.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EstimateError::TauNotFinite { index, value });
+        }
+        Ok(())
+    }
+
+    /// Algorithm 9 on one action line, then Algorithm 13 on each feasible hit if enabled.
+    #[allow(clippy::too_many_arguments)]
+    fn intersect(
+        &mut self,
+        k: usize,
+        surface: &LinkSurface,
+        line: &ActionLine,
+        p0: &Point3<f64>,
+        wrench: &Vector6<f64>,
+        cov_w: Option<&Matrix6<f64>>,
+        tau: &[f64],
+    ) {
+        let pose = *self.kin.link_pose(k);
+        let origin = pose.inverse_transform_point(&line.point);
+        let dir = pose.inverse_transform_vector(&line.force);
+        let mu = self.config.friction;
+        let force_local = dir;
+        let mut hits = [(0usize, Point3::origin()); crate::estimate::MAX_CANDIDATES];
+        let mut n_hits = 0;
+        surface.line_hits(&origin, &dir, |hit| {
+            let inward = -surface.normal(hit.face);
+            if in_friction_cone(&inward, &force_local, mu) && n_hits < hits.len() {
+                hits[n_hits] = (hit.face, hit.point);
+                n_hits += 1;
+            }
+        });
+        for &(face, local) in &hits[..n_hits] {
+            let point = pose * local;
+            let normal = pose.rotation * surface.normal(face);
+            let covariance = cov_w.map(|c| conventional_covariance(p0, wrench, c, &point, &normal));
+            let conventional = FaceContact {
+                point,
+                force: line.force,
+                face,
+            };
+            let candidate = match self.config.method {
+                Method::Conventional => Some((conventional, covariance, Origin::Conventional)),
+                Method::Enhanced => refine(
+                    &self.kin,
+                    surface,
+                    k,
+                    tau,
+                    &self.weights[..self.model.n_joints()],
+                    conventional,
+                    &RefineSettings {
+                        max_iterations: self.config.max_refine_iterations,
+                        tolerance: self.config.refine_tolerance,
+                    },
+                )
+                .map(|(c, cov)| (c, Some(cov), Origin::Enhanced)),
+            };
+            if let Some((c, covariance, origin)) = candidate {
+                let residual = self.residual(k, &c.point, &c.force, tau);
+                self.estimate.push(Candidate {
+                    link: k,
+                    point: c.point,
+                    force: c.force,
+                    face: c.face,
+                    residual,
+                    covariance,
+                    origin,
+                });
+            }
+        }
+    }
+
+    /// Σ_i (τ_i − [J_kᵀF]_i)²/σ_i² over all n joints (joints beyond k must feel nothing).
+    fn residual(&self, k: usize, p: &Point3<f64>, f: &Vector3<f64>, tau: &[f64]) -> f64 {
+        (1..=self.model.n_joints())
+            .map(|i| {
+                let predicted = if i <= k {
+                    self.kin.point_jacobian_column(i, p).dot(f)
+                } else {
+                    0.0
+                };
+                let r = tau[i - 1] - predicted;
+                self.weights[i - 1] * r * r
+            })
+            .sum()
+    }
+
+    /// Kind and selection. Without history (§4.5 comes later) the rule is: candidates whose residual passes the
+    /// χ² test (n − 5 degrees of freedom: F and a surface point fitted to n torques) before the others; among
+    /// them the largest link index k (the farthest link that explains the torques), then the smallest residual.
+    fn finish(&mut self, any_line: bool) {
+        let bound = chi2_bound(self.model.n_joints().saturating_sub(5));
+        let e = &mut self.estimate;
+        e.kind = match e.len {
+            0 if any_line => Kind::NoIntersection,
+            0 => Kind::Singular,
+            1 => Kind::Unique,
+            _ => Kind::Multiple,
+        };
+        e.selected = (0..e.len).min_by(|&a, &b| {
+            let (ca, cb) = (&e.candidates[a], &e.candidates[b]);
+            let (fa, fb) = (ca.residual > bound, cb.residual > bound);
+            fa.cmp(&fb)
+                .then(cb.link.cmp(&ca.link))
+                .then(ca.residual.total_cmp(&cb.residual))
+        });
+    }
+}
+
+/// cov(F, p) of a conventional candidate: cov(F) is the force block of cov(Ŵ) (4.32); cov(p) propagates
+/// cov(Ŵ) through the line–plane intersection of (4.12). The thesis's (4.34) keeps only the moment block;
+/// here the full first-order propagation is used (the force direction moves the point too), by central
+/// differences of the closed-form intersection.
+fn conventional_covariance(
+    p0: &Point3<f64>,
+    w: &Vector6<f64>,
+    cov_w: &Matrix6<f64>,
+    point: &Point3<f64>,
+    normal: &Vector3<f64>,
+) -> Matrix6<f64> {
+    let plane_offset = normal.dot(&point.coords);
+    let intersect = |w: &Vector6<f64>| -> Vector3<f64> {
+        let f = Vector3::new(w[0], w[1], w[2]);
+        let m = Vector3::new(w[3], w[4], w[5]);
+        let base = p0.coords + f.cross(&m) / f.norm_squared();
+        let beta = (plane_offset - normal.dot(&base)) / normal.dot(&f);
+        base + f * beta
+    };
+    let mut jac = nalgebra::Matrix3x6::zeros();
+    for j in 0..6 {
+        let h = 1e-6 * (1.0 + w[j].abs());
+        let mut plus = *w;
+        let mut minus = *w;
+        plus[j] += h;
+        minus[j] -= h;
+        jac.set_column(j, &((intersect(&plus) - intersect(&minus)) / (2.0 * h)));
+    }
+    let cov_p: Matrix3<f64> = jac * cov_w * jac.transpose();
+    let mut full = Matrix6::zeros();
+    full.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&cov_w.fixed_view::<3, 3>(0, 0));
+    full.fixed_view_mut::<3, 3>(3, 3).copy_from(&cov_p);
+    let cross = cov_w.fixed_view::<3, 6>(0, 0) * jac.transpose();
+    full.fixed_view_mut::<3, 3>(0, 3).copy_from(&cross);
+    full.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&cross.transpose());
+    full
+}

@@ -1,0 +1,36 @@
+//! # contact-core
+//!
+//! Where a robot is touched and how hard, from its joint torques alone — D. Popov, *Modeling of physical
+//! interactions between a human and a robot with adaptive compliance* (2023), chapter 4.
+//!
+//! Given joint positions q and external joint torques τ_ext of an n-dof revolute serial arm whose link
+//! surfaces are triangle meshes, find the force F and its application point p on link k such that
+//! J_k(q, p)ᵀ F = τ (1.11), p ∈ Ω_k (1.14) and F inside the friction cone (1.17).
+//!
+//! ```no_run
+//! use contact_core::{Config, Estimator, RobotModel};
+//! let model = RobotModel::iiwa14_2k()?;
+//! let mut estimator = Estimator::new(&model, Config::default())?;
+//! let estimate = estimator.estimate(&[0.1, 0.5, 0.0, -1.2, 0.3, 0.8, 0.0], &[0.0; 7])?;
+//! println!("{:?}", estimate.kind());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! [`RobotModel`] is built once and immutable; [`Estimator`] preallocates its workspace and performs no heap
+//! allocation per call.
+
+pub mod assets;
+mod estimate;
+mod estimator;
+pub mod friction;
+pub mod kinematics;
+pub mod model;
+mod refine;
+pub mod sim;
+mod wrench;
+
+pub use estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
+pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
+pub use kinematics::Kinematics;
+pub use model::{ModelError, ModelOptions, RobotModel};
+pub use wrench::ActionLine;

@@ -1,0 +1,29 @@
+//! The immutable robot model: built once (it may allocate), then shared by every estimator.
+
+mod robot;
+pub mod surface;
+mod urdf;
+
+pub use robot::{Joint, MAX_JOINTS, ModelOptions, RobotModel};
+pub use surface::{LineHit, LinkSurface, SurfaceError, SurfaceOptions};
+pub use urdf::MeshSource;
+
+use std::path::PathBuf;
+
+/// Why a robot model could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("cannot read URDF '{path}': {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("malformed URDF: {0}")]
+    Urdf(String),
+    #[error("mesh URI '{uri}' uses package '{package}', which is not in the package path map")]
+    UnknownPackage { package: String, uri: String },
+    #[error("the chain has {found} moving joints; at most {max} are supported")]
+    TooManyJoints { found: usize, max: usize },
+    #[error("surface of link '{link}': {source}")]
+    Surface { link: String, source: SurfaceError },
+}

@@ -1,0 +1,187 @@
+//! `RobotModel`: joints, limits and link surfaces Ω_k (1.14)–(1.15) of an n-dof revolute serial chain.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Vector3};
+
+use super::ModelError;
+use super::surface::{LinkSurface, SurfaceOptions};
+use super::urdf::{self, ChainRequest, MeshSource};
+use crate::EstimateError;
+
+/// Upper bound on the number of moving joints; fixed-size workspaces are dimensioned by it.
+pub const MAX_JOINTS: usize = 8;
+
+/// A revolute joint in its parent body frame at q = 0.
+#[derive(Clone, Debug)]
+pub struct Joint {
+    pub name: String,
+    /// Joint frame in the previous moving body (the base for joint 1).
+    pub placement: Isometry3<f64>,
+    /// Unit axis e_i in the joint frame.
+    pub axis: Vector3<f64>,
+    /// Position limits [rad]; ±∞ for continuous joints.
+    pub lower: f64,
+    pub upper: f64,
+}
+
+/// How to build a [`RobotModel`] from a URDF.
+#[derive(Clone, Debug, Default)]
+pub struct ModelOptions {
+    /// Root of the chain; default: the URDF's unique root link.
+    pub base_link: Option<String>,
+    /// End of the chain; default: the unique leaf below the base.
+    pub tip_link: Option<String>,
+    /// `package://NAME/…` → folder holding package NAME.
+    pub package_paths: HashMap<String, PathBuf>,
+    pub mesh_source: MeshSource,
+    pub surface: SurfaceOptions,
+}
+
+/// Immutable kinematic and geometric model. Link index k runs 1..=n as in the thesis; body k is moved by joint k.
+#[derive(Clone, Debug)]
+pub struct RobotModel {
+    name: String,
+    base_link: String,
+    tip_link: String,
+    joints: Vec<Joint>,
+    link_names: Vec<String>,
+    surfaces: Vec<Option<LinkSurface>>,
+}
+
+impl RobotModel {
+    /// Parse a URDF file; relative mesh paths resolve against its folder.
+    pub fn from_urdf(path: &Path, options: &ModelOptions) -> Result<Self, ModelError> {
+        let xml = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let base_dir = path.parent().unwrap_or(Path::new("."));
+        Self::from_urdf_str(&xml, base_dir, options)
+    }
+
+    /// Parse URDF text; relative mesh paths resolve against `base_dir`.
+    pub fn from_urdf_str(
+        xml: &str,
+        base_dir: &Path,
+        options: &ModelOptions,
+    ) -> Result<Self, ModelError> {
+        let chain = urdf::parse_chain(
+            xml,
+            &ChainRequest {
+                base_link: options.base_link.as_deref(),
+                tip_link: options.tip_link.as_deref(),
+                package_paths: &options.package_paths,
+                base_dir,
+                mesh_source: options.mesh_source,
+            },
+        )?;
+        if chain.joints.len() > MAX_JOINTS {
+            return Err(ModelError::TooManyJoints {
+                found: chain.joints.len(),
+                max: MAX_JOINTS,
+            });
+        }
+        let mut surfaces = Vec::with_capacity(chain.joints.len());
+        for (joint, meshes) in chain.joints.iter().zip(&chain.meshes) {
+            let surface = match meshes.as_slice() {
+                [] => None,
+                parts => Some(
+                    LinkSurface::load_parts(
+                        parts.iter().map(|m| (m.path.as_path(), &m.origin, m.scale)),
+                        &options.surface,
+                    )
+                    .map_err(|source| ModelError::Surface {
+                        link: joint.child_link.clone(),
+                        source,
+                    })?,
+                ),
+            };
+            surfaces.push(surface);
+        }
+        Ok(Self {
+            name: chain.robot_name,
+            base_link: chain.base_link,
+            tip_link: chain.tip_link,
+            link_names: chain.joints.iter().map(|j| j.child_link.clone()).collect(),
+            joints: chain
+                .joints
+                .into_iter()
+                .map(|j| Joint {
+                    name: j.name,
+                    placement: j.placement,
+                    axis: j.axis,
+                    lower: j.lower,
+                    upper: j.upper,
+                })
+                .collect(),
+            surfaces,
+        })
+    }
+
+    /// The bundled KUKA LBR iiwa 14 R820 (full-resolution visual meshes), from `assets/iiwa`.
+    pub fn iiwa14() -> Result<Self, ModelError> {
+        Self::from_urdf(&crate::assets::iiwa14_urdf(), &ModelOptions::default())
+    }
+
+    /// The bundled iiwa 14 with the ~2000-triangle meshes.
+    pub fn iiwa14_2k() -> Result<Self, ModelError> {
+        Self::from_urdf(&crate::assets::iiwa14_2k_urdf(), &ModelOptions::default())
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn base_link(&self) -> &str {
+        &self.base_link
+    }
+    pub fn tip_link(&self) -> &str {
+        &self.tip_link
+    }
+    /// Number of moving joints n.
+    pub fn n_joints(&self) -> usize {
+        self.joints.len()
+    }
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+    /// URDF names of moving links 1..=n (index 0 is link 1).
+    pub fn link_names(&self) -> &[String] {
+        &self.link_names
+    }
+    /// Surface Ω_k of link k (1-based); `None` if k is out of range or the link has no mesh.
+    pub fn surface(&self, k: usize) -> Option<&LinkSurface> {
+        self.surfaces.get(k.checked_sub(1)?)?.as_ref()
+    }
+
+    /// Checks that q has n finite entries inside the joint limits widened by `limit_tolerance` [rad]
+    /// (`f64::INFINITY` checks length and finiteness only).
+    pub fn check_configuration(
+        &self,
+        q: &[f64],
+        limit_tolerance: f64,
+    ) -> Result<(), EstimateError> {
+        let n = self.joints.len();
+        if q.len() != n {
+            return Err(EstimateError::QLength {
+                expected: n,
+                got: q.len(),
+            });
+        }
+        if let Some((index, &value)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EstimateError::QNotFinite { index, value });
+        }
+        for (index, (&value, j)) in q.iter().zip(&self.joints).enumerate() {
+            if value < j.lower - limit_tolerance || value > j.upper + limit_tolerance {
+                return Err(EstimateError::JointLimit {
+                    index,
+                    value,
+                    lower: j.lower,
+                    upper: j.upper,
+                });
+            }
+        }
+        Ok(())
+    }
+}

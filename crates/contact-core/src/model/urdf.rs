@@ -1,0 +1,319 @@
+//! URDF → serial chain of revolute joints (thesis §1.3.2: "a general n-dof serial manipulator … connected
+//! by n revolute joints").
+//!
+//! Fixed joints are folded into the body they hang from, so the chain only holds moving joints; every URDF
+//! link rigidly attached to moving body k contributes its visual meshes to the surface Ω_k (1.14).
+//! `package://` URIs are resolved through a caller-given map: urdf-rs's own resolver shells out to ROS.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use super::ModelError;
+
+/// One moving joint of the chain, expressed relative to the previous moving body.
+#[derive(Clone, Debug)]
+pub(crate) struct ChainJoint {
+    pub name: String,
+    /// Pose of the joint frame in the frame of the previous moving body (or the base), q = 0.
+    pub placement: Isometry3<f64>,
+    /// Unit rotation axis in the joint frame.
+    pub axis: Vector3<f64>,
+    pub lower: f64,
+    pub upper: f64,
+    /// URDF name of the link this joint moves.
+    pub child_link: String,
+}
+
+/// A mesh attached to a moving body, already expressed in that body's frame.
+#[derive(Clone, Debug)]
+pub(crate) struct BodyMesh {
+    pub path: PathBuf,
+    pub origin: Isometry3<f64>,
+    pub scale: Vector3<f64>,
+}
+
+/// Which URDF geometry becomes the touchable surface.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MeshSource {
+    /// `<visual>`: the surface a person sees and touches (default).
+    #[default]
+    Visual,
+    /// `<collision>`: usually coarser.
+    Collision,
+}
+
+#[derive(Clone, Debug)]
+pub(crate) struct Chain {
+    pub robot_name: String,
+    pub base_link: String,
+    pub tip_link: String,
+    pub joints: Vec<ChainJoint>,
+    /// `meshes[k]` belongs to moving body k+1.
+    pub meshes: Vec<Vec<BodyMesh>>,
+}
+
+pub(crate) struct ChainRequest<'a> {
+    pub base_link: Option<&'a str>,
+    pub tip_link: Option<&'a str>,
+    pub package_paths: &'a HashMap<String, PathBuf>,
+    pub base_dir: &'a Path,
+    pub mesh_source: MeshSource,
+}
+
+pub(crate) fn pose_to_isometry(pose: &urdf_rs::Pose) -> Isometry3<f64> {
+    let [x, y, z] = *pose.xyz;
+    let [r, p, yaw] = *pose.rpy;
+    // URDF rpy is fixed-axis X-Y-Z, i.e. R = Rz(yaw) · Ry(pitch) · Rx(roll), which is what from_euler_angles builds.
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(r, p, yaw),
+    )
+}
+
+pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelError> {
+    let robot = urdf_rs::read_from_string(xml).map_err(|e| ModelError::Urdf(e.to_string()))?;
+    let links: HashMap<&str, &urdf_rs::Link> =
+        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let parent_joint: HashMap<&str, &urdf_rs::Joint> = robot
+        .joints
+        .iter()
+        .map(|j| (j.child.link.as_str(), j))
+        .collect();
+    for j in &robot.joints {
+        for end in [&j.parent.link, &j.child.link] {
+            if !links.contains_key(end.as_str()) {
+                return Err(ModelError::Urdf(format!(
+                    "joint '{}' refers to unknown link '{}'",
+                    j.name, end
+                )));
+            }
+        }
+    }
+
+    let base = match req.base_link {
+        Some(b) => known_link(&links, b)?,
+        None => {
+            let roots: Vec<&str> = robot
+                .links
+                .iter()
+                .map(|l| l.name.as_str())
+                .filter(|n| !parent_joint.contains_key(n))
+                .collect();
+            match roots.as_slice() {
+                [root] => *root,
+                _ => {
+                    return Err(ModelError::Urdf(format!(
+                        "expected one root link, found {roots:?}; choose the base link"
+                    )));
+                }
+            }
+        }
+    };
+    let tip = match req.tip_link {
+        Some(t) => known_link(&links, t)?,
+        None => unique_leaf(&robot, base)?,
+    };
+
+    // Walk tip → base through parents, then reverse.
+    let mut path: Vec<&urdf_rs::Joint> = Vec::new();
+    let mut cursor = tip;
+    while cursor != base {
+        let j = parent_joint.get(cursor).ok_or_else(|| {
+            ModelError::Urdf(format!("link '{tip}' is not below base link '{base}'"))
+        })?;
+        path.push(j);
+        cursor = j.parent.link.as_str();
+        if path.len() > robot.joints.len() {
+            return Err(ModelError::Urdf("the joint graph has a cycle".into()));
+        }
+    }
+    path.reverse();
+    let on_path: std::collections::HashSet<&str> = path.iter().map(|j| j.name.as_str()).collect();
+
+    let mut joints = Vec::new();
+    let mut meshes: Vec<Vec<BodyMesh>> = Vec::new();
+    let mut accumulated = Isometry3::identity();
+    for j in &path {
+        let placement = accumulated * pose_to_isometry(&j.origin);
+        match &j.joint_type {
+            urdf_rs::JointType::Fixed => accumulated = placement,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                let axis = Vector3::from(*j.axis.xyz);
+                let norm = axis.norm();
+                if !(norm.is_finite() && norm > 1e-9) {
+                    return Err(ModelError::Urdf(format!(
+                        "joint '{}' has a zero axis",
+                        j.name
+                    )));
+                }
+                let (lower, upper) = if j.joint_type == urdf_rs::JointType::Continuous {
+                    (f64::NEG_INFINITY, f64::INFINITY)
+                } else {
+                    (j.limit.lower, j.limit.upper)
+                };
+                if lower.is_nan() || upper.is_nan() || lower > upper {
+                    return Err(ModelError::Urdf(format!(
+                        "joint '{}' has limits lower {lower} > upper {upper}",
+                        j.name
+                    )));
+                }
+                joints.push(ChainJoint {
+                    name: j.name.clone(),
+                    placement,
+                    axis: axis / norm,
+                    lower,
+                    upper,
+                    child_link: j.child.link.clone(),
+                });
+                meshes.push(Vec::new());
+                accumulated = Isometry3::identity();
+            }
+            other => {
+                return Err(ModelError::Urdf(format!(
+                    "joint '{}' is {other:?}; only revolute, continuous and fixed joints are supported",
+                    j.name
+                )));
+            }
+        }
+        if !joints.is_empty() {
+            // The child link of this joint sits at `accumulated` in the current moving body.
+            let body = meshes.last_mut().expect("pushed above");
+            collect_rigid_meshes(
+                &robot,
+                &links,
+                &j.child.link,
+                &accumulated,
+                &on_path,
+                req,
+                body,
+            )?;
+        }
+    }
+    if joints.is_empty() {
+        return Err(ModelError::Urdf(format!(
+            "no revolute joint between '{base}' and '{tip}'"
+        )));
+    }
+    Ok(Chain {
+        robot_name: robot.name.clone(),
+        base_link: base.to_owned(),
+        tip_link: tip.to_owned(),
+        joints,
+        meshes,
+    })
+}
+
+fn known_link<'a>(
+    links: &HashMap<&'a str, &urdf_rs::Link>,
+    name: &str,
+) -> Result<&'a str, ModelError> {
+    links
+        .get_key_value(name)
+        .map(|(k, _)| *k)
+        .ok_or_else(|| ModelError::Urdf(format!("no link named '{name}'")))
+}
+
+/// Follow child joints from `base`; the chain must not branch through moving joints.
+fn unique_leaf<'a>(robot: &'a urdf_rs::Robot, base: &'a str) -> Result<&'a str, ModelError> {
+    let mut cursor = base;
+    loop {
+        let children: Vec<&urdf_rs::Joint> = robot
+            .joints
+            .iter()
+            .filter(|j| j.parent.link == cursor)
+            .collect();
+        match children.as_slice() {
+            [] => return Ok(cursor),
+            [only] => cursor = only.child.link.as_str(),
+            many => {
+                return Err(ModelError::Urdf(format!(
+                    "link '{cursor}' has {} children ({}); choose the tip link",
+                    many.len(),
+                    many.iter()
+                        .map(|j| j.child.link.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            }
+        }
+    }
+}
+
+/// Meshes of `link` and of every link hanging from it through fixed joints that are not on the chain path.
+fn collect_rigid_meshes(
+    robot: &urdf_rs::Robot,
+    links: &HashMap<&str, &urdf_rs::Link>,
+    link: &str,
+    link_in_body: &Isometry3<f64>,
+    on_path: &std::collections::HashSet<&str>,
+    req: &ChainRequest,
+    out: &mut Vec<BodyMesh>,
+) -> Result<(), ModelError> {
+    let l = links[link];
+    let geometries: Vec<(&urdf_rs::Pose, &urdf_rs::Geometry)> = match req.mesh_source {
+        MeshSource::Visual => l.visual.iter().map(|v| (&v.origin, &v.geometry)).collect(),
+        MeshSource::Collision => l
+            .collision
+            .iter()
+            .map(|c| (&c.origin, &c.geometry))
+            .collect(),
+    };
+    for (origin, geometry) in geometries {
+        if let urdf_rs::Geometry::Mesh { filename, scale } = geometry {
+            out.push(BodyMesh {
+                path: resolve_mesh_path(filename, req)?,
+                origin: link_in_body * pose_to_isometry(origin),
+                scale: scale
+                    .as_ref()
+                    .map_or(Vector3::repeat(1.0), |s| Vector3::from(s.0)),
+            });
+        }
+        // Primitive shapes (box, cylinder, sphere) are not link surfaces of the robots we model;
+        // they are skipped rather than triangulated.
+    }
+    for j in robot.joints.iter().filter(|j| {
+        j.parent.link == link
+            && j.joint_type == urdf_rs::JointType::Fixed
+            && !on_path.contains(j.name.as_str())
+    }) {
+        let child_in_body = link_in_body * pose_to_isometry(&j.origin);
+        collect_rigid_meshes(
+            robot,
+            links,
+            &j.child.link,
+            &child_in_body,
+            on_path,
+            req,
+            out,
+        )?;
+    }
+    Ok(())
+}
+
+/// `package://pkg/rest` → `<package_paths[pkg]>/rest`; `file://` and relative paths against the URDF folder.
+pub(crate) fn resolve_mesh_path(filename: &str, req: &ChainRequest) -> Result<PathBuf, ModelError> {
+    if let Some(rest) = filename.strip_prefix("package://") {
+        let (package, inner) = rest.split_once('/').ok_or_else(|| {
+            ModelError::Urdf(format!(
+                "mesh URI '{filename}' has no path after the package"
+            ))
+        })?;
+        let root = req
+            .package_paths
+            .get(package)
+            .ok_or_else(|| ModelError::UnknownPackage {
+                package: package.to_owned(),
+                uri: filename.to_owned(),
+            })?;
+        return Ok(root.join(inner));
+    }
+    let plain = filename.strip_prefix("file://").unwrap_or(filename);
+    let path = Path::new(plain);
+    Ok(if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        req.base_dir.join(path)
+    })
+}

@@ -1,0 +1,78 @@
+//! The real-time path allocates nothing: a counting global allocator watches 10⁴ calls of `estimate` on a
+//! mix of unique, multiple, no-contact, singular, noisy and invalid inputs.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use contact_core::sim::{ForceDirection, Simulator};
+use contact_core::{Config, Estimator, Method};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn estimate_never_allocates() {
+    let model = common::iiwa_2k();
+    let mut sim = Simulator::new(model, 11);
+    let sigma = Config::default().torque_sigma;
+    // Inputs are prepared first: only the estimator calls are counted.
+    let mut cases = Vec::new();
+    for i in 0..10_000usize {
+        let q = sim.random_configuration(0.01);
+        let link = 1 + i % 7;
+        let contact = sim
+            .contact(&q, link, 100.0, ForceDirection::FrictionCone { mu: 0.6 })
+            .unwrap();
+        let mut tau = sim.torques(&q, &contact);
+        match i % 5 {
+            0 => sim.add_noise(&mut tau, &sigma),
+            1 => tau.iter_mut().for_each(|t| *t = 0.0),
+            2 => tau[i % 7] = f64::NAN,
+            _ => {}
+        }
+        cases.push((q, tau));
+    }
+    for method in [Method::Conventional, Method::Enhanced] {
+        let mut estimator = Estimator::new(
+            model,
+            Config {
+                method,
+                ..Config::default()
+            },
+        )
+        .unwrap();
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let mut answered = 0usize;
+        for (q, tau) in &cases {
+            if let Ok(e) = estimator.estimate(q, tau) {
+                answered += e.candidates().len();
+            }
+        }
+        let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        assert!(answered > 1000, "the mix must exercise the candidate path");
+        assert_eq!(
+            allocated, 0,
+            "{method:?}: {allocated} allocations in 10⁴ calls"
+        );
+    }
+}

@@ -1,0 +1,89 @@
+//! Arbitrary input never panics: it yields a typed error or a well-formed estimate.
+
+mod common;
+
+use contact_core::{Config, EstimateError, Estimator, Kind};
+use proptest::prelude::*;
+
+fn any_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -5.0f64..5.0,
+        2 => -500.0f64..500.0,
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(f64::NEG_INFINITY),
+        1 => Just(0.0),
+        1 => any::<f64>(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn any_input_gives_error_or_estimate(
+        q in prop::collection::vec(any_f64(), 0..10),
+        tau in prop::collection::vec(any_f64(), 0..10),
+    ) {
+        let model = common::iiwa_2k();
+        let mut estimator = Estimator::new(model, Config::default()).unwrap();
+        match estimator.estimate(&q, &tau) {
+            Ok(e) => {
+                prop_assert_eq!(q.len(), 7);
+                prop_assert!(e.candidates().len() <= contact_core::MAX_CANDIDATES);
+                for c in e.candidates() {
+                    prop_assert!(c.point.coords.iter().chain(c.force.iter()).all(|v| v.is_finite()));
+                    prop_assert!((1..=7).contains(&c.link));
+                }
+                if e.kind() == Kind::NoContact {
+                    prop_assert!(e.candidates().is_empty());
+                }
+            }
+            Err(EstimateError::QLength { got, .. }) => prop_assert_ne!(got, 7),
+            Err(EstimateError::TauLength { got, .. }) => prop_assert_ne!(got, 7),
+            Err(EstimateError::QNotFinite { index, .. }) => prop_assert!(!q[index].is_finite()),
+            Err(EstimateError::TauNotFinite { index, .. }) => prop_assert!(!tau[index].is_finite()),
+            Err(EstimateError::JointLimit { index, value, lower, upper }) => {
+                prop_assert!(value < lower || value > upper);
+                prop_assert_eq!(q[index], value);
+            }
+        }
+    }
+
+    #[test]
+    fn all_zero_torques_are_no_contact(q in prop::collection::vec(-2.0f64..2.0, 7)) {
+        let model = common::iiwa_2k();
+        let mut estimator = Estimator::new(model, Config::default()).unwrap();
+        let e = estimator.estimate(&q, &[0.0; 7]).unwrap();
+        prop_assert_eq!(e.kind(), Kind::NoContact);
+    }
+}
+
+#[test]
+fn invalid_configs_are_rejected() {
+    let model = common::iiwa_2k();
+    for config in [
+        Config {
+            torque_sigma: vec![0.1; 6],
+            ..Config::default()
+        },
+        Config {
+            torque_sigma: vec![0.0; 7],
+            ..Config::default()
+        },
+        Config {
+            friction: f64::NAN,
+            ..Config::default()
+        },
+        Config {
+            friction: -1.0,
+            ..Config::default()
+        },
+        Config {
+            refine_tolerance: 0.0,
+            ..Config::default()
+        },
+    ] {
+        assert!(Estimator::new(model, config).is_err());
+    }
+}

@@ -1,0 +1,613 @@
+//! `contactid._core`: the thin Python binding of `contact-core`.
+//!
+//! Translation only — argument checking, NumPy conversion and error mapping. Every computation is the core
+//! crate's: kinematics come from [`contact_core::Kinematics`], estimates from [`contact_core::Estimator`],
+//! surface samples from [`contact_core::model::LinkSurface`].
+//!
+//! Threading: `Robot` is immutable and shared through an `Arc`; `Estimator` guards its preallocated workspace
+//! with a `Mutex`, so one estimator may be used from several Python threads (calls are serialised) and the
+//! GIL is released while the Rust estimator runs.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex, PoisonError};
+
+use contact_core::model::{LinkSurface, MeshSource, SurfaceError};
+use contact_core::sim::Contact;
+use contact_core::{
+    Config, ConfigError, EstimateError, Estimator, Kinematics, Method, ModelError, ModelOptions,
+    RobotModel,
+};
+use nalgebra::{Point3, Vector3};
+use numpy::ndarray::Array2;
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::prelude::*;
+
+/// A 1-D float64 argument: a NumPy array or anything `numpy.asarray(x, dtype=float)` accepts.
+type Vector<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+/// Returned NumPy arrays.
+type Out1<'py> = Bound<'py, PyArray1<f64>>;
+type Out2<'py> = Bound<'py, PyArray2<f64>>;
+
+// ---------------------------------------------------------------------------------------------------------
+// Errors
+
+fn model_error(e: ModelError) -> PyErr {
+    let io = match &e {
+        ModelError::Io { source, .. } => Some(source),
+        ModelError::Surface {
+            source: SurfaceError::Io { source, .. },
+            ..
+        } => Some(source),
+        _ => None,
+    };
+    match io {
+        Some(source) if source.kind() == std::io::ErrorKind::NotFound => {
+            PyFileNotFoundError::new_err(e.to_string())
+        }
+        Some(_) => PyOSError::new_err(e.to_string()),
+        None => PyValueError::new_err(e.to_string()),
+    }
+}
+
+fn config_error(e: ConfigError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn estimate_error(e: EstimateError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Conversions
+
+/// Copies a 1-D array-like into a `Vec` (any strides, any numeric dtype NumPy can cast to float64).
+fn to_vec(a: &Vector<'_>) -> Vec<f64> {
+    a.as_array().iter().copied().collect()
+}
+
+fn point3<'py>(py: Python<'py>, p: &Point3<f64>) -> Out1<'py> {
+    PyArray1::from_slice(py, &[p.x, p.y, p.z])
+}
+
+fn vector3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Out1<'py> {
+    PyArray1::from_slice(py, &[v.x, v.y, v.z])
+}
+
+fn rows3<'py>(py: Python<'py>, rows: impl Iterator<Item = [f64; 3]>) -> Out2<'py> {
+    let flat: Vec<f64> = rows.flatten().collect();
+    let n = flat.len() / 3;
+    // Infallible: `flat` holds exactly n·3 entries.
+    let array = Array2::from_shape_vec((n, 3), flat).unwrap_or_else(|_| Array2::zeros((n, 3)));
+    PyArray2::from_owned_array(py, array)
+}
+
+fn matrix<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &nalgebra::SMatrix<f64, R, C>,
+) -> Out2<'py> {
+    PyArray2::from_owned_array(py, Array2::from_shape_fn((R, C), |(i, j)| m[(i, j)]))
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Robot
+
+/// An immutable robot model: an n-dof revolute serial chain with one triangle-mesh surface per link.
+#[pyclass(frozen, module = "contactid._core", name = "Robot")]
+pub struct PyRobot {
+    model: Arc<RobotModel>,
+}
+
+impl PyRobot {
+    fn n(&self) -> usize {
+        self.model.n_joints()
+    }
+
+    /// Validates q (length n, finite; kinematics is defined outside the limits too) and runs forward
+    /// kinematics at it.
+    fn kinematics(&self, q: &Vector<'_>) -> PyResult<Kinematics> {
+        let q = to_vec(q);
+        self.model
+            .check_configuration(&q, f64::INFINITY)
+            .map_err(estimate_error)?;
+        let mut kin = Kinematics::new(&self.model);
+        kin.update(&self.model, &q);
+        Ok(kin)
+    }
+
+    /// Checks a 1-based link index.
+    fn link_index(&self, k: usize) -> PyResult<usize> {
+        if (1..=self.n()).contains(&k) {
+            Ok(k)
+        } else {
+            Err(PyValueError::new_err(format!(
+                "link index k = {k} is outside 1..={}",
+                self.n()
+            )))
+        }
+    }
+
+    fn surface(&self, k: usize) -> PyResult<Option<&LinkSurface>> {
+        Ok(self.model.surface(self.link_index(k)?))
+    }
+}
+
+fn finite3(name: &str, a: &Vector<'_>) -> PyResult<[f64; 3]> {
+    let v = to_vec(a);
+    match <[f64; 3]>::try_from(v.as_slice()) {
+        Ok(p) if p.iter().all(|x| x.is_finite()) => Ok(p),
+        Ok(_) => Err(PyValueError::new_err(format!("{name} must be finite"))),
+        Err(_) => Err(PyValueError::new_err(format!(
+            "{name} has {} entries, expected 3",
+            v.len()
+        ))),
+    }
+}
+
+#[pymethods]
+impl PyRobot {
+    /// Loads a URDF; relative mesh paths resolve against its folder, `package://NAME/…` through `package_paths`.
+    #[staticmethod]
+    #[pyo3(signature = (path, package_paths=None, base_link=None, tip_link=None, mesh_source="visual"))]
+    fn from_urdf(
+        py: Python<'_>,
+        path: PathBuf,
+        package_paths: Option<HashMap<String, PathBuf>>,
+        base_link: Option<String>,
+        tip_link: Option<String>,
+        mesh_source: &str,
+    ) -> PyResult<Self> {
+        let mesh_source = match mesh_source {
+            "visual" => MeshSource::Visual,
+            "collision" => MeshSource::Collision,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "mesh_source = {other:?}: expected \"visual\" or \"collision\""
+                )));
+            }
+        };
+        let options = ModelOptions {
+            base_link,
+            tip_link,
+            package_paths: package_paths.unwrap_or_default(),
+            mesh_source,
+            ..ModelOptions::default()
+        };
+        let model = py
+            .detach(|| RobotModel::from_urdf(&path, &options))
+            .map_err(model_error)?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
+
+    /// The bundled KUKA LBR iiwa 14 R820 with its full-resolution visual meshes.
+    #[staticmethod]
+    fn iiwa14(py: Python<'_>) -> PyResult<Self> {
+        let model = py.detach(RobotModel::iiwa14).map_err(model_error)?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
+
+    /// The bundled iiwa 14 with the ~2000-triangle meshes.
+    #[staticmethod]
+    fn iiwa14_2k(py: Python<'_>) -> PyResult<Self> {
+        let model = py.detach(RobotModel::iiwa14_2k).map_err(model_error)?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        self.model.name()
+    }
+    #[getter]
+    fn base_link(&self) -> &str {
+        self.model.base_link()
+    }
+    #[getter]
+    fn tip_link(&self) -> &str {
+        self.model.tip_link()
+    }
+    #[getter]
+    fn n_joints(&self) -> usize {
+        self.n()
+    }
+    /// URDF names of the moving links 1..n (index 0 is link 1).
+    #[getter]
+    fn link_names(&self) -> Vec<String> {
+        self.model.link_names().to_vec()
+    }
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        self.model.joints().iter().map(|j| j.name.clone()).collect()
+    }
+    /// (n, 2) array of [lower, upper] position limits [rad]; ±inf for continuous joints.
+    #[getter]
+    fn joint_limits<'py>(&self, py: Python<'py>) -> Out2<'py> {
+        let joints = self.model.joints();
+        PyArray2::from_owned_array(
+            py,
+            Array2::from_shape_fn((joints.len(), 2), |(i, j)| {
+                if j == 0 {
+                    joints[i].lower
+                } else {
+                    joints[i].upper
+                }
+            }),
+        )
+    }
+
+    /// World-frame joint origins p_i and unit axes e_i at q: two (n, 3) arrays.
+    fn joint_frames<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+    ) -> PyResult<(Out2<'py>, Out2<'py>)> {
+        let kin = self.kinematics(&q)?;
+        let n = self.n();
+        let origins = rows3(py, (1..=n).map(|i| kin.joint_origin(i).coords.into()));
+        let axes = rows3(py, (1..=n).map(|i| kin.joint_axis(i).into()));
+        Ok((origins, axes))
+    }
+
+    /// (4, 4) homogeneous world pose of link k (1-based) at q.
+    fn link_pose<'py>(&self, py: Python<'py>, q: Vector<'py>, k: usize) -> PyResult<Out2<'py>> {
+        let k = self.link_index(k)?;
+        let kin = self.kinematics(&q)?;
+        Ok(matrix(py, &kin.link_pose(k).to_homogeneous()))
+    }
+
+    /// (3, n) point Jacobian J_k(q, p) (1.13) of world point p on link k: columns e_i × (p − p_i) for
+    /// i ≤ k, zeros after.
+    fn point_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        k: usize,
+        p: Vector<'py>,
+    ) -> PyResult<Out2<'py>> {
+        let k = self.link_index(k)?;
+        let p = Point3::from(finite3("p", &p)?);
+        let kin = self.kinematics(&q)?;
+        let n = self.n();
+        let mut jac = Array2::zeros((3, n));
+        for i in 1..=k {
+            let c = kin.point_jacobian_column(i, &p);
+            for r in 0..3 {
+                jac[(r, i - 1)] = c[r];
+            }
+        }
+        Ok(PyArray2::from_owned_array(py, jac))
+    }
+
+    /// Number of triangles of link k's surface (0 if the link has no mesh).
+    fn surface_face_count(&self, k: usize) -> PyResult<usize> {
+        Ok(self.surface(k)?.map_or(0, |s| s.face_count()))
+    }
+
+    /// Number of triangles of link k's mesh excluded from the touchable surface (0 if the link has no mesh).
+    fn excluded_face_count(&self, k: usize) -> PyResult<usize> {
+        Ok(self.surface(k)?.map_or(0, |s| s.excluded_face_count()))
+    }
+
+    /// A point of link k's touchable surface sampled by area from three uniforms in [0, 1), at q:
+    /// (point (3,), inward unit normal (3,)), both in the world frame.
+    fn sample_surface_point<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        k: usize,
+        u1: f64,
+        u2: f64,
+        u3: f64,
+    ) -> PyResult<(Out1<'py>, Out1<'py>)> {
+        let u = [u1, u2, u3];
+        if !u.iter().all(|x| (0.0..1.0).contains(x)) {
+            return Err(PyValueError::new_err(format!(
+                "u = {u:?}: each sample must lie in [0, 1)"
+            )));
+        }
+        let k = self.link_index(k)?;
+        let kin = self.kinematics(&q)?;
+        let contact = Contact::at_sample(&self.model, &kin, k, u).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "link {k} ('{}') has no surface",
+                self.model.link_names()[k - 1]
+            ))
+        })?;
+        Ok((
+            point3(py, &contact.point),
+            vector3(py, &contact.inward_normal),
+        ))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Robot(name={:?}, n_joints={}, base_link={:?}, tip_link={:?})",
+            self.model.name(),
+            self.n(),
+            self.model.base_link(),
+            self.model.tip_link()
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Estimator
+
+self_cell::self_cell!(
+    /// An `Arc<RobotModel>` and the `Estimator` borrowing it, kept together without `unsafe`.
+    struct EstimatorCell {
+        owner: Arc<RobotModel>,
+        #[covariant]
+        dependent: Estimator,
+    }
+);
+
+/// Contact estimator over one robot (thesis §4.2/§4.4). Preallocated; thread-safe (calls are serialised).
+#[pyclass(frozen, module = "contactid._core", name = "Estimator")]
+pub struct PyEstimator {
+    robot: Py<PyRobot>,
+    cell: Mutex<EstimatorCell>,
+}
+
+impl PyEstimator {
+    fn with_config<T>(&self, f: impl FnOnce(&Config) -> T) -> T {
+        let cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        f(cell.borrow_dependent().config())
+    }
+}
+
+#[pymethods]
+impl PyEstimator {
+    #[new]
+    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced"))]
+    fn new(
+        robot: Bound<'_, PyRobot>,
+        friction: f64,
+        torque_sigma: Option<Vector<'_>>,
+        method: &str,
+    ) -> PyResult<Self> {
+        let model = Arc::clone(&robot.get().model);
+        let n = model.n_joints();
+        let method: Method = method.parse().map_err(PyValueError::new_err)?;
+        let defaults = Config::default();
+        let torque_sigma = match torque_sigma {
+            Some(s) => to_vec(&s),
+            None if defaults.torque_sigma.len() == n => defaults.torque_sigma.clone(),
+            None => {
+                return Err(PyValueError::new_err(format!(
+                    "torque_sigma is required for a robot with {n} joints (the default is the iiwa's \
+                     Table 4.8, {} joints)",
+                    defaults.torque_sigma.len()
+                )));
+            }
+        };
+        let config = Config {
+            torque_sigma,
+            friction,
+            method,
+            ..defaults
+        };
+        let cell =
+            EstimatorCell::try_new(model, |m| Estimator::new(m, config)).map_err(config_error)?;
+        Ok(Self {
+            robot: robot.unbind(),
+            cell: Mutex::new(cell),
+        })
+    }
+
+    #[getter]
+    fn robot(&self, py: Python<'_>) -> Py<PyRobot> {
+        self.robot.clone_ref(py)
+    }
+    #[getter]
+    fn friction(&self) -> f64 {
+        self.with_config(|c| c.friction)
+    }
+    #[getter]
+    fn torque_sigma<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        let sigma = self.with_config(|c| c.torque_sigma.clone());
+        PyArray1::from_vec(py, sigma)
+    }
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.with_config(|c| c.method.as_str())
+    }
+
+    /// Estimates the contact explaining the external joint torques `tau_ext` [N·m] at `q` [rad].
+    fn estimate(&self, py: Python<'_>, q: Vector<'_>, tau_ext: Vector<'_>) -> PyResult<PyEstimate> {
+        let q = to_vec(&q);
+        let tau = to_vec(&tau_ext);
+        let result = py.detach(|| {
+            let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+            cell.with_dependent_mut(|_, estimator| estimator.estimate(&q, &tau).cloned())
+        });
+        result
+            .map(|inner| PyEstimate { inner })
+            .map_err(estimate_error)
+    }
+
+    fn __repr__(&self) -> String {
+        self.with_config(|c| {
+            format!(
+                "Estimator(friction={}, torque_sigma={:?}, method={:?})",
+                c.friction,
+                c.torque_sigma,
+                c.method.as_str()
+            )
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Results
+
+/// One feasible contact hypothesis, world frame.
+#[pyclass(frozen, module = "contactid._core", name = "Candidate")]
+pub struct PyCandidate {
+    inner: contact_core::Candidate,
+}
+
+#[pymethods]
+impl PyCandidate {
+    /// Link index k, 1..n.
+    #[getter]
+    fn link(&self) -> usize {
+        self.inner.link
+    }
+    /// Application point p [m], shape (3,).
+    #[getter]
+    fn point<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        point3(py, &self.inner.point)
+    }
+    /// Application points [m], shape (1, 3) (one row per contact point; a single-contact candidate has one).
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> Out2<'py> {
+        rows3(py, std::iter::once(self.inner.point.coords.into()))
+    }
+    /// Force F [N], shape (3,), pushing into the link.
+    #[getter]
+    fn force<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        vector3(py, &self.inner.force)
+    }
+    /// Index of the surface triangle holding the point.
+    #[getter]
+    fn face(&self) -> usize {
+        self.inner.face
+    }
+    /// Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² over all n joints.
+    #[getter]
+    fn residual(&self) -> f64 {
+        self.inner.residual
+    }
+    /// 6×6 covariance of (F, p) [N, m], or None.
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> Option<Out2<'py>> {
+        self.inner.covariance.as_ref().map(|c| matrix(py, c))
+    }
+    /// "conventional" (action line ∩ mesh) or "enhanced" (refined on the face).
+    #[getter]
+    fn origin(&self) -> &'static str {
+        self.inner.origin.as_str()
+    }
+
+    fn __repr__(&self) -> String {
+        let c = &self.inner;
+        format!(
+            "Candidate(link={}, point=[{:.6}, {:.6}, {:.6}], force=[{:.4}, {:.4}, {:.4}], face={}, residual={:.3e})",
+            c.link,
+            c.point.x,
+            c.point.y,
+            c.point.z,
+            c.force.x,
+            c.force.y,
+            c.force.z,
+            c.face,
+            c.residual
+        )
+    }
+}
+
+/// The result of one `Estimator.estimate` call (an immutable copy).
+#[pyclass(frozen, module = "contactid._core", name = "Estimate")]
+pub struct PyEstimate {
+    inner: contact_core::Estimate,
+}
+
+#[pymethods]
+impl PyEstimate {
+    /// "no_contact", "unique", "multiple", "no_intersection" or "singular".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.inner.kind().as_str()
+    }
+    /// Point of the selected candidate, shape (3,), or None.
+    #[getter]
+    fn point<'py>(&self, py: Python<'py>) -> Option<Out1<'py>> {
+        self.inner.selected().map(|c| point3(py, &c.point))
+    }
+    /// Force of the selected candidate, shape (3,), or None.
+    #[getter]
+    fn force<'py>(&self, py: Python<'py>) -> Option<Out1<'py>> {
+        self.inner.selected().map(|c| vector3(py, &c.force))
+    }
+    /// Link of the selected candidate, or None.
+    #[getter]
+    fn link(&self) -> Option<usize> {
+        self.inner.selected().map(|c| c.link)
+    }
+    /// The selected candidate, or None.
+    #[getter]
+    fn selected(&self) -> Option<PyCandidate> {
+        self.inner.selected().map(|&inner| PyCandidate { inner })
+    }
+    #[getter]
+    fn candidates(&self) -> Vec<PyCandidate> {
+        self.inner
+            .candidates()
+            .iter()
+            .map(|&inner| PyCandidate { inner })
+            .collect()
+    }
+    /// (k_min, k_max) of (4.26), or None when no contact was detected.
+    #[getter]
+    fn k_range(&self) -> Option<(usize, usize)> {
+        self.inner.k_range()
+    }
+    /// Smallest rank deficiency d of D_k over the links tried, or None when no contact was detected.
+    #[getter]
+    fn rank_deficiency(&self) -> Option<usize> {
+        self.inner.rank_deficiency()
+    }
+    /// Candidates that did not fit in the fixed capacity (MAX_CANDIDATES).
+    #[getter]
+    fn dropped(&self) -> usize {
+        self.inner.dropped()
+    }
+    /// The candidate nearest to world point p, or None if there is none.
+    fn nearest_to(&self, p: Vector<'_>) -> PyResult<Option<PyCandidate>> {
+        let p = Point3::from(finite3("p", &p)?);
+        Ok(self
+            .inner
+            .nearest_to(&p)
+            .map(|&inner| PyCandidate { inner }))
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.candidates().len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Estimate(kind={:?}, link={:?}, candidates={}, k_range={:?}, rank_deficiency={:?})",
+            self.kind(),
+            self.link(),
+            self.inner.candidates().len(),
+            self.inner.k_range(),
+            self.inner.rank_deficiency()
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRobot>()?;
+    m.add_class::<PyEstimator>()?;
+    m.add_class::<PyEstimate>()?;
+    m.add_class::<PyCandidate>()?;
+    m.add(
+        "IIWA_TORQUE_SIGMA",
+        contact_core::IIWA_TORQUE_SIGMA.to_vec(),
+    )?;
+    m.add("MAX_CANDIDATES", contact_core::MAX_CANDIDATES)?;
+    m.add("MAX_JOINTS", contact_core::model::MAX_JOINTS)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,34 @@
+"""contactid: where a robot is touched and how hard, from its joint torques alone (Popov 2023, ch. 4).
+
+The estimator runs in Rust (crate ``contact-core``); this package is its thin Python front::
+
+    import contactid
+
+    robot = contactid.Robot.iiwa14_2k()
+    est = contactid.Estimator(robot, friction=0.6)
+    result = est.estimate(q, tau_ext)
+    if result.point is not None:
+        print(result.kind, result.link, result.point, result.force)
+"""
+
+from contactid._core import (
+    IIWA_TORQUE_SIGMA,
+    MAX_CANDIDATES,
+    MAX_JOINTS,
+    Candidate,
+    Estimate,
+    Estimator,
+    Robot,
+    __version__,
+)
+
+__all__ = [
+    "IIWA_TORQUE_SIGMA",
+    "MAX_CANDIDATES",
+    "MAX_JOINTS",
+    "Candidate",
+    "Estimate",
+    "Estimator",
+    "Robot",
+    "__version__",
+]

@@ -1,0 +1,217 @@
+"""Type stubs of ``contactid._core``, the Rust extension (crate ``contact-py``) over ``contact-core``.
+
+Conventions: lengths in metres, angles in radians, forces in newtons, torques in N·m; every vector and
+pose is in the world frame, which is the frame of the URDF's base (root) link. Links are numbered 1..n as
+in the thesis: link k is the body moved by joint k. Arguments typed ``ArrayLike`` accept NumPy arrays of
+any numeric dtype and plain sequences; results are fresh float64 NumPy arrays.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from os import PathLike
+from typing import Literal, Optional, Sequence, Tuple, Union, final
+
+import numpy as np
+import numpy.typing as npt
+
+_Vector = Union[npt.NDArray[np.floating], Sequence[float]]
+_Path = Union[str, "PathLike[str]"]
+_F64 = npt.NDArray[np.float64]
+
+__all__ = [
+    "IIWA_TORQUE_SIGMA",
+    "MAX_CANDIDATES",
+    "MAX_JOINTS",
+    "Candidate",
+    "Estimate",
+    "Estimator",
+    "Robot",
+    "__version__",
+]
+
+__version__: str
+IIWA_TORQUE_SIGMA: list[float]
+"""Table 4.8: per-joint torque noise σ of the KUKA iiwa [N·m], the default ``torque_sigma`` for 7 joints."""
+MAX_CANDIDATES: int
+"""Most candidates one estimate holds; further ones are counted in ``Estimate.dropped``."""
+MAX_JOINTS: int
+"""Most moving joints a robot may have."""
+
+@final
+class Robot:
+    """An immutable robot model: an n-dof revolute serial chain with a triangle-mesh surface per link.
+
+    Share one ``Robot`` between estimators: it is never copied.
+    """
+
+    @staticmethod
+    def from_urdf(
+        path: _Path,
+        package_paths: Optional[Mapping[str, _Path]] = None,
+        base_link: Optional[str] = None,
+        tip_link: Optional[str] = None,
+        mesh_source: Literal["visual", "collision"] = "visual",
+    ) -> Robot:
+        """Load a URDF. Fixed joints fold into the body they hang from; only revolute joints move.
+
+        Relative mesh paths resolve against the URDF's folder, ``package://NAME/...`` through
+        ``package_paths`` (NAME → folder holding the package). ``base_link`` defaults to the URDF's root,
+        ``tip_link`` to the unique leaf below the base. ``mesh_source`` picks the ``<visual>`` or the
+        ``<collision>`` meshes as the touchable surface.
+
+        Raises FileNotFoundError if the URDF or a mesh file is missing, ValueError if the URDF is malformed,
+        names an unknown package, link or too many joints, or a mesh cannot become a surface.
+        """
+    @staticmethod
+    def iiwa14() -> Robot:
+        """The bundled KUKA LBR iiwa 14 R820 with its full-resolution visual meshes (from the checkout's assets/)."""
+    @staticmethod
+    def iiwa14_2k() -> Robot:
+        """The bundled iiwa 14 with ~2000-triangle meshes per link (faster to load and to query)."""
+    @property
+    def name(self) -> str:
+        """The URDF's robot name."""
+    @property
+    def base_link(self) -> str: ...
+    @property
+    def tip_link(self) -> str: ...
+    @property
+    def n_joints(self) -> int:
+        """Number of moving joints n."""
+    @property
+    def link_names(self) -> list[str]:
+        """URDF names of the moving links 1..n (index 0 is link 1)."""
+    @property
+    def joint_names(self) -> list[str]:
+        """URDF names of the moving joints 1..n."""
+    @property
+    def joint_limits(self) -> _F64:
+        """(n, 2) array of [lower, upper] position limits [rad]; ±inf for continuous joints."""
+    def joint_frames(self, q: _Vector) -> Tuple[_F64, _F64]:
+        """World joint origins p_i and unit axes e_i at q: ``(origins (n, 3), axes (n, 3))``.
+
+        Raises ValueError if q does not have n finite entries (joint limits are not checked here).
+        """
+    def link_pose(self, q: _Vector, k: int) -> _F64:
+        """(4, 4) homogeneous world pose of link k (1-based) at q: the frame of joint k after its rotation."""
+    def point_jacobian(self, q: _Vector, k: int, p: _Vector) -> _F64:
+        """(3, n) point Jacobian J_k(q, p) (1.13) of world point p on link k.
+
+        Column i is e_i × (p − p_i) for i ≤ k and zero for i > k, so that τ = J_kᵀ F (1.11).
+        """
+    def surface_face_count(self, k: int) -> int:
+        """Number of touchable triangles of link k's surface (0 if the link has no mesh)."""
+    def excluded_face_count(self, k: int) -> int:
+        """Number of link k's triangles excluded as internal (unreachable from outside)."""
+    def sample_surface_point(self, q: _Vector, k: int, u1: float, u2: float, u3: float) -> Tuple[_F64, _F64]:
+        """A point of link k's touchable surface at q, sampled by area from three uniforms in [0, 1).
+
+        Returns ``(point (3,), inward unit normal (3,))`` in the world frame. The same (k, u) gives the same
+        point on the body at every q. Raises ValueError if a u is outside [0, 1) or link k has no surface.
+        """
+
+@final
+class Estimator:
+    """Contact estimator (thesis §4.2/§4.4) over one robot: from (q, τ_ext) to the force F and its point p.
+
+    Allocates its workspace once. Safe to share between threads (calls are serialised by a lock); the GIL
+    is released while it runs.
+    """
+
+    def __new__(
+        cls,
+        robot: Robot,
+        *,
+        friction: float = 0.6,
+        torque_sigma: Optional[_Vector] = None,
+        method: Literal["conventional", "enhanced"] = "enhanced",
+    ) -> Estimator:
+        """
+        friction: Coulomb coefficient μ of the friction cone (1.17); ``math.inf`` accepts any pushing force.
+        torque_sigma: per-joint torque noise σ_i [N·m], n entries; weights the fit and sets the detection
+            thresholds 4σ_i. Defaults to the iiwa's Table 4.8 when the robot has 7 joints; required otherwise.
+        method: "conventional" = action line ∩ mesh (Algorithm 9); "enhanced" = that, refined by the
+            face-constrained Gauss–Newton (Algorithm 13).
+
+        Raises ValueError for an unknown method, a negative or NaN friction, or a bad torque_sigma.
+        """
+    @property
+    def robot(self) -> Robot: ...
+    @property
+    def friction(self) -> float: ...
+    @property
+    def torque_sigma(self) -> _F64: ...
+    @property
+    def method(self) -> Literal["conventional", "enhanced"]: ...
+    def estimate(self, q: _Vector, tau_ext: _Vector) -> Estimate:
+        """Estimate the contact explaining the external joint torques ``tau_ext`` [N·m] at ``q`` [rad].
+
+        Raises ValueError if q or tau_ext does not have n entries, holds NaN or inf, or q is outside the
+        joint limits. A failed call leaves the estimator as it was.
+        """
+
+@final
+class Estimate:
+    """The result of one ``Estimator.estimate`` call: an immutable snapshot."""
+
+    @property
+    def kind(self) -> Literal["no_contact", "unique", "multiple", "no_intersection", "singular"]:
+        """The kind of answer the torques allow (thesis §4.3.1)."""
+    @property
+    def point(self) -> Optional[_F64]:
+        """Point p of the selected candidate, (3,), or None."""
+    @property
+    def force(self) -> Optional[_F64]:
+        """Force F of the selected candidate, (3,), or None."""
+    @property
+    def link(self) -> Optional[int]:
+        """Link k of the selected candidate, or None."""
+    @property
+    def selected(self) -> Optional[Candidate]:
+        """The selected candidate: χ²-consistent first, then the farthest link, then the smallest residual."""
+    @property
+    def candidates(self) -> list[Candidate]:
+        """Every feasible hypothesis found (at most MAX_CANDIDATES)."""
+    @property
+    def k_range(self) -> Optional[Tuple[int, int]]:
+        """(k_min, k_max) of (4.26): the links that may carry the contact; None when no contact was detected."""
+    @property
+    def rank_deficiency(self) -> Optional[int]:
+        """Smallest rank deficiency d of D_k over the links tried; None when no contact was detected."""
+    @property
+    def dropped(self) -> int:
+        """Candidates that did not fit in MAX_CANDIDATES."""
+    def nearest_to(self, p: _Vector) -> Optional[Candidate]:
+        """The candidate nearest to world point p, or None if there is none."""
+    def __len__(self) -> int:
+        """Number of candidates."""
+
+@final
+class Candidate:
+    """One feasible contact hypothesis, world frame."""
+
+    @property
+    def link(self) -> int:
+        """Link index k, 1..n."""
+    @property
+    def point(self) -> _F64:
+        """Application point p [m], (3,)."""
+    @property
+    def points(self) -> _F64:
+        """Application points [m], (1, 3): one row per contact point of the hypothesis."""
+    @property
+    def force(self) -> _F64:
+        """Force F [N], (3,), pushing into the link."""
+    @property
+    def face(self) -> int:
+        """Index of the surface triangle holding the point."""
+    @property
+    def residual(self) -> float:
+        """Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² over all n joints."""
+    @property
+    def covariance(self) -> Optional[_F64]:
+        """(6, 6) covariance of (F, p) [N, m] where the linearisation defines one, else None."""
+    @property
+    def origin(self) -> Literal["conventional", "enhanced"]:
+        """Which computation produced the candidate."""

@@ -1,0 +1,281 @@
+"""The Python surface of contactid: shapes, types, error mapping and thread safety."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+import contactid
+from support import ASSETS, URDFS, load_robot, random_configuration
+
+Q0 = np.array([0.1, 0.5, 0.0, -1.2, 0.3, 0.8, 0.0])
+
+
+def contact_torques(robot: contactid.Robot, q, k: int, u=(0.4, 0.5, 0.5), force=60.0):
+    point, inward = robot.sample_surface_point(q, k, *u)
+    return point, force * inward, robot.point_jacobian(q, k, point).T @ (force * inward)
+
+
+# --- Robot ---------------------------------------------------------------------------------------------------
+
+
+def test_robot_properties(iiwa):
+    assert iiwa.n_joints == 7
+    assert iiwa.link_names == [f"iiwa_link_{i}" for i in range(1, 8)]
+    assert iiwa.joint_names == [f"iiwa_joint_{i}" for i in range(1, 8)]
+    assert iiwa.base_link == "iiwa_link_0" and iiwa.name == "iiwa14"
+    limits = iiwa.joint_limits
+    assert limits.shape == (7, 2) and limits.dtype == np.float64
+    assert np.all(limits[:, 0] < limits[:, 1])
+    assert "iiwa14" in repr(iiwa)
+
+
+def test_bundled_models():
+    full, coarse = contactid.Robot.iiwa14(), contactid.Robot.iiwa14_2k()
+    assert full.joint_names == coarse.joint_names
+    np.testing.assert_array_equal(full.joint_frames(Q0)[0], coarse.joint_frames(Q0)[0])
+    for k in range(1, 8):
+        assert 0 < coarse.surface_face_count(k) <= full.surface_face_count(k) + full.excluded_face_count(k)
+        assert coarse.excluded_face_count(k) >= 0
+
+
+@pytest.mark.parametrize("name", sorted(URDFS))
+def test_every_link_has_a_surface(name):
+    robot = load_robot(name)
+    assert all(robot.surface_face_count(k) > 0 for k in range(1, robot.n_joints + 1))
+
+
+def test_inputs_accept_lists_tuples_and_other_dtypes(iiwa):
+    as_array = iiwa.link_pose(Q0, 4)
+    np.testing.assert_array_equal(iiwa.link_pose(list(Q0), 4), as_array)
+    np.testing.assert_array_equal(iiwa.link_pose(tuple(Q0), 4), as_array)
+    np.testing.assert_array_equal(iiwa.link_pose(np.zeros(7, dtype=np.int32), 4), iiwa.link_pose(np.zeros(7), 4))
+    strided = np.repeat(Q0, 2)[::2]
+    np.testing.assert_array_equal(iiwa.link_pose(strided, 4), as_array)
+
+
+def test_from_urdf_with_package_paths(tmp_path):
+    text = (ASSETS / "iiwa" / "iiwa14_2k.urdf").read_text()
+    text = text.replace('filename="meshes', 'filename="package://iiwa_description/meshes')
+    urdf = tmp_path / "iiwa_pkg.urdf"
+    urdf.write_text(text)
+    robot = contactid.Robot.from_urdf(str(urdf), package_paths={"iiwa_description": str(ASSETS / "iiwa")})
+    assert robot.surface_face_count(7) == contactid.Robot.iiwa14_2k().surface_face_count(7)
+    with pytest.raises(ValueError, match="iiwa_description"):
+        contactid.Robot.from_urdf(urdf)
+
+
+def test_from_urdf_sub_chain():
+    robot = contactid.Robot.from_urdf(URDFS["iiwa14"], base_link="iiwa_link_2", tip_link="iiwa_link_5")
+    assert robot.joint_names == ["iiwa_joint_3", "iiwa_joint_4", "iiwa_joint_5"]
+    assert robot.base_link == "iiwa_link_2" and robot.tip_link == "iiwa_link_5"
+    with pytest.raises(ValueError, match="torque_sigma"):
+        contactid.Estimator(robot)
+    contactid.Estimator(robot, torque_sigma=[0.5, 0.5, 0.1])
+
+
+# --- Estimator -----------------------------------------------------------------------------------------------
+
+
+def test_estimator_defaults(iiwa):
+    est = contactid.Estimator(iiwa)
+    assert est.robot is iiwa
+    assert est.friction == 0.6 and est.method == "enhanced"
+    np.testing.assert_array_equal(est.torque_sigma, contactid.IIWA_TORQUE_SIGMA)
+    est = contactid.Estimator(iiwa, friction=math.inf, torque_sigma=np.full(7, 0.2), method="conventional")
+    assert est.friction == math.inf and est.method == "conventional"
+    np.testing.assert_array_equal(est.torque_sigma, np.full(7, 0.2))
+    with pytest.raises(TypeError):
+        contactid.Estimator(iiwa, 0.6)  # keyword-only settings
+
+
+@pytest.mark.parametrize("method", ["enhanced", "conventional"])
+def test_estimate_result_types(iiwa, method):
+    point, force, tau = contact_torques(iiwa, Q0, 5)
+    result = contactid.Estimator(iiwa, method=method).estimate(Q0, tau)
+    assert isinstance(result, contactid.Estimate)
+    assert result.kind in ("unique", "multiple")
+    k_min, k_max = result.k_range
+    assert 1 <= k_min <= 5 <= k_max <= 7
+    assert isinstance(result.rank_deficiency, int)
+    assert result.point.shape == (3,) and result.force.shape == (3,) and result.link == 5
+    assert len(result) == len(result.candidates) >= 1 and result.dropped == 0
+    for c in result.candidates:
+        assert isinstance(c, contactid.Candidate)
+        assert c.points.shape == (1, 3)
+        np.testing.assert_array_equal(c.points[0], c.point)
+        assert c.force.shape == (3,) and isinstance(c.face, int) and c.residual >= 0.0
+        assert c.covariance is None or c.covariance.shape == (6, 6)
+        assert c.origin == method
+    best = result.nearest_to(point)
+    np.testing.assert_allclose(best.point, point, atol=1e-6)
+    np.testing.assert_allclose(best.force, force, atol=1e-6)
+    assert result.selected.link == result.link
+    assert "Estimate(" in repr(result) and "Candidate(" in repr(best)
+
+
+def test_estimate_is_a_snapshot(iiwa):
+    """Results are copies: a later call does not change an earlier result."""
+    est = contactid.Estimator(iiwa)
+    _, _, tau = contact_torques(iiwa, Q0, 6)
+    first = est.estimate(Q0, tau)
+    kind, point = first.kind, first.point
+    second = est.estimate(Q0, np.zeros(7))
+    assert second.kind == "no_contact"
+    assert first.kind == kind
+    np.testing.assert_array_equal(first.point, point)
+
+
+def test_estimator_is_thread_safe(iiwa):
+    est = contactid.Estimator(iiwa)
+    rng = np.random.default_rng(11)
+    cases = []
+    for _ in range(40):
+        q = random_configuration(iiwa, rng, margin=0.05)
+        k = int(rng.integers(3, 8))
+        cases.append((q, contact_torques(iiwa, q, k, tuple(rng.uniform(0, 1, 3)))[2]))
+    expected = [est.estimate(q, tau) for q, tau in cases]
+    errors: list[BaseException] = []
+
+    def worker():
+        try:
+            for _ in range(5):
+                for (q, tau), want in zip(cases, expected):
+                    got = est.estimate(q, tau)
+                    assert got.kind == want.kind and len(got) == len(want)
+                    if want.point is not None:
+                        np.testing.assert_array_equal(got.point, want.point)
+        except BaseException as e:  # noqa: BLE001 — re-raised in the main thread
+            errors.append(e)
+
+    threads = [threading.Thread(target=worker) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors[0]
+
+
+# --- Bad input -----------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def est(iiwa):
+    return contactid.Estimator(iiwa)
+
+
+@pytest.mark.parametrize(
+    "q, tau, message",
+    [
+        (np.zeros(6), np.zeros(7), "q has 6 entries"),
+        (np.zeros(8), np.zeros(7), "q has 8 entries"),
+        (np.zeros(7), np.zeros(6), "tau_ext has 6 entries"),
+        (np.zeros(7), [], "tau_ext has 0 entries"),
+        ([0, 0, math.nan, 0, 0, 0, 0], np.zeros(7), r"q\[2\] = NaN is not finite"),
+        ([0, 0, 0, 0, 0, 0, math.inf], np.zeros(7), r"q\[6\] = inf is not finite"),
+        (np.zeros(7), [0, 0, 0, 0, 0, -math.inf, 0], r"tau_ext\[5\] = -inf is not finite"),
+        (np.zeros(7), [math.nan] * 7, r"tau_ext\[0\] = NaN is not finite"),
+        ([0, 2.2, 0, 0, 0, 0, 0], np.zeros(7), r"q\[1\] = 2.2 is outside the joint limits"),
+        ([0, 0, 0, 0, 0, 0, -3.1], np.zeros(7), r"q\[6\] = -3.1 is outside the joint limits"),
+    ],
+)
+def test_bad_estimate_input_raises_value_error(est, q, tau, message):
+    with pytest.raises(ValueError, match=message):
+        est.estimate(q, tau)
+
+
+def test_estimator_still_works_after_bad_input(est, iiwa):
+    _, _, tau = contact_torques(iiwa, Q0, 6)
+    good = est.estimate(Q0, tau)
+    with pytest.raises(ValueError):
+        est.estimate(Q0, tau[:3])
+    again = est.estimate(Q0, tau)
+    assert again.kind == good.kind
+    np.testing.assert_array_equal(again.point, good.point)
+
+
+def test_non_numeric_input_raises(est):
+    with pytest.raises((TypeError, ValueError)):
+        est.estimate(["a"] * 7, np.zeros(7))
+    with pytest.raises((TypeError, ValueError)):
+        est.estimate(np.zeros((7, 1)), np.zeros(7))
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"method": "magic"}, "method"),
+        ({"method": "Enhanced"}, "method"),
+        ({"friction": -0.1}, "friction"),
+        ({"friction": math.nan}, "friction"),
+        ({"torque_sigma": np.ones(6)}, "torque_sigma has 6 entries"),
+        ({"torque_sigma": [0.1, 0.1, 0.1, 0.0, 0.1, 0.1, 0.1]}, r"torque_sigma\[3\]"),
+        ({"torque_sigma": [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, math.nan]}, r"torque_sigma\[6\]"),
+    ],
+)
+def test_bad_estimator_settings_raise_value_error(iiwa, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        contactid.Estimator(iiwa, **kwargs)
+
+
+def test_torque_sigma_required_without_iiwa_default():
+    ur10e = load_robot("ur10e")
+    assert ur10e.n_joints == 6
+    with pytest.raises(ValueError, match="torque_sigma is required"):
+        contactid.Estimator(ur10e)
+    est = contactid.Estimator(ur10e, torque_sigma=[0.5] * 6)
+    assert est.estimate(np.zeros(6), np.zeros(6)).kind == "no_contact"
+
+
+def test_missing_urdf_raises_file_not_found(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no_such.urdf"):
+        contactid.Robot.from_urdf(tmp_path / "no_such.urdf")
+
+
+def test_missing_mesh_raises_file_not_found(tmp_path):
+    text = (ASSETS / "iiwa" / "iiwa14_2k.urdf").read_text()
+    urdf = tmp_path / "iiwa.urdf"  # relative mesh paths now point into tmp_path, where there are none
+    urdf.write_text(text)
+    with pytest.raises(FileNotFoundError):
+        contactid.Robot.from_urdf(urdf)
+
+
+def test_malformed_urdf_raises_value_error(tmp_path):
+    urdf = tmp_path / "bad.urdf"
+    urdf.write_text("<robot name='x'><link name='a'/><joint")
+    with pytest.raises(ValueError, match="URDF"):
+        contactid.Robot.from_urdf(urdf)
+
+
+def test_bad_mesh_source_and_link_names(tmp_path):
+    with pytest.raises(ValueError, match="mesh_source"):
+        contactid.Robot.from_urdf(URDFS["iiwa14"], mesh_source="both")
+    with pytest.raises(ValueError):
+        contactid.Robot.from_urdf(URDFS["iiwa14"], tip_link="no_such_link")
+
+
+def test_bad_kinematics_input_raises_value_error(iiwa):
+    with pytest.raises(ValueError, match="q has 3 entries"):
+        iiwa.joint_frames([0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="not finite"):
+        iiwa.link_pose([0, 0, 0, math.nan, 0, 0, 0], 2)
+    for k in (0, 8):
+        with pytest.raises(ValueError, match="link index"):
+            iiwa.link_pose(Q0, k)
+        with pytest.raises(ValueError, match="link index"):
+            iiwa.surface_face_count(k)
+        with pytest.raises(ValueError, match="link index"):
+            iiwa.sample_surface_point(Q0, k, 0.1, 0.1, 0.1)
+    with pytest.raises(ValueError, match="p has 2 entries"):
+        iiwa.point_jacobian(Q0, 3, [0.0, 0.0])
+    with pytest.raises(ValueError, match="p must be finite"):
+        iiwa.point_jacobian(Q0, 3, [0.0, math.inf, 0.0])
+    with pytest.raises(ValueError, match=r"\[0, 1\)"):
+        iiwa.sample_surface_point(Q0, 3, 0.1, 1.0, 0.1)
+    with pytest.raises(ValueError, match=r"\[0, 1\)"):
+        iiwa.sample_surface_point(Q0, 3, math.nan, 0.1, 0.1)
+    with pytest.raises((TypeError, OverflowError)):
+        iiwa.link_pose(Q0, -1)
