@@ -1,5 +1,7 @@
 //! Latency distribution of `estimate`: p50 / p99 / max and heap allocations per call over 10⁵ simulated
-//! noisy contacts on iiwa links 5–7, for the 2k and the full-resolution meshes.
+//! noisy contacts on iiwa links 5–7, for the 2k and the full-resolution meshes. "all" counts every call;
+//! "intersecting" only the calls whose action line met a feasible surface point (the non-singular path of
+//! §4.2, without the no-intersection fallback).
 //!
 //! Run: `cargo run --release -p contact-benches --example latency [-- CASES]`
 
@@ -8,7 +10,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use contact_benches::noisy_cases;
-use contact_core::{Config, Estimator, Method, RobotModel};
+use contact_core::{Config, Estimator, Kind, Method, RobotModel};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -35,8 +37,10 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(100_000);
-    println!("| mesh | method | cases | p50 [µs] | p99 [µs] | max [µs] | allocations/call |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| mesh | method | calls | count | p50 [µs] | p99 [µs] | max [µs] | allocations/call |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
     for (mesh, model) in [
         ("2k", RobotModel::iiwa14_2k().expect("bundled model")),
         ("full", RobotModel::iiwa14().expect("bundled model")),
@@ -51,24 +55,30 @@ fn main() {
                 },
             )
             .expect("valid config");
-            let mut micros = Vec::with_capacity(cases.len());
+            let mut all = Vec::with_capacity(cases.len());
+            let mut intersecting = Vec::with_capacity(cases.len());
             let before = ALLOCATIONS.load(Ordering::SeqCst);
             for case in &cases {
                 let start = Instant::now();
                 let result = estimator.estimate(&case.q, &case.tau);
-                std::hint::black_box(&result);
-                micros.push(start.elapsed().as_secs_f64() * 1e6);
+                let micros = start.elapsed().as_secs_f64() * 1e6;
+                all.push(micros);
+                if matches!(result.map(|e| e.kind()), Ok(Kind::Unique | Kind::Multiple)) {
+                    intersecting.push(micros);
+                }
             }
             let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
-            micros.sort_by(f64::total_cmp);
-            println!(
-                "| {mesh} | {method:?} | {} | {:.2} | {:.2} | {:.2} | {:.4} |",
-                cases.len(),
-                percentile(&micros, 0.5),
-                percentile(&micros, 0.99),
-                micros[micros.len() - 1],
-                allocations as f64 / cases.len() as f64
-            );
+            for (calls, micros) in [("all", &mut all), ("intersecting", &mut intersecting)] {
+                micros.sort_by(f64::total_cmp);
+                println!(
+                    "| {mesh} | {method:?} | {calls} | {} | {:.2} | {:.2} | {:.2} | {:.4} |",
+                    micros.len(),
+                    percentile(micros, 0.5),
+                    percentile(micros, 0.99),
+                    micros[micros.len() - 1],
+                    allocations as f64 / cases.len() as f64
+                );
+            }
         }
     }
 }

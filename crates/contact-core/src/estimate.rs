@@ -17,7 +17,8 @@ pub enum Kind {
     /// Several isolated feasible (F, p): the action line pierces the surface more than once inside the cone,
     /// or several links of the k-range are feasible.
     Multiple,
-    /// The action line is known (rank deficiency d = 1) but no feasible surface point lies on it.
+    /// The action line is known (rank deficiency d = 1) but no feasible surface point lies on it; the
+    /// candidates, if any, are the feasible points nearest to it and flagged approximate (Fig. 4.12c).
     NoIntersection,
     /// The torques leave a solution set of dimension d ≥ 2 for every link of the k-range.
     Singular,
@@ -70,10 +71,12 @@ pub struct Candidate {
     /// conventional method, (4.42) for the enhanced one.
     pub covariance: Option<Matrix6<f64>>,
     pub origin: Origin,
+    /// The action line met no feasible surface point; this is the feasible point nearest to it (Fig. 4.12c).
+    pub approximate: bool,
 }
 
 /// Result of [`crate::Estimator::estimate`].
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct Estimate {
     pub(crate) kind: Kind,
     pub(crate) k_range: Option<(usize, usize)>,
@@ -92,6 +95,7 @@ const EMPTY: Candidate = Candidate {
     residual: 0.0,
     covariance: None,
     origin: Origin::Conventional,
+    approximate: false,
 };
 
 impl Default for Estimate {
@@ -105,6 +109,19 @@ impl Default for Estimate {
             dropped: 0,
             selected: None,
         }
+    }
+}
+
+impl std::fmt::Debug for Estimate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Estimate")
+            .field("kind", &self.kind)
+            .field("k_range", &self.k_range)
+            .field("rank_deficiency", &self.rank_deficiency)
+            .field("selected", &self.selected)
+            .field("candidates", &self.candidates())
+            .field("dropped", &self.dropped)
+            .finish()
     }
 }
 

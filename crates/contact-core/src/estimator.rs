@@ -8,8 +8,8 @@
 
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 
-use crate::estimate::{Candidate, Estimate, Kind, Origin};
-use crate::friction::in_friction_cone;
+use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
+use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::refine::{FaceContact, RefineSettings, refine};
@@ -118,6 +118,18 @@ pub enum EstimateError {
     },
 }
 
+/// An action line solved for link k, with what produced it.
+#[derive(Clone, Copy, Debug, Default)]
+struct SolvedLine {
+    k: usize,
+    /// Reference point of the wrench.
+    p0: Point3<f64>,
+    wrench: Vector6<f64>,
+    /// cov(Ŵ) (4.32), when the wrench is the unique least-squares solution.
+    covariance: Option<Matrix6<f64>>,
+    line: ActionLine,
+}
+
 /// Real-time contact estimator over one robot model.
 pub struct Estimator<'m> {
     model: &'m RobotModel,
@@ -128,6 +140,8 @@ pub struct Estimator<'m> {
     variances: [f64; MAX_JOINTS],
     thresholds: [f64; MAX_JOINTS],
     kin: Kinematics,
+    /// Action lines of the current call (at most two per link: the k = 5 quadric has two roots).
+    lines: [SolvedLine; 2 * MAX_JOINTS],
     estimate: Estimate,
 }
 
@@ -168,6 +182,7 @@ impl<'m> Estimator<'m> {
             variances,
             thresholds,
             kin: Kinematics::new(model),
+            lines: [SolvedLine::default(); 2 * MAX_JOINTS],
             estimate: Estimate::default(),
         })
     }
@@ -206,15 +221,16 @@ impl<'m> Estimator<'m> {
             return Ok(&self.estimate);
         };
         self.estimate.k_range = Some((k_min, k_max));
-        let mut any_line = false;
+        let mut n_lines = 0;
         let mut best_d = usize::MAX;
         for k in (k_min..=k_max).rev() {
             let p0 = self.kin.joint_origin(k);
             let system = ExtendedSystem::build(&self.kin, tau_ext, row_weights, variances, k, p0);
             let mut wrenches = [Vector6::zeros(); 2];
-            let (count, cov_w) = match system.solve_unique() {
+            let (count, covariance) = match system.solve_unique() {
                 Some((w, cov)) => {
                     wrenches[0] = w;
+                    best_d = 1;
                     (1, Some(cov))
                 }
                 None => {
@@ -223,21 +239,34 @@ impl<'m> Estimator<'m> {
                     (family.pure_forces(&mut wrenches), None)
                 }
             };
-            if cov_w.is_some() {
-                best_d = 1;
-            }
-            let Some(surface) = self.model.surface(k) else {
+            if self.model.surface(k).is_none() {
                 continue;
-            };
-            for w in &wrenches[..count] {
-                if let Some(line) = ActionLine::from_wrench(&p0, w) {
-                    any_line = true;
-                    self.intersect(k, surface, &line, &p0, w, cov_w.as_ref(), tau_ext);
+            }
+            for wrench in wrenches[..count].iter().copied() {
+                if let Some(line) = ActionLine::from_wrench(&p0, &wrench) {
+                    let solved = SolvedLine {
+                        k,
+                        p0,
+                        wrench,
+                        covariance,
+                        line,
+                    };
+                    self.exact_hits(&solved, tau_ext);
+                    self.lines[n_lines] = solved;
+                    n_lines += 1;
                 }
             }
         }
+        // Only when no line meets a feasible point anywhere in the k-range does the fallback run: it is the
+        // costly query, and an exact intersection on one link beats an approximate point on another.
+        if self.estimate.len == 0 {
+            for i in 0..n_lines {
+                let solved = self.lines[i];
+                self.fallback(&solved, tau_ext);
+            }
+        }
         self.estimate.rank_deficiency = Some(best_d);
-        self.finish(any_line);
+        self.finish(n_lines > 0);
         Ok(&self.estimate)
     }
 
@@ -257,69 +286,112 @@ impl<'m> Estimator<'m> {
         Ok(())
     }
 
-    /// Algorithm 9 on one action line, then Algorithm 13 on each feasible hit if enabled.
-    #[allow(clippy::too_many_arguments)]
-    fn intersect(
-        &mut self,
-        k: usize,
-        surface: &LinkSurface,
-        line: &ActionLine,
-        p0: &Point3<f64>,
-        wrench: &Vector6<f64>,
-        cov_w: Option<&Matrix6<f64>>,
-        tau: &[f64],
-    ) {
-        let pose = *self.kin.link_pose(k);
-        let origin = pose.inverse_transform_point(&line.point);
-        let dir = pose.inverse_transform_vector(&line.force);
+    /// Algorithm 9 on one action line: every intersection with Ω_k whose face admits the force in its cone.
+    fn exact_hits(&mut self, solved: &SolvedLine, tau: &[f64]) {
+        let Some(surface) = self.model.surface(solved.k) else {
+            return;
+        };
+        let pose = *self.kin.link_pose(solved.k);
+        let origin = pose.inverse_transform_point(&solved.line.point);
+        let dir = pose.inverse_transform_vector(&solved.line.force);
         let mu = self.config.friction;
-        let force_local = dir;
-        let mut hits = [(0usize, Point3::origin()); crate::estimate::MAX_CANDIDATES];
+        let mut hits = [(0usize, Point3::origin()); MAX_CANDIDATES];
         let mut n_hits = 0;
+        let mut dropped = 0;
         surface.line_hits(&origin, &dir, |hit| {
-            let inward = -surface.normal(hit.face);
-            if in_friction_cone(&inward, &force_local, mu) && n_hits < hits.len() {
-                hits[n_hits] = (hit.face, hit.point);
-                n_hits += 1;
+            if in_friction_cone(&-surface.normal(hit.face), &dir, mu) {
+                if n_hits < hits.len() {
+                    hits[n_hits] = (hit.face, hit.point);
+                    n_hits += 1;
+                } else {
+                    dropped += 1;
+                }
             }
         });
+        self.estimate.dropped += dropped;
         for &(face, local) in &hits[..n_hits] {
             let point = pose * local;
             let normal = pose.rotation * surface.normal(face);
-            let covariance = cov_w.map(|c| conventional_covariance(p0, wrench, c, &point, &normal));
-            let conventional = FaceContact {
+            // Only the conventional candidate keeps this covariance; the enhanced one gets (4.42).
+            let covariance = solved
+                .covariance
+                .filter(|_| self.config.method == Method::Conventional)
+                .map(|c| conventional_covariance(&solved.p0, &solved.wrench, &c, &point, &normal));
+            let start = FaceContact {
                 point,
-                force: line.force,
+                force: solved.line.force,
                 face,
             };
-            let candidate = match self.config.method {
-                Method::Conventional => Some((conventional, covariance, Origin::Conventional)),
-                Method::Enhanced => refine(
-                    &self.kin,
-                    surface,
-                    k,
-                    tau,
-                    &self.weights[..self.model.n_joints()],
-                    conventional,
-                    &RefineSettings {
-                        max_iterations: self.config.max_refine_iterations,
-                        tolerance: self.config.refine_tolerance,
-                    },
-                )
-                .map(|(c, cov)| (c, Some(cov), Origin::Enhanced)),
+            self.add_candidate(solved.k, surface, start, covariance, false, tau);
+        }
+    }
+
+    /// No feasible intersection anywhere (noise pushed the line off the surface, or out of every cone it
+    /// meets): the feasible point of Ω_k nearest to the line stands in (Fig. 4.12c). If the force direction
+    /// fits no face of the link at all, the nearest surface point (Fig. 4.12b) with the force turned into its
+    /// cone. Either is flagged approximate and carries no conventional covariance: (4.34) describes a point
+    /// on the line, which this point is not.
+    fn fallback(&mut self, solved: &SolvedLine, tau: &[f64]) {
+        let Some(surface) = self.model.surface(solved.k) else {
+            return;
+        };
+        let pose = *self.kin.link_pose(solved.k);
+        let origin = pose.inverse_transform_point(&solved.line.point);
+        let dir = pose.inverse_transform_vector(&solved.line.force);
+        let mu = self.config.friction;
+        let nearest = surface
+            .closest_feasible_to_line(&origin, &dir, &dir, mu)
+            .or_else(|| surface.closest_to_line(&origin, &dir, |_| true));
+        if let Some((face, local, _)) = nearest {
+            let inward = -(pose.rotation * surface.normal(face));
+            let start = FaceContact {
+                point: pose * local,
+                force: turn_into_friction_cone(&inward, &solved.line.force, mu),
+                face,
             };
-            if let Some((c, covariance, origin)) = candidate {
-                let residual = self.residual(k, &c.point, &c.force, tau);
-                self.estimate.push(Candidate {
-                    link: k,
-                    point: c.point,
-                    force: c.force,
-                    face: c.face,
-                    residual,
-                    covariance,
-                    origin,
-                });
-            }
+            self.add_candidate(solved.k, surface, start, None, true, tau);
+        }
+    }
+
+    /// Records a candidate on link k, refined by Algorithm 13 first when the method is enhanced.
+    fn add_candidate(
+        &mut self,
+        k: usize,
+        surface: &LinkSurface,
+        start: FaceContact,
+        conventional_covariance: Option<Matrix6<f64>>,
+        approximate: bool,
+        tau: &[f64],
+    ) {
+        let n = self.model.n_joints();
+        let refined = match self.config.method {
+            Method::Conventional => Some((start, conventional_covariance, Origin::Conventional)),
+            Method::Enhanced => refine(
+                &self.kin,
+                surface,
+                k,
+                tau,
+                &self.weights[..n],
+                start,
+                &RefineSettings {
+                    max_iterations: self.config.max_refine_iterations,
+                    tolerance: self.config.refine_tolerance,
+                },
+            )
+            .map(|(c, cov)| (c, Some(cov), Origin::Enhanced)),
+        };
+        if let Some((c, covariance, origin)) = refined {
+            let residual = self.residual(k, &c.point, &c.force, tau);
+            self.estimate.push(Candidate {
+                link: k,
+                point: c.point,
+                force: c.force,
+                face: c.face,
+                residual,
+                covariance,
+                origin,
+                approximate,
+            });
         }
     }
 
@@ -338,22 +410,26 @@ impl<'m> Estimator<'m> {
             .sum()
     }
 
-    /// Kind and selection. Without history (§4.5 comes later) the rule is: candidates whose residual passes the
-    /// χ² test (n − 5 degrees of freedom: F and a surface point fitted to n torques) before the others; among
-    /// them the largest link index k (the farthest link that explains the torques), then the smallest residual.
+    /// Kind and selection. Without history (§4.5 comes later) the rule is: exact intersections before
+    /// approximate (fallback) points; then candidates whose residual passes the χ² test (n − 5 degrees of
+    /// freedom: F and a surface point fitted to n torques) before the others; among them the largest link
+    /// index k (the farthest link that explains the torques), then the smallest residual.
     fn finish(&mut self, any_line: bool) {
         let bound = chi2_bound(self.model.n_joints().saturating_sub(5));
         let e = &mut self.estimate;
         e.kind = match e.len {
             0 if any_line => Kind::NoIntersection,
             0 => Kind::Singular,
+            _ if e.candidates().iter().all(|c| c.approximate) => Kind::NoIntersection,
             1 => Kind::Unique,
             _ => Kind::Multiple,
         };
         e.selected = (0..e.len).min_by(|&a, &b| {
             let (ca, cb) = (&e.candidates[a], &e.candidates[b]);
             let (fa, fb) = (ca.residual > bound, cb.residual > bound);
-            fa.cmp(&fb)
+            ca.approximate
+                .cmp(&cb.approximate)
+                .then(fa.cmp(&fb))
                 .then(cb.link.cmp(&ca.link))
                 .then(ca.residual.total_cmp(&cb.residual))
         });

@@ -196,7 +196,7 @@ impl WrenchFamily {
 }
 
 /// The force action line {x : (x − p⁰) × F = M} (4.11), stored by its point closest to p⁰ (4.9) and F.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ActionLine {
     pub point: Point3<f64>,
     pub force: Vector3<f64>,

@@ -24,8 +24,11 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3, Vector3};
+
+use super::normal_bins::NormalBins;
+use crate::friction::in_friction_cone;
 use parry3d_f64::math::Vector as GVec;
-use parry3d_f64::partitioning::{BvhNode, TraversalAction};
+use parry3d_f64::partitioning::{BvhLeafCost, BvhNode, TraversalAction};
 use parry3d_f64::query::{PointQuery, Ray, RayCast};
 use parry3d_f64::shape::{TriMesh, Triangle};
 
@@ -202,6 +205,7 @@ pub struct LinkSurface {
     degenerate: usize,
     bounds: (Point3<f64>, Point3<f64>),
     box_pad: f64,
+    normal_bins: NormalBins,
 }
 
 impl fmt::Debug for LinkSurface {
@@ -348,7 +352,9 @@ impl LinkSurface {
             .collect();
         let aabb = mesh.local_aabb();
         let box_pad = BOX_PAD_REL * (aabb.maxs - aabb.mins).length();
+        let normal_bins = NormalBins::build(&mesh, &normals);
         Self {
+            normal_bins,
             bounds: (to_point(aabb.mins), to_point(aabb.maxs)),
             mesh,
             normals,
@@ -477,6 +483,58 @@ impl LinkSurface {
         hits
     }
 
+    /// The surface point nearest to the infinite line {origin + t·dir} among the faces `admit` accepts:
+    /// `(face, point, distance)`, or `None` if no face is admitted or the line is degenerate. Distance 0
+    /// means the line pierces the face there. Best-first BVH search (a node is visited only while the
+    /// line–box lower bound beats the best face so far), no heap allocation. This is the no-intersection
+    /// fallback of Fig. 4.12c: the feasible point closest to a noisy action line that misses the surface.
+    pub fn closest_to_line(
+        &self,
+        origin: &Point3<f64>,
+        dir: &Vector3<f64>,
+        admit: impl Fn(usize) -> bool,
+    ) -> Option<(usize, Point3<f64>, f64)> {
+        let line = Line::new(origin, dir, self.box_pad)?;
+        let (face, nearest) = self.mesh.bvh().find_best(
+            f64::MAX,
+            |node: &BvhNode, _| line.box_distance_bound(node.mins(), node.maxs()),
+            |k, _| admit(k as usize).then(|| self.line_face_nearest(&line, k)),
+        )?;
+        Some((face as usize, to_point(nearest.point), nearest.distance))
+    }
+
+    /// [`LinkSurface::closest_to_line`] restricted to the faces whose friction cone of coefficient `mu`
+    /// admits `force` (4.13): the feasible point nearest to the line. Searches only the normal-direction
+    /// groups that can hold such faces (see `normal_bins`), so the cost scales with the feasible part of the
+    /// surface rather than the whole mesh. No heap allocation.
+    pub fn closest_feasible_to_line(
+        &self,
+        origin: &Point3<f64>,
+        dir: &Vector3<f64>,
+        force: &Vector3<f64>,
+        mu: f64,
+    ) -> Option<(usize, Point3<f64>, f64)> {
+        let line = Line::new(origin, dir, self.box_pad)?;
+        let f = force.try_normalize(0.0)?;
+        let admit = |face: usize| in_friction_cone(&-self.normal(face), force, mu);
+        let mut best: Option<(usize, Nearest)> = None;
+        for bin in self.normal_bins.near(-f, mu.atan()) {
+            let bound = best.as_ref().map_or(f64::MAX, |(_, b)| b.distance);
+            let found = bin.bvh.find_best(
+                bound,
+                |node: &BvhNode, _| line.box_distance_bound(node.mins(), node.maxs()),
+                |leaf, _| {
+                    let face = bin.faces[leaf as usize];
+                    admit(face as usize).then(|| self.line_face_nearest(&line, face))
+                },
+            );
+            if let Some((leaf, nearest)) = found {
+                best = Some((bin.faces[leaf as usize] as usize, nearest));
+            }
+        }
+        best.map(|(face, nearest)| (face, to_point(nearest.point), nearest.distance))
+    }
+
     /// Closest point on the touchable surface to `p`: `(face, point, distance)`, the projection
     /// `argmin_{r ∈ S} |r − p|` that maps an unconstrained estimate back onto the mesh
     /// constraint. Best-first BVH search, no heap allocation. For a non-finite `p` (or one so far
@@ -500,6 +558,26 @@ impl LinkSurface {
     fn triangle(&self, face: usize) -> Triangle {
         assert!(face < self.face_count(), "face {face} out of range");
         self.mesh.triangle(face as u32)
+    }
+
+    /// Point of `face` nearest to the line: the piercing point if there is one, else the nearest point of
+    /// the three edges (a convex polygon the line misses is nearest along its boundary).
+    fn line_face_nearest(&self, line: &Line, face: u32) -> Nearest {
+        if let Some(hit) = self.line_face_hit(line, face) {
+            return Nearest {
+                distance: 0.0,
+                point: to_glam(&hit.point),
+            };
+        }
+        let tri = self.mesh.triangle(face);
+        [(tri.a, tri.b), (tri.b, tri.c), (tri.c, tri.a)]
+            .into_iter()
+            .map(|(a, b)| line.nearest_on_segment(a, b))
+            .min_by(|x, y| x.distance.total_cmp(&y.distance))
+            .unwrap_or(Nearest {
+                distance: f64::INFINITY,
+                point: tri.a,
+            })
     }
 
     /// Möller–Trumbore for a two-sided infinite line. The line origin is first moved to the foot
@@ -564,6 +642,84 @@ impl Line {
             }
         }
         lo <= hi
+    }
+}
+
+/// A surface point and its distance to a query line: the leaf cost of [`LinkSurface::closest_to_line`].
+struct Nearest {
+    distance: f64,
+    point: GVec,
+}
+
+impl BvhLeafCost for Nearest {
+    fn cost(&self) -> f64 {
+        self.distance
+    }
+}
+
+impl Line {
+    fn distance_to(&self, p: GVec) -> f64 {
+        (p - self.origin).cross(self.dir).length() / self.dir_sq.sqrt()
+    }
+
+    /// A lower bound of the Euclidean distance from the line to the box: the larger of the distance to the
+    /// centre less half the diagonal (tight far away) and the Chebyshev (L∞) distance r* (tight close by),
+    /// the least r for which the line meets the box grown by r along every axis. Along axis i the line is
+    /// inside the grown slab for t ∈ [m_i − (h_i + r)/|d_i|, m_i + (h_i + r)/|d_i|] (m_i = (c_i − o_i)/d_i,
+    /// c the centre, h the half size); the intervals of axes j and k overlap once
+    /// r ≥ (m_j − m_k − h_j/|d_j| − h_k/|d_k|) / (1/|d_j| + 1/|d_k|). An axis the line is parallel to needs
+    /// r ≥ |o_i − c_i| − h_i instead.
+    fn box_distance_bound(&self, mins: GVec, maxs: GVec) -> f64 {
+        let (centre, half) = (0.5 * (mins + maxs), 0.5 * (maxs - mins));
+        let mut r = self.distance_to(centre) - half.length();
+        let mut slabs = [(0.0, 0.0, 0.0); 3]; // (m, h/|d|, 1/|d|) of the axes the line crosses
+        let mut crossing = 0;
+        for i in 0..3 {
+            let d = self.dir[i];
+            if d == 0.0 {
+                r = r.max((self.origin[i] - centre[i]).abs() - half[i]);
+            } else {
+                let inv = 1.0 / d.abs();
+                slabs[crossing] = ((centre[i] - self.origin[i]) / d, half[i] * inv, inv);
+                crossing += 1;
+            }
+        }
+        for (j, &(mj, hj, ij)) in slabs[..crossing].iter().enumerate() {
+            for &(mk, hk, ik) in slabs[..crossing].iter().skip(j + 1) {
+                r = r.max(((mj - mk).abs() - hj - hk) / (ij + ik));
+            }
+        }
+        r.max(0.0)
+    }
+
+    /// Nearest point of the segment [a, b] to the line. Minimising |w₀ + t·d − s·e|² over t and s ∈ [0, 1]
+    /// gives s = (d·d e·w₀ − d·e d·w₀) / (d·d e·e − (d·e)²), clamped; both ends are tried as well, which
+    /// also covers a segment parallel to the line.
+    fn nearest_on_segment(&self, a: GVec, b: GVec) -> Nearest {
+        let e = b - a;
+        let w0 = self.origin - a;
+        let (dd, de, ee) = (self.dir_sq, self.dir.dot(e), e.dot(e));
+        let (dw, ew) = (self.dir.dot(w0), e.dot(w0));
+        let denom = dd * ee - de * de;
+        let interior = if denom > 0.0 {
+            ((dd * ew - de * dw) / denom).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        [interior, 0.0, 1.0]
+            .into_iter()
+            .map(|s| {
+                let point = a + e * s;
+                Nearest {
+                    distance: self.distance_to(point),
+                    point,
+                }
+            })
+            .min_by(|x, y| x.distance.total_cmp(&y.distance))
+            .unwrap_or(Nearest {
+                distance: f64::INFINITY,
+                point: a,
+            })
     }
 }
 
@@ -1177,6 +1333,107 @@ mod tests {
                 total > 500,
                 "link_{link}: only {total} hits, lines too sparse"
             );
+        }
+    }
+
+    #[test]
+    fn cube_closest_to_line() {
+        let s = cube_surface();
+        let along_x = Vector3::x();
+        // A line 0.2 above the +y face, parallel to it.
+        let (_, p, d) = s
+            .closest_to_line(&Point3::new(0.0, 0.7, 0.0), &along_x, |_| true)
+            .unwrap();
+        assert!(
+            (d - 0.2).abs() < 1e-12 && (p.y - 0.5).abs() < 1e-12,
+            "{p:?} {d}"
+        );
+        // Only the faces looking along −y are admitted: the far side, 1.2 away.
+        let (face, p, d) = s
+            .closest_to_line(&Point3::new(0.0, 0.7, 0.0), &along_x, |f| {
+                s.normal(f).y < -0.5
+            })
+            .unwrap();
+        assert!((d - 1.2).abs() < 1e-12 && (p.y + 0.5).abs() < 1e-12);
+        assert!(s.normal(face).y < -0.5);
+        // A piercing line is at distance 0, at its hit.
+        let (_, p, d) = s
+            .closest_to_line(&Point3::new(0.1, 0.2, 3.0), &Vector3::z(), |f| {
+                s.normal(f).z > 0.5
+            })
+            .unwrap();
+        assert!(d == 0.0 && (p - Point3::new(0.1, 0.2, 0.5)).norm() < 1e-12);
+        assert!(
+            s.closest_to_line(&Point3::origin(), &along_x, |_| false)
+                .is_none()
+        );
+        assert!(
+            s.closest_to_line(&Point3::origin(), &Vector3::zeros(), |_| true)
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn closest_feasible_to_line_agrees_with_the_filtered_search() {
+        let mut rng = Rng(12);
+        for link in [5, 6, 7] {
+            let s = load(
+                &format!("iiwa/meshes_2k/link_{link}.stl"),
+                &SurfaceOptions::default(),
+            );
+            let (lo, hi) = s.aabb();
+            let margin = (hi - lo) * 0.5;
+            for mu in [0.3, 0.6, f64::INFINITY] {
+                for _ in 0..200 {
+                    let origin = rng.in_box((lo - margin, hi + margin));
+                    let dir = rng.unit_vector();
+                    let force = rng.unit_vector() * 80.0;
+                    let want = s.closest_to_line(&origin, &dir, |f| {
+                        in_friction_cone(&-s.normal(f), &force, mu)
+                    });
+                    let got = s.closest_feasible_to_line(&origin, &dir, &force, mu);
+                    match (want, got) {
+                        (None, None) => {}
+                        (Some((_, _, a)), Some((face, _, b))) => {
+                            assert!((a - b).abs() < 1e-12, "link_{link} μ {mu}: {a} vs {b}");
+                            assert!(in_friction_cone(&-s.normal(face), &force, mu));
+                        }
+                        other => panic!("link_{link} μ {mu}: {other:?}"),
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn closest_to_line_agrees_with_brute_force_on_iiwa() {
+        let mut rng = Rng(11);
+        for link in [5, 7] {
+            let s = load(
+                &format!("iiwa/meshes_2k/link_{link}.stl"),
+                &SurfaceOptions::default(),
+            );
+            let (lo, hi) = s.aabb();
+            let margin = (hi - lo) * 0.5;
+            for _ in 0..200 {
+                let origin = rng.in_box((lo - margin, hi + margin));
+                let dir = rng.unit_vector();
+                let admit = |f: usize| s.normal(f).dot(&dir) < -0.3;
+                let line = Line::new(&origin, &dir, s.box_pad).unwrap();
+                let want = (0..s.face_count())
+                    .filter(|&f| admit(f))
+                    .map(|f| s.line_face_nearest(&line, f as u32).distance)
+                    .fold(f64::INFINITY, f64::min);
+                let (face, point, got) = s.closest_to_line(&origin, &dir, admit).unwrap();
+                assert!((got - want).abs() < 1e-12, "link_{link}: {got} vs {want}");
+                assert!(admit(face));
+                let [a, b, c] = s.vertices(face);
+                let n = (b - a).cross(&(c - a)).normalize();
+                assert!(
+                    n.dot(&(point - a)).abs() < 1e-12,
+                    "point off its face plane"
+                );
+            }
         }
     }
 
