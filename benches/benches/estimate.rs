@@ -13,8 +13,10 @@ fn estimate(c: &mut Criterion) {
         for method in [Method::Conventional, Method::Enhanced] {
             let mut estimator = Estimator::new(
                 &model,
+                // Independent random cases: no history (Hypothesis 8) across them.
                 Config {
                     method,
+                    history_length: 0,
                     ..Config::default()
                 },
             )

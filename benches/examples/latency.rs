@@ -49,8 +49,10 @@ fn main() {
         for method in [Method::Conventional, Method::Enhanced] {
             let mut estimator = Estimator::new(
                 &model,
+                // Independent random cases: no history (Hypothesis 8) across them.
                 Config {
                     method,
+                    history_length: 0,
                     ..Config::default()
                 },
             )

@@ -126,6 +126,7 @@ class Estimator:
         friction: float = 0.6,
         torque_sigma: Optional[_Vector] = None,
         method: Literal["conventional", "enhanced"] = "enhanced",
+        history: int = 8,
     ) -> Estimator:
         """
         friction: Coulomb coefficient μ of the friction cone (1.17); ``math.inf`` accepts any pushing force.
@@ -133,8 +134,10 @@ class Estimator:
             thresholds 4σ_i. Defaults to the iiwa's Table 4.8 when the robot has 7 joints; required otherwise.
         method: "conventional" = action line ∩ mesh (Algorithm 9); "enhanced" = that, refined by the
             face-constrained Gauss–Newton (Algorithm 13).
+        history: selected contacts remembered to resolve ambiguous cases (Hypothesis 8, at most 16); 0 makes
+            every call independent. Cleared when no contact is detected and by ``reset()``.
 
-        Raises ValueError for an unknown method, a negative or NaN friction, or a bad torque_sigma.
+        Raises ValueError for an unknown method, a history longer than 16, a negative or NaN friction, or a bad torque_sigma.
         """
     @property
     def robot(self) -> Robot: ...
@@ -144,6 +147,10 @@ class Estimator:
     def torque_sigma(self) -> _F64: ...
     @property
     def method(self) -> Literal["conventional", "enhanced"]: ...
+    @property
+    def history(self) -> int: ...
+    def reset(self) -> None:
+        """Forget the estimation history: the next call starts a new contact."""
     def estimate(self, q: _Vector, tau_ext: _Vector) -> Estimate:
         """Estimate the contact explaining the external joint torques ``tau_ext`` [N·m] at ``q`` [rad].
 
@@ -213,5 +220,8 @@ class Candidate:
     def covariance(self) -> Optional[_F64]:
         """(6, 6) covariance of (F, p) [N, m] where the linearisation defines one, else None."""
     @property
-    def origin(self) -> Literal["conventional", "enhanced"]:
-        """Which computation produced the candidate."""
+    def origin(self) -> Literal["conventional", "enhanced", "history"]:
+        """Which computation produced the candidate ("history": refined from the contact history predicts)."""
+    @property
+    def approximate(self) -> bool:
+        """True when the action line met no feasible surface point: the feasible point nearest to it (Fig. 4.12c)."""

@@ -90,6 +90,24 @@ def test_estimator_defaults(iiwa):
     np.testing.assert_array_equal(est.torque_sigma, np.full(7, 0.2))
     with pytest.raises(TypeError):
         contactid.Estimator(iiwa, 0.6)  # keyword-only settings
+    assert contactid.Estimator(iiwa).history == 8
+    assert contactid.Estimator(iiwa, history=0).history == 0
+    with pytest.raises(ValueError, match="history"):
+        contactid.Estimator(iiwa, history=17)
+
+
+def test_history_candidate_follows_a_held_contact_and_reset_forgets_it(iiwa):
+    point, _, tau = contact_torques(iiwa, Q0, 5)
+    est = contactid.Estimator(iiwa)
+    first = est.estimate(Q0, tau)
+    assert all(c.origin != "history" for c in first.candidates)
+    second = est.estimate(Q0, tau)
+    history = [c for c in second.candidates if c.origin == "history"]
+    assert len(history) == 1
+    np.testing.assert_allclose(history[0].point, point, atol=1e-6)
+    est.reset()
+    assert all(c.origin != "history" for c in est.estimate(Q0, tau).candidates)
+    assert all(not c.approximate for c in second.candidates)
 
 
 @pytest.mark.parametrize("method", ["enhanced", "conventional"])
@@ -109,7 +127,7 @@ def test_estimate_result_types(iiwa, method):
         np.testing.assert_array_equal(c.points[0], c.point)
         assert c.force.shape == (3,) and isinstance(c.face, int) and c.residual >= 0.0
         assert c.covariance is None or c.covariance.shape == (6, 6)
-        assert c.origin == method
+        assert c.origin == method  # a fresh estimator has no history yet
     best = result.nearest_to(point)
     np.testing.assert_allclose(best.point, point, atol=1e-6)
     np.testing.assert_allclose(best.force, force, atol=1e-6)

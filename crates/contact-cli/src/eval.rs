@@ -107,8 +107,10 @@ pub fn run(options: &Options) -> Result<(), String> {
             MethodArg::Conventional => Method::Conventional,
             MethodArg::Enhanced => Method::Enhanced,
         };
+        // Every case is an independent contact: no history (Hypothesis 8) across them.
         let config = Config {
             method,
+            history_length: 0,
             ..Config::default()
         };
         let mut estimator = Estimator::new(&model, config).map_err(|e| e.to_string())?;

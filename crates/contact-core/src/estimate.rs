@@ -43,6 +43,9 @@ pub enum Origin {
     Conventional,
     /// Constrained Gauss–Newton on the face plane (Algorithm 13).
     Enhanced,
+    /// Algorithm 13 started from the contact that history predicts, with a weak prior on it (Hypothesis 8):
+    /// the member of the solution set nearest to the prediction.
+    History,
 }
 
 impl Origin {
@@ -50,6 +53,7 @@ impl Origin {
         match self {
             Origin::Conventional => "conventional",
             Origin::Enhanced => "enhanced",
+            Origin::History => "history",
         }
     }
 }

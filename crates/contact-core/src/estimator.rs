@@ -10,9 +10,10 @@ use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 
 use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
+use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
-use crate::refine::{FaceContact, RefineSettings, refine};
+use crate::refine::{FaceContact, Prior, RefineSettings, refine};
 use crate::wrench::{ActionLine, ExtendedSystem, chi2_bound, k_range};
 
 /// Which point-estimation method runs after the wrench solve.
@@ -64,7 +65,15 @@ pub struct Config {
     pub refine_tolerance: f64,
     /// Slack on the joint limits before q is rejected [rad].
     pub joint_limit_tolerance: f64,
+    /// Selected contacts remembered for Hypothesis 8 (at most [`MAX_HISTORY`]); 0 treats every call as
+    /// independent. History is cleared when no contact is detected and by [`Estimator::reset`].
+    pub history_length: usize,
 }
+
+/// Spread of the history prior (Hypothesis 8): loose enough that any point the torques determine overrides it,
+/// tight enough to pick one member of a solution set.
+const PRIOR_POINT_SIGMA: f64 = 0.1; // m
+const PRIOR_FORCE_SIGMA: f64 = 100.0; // N
 
 /// Table 4.8: torque sensor noise of the iiwa [N·m].
 pub const IIWA_TORQUE_SIGMA: [f64; 7] = [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1];
@@ -79,6 +88,7 @@ impl Default for Config {
             max_refine_iterations: 10,
             refine_tolerance: 1e-9,
             joint_limit_tolerance: 1e-6,
+            history_length: 8,
         }
     }
 }
@@ -96,6 +106,8 @@ pub enum ConfigError {
     Detection(f64),
     #[error("refine_tolerance = {0}: must be finite and > 0")]
     Tolerance(f64),
+    #[error("history_length = {0}: at most {MAX_HISTORY}")]
+    History(usize),
 }
 
 /// Why one call could not produce an estimate. The estimator's state is unchanged by a failed call.
@@ -142,6 +154,7 @@ pub struct Estimator<'m> {
     kin: Kinematics,
     /// Action lines of the current call (at most two per link: the k = 5 quadric has two roots).
     lines: [SolvedLine; 2 * MAX_JOINTS],
+    history: History,
     estimate: Estimate,
 }
 
@@ -175,8 +188,12 @@ impl<'m> Estimator<'m> {
         if !(config.refine_tolerance.is_finite() && config.refine_tolerance > 0.0) {
             return Err(ConfigError::Tolerance(config.refine_tolerance));
         }
+        if config.history_length > MAX_HISTORY {
+            return Err(ConfigError::History(config.history_length));
+        }
         Ok(Self {
             model,
+            history: History::new(config.history_length),
             config,
             weights,
             variances,
@@ -193,6 +210,11 @@ impl<'m> Estimator<'m> {
     pub fn config(&self) -> &Config {
         &self.config
     }
+    /// Forgets the history (Hypothesis 8): the next call is treated as a new contact.
+    pub fn reset(&mut self) {
+        self.history.clear();
+    }
+
     /// Kinematics of the last successful call.
     pub fn kinematics(&self) -> &Kinematics {
         &self.kin
@@ -218,6 +240,7 @@ impl<'m> Estimator<'m> {
             variances,
             &self.thresholds[..n],
         ) else {
+            self.history.clear();
             return Ok(&self.estimate);
         };
         self.estimate.k_range = Some((k_min, k_max));
@@ -265,8 +288,19 @@ impl<'m> Estimator<'m> {
                 self.fallback(&solved, tau_ext);
             }
         }
+        let prediction = self
+            .history
+            .predict(self.model, &self.kin)
+            .filter(|p| (k_min..=k_max).contains(&p.link));
+        if let Some(p) = &prediction {
+            self.candidate_from_prediction(p, tau_ext);
+        }
         self.estimate.rank_deficiency = Some(best_d);
-        self.finish(n_lines > 0);
+        self.finish(n_lines > 0, prediction.as_ref());
+        if let Some(c) = self.estimate.selected() {
+            let (link, point, force) = (c.link, c.point, c.force);
+            self.history.push(&self.kin, link, &point, &force);
+        }
         Ok(&self.estimate)
     }
 
@@ -353,6 +387,52 @@ impl<'m> Estimator<'m> {
         }
     }
 
+    /// Hypothesis 8: Algorithm 13 from the predicted contact with a weak prior on it, so that where the torques
+    /// leave a set of solutions (d ≥ 2, or several intersections) the one nearest to the prediction wins.
+    fn candidate_from_prediction(&mut self, prediction: &Prediction, tau: &[f64]) {
+        let Some(surface) = self.model.surface(prediction.link) else {
+            return;
+        };
+        let n = self.model.n_joints();
+        let settings = RefineSettings {
+            max_iterations: self.config.max_refine_iterations,
+            tolerance: self.config.refine_tolerance,
+            prior: Some(Prior {
+                point: prediction.point,
+                force: prediction.force,
+                point_weight: 1.0 / (PRIOR_POINT_SIGMA * PRIOR_POINT_SIGMA),
+                force_weight: 1.0 / (PRIOR_FORCE_SIGMA * PRIOR_FORCE_SIGMA),
+            }),
+        };
+        let start = FaceContact {
+            point: prediction.point,
+            force: prediction.force,
+            face: prediction.face,
+        };
+        let k = prediction.link;
+        if let Some((c, covariance)) = refine(
+            &self.kin,
+            surface,
+            k,
+            tau,
+            &self.weights[..n],
+            start,
+            &settings,
+        ) {
+            let residual = self.residual(k, &c.point, &c.force, tau);
+            self.estimate.push(Candidate {
+                link: k,
+                point: c.point,
+                force: c.force,
+                face: c.face,
+                residual,
+                covariance: Some(covariance),
+                origin: Origin::History,
+                approximate: false,
+            });
+        }
+    }
+
     /// Records a candidate on link k, refined by Algorithm 13 first when the method is enhanced.
     fn add_candidate(
         &mut self,
@@ -376,6 +456,7 @@ impl<'m> Estimator<'m> {
                 &RefineSettings {
                     max_iterations: self.config.max_refine_iterations,
                     tolerance: self.config.refine_tolerance,
+                    prior: None,
                 },
             )
             .map(|(c, cov)| (c, Some(cov), Origin::Enhanced)),
@@ -410,11 +491,12 @@ impl<'m> Estimator<'m> {
             .sum()
     }
 
-    /// Kind and selection. Without history (§4.5 comes later) the rule is: exact intersections before
-    /// approximate (fallback) points; then candidates whose residual passes the χ² test (n − 5 degrees of
-    /// freedom: F and a surface point fitted to n torques) before the others; among them the largest link
-    /// index k (the farthest link that explains the torques), then the smallest residual.
-    fn finish(&mut self, any_line: bool) {
+    /// Kind and selection. Candidates whose residual passes the χ² test (n − 5 degrees of freedom: F and a
+    /// surface point fitted to n torques) come before the others. With a prediction from history
+    /// (Hypothesis 8) the nearest to it is selected. Without (Hypotheses 5–7): exact intersections before
+    /// approximate (fallback) points, then the largest link index k (the farthest link that explains the
+    /// torques), then the smallest residual.
+    fn finish(&mut self, any_line: bool, prediction: Option<&Prediction>) {
         let bound = chi2_bound(self.model.n_joints().saturating_sub(5));
         let e = &mut self.estimate;
         e.kind = match e.len {
@@ -427,11 +509,18 @@ impl<'m> Estimator<'m> {
         e.selected = (0..e.len).min_by(|&a, &b| {
             let (ca, cb) = (&e.candidates[a], &e.candidates[b]);
             let (fa, fb) = (ca.residual > bound, cb.residual > bound);
-            ca.approximate
-                .cmp(&cb.approximate)
-                .then(fa.cmp(&fb))
-                .then(cb.link.cmp(&ca.link))
-                .then(ca.residual.total_cmp(&cb.residual))
+            let first = fa.cmp(&fb);
+            match prediction {
+                Some(p) => first.then(
+                    (ca.point - p.point)
+                        .norm()
+                        .total_cmp(&(cb.point - p.point).norm()),
+                ),
+                None => first
+                    .then(ca.approximate.cmp(&cb.approximate))
+                    .then(cb.link.cmp(&ca.link))
+                    .then(ca.residual.total_cmp(&cb.residual)),
+            }
         });
     }
 }

@@ -23,6 +23,7 @@ pub mod assets;
 mod estimate;
 mod estimator;
 pub mod friction;
+mod history;
 pub mod kinematics;
 pub mod model;
 mod refine;
@@ -31,6 +32,7 @@ mod wrench;
 
 pub use estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
 pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
+pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;
 pub use model::{ModelError, ModelOptions, RobotModel};
 pub use wrench::ActionLine;

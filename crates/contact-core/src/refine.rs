@@ -26,6 +26,20 @@ pub(crate) struct RefineSettings {
     pub max_iterations: usize,
     /// Stop when the point moves less than this [m].
     pub tolerance: f64,
+    /// A weak prior on (F, p), used when history predicts the contact (Hypothesis 8).
+    pub prior: Option<Prior>,
+}
+
+/// A Gaussian prior (F̂, p̂) with information `force_weight` [1/N²] and `point_weight` [1/m²]: the term
+/// w_F |F − F̂|² + w_p |p − p̂|² joins the weighted residual. Where the torques determine (F, p) it is
+/// negligible against them; along the directions they leave free (the solution sets of §4.3, d ≥ 2) it
+/// alone decides, so the estimate is the member of the set nearest to the prediction.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Prior {
+    pub point: Point3<f64>,
+    pub force: Vector3<f64>,
+    pub point_weight: f64,
+    pub force_weight: f64,
 }
 
 /// Algorithm 13 from `start`. Gauss–Newton runs on the plane of the current face until the step is below
@@ -48,7 +62,7 @@ pub(crate) fn refine(
     let mut c = start;
     let mut previous_faces = [usize::MAX; 2];
     for _ in 0..settings.max_iterations {
-        let system = Linearised::at(kin, surface, k, tau, weights, &c);
+        let system = Linearised::at(kin, surface, k, tau, weights, &c, settings.prior.as_ref());
         let step = system.kkt.lu().solve(&system.rhs)?;
         c.force += Vector3::new(step[0], step[1], step[2]);
         let delta_p = Vector3::new(step[3], step[4], step[5]);
@@ -79,7 +93,8 @@ pub(crate) fn refine(
         c.face = face;
         c.point = pose * projected;
     }
-    let covariance = Linearised::at(kin, surface, k, tau, weights, &c).covariance()?;
+    let covariance =
+        Linearised::at(kin, surface, k, tau, weights, &c, settings.prior.as_ref()).covariance()?;
     Some((c, covariance))
 }
 
@@ -99,6 +114,7 @@ impl Linearised {
         tau: &[f64],
         weights: &[f64],
         c: &FaceContact,
+        prior: Option<&Prior>,
     ) -> Self {
         let pose = kin.link_pose(k);
         let normal = pose.rotation * surface.normal(c.face);
@@ -114,6 +130,14 @@ impl Linearised {
             let w = weights[i - 1];
             information.ger(w, &row, &row, 1.0);
             gradient.axpy(w * residual, &row, 1.0);
+        }
+        if let Some(prior) = prior {
+            for j in 0..3 {
+                information[(j, j)] += prior.force_weight;
+                information[(3 + j, 3 + j)] += prior.point_weight;
+                gradient[j] += prior.force_weight * (prior.force[j] - c.force[j]);
+                gradient[3 + j] += prior.point_weight * (prior.point[j] - c.point[j]);
+            }
         }
         let mut kkt = Kkt::zeros();
         kkt.fixed_view_mut::<6, 6>(0, 0).copy_from(&information);

@@ -12,6 +12,7 @@ fn noisy_lines_that_miss_still_give_feasible_surface_points() {
     let model = common::iiwa_2k();
     let config = Config {
         method: Method::Conventional,
+        history_length: 0,
         ..Config::default()
     };
     let (mu, sigma) = (config.friction, config.torque_sigma.clone());

@@ -45,6 +45,7 @@ fn candidate_near(candidates: &[Candidate], contact: &Contact) -> Option<Candida
 fn conventional_sigma_p(model: &RobotModel, q: &[f64], contact: &Contact, tau: &[f64]) -> f64 {
     let config = Config {
         method: Method::Conventional,
+        history_length: 0,
         ..Config::default()
     };
     let mut estimator = Estimator::new(model, config).unwrap();
@@ -69,6 +70,7 @@ fn spreads(
     let config = Config {
         method,
         friction: f64::INFINITY,
+        history_length: 0,
         ..Config::default()
     };
     let sigma = config.torque_sigma.clone();

@@ -39,6 +39,7 @@ fn recovers_truth(method: Method) {
     let model = common::iiwa_2k();
     let config = Config {
         method,
+        history_length: 0,
         ..Config::default()
     };
     let mut estimator = Estimator::new(model, config.clone()).unwrap();

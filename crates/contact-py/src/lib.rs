@@ -365,12 +365,13 @@ impl PyEstimator {
 #[pymethods]
 impl PyEstimator {
     #[new]
-    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced"))]
+    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced", history=8))]
     fn new(
         robot: Bound<'_, PyRobot>,
         friction: f64,
         torque_sigma: Option<Vector<'_>>,
         method: &str,
+        history: usize,
     ) -> PyResult<Self> {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
@@ -391,6 +392,7 @@ impl PyEstimator {
             torque_sigma,
             friction,
             method,
+            history_length: history,
             ..defaults
         };
         let cell =
@@ -417,6 +419,17 @@ impl PyEstimator {
     #[getter]
     fn method(&self) -> &'static str {
         self.with_config(|c| c.method.as_str())
+    }
+    #[getter]
+    fn history(&self) -> usize {
+        self.with_config(|c| c.history_length)
+    }
+    /// Forgets the estimation history (Hypothesis 8): the next call starts a new contact.
+    fn reset(&self) {
+        self.cell
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .with_dependent_mut(|_, estimator| estimator.reset());
     }
 
     /// Estimates the contact explaining the external joint torques `tau_ext` [N·m] at `q` [rad].
@@ -494,6 +507,11 @@ impl PyCandidate {
     #[getter]
     fn origin(&self) -> &'static str {
         self.inner.origin.as_str()
+    }
+    /// True when the action line met no feasible surface point and this is the feasible point nearest to it.
+    #[getter]
+    fn approximate(&self) -> bool {
+        self.inner.approximate
     }
 
     fn __repr__(&self) -> String {

@@ -1,0 +1,105 @@
+//! Hypothesis 8 (§4.5.1, Fig. 4.13): a hand holds link 5 while the elbow straightens through q4 = 0, where
+//! axes 3 and 5 line up and the torques of a link-5 contact stop determining it (d = 2). With history the
+//! selected point stays on the truth all the way; without, it does not.
+
+mod common;
+
+use contact_core::sim::{Contact, ForceDirection, Simulator};
+use contact_core::{Config, Estimator, Kinematics};
+use nalgebra::{Point3, Vector3};
+
+/// q4 from −0.4 rad through 0 to +0.4 rad and back, in 0.004 rad steps (1 kHz at 4 rad/s).
+fn sweep(q0: &[f64]) -> Vec<Vec<f64>> {
+    let forth = (0..=200).map(|i| -0.4 + 0.004 * i as f64);
+    let back = (0..200).rev().map(|i| -0.4 + 0.004 * i as f64);
+    forth
+        .chain(back)
+        .map(|q4| {
+            let mut q = q0.to_vec();
+            q[3] = q4;
+            q
+        })
+        .collect()
+}
+
+/// Largest distance between the selected point and the held contact along the sweep (∞ if a step selects
+/// nothing), for a contact fixed in the link-5 frame.
+fn worst_error(
+    config: Config,
+    path: &[Vec<f64>],
+    local: &Point3<f64>,
+    local_force: &Vector3<f64>,
+) -> f64 {
+    let model = common::iiwa_2k();
+    let mut estimator = Estimator::new(model, config).unwrap();
+    let mut kin = Kinematics::new(model);
+    let mut tau = vec![0.0; 7];
+    let mut worst = 0.0f64;
+    for q in path {
+        kin.update(model, q);
+        let pose = kin.link_pose(5);
+        let (point, force) = (pose * local, pose.rotation * local_force);
+        kin.joint_torques(5, &point, &force, &mut tau);
+        let error = estimator
+            .estimate(q, &tau)
+            .unwrap()
+            .selected()
+            .map_or(f64::INFINITY, |c| (c.point - point).norm());
+        worst = worst.max(error);
+    }
+    worst
+}
+
+#[test]
+fn history_carries_a_held_contact_through_the_elbow_singularity() {
+    let model = common::iiwa_2k();
+    let mut sim = Simulator::new(model, 5);
+    let mut kin = Kinematics::new(model);
+    let mut held: Option<(Vec<f64>, Contact)> = None;
+    for _ in 0..200 {
+        let mut q0 = sim.random_configuration(0.3);
+        q0[3] = -0.4;
+        let contact = sim.contact(&q0, 5, 100.0, ForceDirection::Normal).unwrap();
+        let tau = sim.torques(&q0, &contact);
+        // History has to start from a right answer: a pose where link 5 clearly feels the hand and the
+        // estimate without history selects it.
+        let mut fresh = Estimator::new(
+            model,
+            Config {
+                history_length: 0,
+                ..Config::default()
+            },
+        )
+        .unwrap();
+        let right = fresh
+            .estimate(&q0, &tau)
+            .unwrap()
+            .selected()
+            .is_some_and(|c| (c.point - contact.point).norm() < 1e-6);
+        if tau[4].abs() > 2.0 && right {
+            held = Some((q0, contact));
+            break;
+        }
+    }
+    let (q0, contact) = held.expect("a pose to start from");
+    kin.update(model, &q0);
+    let pose = kin.link_pose(5);
+    let local_force = pose.rotation.inverse() * contact.force;
+    let path = sweep(&q0);
+
+    let no_history = || Config {
+        history_length: 0,
+        ..Config::default()
+    };
+    let local = contact.point_local;
+    let with_history = worst_error(Config::default(), &path, &local, &local_force);
+    let without = worst_error(no_history(), &path, &local, &local_force);
+    println!(
+        "worst |Δp| along the sweep: {with_history:.2e} m with history, {without:.2e} m without"
+    );
+    assert!(with_history < 0.010, "with history: {with_history} m");
+    assert!(
+        without > 0.010,
+        "the sweep must be hard without history ({without} m)"
+    );
+}
