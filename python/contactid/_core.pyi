@@ -125,7 +125,7 @@ class Estimator:
         *,
         friction: float = 0.6,
         torque_sigma: Optional[_Vector] = None,
-        method: Literal["conventional", "enhanced"] = "enhanced",
+        method: Literal["conventional", "enhanced", "approach1"] = "enhanced",
         history: int = 8,
     ) -> Estimator:
         """
@@ -133,7 +133,8 @@ class Estimator:
         torque_sigma: per-joint torque noise σ_i [N·m], n entries; weights the fit and sets the detection
             thresholds 4σ_i. Defaults to the iiwa's Table 4.8 when the robot has 7 joints; required otherwise.
         method: "conventional" = action line ∩ mesh (Algorithm 9); "enhanced" = that, refined by the
-            face-constrained Gauss–Newton (Algorithm 13).
+            face-constrained Gauss–Newton (Algorithm 13); "approach1" = every face centre of the k-range
+            fitted by weighted least squares (Algorithm 14).
         history: selected contacts remembered to resolve ambiguous cases (Hypothesis 8, at most 16); 0 makes
             every call independent. Cleared when no contact is detected and by ``reset()``.
 
@@ -146,7 +147,7 @@ class Estimator:
     @property
     def torque_sigma(self) -> _F64: ...
     @property
-    def method(self) -> Literal["conventional", "enhanced"]: ...
+    def method(self) -> Literal["conventional", "enhanced", "approach1"]: ...
     @property
     def history(self) -> int: ...
     def reset(self) -> None:
@@ -163,7 +164,17 @@ class Estimate:
     """The result of one ``Estimator.estimate`` call: an immutable snapshot."""
 
     @property
-    def kind(self) -> Literal["no_contact", "unique", "multiple", "no_intersection", "singular"]:
+    def kind(
+        self,
+    ) -> Literal[
+        "no_contact",
+        "unique",
+        "multiple",
+        "no_intersection",
+        "plane_pencil",
+        "ambiguous_force",
+        "unidentifiable",
+    ]:
         """The kind of answer the torques allow (thesis §4.3.1)."""
     @property
     def point(self) -> Optional[_F64]:
@@ -220,7 +231,7 @@ class Candidate:
     def covariance(self) -> Optional[_F64]:
         """(6, 6) covariance of (F, p) [N, m] where the linearisation defines one, else None."""
     @property
-    def origin(self) -> Literal["conventional", "enhanced", "history"]:
+    def origin(self) -> Literal["conventional", "enhanced", "history", "solution_set", "approach1"]:
         """Which computation produced the candidate ("history": refined from the contact history predicts)."""
     @property
     def approximate(self) -> bool:

@@ -9,9 +9,9 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use contact_core::sim::{ForceDirection, Simulator};
+use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{
-    Config, Estimator, IIWA_TORQUE_SIGMA, Method, ModelOptions, RobotModel, assets,
+    Config, Estimate, Estimator, IIWA_TORQUE_SIGMA, Method, ModelOptions, RobotModel, assets,
 };
 
 use crate::MethodArg;
@@ -63,6 +63,39 @@ struct LinkReport {
     micros: Stats,
 }
 
+/// Distance from the truth to the nearest member of the reported set — candidate points and solution-set
+/// segments (the thesis measures against the nearest solution) — and the force error there: for a pencil
+/// segment the force interpolated between its ends, for a d = 3 segment the member of its force range
+/// nearest to the true force.
+fn nearest_in_set(estimate: &Estimate, truth: &Contact) -> Option<(f64, f64)> {
+    let points = estimate.candidates().iter().map(|c| {
+        (
+            (c.point - truth.point).norm(),
+            (c.force - truth.force).norm(),
+        )
+    });
+    let segments = estimate.segments().iter().map(|s| {
+        let ab = s.b - s.a;
+        let ap = truth.point - s.a;
+        let u = if ab.norm_squared() > 0.0 {
+            (ap.dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let dp = (s.a + ab * u - truth.point).norm();
+        let range = s.force_b - s.force_a;
+        let w = if s.rank_deficiency == 2 {
+            u
+        } else if range.norm_squared() > 0.0 {
+            ((truth.force - s.force_a).dot(&range) / range.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (dp, (s.force_a + range * w - truth.force).norm())
+    });
+    points.chain(segments).min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
 pub fn run(options: &Options) -> Result<(), String> {
     let load = |path: &Option<PathBuf>, default: PathBuf| {
         let path = path.clone().unwrap_or(default);
@@ -106,6 +139,7 @@ pub fn run(options: &Options) -> Result<(), String> {
         let method = match method_arg {
             MethodArg::Conventional => Method::Conventional,
             MethodArg::Enhanced => Method::Enhanced,
+            MethodArg::Approach1 => Method::Approach1,
         };
         // Every case is an independent contact: no history (Hypothesis 8) across them.
         let config = Config {
@@ -137,11 +171,10 @@ pub fn run(options: &Options) -> Result<(), String> {
             let r = &mut reports[slot];
             r.cases += 1;
             r.micros.push(elapsed);
-            match (estimate.nearest_to(&contact.point), estimate.selected()) {
-                (Some(nearest), Some(selected)) => {
-                    r.df_nearest.push((nearest.force - contact.force).norm());
-                    r.dp_nearest
-                        .push(1e3 * (nearest.point - contact.point).norm());
+            match (nearest_in_set(estimate, &contact), estimate.selected()) {
+                (Some((dp, df)), Some(selected)) => {
+                    r.df_nearest.push(df);
+                    r.dp_nearest.push(1e3 * dp);
                     r.dp_selected
                         .push(1e3 * (selected.point - contact.point).norm());
                     if selected.link != link {

@@ -22,6 +22,7 @@ struct Cli {
 pub enum MethodArg {
     Conventional,
     Enhanced,
+    Approach1,
 }
 
 #[derive(Subcommand)]
@@ -29,7 +30,7 @@ enum Command {
     /// Accuracy and timing on simulated contacts (thesis §4.4 protocol: |F| = 100 N inside the friction cone,
     /// Table 4.8 noise, ground truth on the full-resolution mesh).
     ///
-    /// Example: contactid eval --cases 1000 --links 5,6,7
+    /// Example: contactid eval --cases 1000 --links 3,4,5,6,7
     Eval {
         /// URDF the estimator uses (default: bundled iiwa 14 with 2k-triangle meshes).
         #[arg(long)]
@@ -41,7 +42,7 @@ enum Command {
         #[arg(long, default_value_t = 1000)]
         cases: usize,
         /// Links to touch, 1-based.
-        #[arg(long, value_delimiter = ',', default_values_t = [5, 6, 7])]
+        #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
         links: Vec<usize>,
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MethodArg::Conventional, MethodArg::Enhanced])]
         methods: Vec<MethodArg>,

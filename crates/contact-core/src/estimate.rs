@@ -5,6 +5,8 @@ use nalgebra::{Matrix6, Point3, Vector3};
 
 /// Most candidates one estimate holds; further ones are counted in [`Estimate::dropped`].
 pub const MAX_CANDIDATES: usize = 16;
+/// Most solution-set segments one estimate holds; further ones are counted in [`Estimate::dropped`].
+pub const MAX_SEGMENTS: usize = 512;
 
 /// The kind of answer the torques allow (thesis §4.3.1 "Resume of singular cases").
 #[non_exhaustive]
@@ -20,8 +22,15 @@ pub enum Kind {
     /// The action line is known (rank deficiency d = 1) but no feasible surface point lies on it; the
     /// candidates, if any, are the feasible points nearest to it and flagged approximate (Fig. 4.12c).
     NoIntersection,
-    /// The torques leave a solution set of dimension d ≥ 2 for every link of the k-range.
-    Singular,
+    /// d = 2 (§4.3.1): the feasible (F, p) form a pencil of action lines in one plane; the set is
+    /// [`Estimate::segments`] (plane ∩ surface, clipped to the friction cones), the force varying along each.
+    PlanePencil,
+    /// d = 3 (4.24)–(4.25): the feasible points lie in one plane and the force at each is not unique; each
+    /// segment carries the range of forces its cone admits.
+    AmbiguousForce,
+    /// d ≥ 4 (contact on links 1–2), or a singular case on an arm whose first three axes do not meet: the
+    /// torques cannot place the contact. [`Estimate::k_range`] lists the candidate links.
+    Unidentifiable,
 }
 
 impl Kind {
@@ -31,7 +40,9 @@ impl Kind {
             Kind::Unique => "unique",
             Kind::Multiple => "multiple",
             Kind::NoIntersection => "no_intersection",
-            Kind::Singular => "singular",
+            Kind::PlanePencil => "plane_pencil",
+            Kind::AmbiguousForce => "ambiguous_force",
+            Kind::Unidentifiable => "unidentifiable",
         }
     }
 }
@@ -46,6 +57,11 @@ pub enum Origin {
     /// Algorithm 13 started from the contact that history predicts, with a weak prior on it (Hypothesis 8):
     /// the member of the solution set nearest to the prediction.
     History,
+    /// A face centre fitted by Approach 1 (Algorithm 14).
+    Approach1,
+    /// The member of a solution set chosen by Hypotheses 6–7: the segment centre whose force is closest to
+    /// the surface normal.
+    SolutionSet,
 }
 
 impl Origin {
@@ -54,6 +70,8 @@ impl Origin {
             Origin::Conventional => "conventional",
             Origin::Enhanced => "enhanced",
             Origin::History => "history",
+            Origin::SolutionSet => "solution_set",
+            Origin::Approach1 => "approach1",
         }
     }
 }
@@ -79,6 +97,31 @@ pub struct Candidate {
     pub approximate: bool,
 }
 
+/// A piece of a solution set on one face: the points a → b, with the force at each end (pencil, d = 2:
+/// the force of the pencil line through that point) or, for d = 3, the two extreme forces the friction
+/// cone admits at the segment's centre (capped at 10 kN where the range is unbounded).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    pub link: usize,
+    pub face: usize,
+    pub a: Point3<f64>,
+    pub b: Point3<f64>,
+    pub force_a: Vector3<f64>,
+    pub force_b: Vector3<f64>,
+    /// 2 for a pencil, 3 for a plane of ambiguous forces.
+    pub rank_deficiency: usize,
+}
+
+const EMPTY_SEGMENT: Segment = Segment {
+    link: 0,
+    face: 0,
+    a: Point3::new(0.0, 0.0, 0.0),
+    b: Point3::new(0.0, 0.0, 0.0),
+    force_a: Vector3::new(0.0, 0.0, 0.0),
+    force_b: Vector3::new(0.0, 0.0, 0.0),
+    rank_deficiency: 0,
+};
+
 /// Result of [`crate::Estimator::estimate`].
 #[derive(Clone)]
 pub struct Estimate {
@@ -87,6 +130,8 @@ pub struct Estimate {
     pub(crate) rank_deficiency: Option<usize>,
     pub(crate) candidates: [Candidate; MAX_CANDIDATES],
     pub(crate) len: usize,
+    pub(crate) segments: [Segment; MAX_SEGMENTS],
+    pub(crate) n_segments: usize,
     pub(crate) dropped: usize,
     pub(crate) selected: Option<usize>,
 }
@@ -110,6 +155,8 @@ impl Default for Estimate {
             rank_deficiency: None,
             candidates: [EMPTY; MAX_CANDIDATES],
             len: 0,
+            segments: [EMPTY_SEGMENT; MAX_SEGMENTS],
+            n_segments: 0,
             dropped: 0,
             selected: None,
         }
@@ -124,6 +171,7 @@ impl std::fmt::Debug for Estimate {
             .field("rank_deficiency", &self.rank_deficiency)
             .field("selected", &self.selected)
             .field("candidates", &self.candidates())
+            .field("segments", &self.segments())
             .field("dropped", &self.dropped)
             .finish()
     }
@@ -144,7 +192,12 @@ impl Estimate {
     pub fn candidates(&self) -> &[Candidate] {
         &self.candidates[..self.len]
     }
-    /// Candidates that did not fit in the fixed capacity.
+    /// The solution set when the torques leave one (kinds `PlanePencil`, `AmbiguousForce`), as surface
+    /// segments; empty otherwise.
+    pub fn segments(&self) -> &[Segment] {
+        &self.segments[..self.n_segments]
+    }
+    /// Candidates and segments that did not fit in the fixed capacity.
     pub fn dropped(&self) -> usize {
         self.dropped
     }
@@ -163,8 +216,18 @@ impl Estimate {
         self.k_range = None;
         self.rank_deficiency = None;
         self.len = 0;
+        self.n_segments = 0;
         self.dropped = 0;
         self.selected = None;
+    }
+
+    pub(crate) fn push_segment(&mut self, s: Segment) {
+        if self.n_segments < MAX_SEGMENTS {
+            self.segments[self.n_segments] = s;
+            self.n_segments += 1;
+        } else {
+            self.dropped += 1;
+        }
     }
 
     /// Adds a candidate unless one at the same point already exists (a line through a shared mesh edge hits

@@ -8,12 +8,14 @@
 
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 
-use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
+use crate::approach1::{BestFits, fit_faces};
+use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin, Segment};
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::refine::{FaceContact, Prior, RefineSettings, refine};
+use crate::solution_set::{ForceSet, ShoulderSet, cone_pieces};
 use crate::wrench::{ActionLine, ExtendedSystem, chi2_bound, k_range};
 
 /// Which point-estimation method runs after the wrench solve.
@@ -26,15 +28,20 @@ pub enum Method {
     /// of Algorithm 13.
     #[default]
     Enhanced,
+    /// Enhanced Approach 1 (Algorithm 14): every face centre of the links in the k-range, the weighted
+    /// least-squares force there (the friction-pyramid NNLS (2.6)–(2.8) for k ≤ 3), the lowest residuals
+    /// kept as candidates. Slow (all faces) but needs no action line.
+    Approach1,
 }
 
 impl Method {
-    pub const ALL: [Method; 2] = [Method::Conventional, Method::Enhanced];
+    pub const ALL: [Method; 3] = [Method::Conventional, Method::Enhanced, Method::Approach1];
 
     pub fn as_str(self) -> &'static str {
         match self {
             Method::Conventional => "conventional",
             Method::Enhanced => "enhanced",
+            Method::Approach1 => "approach1",
         }
     }
 }
@@ -45,7 +52,9 @@ impl std::str::FromStr for Method {
         Method::ALL
             .into_iter()
             .find(|m| m.as_str() == s)
-            .ok_or_else(|| format!("unknown method '{s}': expected one of conventional, enhanced"))
+            .ok_or_else(|| {
+                format!("unknown method '{s}': expected one of conventional, enhanced, approach1")
+            })
     }
 }
 
@@ -74,6 +83,10 @@ pub struct Config {
 /// tight enough to pick one member of a solution set.
 const PRIOR_POINT_SIGMA: f64 = 0.1; // m
 const PRIOR_FORCE_SIGMA: f64 = 100.0; // N
+
+/// Largest force a solution set reports: the cap of a d = 3 force range, where the torques leave the
+/// magnitude along x − S free, and the bound beyond which a pencil piece is dropped.
+const MAX_SET_FORCE: f64 = 1e4; // N
 
 /// Table 4.8: torque sensor noise of the iiwa [N·m].
 pub const IIWA_TORQUE_SIGMA: [f64; 7] = [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1];
@@ -130,6 +143,9 @@ pub enum EstimateError {
     },
 }
 
+/// A point of a solution set with the force there.
+type PointForce = (Point3<f64>, Vector3<f64>);
+
 /// An action line solved for link k, with what produced it.
 #[derive(Clone, Copy, Debug, Default)]
 struct SolvedLine {
@@ -155,6 +171,8 @@ pub struct Estimator<'m> {
     /// Action lines of the current call (at most two per link: the k = 5 quadric has two roots).
     lines: [SolvedLine; 2 * MAX_JOINTS],
     history: History,
+    /// Approach 1's running best faces.
+    best_faces: BestFits<MAX_CANDIDATES>,
     estimate: Estimate,
 }
 
@@ -200,6 +218,7 @@ impl<'m> Estimator<'m> {
             thresholds,
             kin: Kinematics::new(model),
             lines: [SolvedLine::default(); 2 * MAX_JOINTS],
+            best_faces: BestFits::new(),
             estimate: Estimate::default(),
         })
     }
@@ -231,7 +250,7 @@ impl<'m> Estimator<'m> {
         // Algorithm 9 solves (4.4) with the plain pseudoinverse; the enhanced pipeline weights by Σ_τ⁻².
         let row_weights = match self.config.method {
             Method::Conventional => &[1.0; MAX_JOINTS][..n],
-            Method::Enhanced => weights,
+            Method::Enhanced | Method::Approach1 => weights,
         };
         let Some((k_min, k_max)) = k_range(
             &self.kin,
@@ -244,9 +263,25 @@ impl<'m> Estimator<'m> {
             return Ok(&self.estimate);
         };
         self.estimate.k_range = Some((k_min, k_max));
+        if self.config.method == Method::Approach1 {
+            self.approach1(k_min, k_max, tau_ext);
+            let prediction = self.predict(k_min, k_max, tau_ext);
+            self.finish(false, k_max, prediction.as_ref());
+            self.remember_selection();
+            return Ok(&self.estimate);
+        }
         let mut n_lines = 0;
         let mut best_d = usize::MAX;
         for k in (k_min..=k_max).rev() {
+            // Arms whose first three axes meet (iiwa, Panda): the torques' solution set about the shoulder
+            // tells whether link k has one action line (d = 1, below) or a pencil or plane of them.
+            if let Some(set) = ShoulderSet::solve(&self.kin, tau_ext, weights, k)
+                .filter(|set| set.rank_deficiency >= 2)
+            {
+                best_d = best_d.min(set.rank_deficiency);
+                self.solution_set(k, &set, tau_ext);
+                continue;
+            }
             let p0 = self.kin.joint_origin(k);
             let system = ExtendedSystem::build(&self.kin, tau_ext, row_weights, variances, k, p0);
             let mut wrenches = [Vector6::zeros(); 2];
@@ -288,20 +323,60 @@ impl<'m> Estimator<'m> {
                 self.fallback(&solved, tau_ext);
             }
         }
+        let prediction = self.predict(k_min, k_max, tau_ext);
+        self.estimate.rank_deficiency = Some(best_d.min(if k_max <= 2 { 4 } else { usize::MAX }));
+        self.finish(n_lines > 0, k_max, prediction.as_ref());
+        self.remember_selection();
+        Ok(&self.estimate)
+    }
+
+    /// History's prediction on a link of the k-range, and the candidate refined from it (Hypothesis 8).
+    fn predict(&mut self, k_min: usize, k_max: usize, tau: &[f64]) -> Option<Prediction> {
         let prediction = self
             .history
             .predict(self.model, &self.kin)
-            .filter(|p| (k_min..=k_max).contains(&p.link));
-        if let Some(p) = &prediction {
-            self.candidate_from_prediction(p, tau_ext);
-        }
-        self.estimate.rank_deficiency = Some(best_d);
-        self.finish(n_lines > 0, prediction.as_ref());
+            .filter(|p| (k_min..=k_max).contains(&p.link))?;
+        self.candidate_from_prediction(&prediction, tau);
+        Some(prediction)
+    }
+
+    fn remember_selection(&mut self) {
         if let Some(c) = self.estimate.selected() {
             let (link, point, force) = (c.link, c.point, c.force);
             self.history.push(&self.kin, link, &point, &force);
         }
-        Ok(&self.estimate)
+    }
+
+    /// Enhanced Approach 1 (Algorithm 14) over the k-range: the lowest-residual face centres of all its links.
+    fn approach1(&mut self, k_min: usize, k_max: usize, tau: &[f64]) {
+        let n = self.model.n_joints();
+        self.best_faces.clear();
+        for k in k_min..=k_max {
+            if let Some(surface) = self.model.surface(k) {
+                fit_faces(
+                    &self.kin,
+                    surface,
+                    k,
+                    n,
+                    tau,
+                    &self.weights[..n],
+                    self.config.friction,
+                    &mut self.best_faces,
+                );
+            }
+        }
+        for fit in self.best_faces.as_slice() {
+            self.estimate.push(Candidate {
+                link: fit.link,
+                point: fit.point,
+                force: fit.force,
+                face: fit.face,
+                residual: fit.residual,
+                covariance: None,
+                origin: Origin::Approach1,
+                approximate: false,
+            });
+        }
     }
 
     fn validate(&self, q: &[f64], tau: &[f64]) -> Result<(), EstimateError> {
@@ -387,6 +462,159 @@ impl<'m> Estimator<'m> {
         }
     }
 
+    /// The solution set of link k (§4.3.1): the plane Π of its action lines cut with Ω_k through the BVH,
+    /// each cut clipped to where the friction cone admits the set's force — for the pencil (d = 2) the force
+    /// of the line through the point, for d = 3 some force of the range (4.24)–(4.25). Its representative
+    /// member becomes a candidate (Hypotheses 6–7): the segment centre whose force is closest to the surface
+    /// normal, searched over the force range for d = 3.
+    fn solution_set(&mut self, k: usize, set: &ShoulderSet, tau: &[f64]) {
+        let Some(surface) = self.model.surface(k) else {
+            return;
+        };
+        let pose = *self.kin.link_pose(k);
+        let normal = set.plane_normal();
+        let (plane_point, plane_normal) = (
+            pose.inverse_transform_point(&set.shoulder),
+            pose.inverse_transform_vector(&normal),
+        );
+        let mu = self.config.friction;
+        let first = self.estimate.n_segments;
+        let estimate = &mut self.estimate;
+        surface.plane_slice(&plane_point, &plane_normal, |face, a, b| {
+            let (a, b) = (pose * a, pose * b);
+            let inward = -(pose.rotation * surface.normal(face));
+            match set.forces {
+                ForceSet::Pencil { vertex } => {
+                    // Force direction ∥ s(u)·(x(u) − V), s the sign of M_S·((x − S) × (S − V)), linear in u.
+                    let along = (a - vertex, b - a);
+                    let c0 = (a - set.shoulder).cross(&(set.shoulder - vertex));
+                    let c1 = (b - a).cross(&(set.shoulder - vertex));
+                    let sign = (set.moment.dot(&c0), set.moment.dot(&c1));
+                    cone_pieces(
+                        &inward,
+                        &along.0,
+                        &along.1,
+                        sign,
+                        mu,
+                        (0.0, 1.0),
+                        |u0, u1| {
+                            let (pa, pb) = (a + (b - a) * u0, a + (b - a) * u1);
+                            // Near the line S–V the pencil's force grows without bound (its line passes
+                            // close to S with the moment M_S). A piece whose ends exceed MAX_SET_FORCE is
+                            // sampled at PARTS + 1 points and only its runs of bounded samples are kept:
+                            // beyond the bound it is no physical contact.
+                            const PARTS: usize = 8;
+                            let force_at = |w: f64| {
+                                let x = pa + (pb - pa) * w;
+                                set.pencil_force(&vertex, &x)
+                                    .filter(|f| f.norm() <= MAX_SET_FORCE)
+                                    .map(|f| (x, f))
+                            };
+                            let mut push = |(xa, fa): PointForce, (xb, fb): PointForce| {
+                                estimate.push_segment(Segment {
+                                    link: k,
+                                    face,
+                                    a: xa,
+                                    b: xb,
+                                    force_a: fa,
+                                    force_b: fb,
+                                    rank_deficiency: 2,
+                                });
+                            };
+                            if let (Some(ea), Some(eb)) = (force_at(0.0), force_at(1.0)) {
+                                push(ea, eb);
+                                return;
+                            }
+                            let mut run: Option<(PointForce, PointForce)> = None;
+                            for part in 0..=PARTS {
+                                match (force_at(part as f64 / PARTS as f64), run) {
+                                    (Some(end), Some((start, _))) => run = Some((start, end)),
+                                    (Some(end), None) => run = Some((end, end)),
+                                    (None, Some((start, last))) => {
+                                        push(start, last);
+                                        run = None;
+                                    }
+                                    (None, None) => {}
+                                }
+                            }
+                            if let Some((start, last)) = run {
+                                push(start, last);
+                            }
+                        },
+                    );
+                }
+                ForceSet::Plane => {
+                    let centre = nalgebra::center(&a, &b);
+                    let Some((least, r)) = set.force_line(&centre) else {
+                        return;
+                    };
+                    // Along r = x − S the torques bound no magnitude: the range is capped at MAX_SET_FORCE.
+                    let reach = MAX_SET_FORCE / r.norm();
+                    let mut range = None;
+                    cone_pieces(
+                        &inward,
+                        &least,
+                        &r,
+                        (1.0, 0.0),
+                        mu,
+                        (-reach, reach),
+                        |t0, t1| {
+                            range.get_or_insert((t0, t1));
+                        },
+                    );
+                    if let Some((t0, t1)) = range {
+                        estimate.push_segment(Segment {
+                            link: k,
+                            face,
+                            a,
+                            b,
+                            force_a: least + r * t0,
+                            force_b: least + r * t1,
+                            rank_deficiency: 3,
+                        });
+                    }
+                }
+                ForceSet::Unique => {}
+            }
+        });
+        let mut best: Option<(f64, Point3<f64>, Vector3<f64>, usize)> = None;
+        for seg in &self.estimate.segments()[first..] {
+            let inward = -(pose.rotation * surface.normal(seg.face));
+            let centre = nalgebra::center(&seg.a, &seg.b);
+            let mut consider = |force: Vector3<f64>| {
+                let angle = force.angle(&inward);
+                if best.as_ref().is_none_or(|b| angle < b.0) {
+                    best = Some((angle, centre, force, seg.face));
+                }
+            };
+            match set.forces {
+                ForceSet::Pencil { vertex } => {
+                    if let Some(f) = set.pencil_force(&vertex, &centre) {
+                        consider(f);
+                    }
+                }
+                _ => {
+                    for w in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                        consider(seg.force_a * (1.0 - w) + seg.force_b * w);
+                    }
+                }
+            }
+        }
+        if let Some((_, point, force, face)) = best {
+            let residual = self.residual(k, &point, &force, tau);
+            self.estimate.push(Candidate {
+                link: k,
+                point,
+                force,
+                face,
+                residual,
+                covariance: None,
+                origin: Origin::SolutionSet,
+                approximate: false,
+            });
+        }
+    }
+
     /// Hypothesis 8: Algorithm 13 from the predicted contact with a weak prior on it, so that where the torques
     /// leave a set of solutions (d ≥ 2, or several intersections) the one nearest to the prediction wins.
     fn candidate_from_prediction(&mut self, prediction: &Prediction, tau: &[f64]) {
@@ -445,7 +673,9 @@ impl<'m> Estimator<'m> {
     ) {
         let n = self.model.n_joints();
         let refined = match self.config.method {
-            Method::Conventional => Some((start, conventional_covariance, Origin::Conventional)),
+            Method::Conventional | Method::Approach1 => {
+                Some((start, conventional_covariance, Origin::Conventional))
+            }
             Method::Enhanced => refine(
                 &self.kin,
                 surface,
@@ -491,26 +721,44 @@ impl<'m> Estimator<'m> {
             .sum()
     }
 
-    /// Kind and selection. Candidates whose residual passes the χ² test (n − 5 degrees of freedom: F and a
+    /// Kind and selection (Approach 1 without history: the smallest residual). Candidates whose residual
+    /// passes the χ² test (n − 5 degrees of freedom: F and a
     /// surface point fitted to n torques) come before the others. With a prediction from history
     /// (Hypothesis 8) the nearest to it is selected. Without (Hypotheses 5–7): exact intersections before
     /// approximate (fallback) points, then the largest link index k (the farthest link that explains the
     /// torques), then the smallest residual.
-    fn finish(&mut self, any_line: bool, prediction: Option<&Prediction>) {
+    fn finish(&mut self, any_line: bool, k_max: usize, prediction: Option<&Prediction>) {
         let bound = chi2_bound(self.model.n_joints().saturating_sub(5));
+        // Approach 1 ranks face centres by residual alone (Algorithm 14, line 21): their discretisation
+        // error is what the residual measures.
+        let by_residual = self.config.method == Method::Approach1;
         let e = &mut self.estimate;
-        e.kind = match e.len {
-            0 if any_line => Kind::NoIntersection,
-            0 => Kind::Singular,
-            _ if e.candidates().iter().all(|c| c.approximate) => Kind::NoIntersection,
-            1 => Kind::Unique,
-            _ => Kind::Multiple,
+        let exact = e
+            .candidates()
+            .iter()
+            .filter(|c| {
+                matches!(
+                    c.origin,
+                    Origin::Conventional | Origin::Enhanced | Origin::Approach1
+                ) && !c.approximate
+            })
+            .count();
+        let set_d = e.segments().iter().map(|s| s.rank_deficiency).min();
+        e.kind = match (exact, set_d) {
+            (1, _) => Kind::Unique,
+            (2.., _) => Kind::Multiple,
+            (0, Some(2)) => Kind::PlanePencil,
+            (0, Some(_)) => Kind::AmbiguousForce,
+            (0, None) if any_line => Kind::NoIntersection,
+            (0, None) if k_max <= 2 || e.len == 0 => Kind::Unidentifiable,
+            (0, None) => Kind::NoIntersection,
         };
         e.selected = (0..e.len).min_by(|&a, &b| {
             let (ca, cb) = (&e.candidates[a], &e.candidates[b]);
             let (fa, fb) = (ca.residual > bound, cb.residual > bound);
             let first = fa.cmp(&fb);
             match prediction {
+                None if by_residual => ca.residual.total_cmp(&cb.residual),
                 Some(p) => first.then(
                     (ca.point - p.point)
                         .norm()

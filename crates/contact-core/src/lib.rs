@@ -19,6 +19,7 @@
 //! [`RobotModel`] is built once and immutable; [`Estimator`] preallocates its workspace and performs no heap
 //! allocation per call.
 
+mod approach1;
 pub mod assets;
 mod estimate;
 mod estimator;
@@ -28,9 +29,10 @@ pub mod kinematics;
 pub mod model;
 mod refine;
 pub mod sim;
+mod solution_set;
 mod wrench;
 
-pub use estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
+pub use estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, MAX_SEGMENTS, Origin, Segment};
 pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
 pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;

@@ -52,7 +52,7 @@ fn estimate_never_allocates() {
         }
         cases.push((q, tau));
     }
-    for method in [Method::Conventional, Method::Enhanced] {
+    for method in Method::ALL {
         let mut estimator = Estimator::new(
             model,
             Config {

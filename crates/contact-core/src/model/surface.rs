@@ -535,6 +535,41 @@ impl LinkSurface {
         best.map(|(face, nearest)| (face, to_point(nearest.point), nearest.distance))
     }
 
+    /// The intersection of the plane {x : n·(x − point) = 0} with the touchable surface: `visit(face, a, b)`
+    /// for every face the plane cuts, with the segment [a, b] where it does. BVH nodes the plane misses
+    /// (|n·(c − point)| > Σ_i |n_i| h_i for box centre c and half size h) are pruned; nothing is allocated —
+    /// parry's `intersection_with_plane` builds a new mesh and tests every face. Faces lying in the plane
+    /// are skipped (no segment). Returns the number of segments.
+    pub fn plane_slice(
+        &self,
+        point: &Point3<f64>,
+        normal: &Vector3<f64>,
+        mut visit: impl FnMut(usize, Point3<f64>, Point3<f64>),
+    ) -> usize {
+        let (p0, n) = (to_glam(point), GVec::new(normal.x, normal.y, normal.z));
+        if !(p0.is_finite() && n.is_finite()) || n.length_squared() == 0.0 {
+            return 0;
+        }
+        let mut count = 0;
+        self.mesh.bvh().traverse(|node: &BvhNode| {
+            let (mins, maxs) = (node.mins(), node.maxs());
+            let centre = 0.5 * (mins + maxs);
+            let reach = (0.5 * (maxs - mins)).dot(n.abs()) + self.box_pad * n.length();
+            if n.dot(centre - p0).abs() > reach {
+                return TraversalAction::Prune;
+            }
+            if let Some(face) = node.leaf_data() {
+                let tri = self.mesh.triangle(face);
+                if let Some((a, b)) = triangle_plane_segment(&tri, p0, n) {
+                    count += 1;
+                    visit(face as usize, to_point(a), to_point(b));
+                }
+            }
+            TraversalAction::Continue
+        });
+        count
+    }
+
     /// Closest point on the touchable surface to `p`: `(face, point, distance)`, the projection
     /// `argmin_{r ∈ S} |r − p|` that maps an unconstrained estimate back onto the mesh
     /// constraint. Best-first BVH search, no heap allocation. For a non-finite `p` (or one so far
@@ -643,6 +678,26 @@ impl Line {
         }
         lo <= hi
     }
+}
+
+/// Where the plane {x : n·(x − p0) = 0} cuts a triangle: the two points on the edges whose ends lie on
+/// opposite sides (a vertex on the plane counts for the edges it ends). `None` if the triangle lies on one
+/// side or in the plane.
+fn triangle_plane_segment(tri: &Triangle, p0: GVec, n: GVec) -> Option<(GVec, GVec)> {
+    let v = [tri.a, tri.b, tri.c];
+    let d = v.map(|x| n.dot(x - p0));
+    let mut ends = [GVec::ZERO; 2];
+    let mut found = 0;
+    for i in 0..3 {
+        let j = (i + 1) % 3;
+        let crosses = (d[i] <= 0.0 && d[j] > 0.0) || (d[i] > 0.0 && d[j] <= 0.0);
+        if crosses && found < 2 {
+            let t = d[i] / (d[i] - d[j]);
+            ends[found] = v[i] + (v[j] - v[i]) * t;
+            found += 1;
+        }
+    }
+    (found == 2).then_some((ends[0], ends[1]))
 }
 
 /// A surface point and its distance to a query line: the leaf cost of [`LinkSurface::closest_to_line`].
@@ -1333,6 +1388,50 @@ mod tests {
                 total > 500,
                 "link_{link}: only {total} hits, lines too sparse"
             );
+        }
+    }
+
+    #[test]
+    fn plane_slices_match_brute_force() {
+        let s = cube_surface();
+        // z = 0.1 cuts the four side faces (two triangles each) in a square of perimeter 4.
+        let mut length = 0.0;
+        let n = s.plane_slice(&Point3::new(0.0, 0.0, 0.1), &Vector3::z(), |_, a, b| {
+            assert!((a.z - 0.1).abs() < 1e-12 && (b.z - 0.1).abs() < 1e-12);
+            length += (b - a).norm();
+        });
+        assert_eq!(n, 8);
+        assert!((length - 4.0).abs() < 1e-12);
+        assert_eq!(
+            s.plane_slice(&Point3::new(0.0, 0.0, 2.0), &Vector3::z(), |_, _, _| {}),
+            0
+        );
+        let mut rng = Rng(13);
+        for link in [4, 5, 7] {
+            let s = load(
+                &format!("iiwa/meshes_2k/link_{link}.stl"),
+                &SurfaceOptions::default(),
+            );
+            let (lo, hi) = s.aabb();
+            for _ in 0..100 {
+                let p = rng.in_box((lo, hi));
+                let normal = rng.unit_vector();
+                let mut got = Vec::new();
+                s.plane_slice(&p, &normal, |f, _, _| got.push(f));
+                got.sort_unstable();
+                let mut want: Vec<usize> = (0..s.face_count())
+                    .filter(|&f| {
+                        triangle_plane_segment(
+                            &s.triangle(f),
+                            to_glam(&p),
+                            GVec::new(normal.x, normal.y, normal.z),
+                        )
+                        .is_some()
+                    })
+                    .collect();
+                want.sort_unstable();
+                assert_eq!(got, want, "link_{link}");
+            }
         }
     }
 

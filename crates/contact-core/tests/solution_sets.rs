@@ -1,0 +1,132 @@
+//! Noise-free truth lies in the reported set (§4.3): for contacts on iiwa links 3–7 — random forces in the
+//! friction cone, forces along the normal, forces through a joint axis — the nearest candidate point or
+//! solution-set segment is within 1 µm of the truth. The stretched pose q2 = q4 = q6 = 0, where axes 1, 3,
+//! 5, 7 coincide and no shoulder point is defined, has no computed set yet: it must say so (unidentifiable)
+//! rather than claim an answer.
+
+mod common;
+
+use contact_core::sim::{Contact, ForceDirection, Simulator};
+use contact_core::{Config, Estimate, Estimator, Kinematics};
+use nalgebra::Point3;
+
+fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + ab * t - p).norm()
+}
+
+/// Distance from the truth to the nearest reported member on the true link.
+fn distance_to_set(e: &Estimate, c: &Contact) -> f64 {
+    let points = e
+        .candidates()
+        .iter()
+        .filter(|x| x.link == c.link)
+        .map(|x| (x.point - c.point).norm());
+    let segments = e
+        .segments()
+        .iter()
+        .filter(|s| s.link == c.link)
+        .map(|s| distance_to_segment(&c.point, &s.a, &s.b));
+    points.chain(segments).fold(f64::INFINITY, f64::min)
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Case {
+    Random,
+    Normal,
+    ThroughAxis,
+}
+
+#[test]
+fn the_truth_is_in_the_reported_set() {
+    let model = common::iiwa_2k();
+    let config = Config {
+        history_length: 0,
+        ..Config::default()
+    };
+    let mu = config.friction;
+    let mut estimator = Estimator::new(model, config).unwrap();
+    let mut sim = Simulator::new(model, 3);
+    let mut kin = Kinematics::new(model);
+    let mut failures = Vec::new();
+    let mut checked = 0;
+    for i in 0..2000 {
+        let link = 3 + i % 5;
+        let case = [Case::Random, Case::Normal, Case::ThroughAxis][(i / 5) % 3];
+        let q = sim.random_configuration(0.05);
+        let direction = match case {
+            Case::Normal => ForceDirection::Normal,
+            _ => ForceDirection::FrictionCone { mu },
+        };
+        let mut contact = sim.contact(&q, link, 100.0, direction).unwrap();
+        if let Case::ThroughAxis = case {
+            // Aim at the nearest point of axis `link`, if that direction is inside the cone.
+            kin.update(model, &q);
+            let (o, e) = (kin.joint_origin(link), kin.joint_axis(link));
+            let foot = o + e * e.dot(&(contact.point - o));
+            let aim = (foot - contact.point).normalize() * 100.0;
+            if !contact_core::friction::in_friction_cone(&contact.inward_normal, &aim, mu) {
+                continue;
+            }
+            contact.force = aim;
+        }
+        let tau = sim.torques(&q, &contact);
+        let estimate = estimator.estimate(&q, &tau).unwrap();
+        let Some((k_min, k_max)) = estimate.k_range() else {
+            continue; // a zero-torque case (Table 4.4): nothing to find
+        };
+        if !(k_min..=k_max).contains(&link) || link < 3 {
+            failures.push(format!("{case:?} link {link}: k-range ({k_min}, {k_max})"));
+            continue;
+        }
+        checked += 1;
+        let d = distance_to_set(estimate, &contact);
+        if d > 1e-6 {
+            failures.push(format!(
+                "{case:?} link {link}: {:?} {d:.2e} m, {} dropped, {} segments",
+                estimate.kind(),
+                estimate.dropped(),
+                estimate.segments().len()
+            ));
+        }
+    }
+    println!(
+        "{checked} cases, misses: {:#?}",
+        &failures[..failures.len().min(30)]
+    );
+    assert!(checked > 1000);
+    assert!(failures.is_empty());
+}
+
+#[test]
+fn the_stretched_pose_is_reported_unidentifiable() {
+    let model = common::iiwa_2k();
+    let config = Config {
+        history_length: 0,
+        ..Config::default()
+    };
+    let mu = config.friction;
+    let mut estimator = Estimator::new(model, config).unwrap();
+    let mut sim = Simulator::new(model, 4);
+    for i in 0..200 {
+        let mut q = sim.random_configuration(0.05);
+        (q[1], q[3], q[5]) = (0.0, 0.0, 0.0);
+        let contact = sim
+            .contact(&q, 3 + i % 5, 100.0, ForceDirection::FrictionCone { mu })
+            .unwrap();
+        let tau = sim.torques(&q, &contact);
+        let estimate = estimator.estimate(&q, &tau).unwrap();
+        if estimate.k_range().is_some() {
+            assert_eq!(
+                estimate.kind(),
+                contact_core::Kind::Unidentifiable,
+                "{estimate:?}"
+            );
+        }
+    }
+}
