@@ -6,7 +6,7 @@
 //! intersections with Ω_k through the BVH, friction-cone filtered (4.13) (Algorithm 9) → optionally the
 //! constrained Gauss–Newton refinement (Algorithm 13) → covariances (4.32), (4.34), (4.42) → selection.
 
-use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 
 use crate::approach1::{BestFits, fit_faces};
 use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin, Segment};
@@ -395,14 +395,24 @@ impl<'m> Estimator<'m> {
         Ok(())
     }
 
-    /// Algorithm 9 on one action line: every intersection with Ω_k whose face admits the force in its cone.
-    fn exact_hits(&mut self, solved: &SolvedLine, tau: &[f64]) {
-        let Some(surface) = self.model.surface(solved.k) else {
-            return;
-        };
+    /// Link k's surface and pose, and the action line (point, force direction) in the link frame, where the
+    /// mesh queries run.
+    fn line_on_link(
+        &self,
+        solved: &SolvedLine,
+    ) -> Option<(&'m LinkSurface, Isometry3<f64>, Point3<f64>, Vector3<f64>)> {
+        let surface = self.model.surface(solved.k)?;
         let pose = *self.kin.link_pose(solved.k);
         let origin = pose.inverse_transform_point(&solved.line.point);
         let dir = pose.inverse_transform_vector(&solved.line.force);
+        Some((surface, pose, origin, dir))
+    }
+
+    /// Algorithm 9 on one action line: every intersection with Ω_k whose face admits the force in its cone.
+    fn exact_hits(&mut self, solved: &SolvedLine, tau: &[f64]) {
+        let Some((surface, pose, origin, dir)) = self.line_on_link(solved) else {
+            return;
+        };
         let mu = self.config.friction;
         let mut hits = [(0usize, Point3::origin()); MAX_CANDIDATES];
         let mut n_hits = 0;
@@ -441,12 +451,9 @@ impl<'m> Estimator<'m> {
     /// cone. Either is flagged approximate and carries no conventional covariance: (4.34) describes a point
     /// on the line, which this point is not.
     fn fallback(&mut self, solved: &SolvedLine, tau: &[f64]) {
-        let Some(surface) = self.model.surface(solved.k) else {
+        let Some((surface, pose, origin, dir)) = self.line_on_link(solved) else {
             return;
         };
-        let pose = *self.kin.link_pose(solved.k);
-        let origin = pose.inverse_transform_point(&solved.line.point);
-        let dir = pose.inverse_transform_vector(&solved.line.force);
         let mu = self.config.friction;
         let nearest = surface
             .closest_feasible_to_line(&origin, &dir, &dir, mu)
