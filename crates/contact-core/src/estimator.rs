@@ -143,6 +143,9 @@ pub enum EstimateError {
     },
 }
 
+/// Link k's surface and pose, and an action line's point and direction in the link frame.
+type LineOnLink<'m> = (&'m LinkSurface, Isometry3<f64>, Point3<f64>, Vector3<f64>);
+
 /// A point of a solution set with the force there.
 type PointForce = (Point3<f64>, Vector3<f64>);
 
@@ -397,10 +400,7 @@ impl<'m> Estimator<'m> {
 
     /// Link k's surface and pose, and the action line (point, force direction) in the link frame, where the
     /// mesh queries run.
-    fn line_on_link(
-        &self,
-        solved: &SolvedLine,
-    ) -> Option<(&'m LinkSurface, Isometry3<f64>, Point3<f64>, Vector3<f64>)> {
+    fn line_on_link(&self, solved: &SolvedLine) -> Option<LineOnLink<'m>> {
         let surface = self.model.surface(solved.k)?;
         let pose = *self.kin.link_pose(solved.k);
         let origin = pose.inverse_transform_point(&solved.line.point);
