@@ -25,6 +25,7 @@ pub struct Options {
     pub noise_free: bool,
     pub seed: u64,
     pub markdown: Option<PathBuf>,
+    pub csv: Option<PathBuf>,
 }
 
 #[derive(Default)]
@@ -118,6 +119,10 @@ pub fn run(options: &Options) -> Result<(), String> {
         return Err("eval uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into());
     };
     let mut out = String::new();
+    let mut csv = String::from(
+        "method,link,cases,df_nearest_mean_n,df_nearest_std_n,df_nearest_max_n,dp_nearest_mean_mm,\
+         dp_nearest_std_mm,dp_nearest_max_mm,dp_selected_mean_mm,wrong_link_pct,fail_pct,tc_mean_us\n",
+    );
     let _ = writeln!(
         out,
         "{} contacts on links {:?}, |F| = 100 N in the μ = 0.6 cone, noise: {}, seed {}",
@@ -186,6 +191,22 @@ pub fn run(options: &Options) -> Result<(), String> {
         }
         for (r, link) in reports.iter().zip(&options.links) {
             let _ = writeln!(
+                csv,
+                "{},{link},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.3}",
+                method.as_str(),
+                r.cases,
+                r.df_nearest.mean(),
+                r.df_nearest.std(),
+                r.df_nearest.max(),
+                r.dp_nearest.mean(),
+                r.dp_nearest.std(),
+                r.dp_nearest.max(),
+                r.dp_selected.mean(),
+                100.0 * r.wrong_link as f64 / r.cases.max(1) as f64,
+                100.0 * r.failed as f64 / r.cases.max(1) as f64,
+                r.micros.mean(),
+            );
+            let _ = writeln!(
                 out,
                 "| {method:?} | {link} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} |",
                 r.cases,
@@ -203,8 +224,10 @@ pub fn run(options: &Options) -> Result<(), String> {
         }
     }
     print!("{out}");
-    if let Some(path) = &options.markdown {
-        std::fs::write(path, &out).map_err(|e| format!("{}: {e}", path.display()))?;
+    for (path, text) in [(&options.markdown, &out), (&options.csv, &csv)] {
+        if let Some(path) = path {
+            std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
     }
     Ok(())
 }

@@ -44,6 +44,7 @@ enum Command {
         /// Links to touch, 1-based.
         #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
         links: Vec<usize>,
+        /// Methods to compare (Approach 1 enumerates every face: ~10–50× slower).
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MethodArg::Conventional, MethodArg::Enhanced])]
         methods: Vec<MethodArg>,
         /// Turn off the torque noise.
@@ -54,6 +55,9 @@ enum Command {
         /// Write the table as Markdown to this file as well.
         #[arg(long)]
         markdown: Option<PathBuf>,
+        /// Write the table as CSV (one row per method and link) to this file as well.
+        #[arg(long)]
+        csv: Option<PathBuf>,
     },
 }
 
@@ -69,6 +73,7 @@ fn main() -> ExitCode {
             noise_free,
             seed,
             markdown,
+            csv,
         } => eval::run(&eval::Options {
             robot,
             truth,
@@ -78,6 +83,7 @@ fn main() -> ExitCode {
             noise_free,
             seed,
             markdown,
+            csv,
         }),
     };
     match result {

@@ -185,7 +185,9 @@ impl Estimate {
     pub fn k_range(&self) -> Option<(usize, usize)> {
         self.k_range
     }
-    /// Smallest rank deficiency d of D_k over the links tried (§4.3.1); `None` when no contact was detected.
+    /// Smallest rank deficiency d of D_k over the links of the k-range (§4.3.1): 1 when a link has one
+    /// action line, 2–3 for the solution sets, 4 when the range ends at link 2. `None` when no contact was
+    /// detected, and for Approach 1, which fits faces without classifying.
     pub fn rank_deficiency(&self) -> Option<usize> {
         self.rank_deficiency
     }
