@@ -2,10 +2,9 @@
 
 Noise-free contacts on iiwa links 6 and 7, F = 100 N along the inward surface normal at a point sampled on
 the touched link's surface. Cases the torques cannot pin down are skipped, as the thesis's singular cases:
-|τ_k| < 1 N·m (joint k barely feels the contact: the estimator's detection threshold is 4σ_k = 0.4 N·m, and a
-normal force on the round links 6–7 mostly points at their own axis, so |τ_k| ≥ 5 N·m, the first choice, kept
-4 % of the link-6 samples and none of link 7's), or D_k = [J_kᵀ  H_k] numerically rank deficient beyond
-the unavoidable direction along the action line: σ_5 < 1e-2 σ_1.
+|τ_k| < 1 N·m (joint k barely feels the contact; the detection threshold is 4σ_k = 0.4 N·m, and a normal force
+on the round links 6–7 mostly points at their own axis, so τ_k is small there), or D_k = [J_kᵀ  H_k]
+numerically rank deficient beyond the unavoidable direction along the action line: σ_5 < 1e-2 σ_1.
 
 D_k is the Jacobian of τ_i = (F × e_i)·(p − p_i), i ≤ k, with respect to (F, p): row i is [J_k,iᵀ, (F × e_i)ᵀ].
 To compare its singular values the force is measured relative to |F| (dτ/|F| = J_kᵀ dF/|F| + H_k/|F| dp),

@@ -37,4 +37,3 @@ pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_S
 pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;
 pub use model::{ModelError, ModelOptions, RobotModel};
-pub use wrench::ActionLine;
