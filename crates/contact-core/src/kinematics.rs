@@ -2,7 +2,9 @@
 //! Jacobians built from them — the point Jacobian J_k (1.13) and the extended Jacobian J_k^w (4.3).
 //!
 //! Model/Data split as in Pinocchio: [`RobotModel`] is immutable, [`Kinematics`] is the per-thread scratch
-//! that one call of [`Kinematics::update`] fills without allocating.
+//! that one call of [`Kinematics::update`] fills without allocating. Joint and link indices are 1-based as
+//! in the thesis; like slice indexing, an index outside 1..=[`MAX_JOINTS`] panics (the estimator only
+//! passes indices of the model's chain).
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3, Vector6};
 

@@ -2,7 +2,7 @@
 
 mod common;
 
-use contact_core::{Config, EstimateError, Estimator, Kind};
+use contact_core::{Config, EstimateError, Estimator, Kind, Method};
 use proptest::prelude::*;
 
 fn any_f64() -> impl Strategy<Value = f64> {
@@ -26,26 +26,31 @@ proptest! {
         tau in prop::collection::vec(any_f64(), 0..10),
     ) {
         let model = common::iiwa_2k();
-        let mut estimator = Estimator::new(model, Config::default()).unwrap();
-        match estimator.estimate(&q, &tau) {
-            Ok(e) => {
-                prop_assert_eq!(q.len(), 7);
-                prop_assert!(e.candidates().len() <= contact_core::MAX_CANDIDATES);
-                for c in e.candidates() {
-                    prop_assert!(c.point.coords.iter().chain(c.force.iter()).all(|v| v.is_finite()));
-                    prop_assert!((1..=7).contains(&c.link));
+        for method in Method::ALL {
+            let mut estimator = Estimator::new(model, Config { method, ..Config::default() }).unwrap();
+            match estimator.estimate(&q, &tau) {
+                Ok(e) => {
+                    prop_assert_eq!(q.len(), 7);
+                    prop_assert!(e.candidates().len() <= contact_core::MAX_CANDIDATES);
+                    for c in e.candidates() {
+                        prop_assert!(c.point.coords.iter().chain(c.force.iter()).all(|v| v.is_finite()));
+                        prop_assert!((1..=7).contains(&c.link));
+                    }
+                    for seg in e.segments() {
+                        prop_assert!([seg.a, seg.b].iter().all(|p| p.coords.iter().all(|v| v.is_finite())));
+                    }
+                    if e.kind() == Kind::NoContact {
+                        prop_assert!(e.candidates().is_empty());
+                    }
                 }
-                if e.kind() == Kind::NoContact {
-                    prop_assert!(e.candidates().is_empty());
+                Err(EstimateError::QLength { got, .. }) => prop_assert_ne!(got, 7),
+                Err(EstimateError::TauLength { got, .. }) => prop_assert_ne!(got, 7),
+                Err(EstimateError::QNotFinite { index, .. }) => prop_assert!(!q[index].is_finite()),
+                Err(EstimateError::TauNotFinite { index, .. }) => prop_assert!(!tau[index].is_finite()),
+                Err(EstimateError::JointLimit { index, value, lower, upper }) => {
+                    prop_assert!(value < lower || value > upper);
+                    prop_assert_eq!(q[index], value);
                 }
-            }
-            Err(EstimateError::QLength { got, .. }) => prop_assert_ne!(got, 7),
-            Err(EstimateError::TauLength { got, .. }) => prop_assert_ne!(got, 7),
-            Err(EstimateError::QNotFinite { index, .. }) => prop_assert!(!q[index].is_finite()),
-            Err(EstimateError::TauNotFinite { index, .. }) => prop_assert!(!tau[index].is_finite()),
-            Err(EstimateError::JointLimit { index, value, lower, upper }) => {
-                prop_assert!(value < lower || value > upper);
-                prop_assert_eq!(q[index], value);
             }
         }
     }
