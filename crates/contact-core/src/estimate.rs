@@ -81,13 +81,13 @@ impl Origin {
 pub struct Candidate {
     /// Link index k, 1..=n (the thesis's k).
     pub link: usize,
-    /// Application point p in the world frame [m].
+    /// Application point p in the world frame \[m\].
     pub point: Point3<f64>,
-    /// Force F in the world frame [N], pushing into the link.
+    /// Force F in the world frame \[N\], pushing into the link.
     pub force: Vector3<f64>,
     /// Face of the link surface holding p.
     pub face: usize,
-    /// Σ_τ⁻²-weighted squared torque residual over all n joints: Σ_i (τ_i − [J_kᵀF]_i)² / σ_i².
+    /// Σ_τ⁻²-weighted squared torque residual over all n joints: Σ_i (τ_i − \[J_kᵀF\]_i)² / σ_i².
     pub residual: f64,
     /// Covariance of (F, p) [N, m], 6×6, where the linearisation defines one: (4.32)+(4.34) for the
     /// conventional method, (4.42) for the enhanced one.

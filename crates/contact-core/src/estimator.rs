@@ -70,9 +70,9 @@ pub struct Config {
     pub method: Method,
     /// Iteration bound of Algorithm 13.
     pub max_refine_iterations: usize,
-    /// Convergence tolerance ε_p of Algorithm 13 [m].
+    /// Convergence tolerance ε_p of Algorithm 13 \[m\].
     pub refine_tolerance: f64,
-    /// Slack on the joint limits before q is rejected [rad].
+    /// Slack on the joint limits before q is rejected \[rad\].
     pub joint_limit_tolerance: f64,
     /// Selected contacts remembered for Hypothesis 8 (at most [`MAX_HISTORY`]); 0 treats every call as
     /// independent. History is cleared when no contact is detected and by [`Estimator::reset`].
@@ -713,7 +713,7 @@ impl<'m> Estimator<'m> {
         }
     }
 
-    /// Σ_i (τ_i − [J_kᵀF]_i)²/σ_i² over all n joints (joints beyond k must feel nothing).
+    /// Σ_i (τ_i − \[J_kᵀF\]_i)²/σ_i² over all n joints (joints beyond k must feel nothing).
     fn residual(&self, k: usize, p: &Point3<f64>, f: &Vector3<f64>, tau: &[f64]) -> f64 {
         (1..=self.model.n_joints())
             .map(|i| {

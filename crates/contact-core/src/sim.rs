@@ -72,7 +72,7 @@ impl<'m> Simulator<'m> {
         }
     }
 
-    /// Uniform q inside the joint limits (continuous joints: [−π, π]), shrunk by `margin` [rad] on each side.
+    /// Uniform q inside the joint limits (continuous joints: [−π, π]), shrunk by `margin` \[rad\] on each side.
     pub fn random_configuration(&mut self, margin: f64) -> Vec<f64> {
         self.model
             .joints()
@@ -89,7 +89,7 @@ impl<'m> Simulator<'m> {
             .collect()
     }
 
-    /// A point on the touchable surface of link k sampled by area, and a force of `magnitude` [N] into it.
+    /// A point on the touchable surface of link k sampled by area, and a force of `magnitude` \[N\] into it.
     /// Returns `None` if link k has no surface.
     pub fn contact(
         &mut self,

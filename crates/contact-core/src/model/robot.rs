@@ -21,7 +21,7 @@ pub struct Joint {
     pub placement: Isometry3<f64>,
     /// Unit axis e_i in the joint frame.
     pub axis: Vector3<f64>,
-    /// Position limits [rad]; ±∞ for continuous joints.
+    /// Position limits \[rad\]; ±∞ for continuous joints.
     pub lower: f64,
     pub upper: f64,
 }
@@ -155,7 +155,7 @@ impl RobotModel {
         self.surfaces.get(k.checked_sub(1)?)?.as_ref()
     }
 
-    /// Checks that q has n finite entries inside the joint limits widened by `limit_tolerance` [rad]
+    /// Checks that q has n finite entries inside the joint limits widened by `limit_tolerance` \[rad\]
     /// (`f64::INFINITY` checks length and finiteness only).
     pub fn check_configuration(
         &self,
