@@ -97,6 +97,26 @@ fn nearest_in_set(estimate: &Estimate, truth: &Contact) -> Option<(f64, f64)> {
     points.chain(segments).min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
+impl LinkReport {
+    /// The table's figures, in column order: nearest |ΔF| mean/std/max, nearest |Δp| mean/std/max, selected
+    /// |Δp| mean, wrong-link %, fail %, mean T_c.
+    fn row(&self) -> [f64; 10] {
+        let percent = |count: usize| 100.0 * count as f64 / self.cases.max(1) as f64;
+        [
+            self.df_nearest.mean(),
+            self.df_nearest.std(),
+            self.df_nearest.max(),
+            self.dp_nearest.mean(),
+            self.dp_nearest.std(),
+            self.dp_nearest.max(),
+            self.dp_selected.mean(),
+            percent(self.wrong_link),
+            percent(self.failed),
+            self.micros.mean(),
+        ]
+    }
+}
+
 pub fn run(options: &Options) -> Result<(), String> {
     let load = |path: &Option<PathBuf>, default: PathBuf| {
         let path = path.clone().unwrap_or(default);
@@ -190,36 +210,27 @@ pub fn run(options: &Options) -> Result<(), String> {
             }
         }
         for (r, link) in reports.iter().zip(&options.links) {
+            let v = r.row();
             let _ = writeln!(
                 csv,
                 "{},{link},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.3}",
                 method.as_str(),
                 r.cases,
-                r.df_nearest.mean(),
-                r.df_nearest.std(),
-                r.df_nearest.max(),
-                r.dp_nearest.mean(),
-                r.dp_nearest.std(),
-                r.dp_nearest.max(),
-                r.dp_selected.mean(),
-                100.0 * r.wrong_link as f64 / r.cases.max(1) as f64,
-                100.0 * r.failed as f64 / r.cases.max(1) as f64,
-                r.micros.mean(),
+                v[0],
+                v[1],
+                v[2],
+                v[3],
+                v[4],
+                v[5],
+                v[6],
+                v[7],
+                v[8],
+                v[9],
             );
             let _ = writeln!(
                 out,
                 "| {method:?} | {link} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} |",
-                r.cases,
-                r.df_nearest.mean(),
-                r.df_nearest.std(),
-                r.df_nearest.max(),
-                r.dp_nearest.mean(),
-                r.dp_nearest.std(),
-                r.dp_nearest.max(),
-                r.dp_selected.mean(),
-                100.0 * r.wrong_link as f64 / r.cases.max(1) as f64,
-                100.0 * r.failed as f64 / r.cases.max(1) as f64,
-                r.micros.mean(),
+                r.cases, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9],
             );
         }
     }

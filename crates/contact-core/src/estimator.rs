@@ -608,17 +608,8 @@ impl<'m> Estimator<'m> {
             }
         }
         if let Some((_, point, force, face)) = best {
-            let residual = self.residual(k, &point, &force, tau);
-            self.estimate.push(Candidate {
-                link: k,
-                point,
-                force,
-                face,
-                residual,
-                covariance: None,
-                origin: Origin::SolutionSet,
-                approximate: false,
-            });
+            let member = FaceContact { point, force, face };
+            self.push_candidate(k, member, None, Origin::SolutionSet, false, tau);
         }
     }
 
@@ -654,17 +645,7 @@ impl<'m> Estimator<'m> {
             start,
             &settings,
         ) {
-            let residual = self.residual(k, &c.point, &c.force, tau);
-            self.estimate.push(Candidate {
-                link: k,
-                point: c.point,
-                force: c.force,
-                face: c.face,
-                residual,
-                covariance: Some(covariance),
-                origin: Origin::History,
-                approximate: false,
-            });
+            self.push_candidate(k, c, Some(covariance), Origin::History, false, tau);
         }
     }
 
@@ -699,18 +680,31 @@ impl<'m> Estimator<'m> {
             .map(|(c, cov)| (c, Some(cov), Origin::Enhanced)),
         };
         if let Some((c, covariance, origin)) = refined {
-            let residual = self.residual(k, &c.point, &c.force, tau);
-            self.estimate.push(Candidate {
-                link: k,
-                point: c.point,
-                force: c.force,
-                face: c.face,
-                residual,
-                covariance,
-                origin,
-                approximate,
-            });
+            self.push_candidate(k, c, covariance, origin, approximate, tau);
         }
+    }
+
+    /// Adds a candidate on link k with its residual over all n joints.
+    fn push_candidate(
+        &mut self,
+        k: usize,
+        c: FaceContact,
+        covariance: Option<Matrix6<f64>>,
+        origin: Origin,
+        approximate: bool,
+        tau: &[f64],
+    ) {
+        let residual = self.residual(k, &c.point, &c.force, tau);
+        self.estimate.push(Candidate {
+            link: k,
+            point: c.point,
+            force: c.force,
+            face: c.face,
+            residual,
+            covariance,
+            origin,
+            approximate,
+        });
     }
 
     /// Σ_i (τ_i − \[J_kᵀF\]_i)²/σ_i² over all n joints (joints beyond k must feel nothing).
