@@ -63,14 +63,7 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
         let tau = sim.torques(&q0, &contact);
         // History has to start from a right answer: a pose where link 5 clearly feels the hand and the
         // estimate without history selects it.
-        let mut fresh = Estimator::new(
-            model,
-            Config {
-                history_length: 0,
-                ..Config::default()
-            },
-        )
-        .unwrap();
+        let mut fresh = Estimator::new(model, common::independent()).unwrap();
         let right = fresh
             .estimate(&q0, &tau)
             .unwrap()
@@ -87,13 +80,9 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
     let local_force = pose.rotation.inverse() * contact.force;
     let path = sweep(&q0);
 
-    let no_history = || Config {
-        history_length: 0,
-        ..Config::default()
-    };
     let local = contact.point_local;
     let with_history = worst_error(Config::default(), &path, &local, &local_force);
-    let without = worst_error(no_history(), &path, &local, &local_force);
+    let without = worst_error(common::independent(), &path, &local, &local_force);
     println!(
         "worst |Δp| along the sweep: {with_history:.2e} m with history, {without:.2e} m without"
     );

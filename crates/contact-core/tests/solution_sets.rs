@@ -7,7 +7,7 @@
 mod common;
 
 use contact_core::sim::{Contact, ForceDirection, Simulator};
-use contact_core::{Config, Estimate, Estimator, Kinematics};
+use contact_core::{Estimate, Estimator, Kinematics};
 use nalgebra::Point3;
 
 fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
@@ -45,10 +45,7 @@ enum Case {
 #[test]
 fn the_truth_is_in_the_reported_set() {
     let model = common::iiwa_2k();
-    let config = Config {
-        history_length: 0,
-        ..Config::default()
-    };
+    let config = common::independent();
     let mu = config.friction;
     let mut estimator = Estimator::new(model, config).unwrap();
     let mut sim = Simulator::new(model, 3);
@@ -106,10 +103,7 @@ fn the_truth_is_in_the_reported_set() {
 #[test]
 fn the_stretched_pose_is_reported_unidentifiable() {
     let model = common::iiwa_2k();
-    let config = Config {
-        history_length: 0,
-        ..Config::default()
-    };
+    let config = common::independent();
     let mu = config.friction;
     let mut estimator = Estimator::new(model, config).unwrap();
     let mut sim = Simulator::new(model, 4);

@@ -14,3 +14,11 @@ pub fn iiwa_full() -> &'static RobotModel {
     static MODEL: OnceLock<RobotModel> = OnceLock::new();
     MODEL.get_or_init(|| RobotModel::iiwa14().expect("bundled iiwa model loads"))
 }
+
+/// Settings for tests whose calls are independent contacts: no history (Hypothesis 8) carried between them.
+pub fn independent() -> contact_core::Config {
+    contact_core::Config {
+        history_length: 0,
+        ..contact_core::Config::default()
+    }
+}
