@@ -13,6 +13,7 @@ use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{
     Config, Estimate, Estimator, IIWA_TORQUE_SIGMA, Method, ModelOptions, RobotModel, assets,
 };
+use nalgebra::Vector3;
 
 use crate::MethodArg;
 
@@ -61,13 +62,14 @@ struct LinkReport {
     df_nearest: Stats,
     dp_nearest: Stats,
     dp_selected: Stats,
+    df_selected: Stats,
     micros: Stats,
 }
 
-/// Distance from the truth to the nearest member of the reported set — candidate points and solution-set
-/// segments (the thesis measures against the nearest solution) — and the force error there: for a pencil
-/// segment the force interpolated between its ends, for a d = 3 segment the member of its force range
-/// nearest to the true force.
+/// The thesis's accuracy metrics (§4.3.2, Tables 4.5–4.15): the distance from the true point to the nearest
+/// point of the reported set, and separately from the true force to the nearest force of the set —
+/// candidate points with their forces, and solution-set segments with the forces along them (a pencil
+/// segment's force interpolated between its ends, a d = 3 segment's force range).
 fn nearest_in_set(estimate: &Estimate, truth: &Contact) -> Option<(f64, f64)> {
     let points = estimate.candidates().iter().map(|c| {
         (
@@ -75,32 +77,30 @@ fn nearest_in_set(estimate: &Estimate, truth: &Contact) -> Option<(f64, f64)> {
             (c.force - truth.force).norm(),
         )
     });
-    let segments = estimate.segments().iter().map(|s| {
-        let ab = s.b - s.a;
-        let ap = truth.point - s.a;
+    let nearest_on = |a: &Vector3<f64>, b: &Vector3<f64>, x: &Vector3<f64>| {
+        let ab = b - a;
         let u = if ab.norm_squared() > 0.0 {
-            (ap.dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+            ((x - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        let dp = (s.a + ab * u - truth.point).norm();
-        let range = s.force_b - s.force_a;
-        let w = if s.rank_deficiency == 2 {
-            u
-        } else if range.norm_squared() > 0.0 {
-            ((truth.force - s.force_a).dot(&range) / range.norm_squared()).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (dp, (s.force_a + range * w - truth.force).norm())
+        (a + ab * u - x).norm()
+    };
+    let segments = estimate.segments().iter().map(|s| {
+        (
+            nearest_on(&s.a.coords, &s.b.coords, &truth.point.coords),
+            nearest_on(&s.force_a, &s.force_b, &truth.force),
+        )
     });
-    points.chain(segments).min_by(|a, b| a.0.total_cmp(&b.0))
+    points
+        .chain(segments)
+        .reduce(|a, b| (a.0.min(b.0), a.1.min(b.1)))
 }
 
 impl LinkReport {
     /// The table's figures, in column order: nearest |ΔF| mean/std/max, nearest |Δp| mean/std/max, selected
-    /// |Δp| mean, wrong-link %, fail %, mean T_c.
-    fn row(&self) -> [f64; 10] {
+    /// |Δp| mean, selected |ΔF| mean, wrong-link %, fail %, mean T_c.
+    fn row(&self) -> [f64; 11] {
         let percent = |count: usize| 100.0 * count as f64 / self.cases.max(1) as f64;
         [
             self.df_nearest.mean(),
@@ -110,6 +110,7 @@ impl LinkReport {
             self.dp_nearest.std(),
             self.dp_nearest.max(),
             self.dp_selected.mean(),
+            self.df_selected.mean(),
             percent(self.wrong_link),
             percent(self.failed),
             self.micros.mean(),
@@ -141,7 +142,7 @@ pub fn run(options: &Options) -> Result<(), String> {
     let mut out = String::new();
     let mut csv = String::from(
         "method,link,cases,df_nearest_mean_n,df_nearest_std_n,df_nearest_max_n,dp_nearest_mean_mm,\
-         dp_nearest_std_mm,dp_nearest_max_mm,dp_selected_mean_mm,wrong_link_pct,fail_pct,tc_mean_us\n",
+         dp_nearest_std_mm,dp_nearest_max_mm,dp_selected_mean_mm,df_selected_mean_n,wrong_link_pct,fail_pct,tc_mean_us\n",
     );
     let _ = writeln!(
         out,
@@ -157,9 +158,9 @@ pub fn run(options: &Options) -> Result<(), String> {
     );
     let _ = writeln!(
         out,
-        "\n| method | link | cases | mean/std/max nearest |ΔF| [N] | mean/std/max nearest |Δp| [mm] | mean selected |Δp| [mm] | wrong link % | fail % | mean T_c [µs] |"
+        "\n| method | link | cases | mean/std/max nearest |ΔF| [N] | mean/std/max nearest |Δp| [mm] | mean selected |Δp| [mm] | mean selected |ΔF| [N] | wrong link % | fail % | mean T_c [µs] |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
     for &method_arg in &options.methods {
         let method = match method_arg {
             MethodArg::Conventional => Method::Conventional,
@@ -202,6 +203,7 @@ pub fn run(options: &Options) -> Result<(), String> {
                     r.dp_nearest.push(1e3 * dp);
                     r.dp_selected
                         .push(1e3 * (selected.point - contact.point).norm());
+                    r.df_selected.push((selected.force - contact.force).norm());
                     if selected.link != link {
                         r.wrong_link += 1;
                     }
@@ -213,7 +215,7 @@ pub fn run(options: &Options) -> Result<(), String> {
             let v = r.row();
             let _ = writeln!(
                 csv,
-                "{},{link},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.3}",
+                "{},{link},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.3}",
                 method.as_str(),
                 r.cases,
                 v[0],
@@ -226,11 +228,12 @@ pub fn run(options: &Options) -> Result<(), String> {
                 v[7],
                 v[8],
                 v[9],
+                v[10],
             );
             let _ = writeln!(
                 out,
-                "| {method:?} | {link} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} |",
-                r.cases, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9],
+                "| {method:?} | {link} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} |",
+                r.cases, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10],
             );
         }
     }

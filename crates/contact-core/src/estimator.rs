@@ -13,6 +13,7 @@ use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin, Segment
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
+use crate::linearised::{Linearised, force_at_point};
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::refine::{FaceContact, Prior, RefineSettings, refine};
 use crate::solution_set::{ForceSet, ShoulderSet, cone_pieces};
@@ -87,6 +88,10 @@ const PRIOR_FORCE_SIGMA: f64 = 100.0; // N
 /// Largest force a solution set reports: the cap of a d = 3 force range, where the torques leave the
 /// magnitude along x − S free, and the bound beyond which a pencil piece is dropped.
 const MAX_SET_FORCE: f64 = 1e4; // N
+
+/// Wrench standard deviation, relative to the largest torque over a 1 m lever, beyond which the extended
+/// system's weakest direction counts as free.
+const FREE_WRENCH: f64 = 0.3;
 
 /// Table 4.8: torque sensor noise of the iiwa [N·m].
 pub const IIWA_TORQUE_SIGMA: [f64; 7] = [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1];
@@ -174,6 +179,8 @@ pub struct Estimator<'m> {
     /// Action lines of the current call (at most two per link: the k = 5 quadric has two roots).
     lines: [SolvedLine; 2 * MAX_JOINTS],
     history: History,
+    /// Bit k set: link k's action line is too weakly determined, its hits belong to a d = 2 set.
+    ambiguous_links: u32,
     /// Approach 1's running best faces.
     best_faces: BestFits<MAX_CANDIDATES>,
     estimate: Estimate,
@@ -215,6 +222,7 @@ impl<'m> Estimator<'m> {
         Ok(Self {
             model,
             history: History::new(config.history_length),
+            ambiguous_links: 0,
             config,
             weights,
             variances,
@@ -248,6 +256,7 @@ impl<'m> Estimator<'m> {
         let n = self.model.n_joints();
         self.kin.update(self.model, q);
         self.estimate.clear();
+        self.ambiguous_links = 0;
         let (weights, variances) = (self.weights, self.variances);
         let (weights, variances) = (&weights[..n], &variances[..n]);
         // Algorithm 9 solves (4.4) with the plain pseudoinverse; the enhanced pipeline weights by Σ_τ⁻².
@@ -288,35 +297,85 @@ impl<'m> Estimator<'m> {
             let p0 = self.kin.joint_origin(k);
             let system = ExtendedSystem::build(&self.kin, tau_ext, row_weights, variances, k, p0);
             let mut wrenches = [Vector6::zeros(); 2];
-            let (count, covariance) = match system.solve_unique() {
+            // Near a kinematic singularity the unique wrench fits noise along a direction the torques hardly
+            // fix (§4.4.2): if its standard deviation there exceeds FREE_WRENCH × the torque scale over a 1 m
+            // lever, its line is kept (it is exact without noise) and the Σ_τ⁻²-weighted family with that
+            // direction left free is searched for a set as well.
+            let floor = FREE_WRENCH * tau_ext[..k].iter().fold(0.0f64, |m, t| m.max(t.abs()));
+            let (count, covariance, family) = match system.solve_unique() {
                 Some((w, cov)) => {
                     wrenches[0] = w;
-                    best_d = 1;
-                    (1, Some(cov))
+                    let family = (largest_eigenvalue(&cov) > floor * floor).then(|| {
+                        ExtendedSystem::build(&self.kin, tau_ext, weights, variances, k, p0)
+                            .solution_family(1.0 / (floor * floor))
+                    });
+                    (1, Some(cov), family)
                 }
                 None => {
-                    let family = system.solution_family();
-                    best_d = best_d.min(family.null_dim.max(1));
-                    (family.pure_forces(&mut wrenches), None)
+                    let family = system.solution_family(0.0);
+                    (family.pure_forces(&mut wrenches), None, Some(family))
                 }
             };
+            let mut link_d = family.map_or(1, |f| f.null_dim.max(1));
             if self.model.surface(k).is_none() {
+                best_d = best_d.min(link_d);
                 continue;
             }
+            let ill_conditioned = covariance.is_some() && family.is_some();
             for wrench in wrenches[..count].iter().copied() {
-                if let Some(line) = ActionLine::from_wrench(&p0, &wrench) {
+                let Some(line) = ActionLine::from_wrench(&p0, &wrench)
+                    .filter(|line| line.force.norm() <= MAX_SET_FORCE)
+                else {
+                    continue;
+                };
+                let solved = SolvedLine {
+                    k,
+                    p0,
+                    wrench,
+                    covariance,
+                    line,
+                };
+                // The torques may fix this line too weakly to trust it (§4.4.2): then the plane of lines
+                // they allow is the set, and the line's hits are members of it. An ill-conditioned unique
+                // line is no place to linearise at: the family's W₀ below is.
+                if let Some(lin) = self
+                    .linearise(&solved, tau_ext)
+                    .filter(|_| !ill_conditioned)
+                {
+                    link_d = lin.rank_deficiency;
+                    if let Some(normal) = lin.plane_normal {
+                        self.ambiguous_links |= 1 << k;
+                        self.linearised_set(k, &lin, &normal, tau_ext);
+                    }
+                }
+                self.exact_hits(&solved, tau_ext);
+                self.lines[n_lines] = solved;
+                n_lines += 1;
+            }
+            // An ill-conditioned unique wrench (near a kinematic singularity): the least wrench W₀ of the
+            // family that leaves its weak direction free starts the partial solution of the set. Exactly
+            // singular families (the stretched arm) are not linearised: their sets are not planes.
+            if let Some(family) = family.filter(|_| ill_conditioned) {
+                let least = ActionLine::from_wrench(&p0, &family.particular)
+                    .filter(|line| line.force.norm() <= MAX_SET_FORCE);
+                if let Some(line) = least {
                     let solved = SolvedLine {
                         k,
                         p0,
-                        wrench,
-                        covariance,
+                        wrench: family.particular,
+                        covariance: None,
                         line,
                     };
-                    self.exact_hits(&solved, tau_ext);
-                    self.lines[n_lines] = solved;
-                    n_lines += 1;
+                    if let Some(lin) = self.linearise(&solved, tau_ext)
+                        && let Some(normal) = lin.plane_normal
+                    {
+                        link_d = 2;
+                        self.ambiguous_links |= 1 << k;
+                        self.linearised_set(k, &lin, &normal, tau_ext);
+                    }
                 }
             }
+            best_d = best_d.min(link_d);
         }
         // Only when no line meets a feasible point anywhere in the k-range does the fallback run: it is the
         // costly query, and an exact intersection on one link beats an approximate point on another.
@@ -466,6 +525,86 @@ impl<'m> Estimator<'m> {
                 face,
             };
             self.add_candidate(solved.k, surface, start, None, true, tau);
+        }
+    }
+
+    /// D_k (4.16) at the solved line (Algorithm 15, lines 6–18): Gauss–Newton polishes the line's point nearest
+    /// the link into the weighted partial solution, and the noise-aware rank says whether the torques fix the
+    /// line (d = 1) or only a plane of lines (d = 2). The closed-form line starts it rather than the joint
+    /// origin of the thesis: it is already a solution, and for k = 5 it gives both roots of the quadric.
+    fn linearise(&self, solved: &SolvedLine, tau: &[f64]) -> Option<Linearised> {
+        let (surface, pose, origin, dir) = self.line_on_link(solved)?;
+        let (lo, hi) = surface.aabb();
+        let centre = nalgebra::center(&lo, &hi);
+        let along = (centre - origin).dot(&dir) / dir.norm_squared();
+        let point = pose * (origin + dir * along);
+        let n = self.model.n_joints();
+        Linearised::solve(
+            &self.kin,
+            tau,
+            &self.weights[..n],
+            solved.k,
+            solved.line.force,
+            point,
+            0.5 * (hi - lo).norm(),
+        )
+    }
+
+    /// The d = 2 set of an ill-conditioned link (§4.4.2, Algorithm 12 case d = 2 on the linearised plane
+    /// (4.21)–(4.23)): the plane through the partial solution spanned by F and the line's free displacement,
+    /// cut with Ω_k through the BVH. Each cut carries the weighted least-squares force at its centre;
+    /// the cut belongs to the set when that force lies in its face's friction cone and explains the first k
+    /// torques within the χ² bound (k − 3 degrees of freedom) — the noise, not the linearisation, limits how
+    /// far the set reaches. Its member with the least residual becomes a candidate: unlike an exact pencil,
+    /// the residual varies over this set, and the least is the likeliest.
+    fn linearised_set(&mut self, k: usize, lin: &Linearised, normal: &Vector3<f64>, tau: &[f64]) {
+        let Some(surface) = self.model.surface(k) else {
+            return;
+        };
+        let n = self.model.n_joints();
+        let pose = *self.kin.link_pose(k);
+        let (plane_point, plane_normal) = (
+            pose.inverse_transform_point(&lin.point),
+            pose.inverse_transform_vector(normal),
+        );
+        let (kin, weights, mu) = (&self.kin, &self.weights[..n], self.config.friction);
+        let bound = chi2_bound(k.saturating_sub(3));
+        let mut best: Option<(f64, FaceContact)> = None;
+        let estimate = &mut self.estimate;
+        surface.plane_slice(&plane_point, &plane_normal, |face, a, b| {
+            let (a, b) = (pose * a, pose * b);
+            let inward = -(pose.rotation * surface.normal(face));
+            let centre = nalgebra::center(&a, &b);
+            let Some((force, residual)) = force_at_point(kin, tau, weights, k, &centre) else {
+                return;
+            };
+            if residual > bound
+                || force.norm() > MAX_SET_FORCE
+                || !in_friction_cone(&inward, &force, mu)
+            {
+                return;
+            }
+            // One force per cut, at its centre, as Algorithm 12 does: the cuts are a face wide.
+            estimate.push_segment(Segment {
+                link: k,
+                face,
+                a,
+                b,
+                force_a: force,
+                force_b: force,
+                rank_deficiency: 2,
+            });
+            if best.as_ref().is_none_or(|(r, _)| residual < *r) {
+                let member = FaceContact {
+                    point: centre,
+                    force,
+                    face,
+                };
+                best = Some((residual, member));
+            }
+        });
+        if let Some((_, member)) = best {
+            self.push_candidate(k, member, None, Origin::SolutionSet, false, tau);
         }
     }
 
@@ -677,7 +816,11 @@ impl<'m> Estimator<'m> {
                     prior: None,
                 },
             )
-            .map(|(c, cov)| (c, Some(cov), Origin::Enhanced)),
+            .filter(|(c, _)| c.force.norm() <= MAX_SET_FORCE)
+            .map(|(c, cov)| (c, Some(cov), Origin::Enhanced))
+            // Near a kinematic singularity the face-constrained iteration can run off to a force no contact
+            // exerts; the unrefined member then stands.
+            .or(Some((start, None, Origin::Conventional))),
         };
         if let Some((c, covariance, origin)) = refined {
             self.push_candidate(k, c, covariance, origin, approximate, tau);
@@ -733,6 +876,7 @@ impl<'m> Estimator<'m> {
         // Approach 1 ranks face centres by residual alone (Algorithm 14, line 21): their discretisation
         // error is what the residual measures.
         let by_residual = self.config.method == Method::Approach1;
+        let ambiguous = self.ambiguous_links;
         let e = &mut self.estimate;
         let exact = e
             .candidates()
@@ -742,6 +886,7 @@ impl<'m> Estimator<'m> {
                     c.origin,
                     Origin::Conventional | Origin::Enhanced | Origin::Approach1
                 ) && !c.approximate
+                    && ambiguous & (1 << c.link) == 0
             })
             .count();
         let set_d = e.segments().iter().map(|s| s.rank_deficiency).min();
@@ -772,6 +917,23 @@ impl<'m> Estimator<'m> {
             }
         });
     }
+}
+
+/// Largest eigenvalue of a symmetric positive semi-definite 6×6 matrix by power iteration (its Rayleigh
+/// quotient after a fixed number of steps, a lower bound that converges fast for the well-separated top
+/// eigenvalue of an ill-conditioned covariance): a full eigen-decomposition per wrench would cost more than
+/// the solve.
+fn largest_eigenvalue(m: &Matrix6<f64>) -> f64 {
+    let mut v = Vector6::repeat(1.0);
+    for _ in 0..16 {
+        let w = m * v;
+        let norm = w.norm();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return norm;
+        }
+        v = w / norm;
+    }
+    v.dot(&(m * v))
 }
 
 /// cov(F, p) of a conventional candidate: cov(F) is the force block of cov(Ŵ) (4.32); cov(p) propagates

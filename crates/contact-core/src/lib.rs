@@ -26,6 +26,7 @@ mod estimator;
 pub mod friction;
 mod history;
 pub mod kinematics;
+mod linearised;
 pub mod model;
 mod refine;
 pub mod sim;

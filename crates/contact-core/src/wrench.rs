@@ -112,7 +112,9 @@ impl ExtendedSystem {
     }
 
     /// Minimum-norm solution W₀ and null-space basis of N (columns `0..null_dim` of the returned matrix).
-    pub fn solution_family(&self) -> WrenchFamily {
+    /// Directions whose eigenvalue is below `min_information` count as null too: built with Σ_τ⁻² weights,
+    /// N is the information of Ŵ, and a direction it fixes worse than 1/√`min_information` is noise.
+    pub fn solution_family(&self, min_information: f64) -> WrenchFamily {
         let (normal, rhs) = self.normal_equations();
         let eigen = SymmetricEigen::new(normal);
         let largest = eigen
@@ -125,7 +127,7 @@ impl ExtendedSystem {
         for j in 0..6 {
             let lambda = eigen.eigenvalues[j];
             let v = eigen.eigenvectors.column(j);
-            if lambda > RANK_TOLERANCE * largest && largest > 0.0 {
+            if lambda > RANK_TOLERANCE * largest && lambda > min_information && largest > 0.0 {
                 particular += v * (v.dot(&rhs) / lambda);
             } else {
                 null.set_column(null_dim, &v);
@@ -240,7 +242,7 @@ pub(crate) fn k_range(
         let (residual, rank) = match system.solve_unique() {
             Some((w, _)) => (system.weighted_residual(&w), 6),
             None => {
-                let family = system.solution_family();
+                let family = system.solution_family(0.0);
                 (
                     system.weighted_residual(&family.particular),
                     6 - family.null_dim,
