@@ -20,6 +20,8 @@ const LATERAL_TOLERANCE: f64 = 0.005;
 const RANK_TOLERANCE: f64 = 1e-12;
 /// Gauss–Newton steps of the partial solution (the thesis reports ~6 on average).
 const MAX_ITERATIONS: usize = 8;
+/// Step halvings tried before a Gauss–Newton step counts as failed.
+const HALVINGS: i32 = 4;
 
 /// The linearised system at a partial solution (F, p) of the first k equations.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -83,17 +85,26 @@ impl Linearised {
                     step += v * (v.dot(&rhs) / lambda);
                 }
             }
-            // The predicted decrease of the squared residual: below 1e-9 of it (or of one σ²) the point is a
+            // The predicted decrease of the squared residual: below 1e-9 of it the point is a
             // solution already — Algorithm 15 line 19 stops on a small variation.
-            if step.dot(&rhs) <= 1e-9 * squared.max(1.0) {
+            if step.dot(&rhs) <= 1e-9 * squared {
                 break;
             }
-            let next_force = force + step.fixed_rows::<3>(0);
-            let next_point = point + step.fixed_rows::<3>(3);
-            let next = normal_equations(kin, tau, weights, k, &next_force, &next_point);
-            if next.2.is_nan() || next.2 >= squared {
-                break;
+            // The full step may overshoot on the bilinear system: halve it up to HALVINGS times.
+            let mut accepted = None;
+            for halving in 0..=HALVINGS {
+                let scaled = step * 0.5f64.powi(halving);
+                let next_force = force + scaled.fixed_rows::<3>(0);
+                let next_point = point + scaled.fixed_rows::<3>(3);
+                let next = normal_equations(kin, tau, weights, k, &next_force, &next_point);
+                if next.2 < squared {
+                    accepted = Some((next_force, next_point, next));
+                    break;
+                }
             }
+            let Some((next_force, next_point, next)) = accepted else {
+                break;
+            };
             (force, point) = (next_force, next_point);
             (normal, rhs, squared) = next;
             eigen = SymmetricEigen::new(normal);
