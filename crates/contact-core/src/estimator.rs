@@ -344,7 +344,12 @@ impl<'m> Estimator<'m> {
                 {
                     link_d = lin.rank_deficiency;
                     if let Some(normal) = lin.plane_normal {
-                        self.ambiguous_links |= 1 << k;
+                        // With k ≥ 6 the redundant torques make a wide line noisy, not a pencil: its hits
+                        // stay the answer and the set lists the alternatives. Only the exactly determined
+                        // k = 5 line (the thesis's link-5 case) is reported as a set.
+                        if k <= 5 {
+                            self.ambiguous_links |= 1 << k;
+                        }
                         self.linearised_set(k, &lin, &normal, tau_ext);
                     }
                 }

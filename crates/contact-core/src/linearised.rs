@@ -30,8 +30,6 @@ pub(crate) struct Linearised {
     pub point: Point3<f64>,
     /// d = 6 − rank, with ill-conditioned directions counted as null.
     pub rank_deficiency: usize,
-    /// Standard deviation of the line's lateral position along the weakest non-sliding direction [m].
-    pub lateral_sigma: f64,
     /// For d = 2: unit normal of the plane through `point` holding the set's action lines.
     pub plane_normal: Option<Vector3<f64>>,
 }
@@ -163,7 +161,6 @@ impl Linearised {
             force,
             point,
             rank_deficiency,
-            lateral_sigma,
             plane_normal,
         })
     }
