@@ -109,14 +109,16 @@ def test_history_keeps_a_held_contact_and_reset_forgets_it(iiwa):
 
 @pytest.mark.parametrize("method", ["enhanced", "conventional"])
 def test_estimate_result_types(iiwa, method):
-    point, force, tau = contact_torques(iiwa, Q0, 5)
+    # Link 6: at Q0 the five torques of a link-5 contact fix its line too weakly for Table 4.8 noise, so
+    # that one is a plane pencil (see test_ill_conditioned_link_5_is_a_plane_pencil).
+    point, force, tau = contact_torques(iiwa, Q0, 6)
     result = contactid.Estimator(iiwa, method=method).estimate(Q0, tau)
     assert isinstance(result, contactid.Estimate)
     assert result.kind in ("unique", "multiple")
     k_min, k_max = result.k_range
-    assert 1 <= k_min <= 5 <= k_max <= 7
+    assert 1 <= k_min <= 6 <= k_max <= 7
     assert isinstance(result.rank_deficiency, int)
-    assert result.point.shape == (3,) and result.force.shape == (3,) and result.link == 5
+    assert result.point.shape == (3,) and result.force.shape == (3,) and result.link == 6
     assert len(result) == len(result.candidates) >= 1 and result.dropped == 0
     for c in result.candidates:
         assert isinstance(c, contactid.Candidate)
@@ -124,12 +126,24 @@ def test_estimate_result_types(iiwa, method):
         np.testing.assert_array_equal(c.points[0], c.point)
         assert c.force.shape == (3,) and isinstance(c.face, int) and c.residual >= 0.0
         assert c.covariance is None or c.covariance.shape == (6, 6)
-        assert c.origin == method  # a fresh estimator has no history yet
+        # A fresh estimator has no history yet; a weakly fixed line adds its set's member.
+        assert c.origin in (method, "solution_set")
     best = result.nearest_to(point)
     np.testing.assert_allclose(best.point, point, atol=1e-6)
     np.testing.assert_allclose(best.force, force, atol=1e-6)
     assert result.selected.link == result.link
     assert "Estimate(" in repr(result) and "Candidate(" in repr(best)
+
+
+def test_ill_conditioned_link_5_is_a_plane_pencil(iiwa):
+    point, force, tau = contact_torques(iiwa, Q0, 5)
+    result = contactid.Estimator(iiwa, history=0).estimate(Q0, tau)
+    assert result.kind == "plane_pencil"
+    # The action line's exact hit is still a member, and the set's own representative is listed too.
+    best = result.nearest_to(point)
+    np.testing.assert_allclose(best.point, point, atol=1e-6)
+    np.testing.assert_allclose(best.force, force, atol=1e-6)
+    assert "solution_set" in {c.origin for c in result.candidates}
 
 
 def test_estimate_is_a_snapshot(iiwa):

@@ -375,7 +375,6 @@ impl<'m> Estimator<'m> {
                         && let Some(normal) = lin.plane_normal
                     {
                         link_d = 2;
-                        self.ambiguous_links |= 1 << k;
                         self.linearised_set(k, &lin, &normal, tau_ext);
                     }
                 }
