@@ -13,7 +13,7 @@ use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin, Segment
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
-use crate::linearised::{Linearised, force_at_point};
+use crate::linearised::{Linearised, MAX_ITERATIONS, force_at_point};
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::refine::{FaceContact, Prior, RefineSettings, refine};
 use crate::solution_set::{ForceSet, ShoulderSet, cone_pieces};
@@ -335,25 +335,27 @@ impl<'m> Estimator<'m> {
                     covariance,
                     line,
                 };
-                // The torques may fix this line too weakly to trust it (§4.4.2): then the plane of lines
-                // they allow is the set, and the line's hits are members of it. An ill-conditioned unique
+                let before = self.estimate.len;
+                self.exact_hits(&solved, tau_ext);
+                let hit = self.estimate.len > before;
+                // The torques may fix this line too weakly to trust it (§4.4.2): then the plane of lines they
+                // allow is the set, and the line's hits are members of it. Only the exactly determined k = 5
+                // line (the thesis's link-5 case) is reported as a set whatever its hits; with k ≥ 6 the
+                // redundant torques make a wide line noisy rather than a pencil, so its set is only searched
+                // when the line meets no feasible point, in place of the fallback. An ill-conditioned unique
                 // line is no place to linearise at: the family's W₀ below is.
                 if let Some(lin) = self
-                    .linearise(&solved, tau_ext)
-                    .filter(|_| !ill_conditioned)
+                    .linearise(&solved, tau_ext, 0)
+                    .filter(|_| !ill_conditioned && (k <= 5 || !hit))
                 {
                     link_d = lin.rank_deficiency;
                     if let Some(normal) = lin.plane_normal {
-                        // With k ≥ 6 the redundant torques make a wide line noisy, not a pencil: its hits
-                        // stay the answer and the set lists the alternatives. Only the exactly determined
-                        // k = 5 line (the thesis's link-5 case) is reported as a set.
                         if k <= 5 {
                             self.ambiguous_links |= 1 << k;
                         }
                         self.linearised_set(k, &lin, &normal, tau_ext);
                     }
                 }
-                self.exact_hits(&solved, tau_ext);
                 self.lines[n_lines] = solved;
                 n_lines += 1;
             }
@@ -371,7 +373,7 @@ impl<'m> Estimator<'m> {
                         covariance: None,
                         line,
                     };
-                    if let Some(lin) = self.linearise(&solved, tau_ext)
+                    if let Some(lin) = self.linearise(&solved, tau_ext, MAX_ITERATIONS)
                         && let Some(normal) = lin.plane_normal
                     {
                         link_d = 2;
@@ -532,11 +534,12 @@ impl<'m> Estimator<'m> {
         }
     }
 
-    /// D_k (4.16) at the solved line (Algorithm 15, lines 6–18): Gauss–Newton polishes the line's point nearest
-    /// the link into the weighted partial solution, and the noise-aware rank says whether the torques fix the
-    /// line (d = 1) or only a plane of lines (d = 2). The closed-form line starts it rather than the joint
-    /// origin of the thesis: it is already a solution, and for k = 5 it gives both roots of the quadric.
-    fn linearise(&self, solved: &SolvedLine, tau: &[f64]) -> Option<Linearised> {
+    /// D_k (4.16) at the solved line's point nearest the link (Algorithm 15, lines 6–18): the noise-aware rank
+    /// says whether the torques fix the line (d = 1) or only a plane of lines (d = 2). The closed-form line
+    /// stands for the thesis's Gauss–Newton partial solution from the joint origin: it is the weighted
+    /// least-squares solution already (for k = 5 both roots of the quadric), so `iterations` is 0 for it;
+    /// the least wrench W₀ of a family is not a pure force and gets the Gauss–Newton steps.
+    fn linearise(&self, solved: &SolvedLine, tau: &[f64], iterations: usize) -> Option<Linearised> {
         let (surface, pose, origin, dir) = self.line_on_link(solved)?;
         let (lo, hi) = surface.aabb();
         let centre = nalgebra::center(&lo, &hi);
@@ -548,9 +551,9 @@ impl<'m> Estimator<'m> {
             tau,
             &self.weights[..n],
             solved.k,
-            solved.line.force,
-            point,
+            (solved.line.force, point),
             0.5 * (hi - lo).norm(),
+            iterations,
         )
     }
 
@@ -575,10 +578,25 @@ impl<'m> Estimator<'m> {
         let bound = chi2_bound(k.saturating_sub(3));
         let mut best: Option<(f64, FaceContact)> = None;
         let estimate = &mut self.estimate;
-        surface.plane_slice(&plane_point, &plane_normal, |face, a, b| {
+        let line_dir = pose.inverse_transform_vector(&lin.force);
+        let f_hat = lin.force.normalize();
+        let beyond_band = |x: &Point3<f64>| {
+            let r = x - lin.point;
+            (r - f_hat * f_hat.dot(&r)).norm() > lin.band
+        };
+        // Faces turned too far from the force for any member's force to enter their cone (the far side
+        // of the link, mostly) are rejected before the force solve; 0.05 rad covers the linearisation.
+        let widest_angle = mu.atan() + lin.max_turn + 0.05;
+        let facing = |inward: &Vector3<f64>| {
+            widest_angle >= std::f64::consts::PI || inward.dot(&f_hat) >= widest_angle.cos()
+        };
+        let visit = |face, a, b| {
             let (a, b) = (pose * a, pose * b);
             let inward = -(pose.rotation * surface.normal(face));
             let centre = nalgebra::center(&a, &b);
+            if beyond_band(&centre) || !facing(&inward) {
+                return;
+            }
             let Some((force, residual)) = force_at_point(kin, tau, weights, k, &centre) else {
                 return;
             };
@@ -606,7 +624,13 @@ impl<'m> Estimator<'m> {
                 };
                 best = Some((residual, member));
             }
-        });
+        };
+        surface.plane_slice_near_line(
+            &plane_point,
+            &plane_normal,
+            (&plane_point, &line_dir, lin.band),
+            visit,
+        );
         if let Some((_, member)) = best {
             self.push_candidate(k, member, None, Origin::SolutionSet, false, tau);
         }

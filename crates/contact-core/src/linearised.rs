@@ -13,13 +13,15 @@
 use nalgebra::{Matrix3, Matrix6, Point3, SymmetricEigen, Vector3, Vector6};
 
 use crate::kinematics::Kinematics;
+use crate::wrench::chi2_bound;
 
 /// Standard deviation of the action line's lateral position [m] above which its weakest direction is free.
 const LATERAL_TOLERANCE: f64 = 0.005;
 /// Relative eigenvalue of Dᵀ Σ_τ⁻² D below which a direction is exactly null.
 const RANK_TOLERANCE: f64 = 1e-12;
-/// Gauss–Newton steps of the partial solution (the thesis reports ~6 on average).
-const MAX_ITERATIONS: usize = 8;
+/// Gauss–Newton steps of the partial solution from a start that is not a solution (the thesis reports ~6 on
+/// average).
+pub(crate) const MAX_ITERATIONS: usize = 8;
 /// Step halvings tried before a Gauss–Newton step counts as failed.
 const HALVINGS: i32 = 4;
 
@@ -32,6 +34,14 @@ pub(crate) struct Linearised {
     pub rank_deficiency: usize,
     /// For d = 2: unit normal of the plane through `point` holding the set's action lines.
     pub plane_normal: Option<Vector3<f64>>,
+    /// Half width [m] of the band about the line within which a point of the d = 2 plane can pass the
+    /// χ²(k − 3) test: √bound × the largest lateral displacement per unit along the weakest direction
+    /// (|u^p| + 2ℓ|u^F|/|F|, over arc lengths up to 2ℓ) over √λ.
+    pub band: f64,
+    /// Largest angle [rad] by which the force of a member within the band can turn away from `force`:
+    /// atan(√bound × |u^F|/|F| / √λ). Faces whose inward normal is farther from `force` than this plus the
+    /// cone's half angle hold no member.
+    pub max_turn: f64,
 }
 
 /// Weighted rows of D_k and residuals at (F, p): Dᵀ Σ_τ⁻² D, Dᵀ Σ_τ⁻² (τ − J_kᵀF) and the squared residual.
@@ -58,31 +68,33 @@ fn normal_equations(
 }
 
 impl Linearised {
-    /// Weighted Gauss–Newton on J_k(q, p)ᵀF = τ from (`force`, `point`) with the minimum-norm step of
-    /// Algorithm 15 line 13, stopping when the residual stops improving, then the rank of D_k there.
-    /// `extent` is the link's half size ℓ [m]. `None` for a vanishing or non-finite force.
+    /// Weighted Gauss–Newton on J_k(q, p)ᵀF = τ from `start` = (F, p) with the (damped) minimum-norm step
+    /// of Algorithm 15 line 13, at most `iterations` steps, stopping when the residual stops improving, then the
+    /// rank of D_k there. `extent` is the link's half size ℓ [m]. `None` for a vanishing or non-finite force.
     pub fn solve(
         kin: &Kinematics,
         tau: &[f64],
         weights: &[f64],
         k: usize,
-        mut force: Vector3<f64>,
-        mut point: Point3<f64>,
+        start: (Vector3<f64>, Point3<f64>),
         extent: f64,
+        iterations: usize,
     ) -> Option<Self> {
+        let (mut force, mut point) = start;
         let (mut normal, mut rhs, mut squared) =
             normal_equations(kin, tau, weights, k, &force, &point);
-        let mut eigen = SymmetricEigen::new(normal);
-        for _ in 0..MAX_ITERATIONS {
-            let largest = eigen.eigenvalues.amax();
-            let mut step = Vector6::zeros();
+        for _ in 0..iterations {
+            // Algorithm 15 line 13 with the rank-deficient Dᵀ Σ⁻² D (sliding along the line is always null):
+            // the right-hand side has no null component, so a Marquardt damping of 10⁻⁹ of the diagonal gives
+            // the minimum-norm step to that precision through a 6×6 Cholesky instead of an eigen-decomposition.
+            let mut damped = normal;
             for j in 0..6 {
-                let lambda = eigen.eigenvalues[j];
-                if lambda > RANK_TOLERANCE * largest {
-                    let v = eigen.eigenvectors.column(j);
-                    step += v * (v.dot(&rhs) / lambda);
-                }
+                damped[(j, j)] += 1e-9 * normal[(j, j)] + f64::MIN_POSITIVE;
             }
+            let Some(cholesky) = damped.cholesky() else {
+                break;
+            };
+            let step = cholesky.solve(&rhs);
             // The predicted decrease of the squared residual: below 1e-9 of it the point is a
             // solution already — Algorithm 15 line 19 stops on a small variation.
             if step.dot(&rhs) <= 1e-9 * squared {
@@ -105,7 +117,6 @@ impl Linearised {
             };
             (force, point) = (next_force, next_point);
             (normal, rhs, squared) = next;
-            eigen = SymmetricEigen::new(normal);
         }
         let f_norm = force.norm();
         if !(f_norm > 0.0 && f_norm.is_finite()) {
@@ -113,6 +124,7 @@ impl Linearised {
         }
         let f_hat = force / f_norm;
         let slide = Vector6::new(0.0, 0.0, 0.0, f_hat.x, f_hat.y, f_hat.z);
+        let eigen = SymmetricEigen::new(normal);
         let largest = eigen.eigenvalues.amax();
         let exact_null = eigen
             .eigenvalues
@@ -139,22 +151,44 @@ impl Linearised {
             across(Vector3::new(u[0], u[1], u[2])) / f_norm,
         );
         // Mean square displacement over arc lengths s ∈ [−ℓ, ℓ]: up upᵀ + (ℓ²/3) uf ufᵀ.
-        let spread: Matrix3<f64> =
-            up * up.transpose() + uf * uf.transpose() * (extent * extent / 3.0);
-        let spread_eigen = SymmetricEigen::new(spread);
-        let top = spread_eigen.eigenvalues.imax();
-        let displacement = spread_eigen.eigenvalues[top].max(0.0).sqrt();
-        let lateral_sigma = if lambda > 0.0 {
-            displacement / lambda.sqrt()
+        // Mean square displacement over arc lengths s ∈ [−ℓ, ℓ]: A = up upᵀ + (ℓ²/3) uf ufᵀ = U W² Uᵀ with
+        // U = [up uf], W = diag(1, ℓ/√3). Its top eigenpair comes from the 2×2 matrix W UᵀU W: (λ, y) there
+        // gives (λ, U W y) for A.
+        let w = extent / 3f64.sqrt();
+        let (a, b, c) = (
+            up.norm_squared(),
+            up.dot(&uf) * w,
+            uf.norm_squared() * w * w,
+        );
+        let top_value = 0.5 * (a + c) + (0.25 * (a - c) * (a - c) + b * b).sqrt();
+        let y = if b.abs() > 1e-300 {
+            (b, top_value - a)
+        } else if a >= c {
+            (1.0, 0.0)
         } else {
-            f64::INFINITY
+            (0.0, 1.0)
+        };
+        let top_direction = (up * y.0 + uf * (w * y.1))
+            .try_normalize(0.0)
+            .unwrap_or_default();
+        let displacement = top_value.max(0.0).sqrt();
+        let reach = chi2_bound(k.saturating_sub(3)).sqrt() / lambda.sqrt();
+        let (lateral_sigma, band, max_turn) = if lambda > 0.0 {
+            let widest = up.norm() + 2.0 * extent * uf.norm();
+            (
+                displacement / lambda.sqrt(),
+                reach * widest,
+                (reach * uf.norm()).atan(),
+            )
+        } else {
+            (f64::INFINITY, f64::INFINITY, std::f64::consts::FRAC_PI_2)
         };
         let mut rank_deficiency = exact_null.max(1).max(6usize.saturating_sub(k));
         if rank_deficiency == 1 && lateral_sigma > LATERAL_TOLERANCE {
             rank_deficiency = 2;
         }
         let plane_normal = (rank_deficiency == 2)
-            .then(|| f_hat.cross(&spread_eigen.eigenvectors.column(top)))
+            .then(|| f_hat.cross(&top_direction))
             .filter(|n| n.norm_squared() > 1e-12)
             .map(|n| n.normalize());
         Some(Self {
@@ -162,6 +196,8 @@ impl Linearised {
             point,
             rank_deficiency,
             plane_normal,
+            band,
+            max_turn,
         })
     }
 }
@@ -230,9 +266,9 @@ mod tests {
                 &tau,
                 &weights,
                 link,
-                c.force + Vector3::new(5.0, 0.0, -3.0),
-                c.point + offset,
+                (c.force + Vector3::new(5.0, 0.0, -3.0), c.point + offset),
                 0.2,
+                MAX_ITERATIONS,
             ) {
                 started += 1;
                 converged += usize::from(torque_error(&lin) < 1e-6);
@@ -245,9 +281,9 @@ mod tests {
                 &tau,
                 &weights,
                 link,
-                c.force,
-                c.point + f_hat * 0.05,
+                (c.force, c.point + f_hat * 0.05),
                 0.2,
+                0,
             )
             .expect("non-zero force");
             assert!(torque_error(&lin) < 1e-6, "case {case}");

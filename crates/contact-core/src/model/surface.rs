@@ -28,7 +28,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use super::normal_bins::NormalBins;
 use crate::friction::in_friction_cone;
 use parry3d_f64::math::Vector as GVec;
-use parry3d_f64::partitioning::{BvhLeafCost, BvhNode, TraversalAction};
+use parry3d_f64::partitioning::{Bvh, BvhLeafCost, BvhNode, TraversalAction};
 use parry3d_f64::query::{PointQuery, Ray, RayCast};
 use parry3d_f64::shape::{TriMesh, Triangle};
 
@@ -544,6 +544,54 @@ impl LinkSurface {
         &self,
         point: &Point3<f64>,
         normal: &Vector3<f64>,
+        visit: impl FnMut(usize, Point3<f64>, Point3<f64>),
+    ) -> usize {
+        self.slice(
+            self.mesh.bvh(),
+            |leaf| leaf,
+            point,
+            normal,
+            |_, _| true,
+            visit,
+        )
+    }
+
+    /// [`plane_slice`](Self::plane_slice) restricted to the cuts within `radius` of the line
+    /// {`line_point` + t·`line_dir`} (a face may reach a little beyond): boxes farther from the line are
+    /// pruned too. (Searching only the normal-direction groups that can face the force visited half the
+    /// faces but cost more: 26 small traversals instead of one.)
+    pub fn plane_slice_near_line(
+        &self,
+        point: &Point3<f64>,
+        normal: &Vector3<f64>,
+        line: (&Point3<f64>, &Vector3<f64>, f64),
+        visit: impl FnMut(usize, Point3<f64>, Point3<f64>),
+    ) -> usize {
+        let (line_point, line_dir, radius) = line;
+        let Some(line) = Line::new(line_point, line_dir, self.box_pad) else {
+            return 0;
+        };
+        if radius.is_nan() {
+            return 0;
+        }
+        // The box's bounding sphere against the line: one cross product per node, looser than
+        // `box_distance_bound` but cheaper than the nodes it would prune.
+        let near = |mins: GVec, maxs: GVec| {
+            line.distance_to(0.5 * (mins + maxs))
+                <= radius + 0.5 * (maxs - mins).length() + line.pad
+        };
+        self.slice(self.mesh.bvh(), |leaf| leaf, point, normal, near, visit)
+    }
+
+    /// Plane slice over one BVH whose leaves are faces of this surface; `leaf_face` maps a leaf to its face
+    /// index — the identity for the surface's own BVH.
+    fn slice(
+        &self,
+        bvh: &Bvh,
+        leaf_face: impl Fn(u32) -> u32,
+        point: &Point3<f64>,
+        normal: &Vector3<f64>,
+        keep_box: impl Fn(GVec, GVec) -> bool,
         mut visit: impl FnMut(usize, Point3<f64>, Point3<f64>),
     ) -> usize {
         let (p0, n) = (to_glam(point), GVec::new(normal.x, normal.y, normal.z));
@@ -551,16 +599,16 @@ impl LinkSurface {
             return 0;
         }
         let mut count = 0;
-        self.mesh.bvh().traverse(|node: &BvhNode| {
+        bvh.traverse(|node: &BvhNode| {
             let (mins, maxs) = (node.mins(), node.maxs());
             let centre = 0.5 * (mins + maxs);
             let reach = (0.5 * (maxs - mins)).dot(n.abs()) + self.box_pad * n.length();
-            if n.dot(centre - p0).abs() > reach {
+            if n.dot(centre - p0).abs() > reach || !keep_box(mins, maxs) {
                 return TraversalAction::Prune;
             }
-            if let Some(face) = node.leaf_data() {
-                let tri = self.mesh.triangle(face);
-                if let Some((a, b)) = triangle_plane_segment(&tri, p0, n) {
+            if let Some(leaf) = node.leaf_data() {
+                let face = leaf_face(leaf);
+                if let Some((a, b)) = triangle_plane_segment(&self.mesh.triangle(face), p0, n) {
                     count += 1;
                     visit(face as usize, to_point(a), to_point(b));
                 }
