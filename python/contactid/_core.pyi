@@ -127,6 +127,7 @@ class Estimator:
         torque_sigma: Optional[_Vector] = None,
         method: Literal["conventional", "enhanced", "approach1"] = "enhanced",
         history: int = 8,
+        multiple_contacts: bool = False,
     ) -> Estimator:
         """
         friction: Coulomb coefficient μ of the friction cone (1.17); ``math.inf`` accepts any pushing force.
@@ -137,6 +138,9 @@ class Estimator:
             fitted by weighted least squares (Algorithm 14).
         history: selected contacts remembered to resolve ambiguous cases (Hypothesis 8, at most 16); 0 makes
             every call independent. Cleared when no contact is detected and by ``reset()``.
+        multiple_contacts: Algorithm 16 — when one contact does not explain the torques but the previous call
+            held one, subtract that one (assumed unmoved) and identify a second from the rest; the first is
+            then ``Estimate.held``. Needs history.
 
         Raises ValueError for an unknown method, a history longer than 16, a negative or NaN friction, or a bad torque_sigma.
         """
@@ -150,6 +154,8 @@ class Estimator:
     def method(self) -> Literal["conventional", "enhanced", "approach1"]: ...
     @property
     def history(self) -> int: ...
+    @property
+    def multiple_contacts(self) -> bool: ...
     def reset(self) -> None:
         """Forget the estimation history: the next call starts a new contact."""
     def estimate(self, q: _Vector, tau_ext: _Vector) -> Estimate:
@@ -188,6 +194,10 @@ class Estimate:
     @property
     def selected(self) -> Optional[Candidate]:
         """The selected candidate: χ²-consistent first, then the farthest link, then the smallest residual."""
+    @property
+    def held(self) -> Optional[Candidate]:
+        """The earlier contact held from the previous call (Algorithm 16, ``multiple_contacts``), whose torques
+        were subtracted before this estimate's candidates were identified; None for a single contact."""
     @property
     def candidates(self) -> list[Candidate]:
         """Every feasible hypothesis found (at most MAX_CANDIDATES)."""

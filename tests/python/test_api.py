@@ -309,3 +309,26 @@ def test_bad_kinematics_input_raises_value_error(iiwa):
         iiwa.sample_surface_point(Q0, 3, math.nan, 0.1, 0.1)
     with pytest.raises((TypeError, OverflowError)):
         iiwa.link_pose(Q0, -1)
+
+
+def test_multiple_contacts_hold_the_first_and_find_the_second(iiwa):
+    """Algorithm 16: a held link-7 contact, then a second one; without noise both come back exactly."""
+    split = 0
+    for u in [(0.2, 0.3, 0.6), (0.5, 0.5, 0.5), (0.7, 0.2, 0.4), (0.9, 0.6, 0.1), (0.1, 0.8, 0.3)]:
+        point1, force1, tau1 = contact_torques(iiwa, Q0, 7, u=u, force=40.0)
+        point2, force2, tau2 = contact_torques(iiwa, Q0, 6, u=u[::-1], force=60.0)
+        est = contactid.Estimator(iiwa, multiple_contacts=True)
+        assert est.multiple_contacts
+        for _ in range(3):
+            first = est.estimate(Q0, tau1)
+        if first.held is not None or np.linalg.norm(first.point - point1) > 1e-6:
+            continue
+        both = est.estimate(Q0, tau1 + tau2)
+        if both.held is None:
+            continue  # one contact explains the sum within the Table 4.8 noise
+        split += 1
+        np.testing.assert_allclose(both.held.point, point1, atol=1e-9)
+        np.testing.assert_allclose(both.held.force, force1, atol=1e-9)
+        np.testing.assert_allclose(both.nearest_to(point2).point, point2, atol=1e-6)
+        assert est.estimate(Q0, tau1).held is None
+    assert split >= 1

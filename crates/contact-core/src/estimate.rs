@@ -134,6 +134,7 @@ pub struct Estimate {
     pub(crate) n_segments: usize,
     pub(crate) dropped: usize,
     pub(crate) selected: Option<usize>,
+    pub(crate) held: Option<Candidate>,
 }
 
 const EMPTY: Candidate = Candidate {
@@ -159,6 +160,7 @@ impl Default for Estimate {
             n_segments: 0,
             dropped: 0,
             selected: None,
+            held: None,
         }
     }
 }
@@ -173,6 +175,7 @@ impl std::fmt::Debug for Estimate {
             .field("candidates", &self.candidates())
             .field("segments", &self.segments())
             .field("dropped", &self.dropped)
+            .field("held", &self.held)
             .finish()
     }
 }
@@ -206,6 +209,12 @@ impl Estimate {
     pub fn selected(&self) -> Option<&Candidate> {
         self.selected.map(|i| &self.candidates[i])
     }
+    /// Algorithm 16: the earlier contact, carried over unchanged from the previous call, whose torques were
+    /// subtracted before this estimate's candidates were identified (its `residual` is that of both
+    /// contacts together). `None` for a single contact.
+    pub fn held(&self) -> Option<&Candidate> {
+        self.held.as_ref()
+    }
     /// The candidate nearest to `p` (the thesis's accuracy metric measures this one).
     pub fn nearest_to(&self, p: &Point3<f64>) -> Option<&Candidate> {
         self.candidates()
@@ -221,6 +230,7 @@ impl Estimate {
         self.n_segments = 0;
         self.dropped = 0;
         self.selected = None;
+        self.held = None;
     }
 
     pub(crate) fn push_segment(&mut self, s: Segment) {

@@ -78,6 +78,10 @@ pub struct Config {
     /// Selected contacts remembered for Hypothesis 8 (at most [`MAX_HISTORY`]); 0 treats every call as
     /// independent. History is cleared when no contact is detected and by [`Estimator::reset`].
     pub history_length: usize,
+    /// Algorithm 16: identify a second contact when one does not explain the torques and the previous call
+    /// held a contact (needs history). Off by default: with one-axis torque sensors it is reliable only in
+    /// a few cases (§4.5.2), and a noisy single contact could otherwise be split in two.
+    pub multiple_contacts: bool,
 }
 
 /// Spread of the history prior (Hypothesis 8): loose enough that any point the torques determine overrides it,
@@ -107,6 +111,7 @@ impl Default for Config {
             refine_tolerance: 1e-9,
             joint_limit_tolerance: 1e-6,
             history_length: 8,
+            multiple_contacts: false,
         }
     }
 }
@@ -251,10 +256,58 @@ impl<'m> Estimator<'m> {
     }
 
     /// Estimates the contact(s) explaining `tau_ext` at `q`. No heap allocation, no panic.
+    ///
+    /// With [`Config::multiple_contacts`], Algorithm 16: when no single contact explains the torques (the
+    /// selected candidate fails the χ² test) but the previous call held one, that contact is assumed to stay
+    /// where it was on its link with the same force (the thesis's two assumptions: contacts appear one after
+    /// another, the first does not move), its torques are subtracted, and the rest is identified as a second
+    /// contact. The estimate then describes the second and [`Estimate::held`] the first. If the two together
+    /// explain the torques no better, the single-contact estimate stands.
     pub fn estimate(&mut self, q: &[f64], tau_ext: &[f64]) -> Result<&Estimate, EstimateError> {
         self.validate(q, tau_ext)?;
-        let n = self.model.n_joints();
         self.kin.update(self.model, q);
+        if !self.identify(tau_ext, true) {
+            self.history.clear();
+            return Ok(&self.estimate);
+        }
+        let n = self.model.n_joints();
+        let bound = chi2_bound(n.saturating_sub(5));
+        let explained = |e: &Estimate| e.selected().is_some_and(|c| c.residual <= bound);
+        if self.config.multiple_contacts
+            && !explained(&self.estimate)
+            && let Some(held) = self.history.latest(&self.kin)
+        {
+            let mut rest = [0.0; MAX_JOINTS];
+            self.kin
+                .joint_torques(held.link, &held.point, &held.force, &mut rest[..n]);
+            for (r, t) in rest[..n].iter_mut().zip(tau_ext) {
+                *r = t - *r;
+            }
+            if self.identify(&rest[..n], false) && explained(&self.estimate) {
+                let residual = self.estimate.selected().map_or(0.0, |c| c.residual);
+                self.estimate.held = Some(Candidate {
+                    link: held.link,
+                    point: held.point,
+                    force: held.force,
+                    face: held.face,
+                    residual,
+                    covariance: None,
+                    origin: Origin::History,
+                    approximate: false,
+                });
+                // The history keeps following the first contact, which is assumed not to move.
+                return Ok(&self.estimate);
+            }
+            self.identify(tau_ext, true);
+        }
+        self.remember_selection();
+        Ok(&self.estimate)
+    }
+
+    /// One single-contact identification of `tau` into `self.estimate`, from the k-range to the selection;
+    /// `with_history` lets Hypothesis 8 take part. Returns whether a contact was detected.
+    fn identify(&mut self, tau_ext: &[f64], with_history: bool) -> bool {
+        let n = self.model.n_joints();
         self.estimate.clear();
         self.ambiguous_links = 0;
         let (weights, variances) = (self.weights, self.variances);
@@ -271,16 +324,16 @@ impl<'m> Estimator<'m> {
             variances,
             &self.thresholds[..n],
         ) else {
-            self.history.clear();
-            return Ok(&self.estimate);
+            return false;
         };
         self.estimate.k_range = Some((k_min, k_max));
         if self.config.method == Method::Approach1 {
             self.approach1(k_min, k_max, tau_ext);
-            let prediction = self.predict(k_min, k_max, tau_ext);
+            let prediction = with_history
+                .then(|| self.predict(k_min, k_max, tau_ext))
+                .flatten();
             self.finish(false, k_max, prediction.as_ref());
-            self.remember_selection();
-            return Ok(&self.estimate);
+            return true;
         }
         let mut n_lines = 0;
         let mut best_d = usize::MAX;
@@ -391,11 +444,12 @@ impl<'m> Estimator<'m> {
                 self.fallback(&solved, tau_ext);
             }
         }
-        let prediction = self.predict(k_min, k_max, tau_ext);
+        let prediction = with_history
+            .then(|| self.predict(k_min, k_max, tau_ext))
+            .flatten();
         self.estimate.rank_deficiency = Some(best_d.min(if k_max <= 2 { 4 } else { usize::MAX }));
         self.finish(n_lines > 0, k_max, prediction.as_ref());
-        self.remember_selection();
-        Ok(&self.estimate)
+        true
     }
 
     /// History's prediction on a link of the k-range, and the candidate refined from it (Hypothesis 8).
@@ -410,8 +464,8 @@ impl<'m> Estimator<'m> {
 
     fn remember_selection(&mut self) {
         if let Some(c) = self.estimate.selected() {
-            let (link, point, force) = (c.link, c.point, c.force);
-            self.history.push(&self.kin, link, &point, &force);
+            let (link, face, point, force) = (c.link, c.face, c.point, c.force);
+            self.history.push(&self.kin, link, face, &point, &force);
         }
     }
 

@@ -17,11 +17,13 @@ pub const MAX_HISTORY: usize = 16;
 #[derive(Clone, Copy, Debug, Default)]
 struct Entry {
     link: usize,
+    face: usize,
     point: Point3<f64>,
     force: Vector3<f64>,
 }
 
-/// The contact that history predicts now, in the world frame, on the surface of `link`.
+/// A contact of the history in the world frame, on face `face` of `link`: the one it predicts now, or the
+/// latest one held.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Prediction {
     pub link: usize,
@@ -60,6 +62,7 @@ impl History {
         &mut self,
         kin: &Kinematics,
         link: usize,
+        face: usize,
         point: &Point3<f64>,
         force: &Vector3<f64>,
     ) {
@@ -69,11 +72,28 @@ impl History {
         let pose = kin.link_pose(link);
         self.entries[self.next] = Entry {
             link,
+            face,
             point: pose.inverse_transform_point(point),
             force: pose.inverse_transform_vector(force),
         };
         self.next = (self.next + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
+    }
+
+    /// The latest entry as it stands at the configuration held by `kin` (world frame): the contact held
+    /// since the previous call (Algorithm 16).
+    pub fn latest(&self, kin: &Kinematics) -> Option<Prediction> {
+        if self.len == 0 {
+            return None;
+        }
+        let e = self.back(0);
+        let pose = kin.link_pose(e.link);
+        Some(Prediction {
+            link: e.link,
+            face: e.face,
+            point: pose * e.point,
+            force: pose.rotation * e.force,
+        })
     }
 
     /// Entry `age` steps back (0 = the latest).
@@ -147,7 +167,7 @@ mod tests {
             kin.update(model, &q);
             let pose = kin.link_pose(6);
             let local = Point3::new(0.0, 0.05, 0.01 * step as f64);
-            history.push(&kin, 6, &(pose * local), &(pose.rotation * Vector3::x()));
+            history.push(&kin, 6, 0, &(pose * local), &(pose.rotation * Vector3::x()));
         }
         let q = [0.3, 0.5, 0.0, -1.0, 0.2, 0.3, 0.0];
         kin.update(model, &q);
@@ -168,19 +188,19 @@ mod tests {
         let mut history = History::new(2);
         for z in [0.0, 0.01, 0.02] {
             let p = kin.link_pose(7) * Point3::new(0.0, 0.0, z);
-            history.push(&kin, 7, &p, &Vector3::z());
+            history.push(&kin, 7, 0, &p, &Vector3::z());
         }
         assert_eq!(history.len, 2);
         // Entries at z = 0.01, 0.02 predict 0.03 (before projection onto the surface).
         let oldest = history.back(1).point.z;
         assert!((oldest - 0.01).abs() < 1e-12);
         let p = kin.link_pose(5) * Point3::new(0.0, 0.05, 0.1);
-        history.push(&kin, 5, &p, &Vector3::x());
+        history.push(&kin, 5, 0, &p, &Vector3::x());
         assert_eq!(history.predict(model, &kin).unwrap().link, 5);
         history.clear();
         assert!(history.predict(model, &kin).is_none());
         let mut none = History::new(0);
-        none.push(&kin, 7, &p, &Vector3::x());
+        none.push(&kin, 7, 0, &p, &Vector3::x());
         assert!(none.predict(model, &kin).is_none());
     }
 }

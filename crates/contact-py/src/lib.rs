@@ -365,13 +365,14 @@ impl PyEstimator {
 #[pymethods]
 impl PyEstimator {
     #[new]
-    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced", history=8))]
+    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced", history=8, multiple_contacts=false))]
     fn new(
         robot: Bound<'_, PyRobot>,
         friction: f64,
         torque_sigma: Option<Vector<'_>>,
         method: &str,
         history: usize,
+        multiple_contacts: bool,
     ) -> PyResult<Self> {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
@@ -393,6 +394,7 @@ impl PyEstimator {
             friction,
             method,
             history_length: history,
+            multiple_contacts,
             ..defaults
         };
         let cell =
@@ -423,6 +425,10 @@ impl PyEstimator {
     #[getter]
     fn history(&self) -> usize {
         self.with_config(|c| c.history_length)
+    }
+    #[getter]
+    fn multiple_contacts(&self) -> bool {
+        self.with_config(|c| c.multiple_contacts)
     }
     /// Forgets the estimation history (Hypothesis 8): the next call starts a new contact.
     fn reset(&self) {
@@ -539,7 +545,7 @@ pub struct PyEstimate {
 
 #[pymethods]
 impl PyEstimate {
-    /// "no_contact", "unique", "multiple", "no_intersection" or "singular".
+    /// "no_contact", "unique", "multiple", "no_intersection", "plane_pencil", "ambiguous_force" or "unidentifiable".
     #[getter]
     fn kind(&self) -> &'static str {
         self.inner.kind().as_str()
@@ -563,6 +569,12 @@ impl PyEstimate {
     #[getter]
     fn selected(&self) -> Option<PyCandidate> {
         self.inner.selected().map(|&inner| PyCandidate { inner })
+    }
+    /// Algorithm 16: the earlier contact held from the previous call, whose torques were subtracted before
+    /// this estimate's candidates were identified; None for a single contact.
+    #[getter]
+    fn held(&self) -> Option<PyCandidate> {
+        self.inner.held().map(|&inner| PyCandidate { inner })
     }
     #[getter]
     fn candidates(&self) -> Vec<PyCandidate> {
