@@ -21,6 +21,7 @@
 
 mod approach1;
 pub mod assets;
+mod batch;
 mod estimate;
 mod estimator;
 pub mod friction;
@@ -33,6 +34,7 @@ pub mod sim;
 mod solution_set;
 mod wrench;
 
+pub use batch::{BatchError, estimate_batch};
 pub use estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, MAX_SEGMENTS, Origin, Segment};
 pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
 pub use history::MAX_HISTORY;
