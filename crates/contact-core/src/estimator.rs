@@ -395,18 +395,22 @@ impl<'m> Estimator<'m> {
                 // allow is the set, and the line's hits are members of it. Only the exactly determined k = 5
                 // line (the thesis's link-5 case) is reported as a set whatever its hits; with k ≥ 6 the
                 // redundant torques make a wide line noisy rather than a pencil, so its set is only searched
-                // when the line meets no feasible point, in place of the fallback. An ill-conditioned unique
-                // line is no place to linearise at: the family's W₀ below is.
+                // when the line meets no feasible point. A line that meets none is treated as singular too
+                // (Fig. 4.12: no-intersection cases "required additional processing"): the χ²-consistent band
+                // of its plane, if it touches the surface, stands in for the fallback. An ill-conditioned
+                // unique line is no place to linearise at: the family's W₀ below is.
                 if let Some(lin) = self
                     .linearise(&solved, tau_ext, 0)
                     .filter(|_| !ill_conditioned && (k <= 5 || !hit))
                 {
                     link_d = lin.rank_deficiency;
-                    if let Some(normal) = lin.plane_normal {
-                        if k <= 5 {
+                    let promoted = lin.rank_deficiency == 2;
+                    let wanted = (promoted || !hit) && lin.rank_deficiency <= 2;
+                    if let Some(normal) = lin.plane_normal.filter(|_| wanted) {
+                        if promoted && k <= 5 {
                             self.ambiguous_links |= 1 << k;
                         }
-                        self.linearised_set(k, &lin, &normal, tau_ext);
+                        self.linearised_set(k, &lin, &normal, promoted, tau_ext);
                     }
                 }
                 self.lines[n_lines] = solved;
@@ -427,10 +431,11 @@ impl<'m> Estimator<'m> {
                         line,
                     };
                     if let Some(lin) = self.linearise(&solved, tau_ext, MAX_ITERATIONS)
+                        && lin.rank_deficiency == 2
                         && let Some(normal) = lin.plane_normal
                     {
                         link_d = 2;
-                        self.linearised_set(k, &lin, &normal, tau_ext);
+                        self.linearised_set(k, &lin, &normal, true, tau_ext);
                     }
                 }
             }
@@ -618,7 +623,17 @@ impl<'m> Estimator<'m> {
     /// torques within the χ² bound (k − 3 degrees of freedom) — the noise, not the linearisation, limits how
     /// far the set reaches. Its member with the least residual becomes a candidate: unlike an exact pencil,
     /// the residual varies over this set, and the least is the likeliest.
-    fn linearised_set(&mut self, k: usize, lin: &Linearised, normal: &Vector3<f64>, tau: &[f64]) {
+    ///
+    /// With `promoted` false the line itself is fixed (d = 1) but meets no feasible point: the band is then
+    /// the noise's alternatives to it, its segments carry d = 1 and its member is flagged approximate.
+    fn linearised_set(
+        &mut self,
+        k: usize,
+        lin: &Linearised,
+        normal: &Vector3<f64>,
+        promoted: bool,
+        tau: &[f64],
+    ) {
         let Some(surface) = self.model.surface(k) else {
             return;
         };
@@ -668,7 +683,7 @@ impl<'m> Estimator<'m> {
                 b,
                 force_a: force,
                 force_b: force,
-                rank_deficiency: 2,
+                rank_deficiency: if promoted { 2 } else { 1 },
             });
             if best.as_ref().is_none_or(|(r, _)| residual < *r) {
                 let member = FaceContact {
@@ -686,7 +701,7 @@ impl<'m> Estimator<'m> {
             visit,
         );
         if let Some((_, member)) = best {
-            self.push_candidate(k, member, None, Origin::SolutionSet, false, tau);
+            self.push_candidate(k, member, None, Origin::SolutionSet, !promoted, tau);
         }
     }
 
@@ -971,7 +986,13 @@ impl<'m> Estimator<'m> {
                     && ambiguous & (1 << c.link) == 0
             })
             .count();
-        let set_d = e.segments().iter().map(|s| s.rank_deficiency).min();
+        // Segments of d = 1 are the noise band of a line that missed the surface: no singular set.
+        let set_d = e
+            .segments()
+            .iter()
+            .map(|s| s.rank_deficiency)
+            .filter(|&d| d >= 2)
+            .min();
         e.kind = match (exact, set_d) {
             (1, _) => Kind::Unique,
             (2.., _) => Kind::Multiple,

@@ -32,7 +32,9 @@ pub(crate) struct Linearised {
     pub point: Point3<f64>,
     /// d = 6 − rank, with ill-conditioned directions counted as null.
     pub rank_deficiency: usize,
-    /// For d = 2: unit normal of the plane through `point` holding the set's action lines.
+    /// Unit normal of the plane through `point` spanned by F and the line's displacement along the weakest
+    /// direction: the plane of the set's action lines when d = 2, and the plane of the likeliest alternatives
+    /// to the line otherwise.
     pub plane_normal: Option<Vector3<f64>>,
     /// Half width [m] of the band about the line within which a point of the d = 2 plane can pass the
     /// χ²(k − 3) test: √bound × the largest lateral displacement per unit along the weakest direction
@@ -187,8 +189,7 @@ impl Linearised {
         if rank_deficiency == 1 && lateral_sigma > LATERAL_TOLERANCE {
             rank_deficiency = 2;
         }
-        let plane_normal = (rank_deficiency == 2)
-            .then(|| f_hat.cross(&top_direction))
+        let plane_normal = Some(f_hat.cross(&top_direction))
             .filter(|n| n.norm_squared() > 1e-12)
             .map(|n| n.normalize());
         Some(Self {
