@@ -84,10 +84,17 @@ pub struct Config {
     pub multiple_contacts: bool,
 }
 
-/// Spread of the history prior (Hypothesis 8): loose enough that any point the torques determine overrides it,
-/// tight enough to pick one member of a solution set.
+/// Spread of the history prior (Hypothesis 8) when the previous estimate has no covariance (a solution-set
+/// member): loose enough that any point the torques determine overrides it, tight enough to pick one member
+/// of a solution set.
 const PRIOR_POINT_SIGMA: f64 = 0.1; // m
 const PRIOR_FORCE_SIGMA: f64 = 100.0; // N
+
+/// How far a contact may move and its force change between two calls, as standard deviations: the process
+/// noise added to the previous estimate's covariance to make the prior (1 mm and 1 N per call cover a hand
+/// sliding at 1 m/s and pushing up at 1 kN/s at 1 kHz).
+const PROCESS_POINT_SIGMA: f64 = 1e-3; // m
+const PROCESS_FORCE_SIGMA: f64 = 1.0; // N
 
 /// Largest force a solution set reports: the cap of a d = 3 force range, where the torques leave the
 /// magnitude along x − S free, and the bound beyond which a pencil piece is dropped.
@@ -469,8 +476,15 @@ impl<'m> Estimator<'m> {
 
     fn remember_selection(&mut self) {
         if let Some(c) = self.estimate.selected() {
-            let (link, face, point, force) = (c.link, c.face, c.point, c.force);
-            self.history.push(&self.kin, link, face, &point, &force);
+            let c = *c;
+            self.history.push(
+                &self.kin,
+                c.link,
+                c.face,
+                &c.point,
+                &c.force,
+                c.covariance.as_ref(),
+            );
         }
     }
 
@@ -849,8 +863,9 @@ impl<'m> Estimator<'m> {
         }
     }
 
-    /// Hypothesis 8: Algorithm 13 from the predicted contact with a weak prior on it, so that where the torques
-    /// leave a set of solutions (d ≥ 2, or several intersections) the one nearest to the prediction wins.
+    /// Hypothesis 8: Algorithm 13 from the predicted contact with a prior on it, so that where the torques
+    /// leave a set of solutions (d ≥ 2, or several intersections) the one nearest to the prediction wins, and
+    /// a held contact's estimate gathers the information of the calls before.
     fn candidate_from_prediction(&mut self, prediction: &Prediction, tau: &[f64]) {
         let Some(surface) = self.model.surface(prediction.link) else {
             return;
@@ -862,8 +877,7 @@ impl<'m> Estimator<'m> {
             prior: Some(Prior {
                 point: prediction.point,
                 force: prediction.force,
-                point_weight: 1.0 / (PRIOR_POINT_SIGMA * PRIOR_POINT_SIGMA),
-                force_weight: 1.0 / (PRIOR_FORCE_SIGMA * PRIOR_FORCE_SIGMA),
+                information: prior_information(prediction.covariance.as_ref()),
             }),
         };
         let start = FaceContact {
@@ -969,7 +983,19 @@ impl<'m> Estimator<'m> {
     /// approximate (fallback) points, then the largest link index k (the farthest link that explains the
     /// torques), then the smallest residual.
     fn finish(&mut self, any_line: bool, k_max: usize, prediction: Option<&Prediction>) {
-        let bound = chi2_bound(self.model.n_joints().saturating_sub(5));
+        let n = self.model.n_joints();
+        let bound = chi2_bound(n.saturating_sub(5));
+        // A candidate fitted with the history prior did not fit its five parameters freely: the prior's
+        // pseudo-observations pin them, so its torque residual is tested with n degrees of freedom.
+        let history_bound = chi2_bound(n);
+        let fails = |c: &Candidate| {
+            c.residual
+                > if c.origin == Origin::History {
+                    history_bound
+                } else {
+                    bound
+                }
+        };
         // Approach 1 ranks face centres by residual alone (Algorithm 14, line 21): their discretisation
         // error is what the residual measures.
         let by_residual = self.config.method == Method::Approach1;
@@ -1004,7 +1030,7 @@ impl<'m> Estimator<'m> {
         };
         e.selected = (0..e.len).min_by(|&a, &b| {
             let (ca, cb) = (&e.candidates[a], &e.candidates[b]);
-            let (fa, fb) = (ca.residual > bound, cb.residual > bound);
+            let (fa, fb) = (fails(ca), fails(cb));
             let first = fa.cmp(&fb);
             match prediction {
                 None if by_residual => ca.residual.total_cmp(&cb.residual),
@@ -1020,6 +1046,31 @@ impl<'m> Estimator<'m> {
             }
         });
     }
+}
+
+/// The prior's information: (cov + Q)⁻¹ of the previous estimate with the process noise Q, or the weak fixed
+/// prior when there is no covariance (or it is not positive definite).
+fn prior_information(covariance: Option<&Matrix6<f64>>) -> Matrix6<f64> {
+    let weak = Matrix6::from_diagonal(&Vector6::new(
+        PRIOR_FORCE_SIGMA.powi(-2),
+        PRIOR_FORCE_SIGMA.powi(-2),
+        PRIOR_FORCE_SIGMA.powi(-2),
+        PRIOR_POINT_SIGMA.powi(-2),
+        PRIOR_POINT_SIGMA.powi(-2),
+        PRIOR_POINT_SIGMA.powi(-2),
+    ));
+    let process = Matrix6::from_diagonal(&Vector6::new(
+        PROCESS_FORCE_SIGMA.powi(2),
+        PROCESS_FORCE_SIGMA.powi(2),
+        PROCESS_FORCE_SIGMA.powi(2),
+        PROCESS_POINT_SIGMA.powi(2),
+        PROCESS_POINT_SIGMA.powi(2),
+        PROCESS_POINT_SIGMA.powi(2),
+    ));
+    covariance
+        .and_then(|c| (c + process).cholesky())
+        .map(|c| c.inverse() + weak)
+        .unwrap_or(weak)
 }
 
 /// Largest eigenvalue of a symmetric positive semi-definite 6×6 matrix by power iteration (its Rayleigh

@@ -6,7 +6,7 @@
 //! slide along the surface is (nearly) linear in time. The prediction is the least-squares line through
 //! the buffered points of the last link, evaluated one step ahead.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Point3, Vector3};
 
 use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
@@ -20,6 +20,8 @@ struct Entry {
     face: usize,
     point: Point3<f64>,
     force: Vector3<f64>,
+    /// cov(F, p) in the link frame, when the estimate had one.
+    covariance: Option<Matrix6<f64>>,
 }
 
 /// A contact of the history in the world frame, on face `face` of `link`: the one it predicts now, or the
@@ -30,6 +32,16 @@ pub(crate) struct Prediction {
     pub face: usize,
     pub point: Point3<f64>,
     pub force: Vector3<f64>,
+    /// cov(F, p) of the latest estimate of the run, in the world frame.
+    pub covariance: Option<Matrix6<f64>>,
+}
+
+/// cov(F, p) expressed in a frame rotated by `r`: both 3-blocks turn with it.
+fn rotate(covariance: &Matrix6<f64>, r: &Matrix3<f64>) -> Matrix6<f64> {
+    let mut block = Matrix6::zeros();
+    block.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
+    block.fixed_view_mut::<3, 3>(3, 3).copy_from(r);
+    block * covariance * block.transpose()
 }
 
 #[derive(Clone, Debug)]
@@ -65,16 +77,19 @@ impl History {
         face: usize,
         point: &Point3<f64>,
         force: &Vector3<f64>,
+        covariance: Option<&Matrix6<f64>>,
     ) {
         if self.capacity == 0 {
             return;
         }
         let pose = kin.link_pose(link);
+        let to_link = pose.rotation.inverse().to_rotation_matrix();
         self.entries[self.next] = Entry {
             link,
             face,
             point: pose.inverse_transform_point(point),
             force: pose.inverse_transform_vector(force),
+            covariance: covariance.map(|c| rotate(c, to_link.matrix())),
         };
         self.next = (self.next + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
@@ -93,7 +108,15 @@ impl History {
             face: e.face,
             point: pose * e.point,
             force: pose.rotation * e.force,
+            covariance: self.latest_covariance(kin),
         })
+    }
+
+    /// The latest entry's covariance in the world frame.
+    fn latest_covariance(&self, kin: &Kinematics) -> Option<Matrix6<f64>> {
+        let e = self.back(0);
+        let to_world = kin.link_pose(e.link).rotation.to_rotation_matrix();
+        e.covariance.map(|c| rotate(&c, to_world.matrix()))
     }
 
     /// Entry `age` steps back (0 = the latest).
@@ -128,7 +151,18 @@ impl History {
             sxf += (e.force - f_mean) * ds;
         }
         let lead = 1.0 - s_mean;
-        let (point, force) = if sxx > 0.0 {
+        // The slope only when the points show it: a held contact's estimates scatter with the noise, and
+        // extrapolating that scatter makes the prediction random-walk away. The velocity b = sxp/sxx is kept
+        // when |b|² exceeds 4× its variance s²/sxx · 3 (s² the scatter about the fitted line per axis).
+        let velocity = sxp / sxx.max(f64::MIN_POSITIVE);
+        let scatter: f64 = (0..run)
+            .map(|age| {
+                let ds = -(age as f64) - s_mean;
+                (self.back(age).point.coords - p_mean - velocity * ds).norm_squared()
+            })
+            .sum();
+        let significant = run > 2 && velocity.norm_squared() * sxx * (m - 2.0) > 4.0 * scatter;
+        let (point, force) = if sxx > 0.0 && significant {
             (p_mean + sxp * (lead / sxx), f_mean + sxf * (lead / sxx))
         } else {
             (p_mean, f_mean)
@@ -141,6 +175,7 @@ impl History {
             face,
             point: pose * on_surface,
             force: pose.rotation * force,
+            covariance: self.latest_covariance(kin),
         })
     }
 }
@@ -167,7 +202,14 @@ mod tests {
             kin.update(model, &q);
             let pose = kin.link_pose(6);
             let local = Point3::new(0.0, 0.05, 0.01 * step as f64);
-            history.push(&kin, 6, 0, &(pose * local), &(pose.rotation * Vector3::x()));
+            history.push(
+                &kin,
+                6,
+                0,
+                &(pose * local),
+                &(pose.rotation * Vector3::x()),
+                None,
+            );
         }
         let q = [0.3, 0.5, 0.0, -1.0, 0.2, 0.3, 0.0];
         kin.update(model, &q);
@@ -188,19 +230,19 @@ mod tests {
         let mut history = History::new(2);
         for z in [0.0, 0.01, 0.02] {
             let p = kin.link_pose(7) * Point3::new(0.0, 0.0, z);
-            history.push(&kin, 7, 0, &p, &Vector3::z());
+            history.push(&kin, 7, 0, &p, &Vector3::z(), None);
         }
         assert_eq!(history.len, 2);
         // Entries at z = 0.01, 0.02 predict 0.03 (before projection onto the surface).
         let oldest = history.back(1).point.z;
         assert!((oldest - 0.01).abs() < 1e-12);
         let p = kin.link_pose(5) * Point3::new(0.0, 0.05, 0.1);
-        history.push(&kin, 5, 0, &p, &Vector3::x());
+        history.push(&kin, 5, 0, &p, &Vector3::x(), None);
         assert_eq!(history.predict(model, &kin).unwrap().link, 5);
         history.clear();
         assert!(history.predict(model, &kin).is_none());
         let mut none = History::new(0);
-        none.push(&kin, 7, 0, &p, &Vector3::x());
+        none.push(&kin, 7, 0, &p, &Vector3::x(), None);
         assert!(none.predict(model, &kin).is_none());
     }
 }

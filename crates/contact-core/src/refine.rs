@@ -30,16 +30,16 @@ pub(crate) struct RefineSettings {
     pub prior: Option<Prior>,
 }
 
-/// A Gaussian prior (F̂, p̂) with information `force_weight` [1/N²] and `point_weight` [1/m²]: the term
-/// w_F |F − F̂|² + w_p |p − p̂|² joins the weighted residual. Where the torques determine (F, p) it is
+/// A Gaussian prior on (F, p) = (F̂, p̂) with 6×6 information Λ (order F, p): the term
+/// [ΔF; Δp]ᵀ Λ [ΔF; Δp] joins the weighted residual. Where the torques determine (F, p) a weak Λ is
 /// negligible against them; along the directions they leave free (the solution sets of §4.3, d ≥ 2) it
-/// alone decides, so the estimate is the member of the set nearest to the prediction.
+/// decides, so the estimate is the member of the set nearest to the prediction. Built from the previous
+/// estimate's covariance, it carries the information of earlier calls forward (a Kalman update).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Prior {
     pub point: Point3<f64>,
     pub force: Vector3<f64>,
-    pub point_weight: f64,
-    pub force_weight: f64,
+    pub information: Matrix6<f64>,
 }
 
 /// Algorithm 13 from `start`. Gauss–Newton runs on the plane of the current face until the step is below
@@ -132,12 +132,10 @@ impl Linearised {
             gradient.axpy(w * residual, &row, 1.0);
         }
         if let Some(prior) = prior {
-            for j in 0..3 {
-                information[(j, j)] += prior.force_weight;
-                information[(3 + j, 3 + j)] += prior.point_weight;
-                gradient[j] += prior.force_weight * (prior.force[j] - c.force[j]);
-                gradient[3 + j] += prior.point_weight * (prior.point[j] - c.point[j]);
-            }
+            let (df, dp) = (prior.force - c.force, prior.point - c.point);
+            let offset = Vector6::new(df.x, df.y, df.z, dp.x, dp.y, dp.z);
+            information += prior.information;
+            gradient += prior.information * offset;
         }
         let mut kkt = Kkt::zeros();
         kkt.fixed_view_mut::<6, 6>(0, 0).copy_from(&information);

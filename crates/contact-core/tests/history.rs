@@ -1,6 +1,8 @@
 //! Hypothesis 8 (§4.5.1, Fig. 4.13): a hand holds link 5 while the elbow straightens through q4 = 0, where
 //! axes 3 and 5 line up and the torques of a link-5 contact stop determining it (d = 2). With history the
-//! selected point stays on the truth all the way; without, it does not.
+//! selected point stays on the truth all the way; without, it does not. With Table 4.8 noise the history
+//! prior (the previous estimate's covariance plus process noise) keeps the worst error well below that of
+//! independent estimates.
 
 mod common;
 
@@ -29,7 +31,9 @@ fn worst_error(
     path: &[Vec<f64>],
     local: &Point3<f64>,
     local_force: &Vector3<f64>,
+    noise: Option<&mut Simulator>,
 ) -> f64 {
+    let mut noise = noise;
     let model = common::iiwa_2k();
     let mut estimator = Estimator::new(model, config).unwrap();
     let mut kin = Kinematics::new(model);
@@ -40,6 +44,9 @@ fn worst_error(
         let pose = kin.link_pose(5);
         let (point, force) = (pose * local, pose.rotation * local_force);
         kin.joint_torques(5, &point, &force, &mut tau);
+        if let Some(sim) = noise.as_deref_mut() {
+            sim.add_noise(&mut tau, &contact_core::IIWA_TORQUE_SIGMA);
+        }
         let error = estimator
             .estimate(q, &tau)
             .unwrap()
@@ -81,8 +88,27 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
     let path = sweep(&q0);
 
     let local = contact.point_local;
-    let with_history = worst_error(Config::default(), &path, &local, &local_force);
-    let without = worst_error(common::independent(), &path, &local, &local_force);
+    let with_history = worst_error(Config::default(), &path, &local, &local_force, None);
+    let without = worst_error(common::independent(), &path, &local, &local_force, None);
+    let mut noise = Simulator::new(model, 11);
+    let noisy_with = worst_error(
+        Config::default(),
+        &path,
+        &local,
+        &local_force,
+        Some(&mut noise),
+    );
+    let mut noise = Simulator::new(model, 11);
+    let noisy_without = worst_error(
+        common::independent(),
+        &path,
+        &local,
+        &local_force,
+        Some(&mut noise),
+    );
+    println!(
+        "with Table 4.8 noise: {noisy_with:.2e} m with history, {noisy_without:.2e} m without"
+    );
     println!(
         "worst |Δp| along the sweep: {with_history:.2e} m with history, {without:.2e} m without"
     );
@@ -90,5 +116,11 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
     assert!(
         without > 0.010,
         "the sweep must be hard without history ({without} m)"
+    );
+    // With noise the prior carries the information of the earlier calls (a Kalman update): not within
+    // 10 mm at every step, but far closer than the independent estimates.
+    assert!(
+        noisy_with < 0.5 * noisy_without,
+        "history must help under noise: {noisy_with} m with, {noisy_without} m without"
     );
 }
