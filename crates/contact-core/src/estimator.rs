@@ -278,8 +278,7 @@ impl<'m> Estimator<'m> {
             return Ok(&self.estimate);
         }
         let n = self.model.n_joints();
-        let bound = chi2_bound(n.saturating_sub(5));
-        let explained = |e: &Estimate| e.selected().is_some_and(|c| c.residual <= bound);
+        let explained = |e: &Estimate| e.selected().is_some_and(|c| passes_chi2(c, n));
         if self.config.multiple_contacts
             && !explained(&self.estimate)
             && let Some(held) = self.history.latest(&self.kin)
@@ -635,8 +634,9 @@ impl<'m> Estimator<'m> {
     /// cut with Ω_k through the BVH. Each cut carries the weighted least-squares force at its centre;
     /// the cut belongs to the set when that force lies in its face's friction cone and explains the first k
     /// torques within the χ² bound (k − 3 degrees of freedom) — the noise, not the linearisation, limits how
-    /// far the set reaches. Its member with the least residual becomes a candidate: unlike an exact pencil,
-    /// the residual varies over this set, and the least is the likeliest.
+    /// far the set reaches, and the slice only visits the band of the plane where the bound can hold. Its
+    /// member with the least residual becomes a candidate: unlike an exact pencil, the residual varies over
+    /// this set, and the least is the likeliest.
     ///
     /// With `promoted` false the line itself is fixed (d = 1) but meets no feasible point: the band is then
     /// the noise's alternatives to it, its segments carry d = 1 and its member is flagged approximate.
@@ -977,25 +977,13 @@ impl<'m> Estimator<'m> {
     }
 
     /// Kind and selection (Approach 1 without history: the smallest residual). Candidates whose residual
-    /// passes the χ² test (n − 5 degrees of freedom: F and a
-    /// surface point fitted to n torques) come before the others. With a prediction from history
+    /// passes the χ² test ([`passes_chi2`]) come before the others. With a prediction from history
     /// (Hypothesis 8) the nearest to it is selected. Without (Hypotheses 5–7): exact intersections before
     /// approximate (fallback) points, then the largest link index k (the farthest link that explains the
     /// torques), then the smallest residual.
     fn finish(&mut self, any_line: bool, k_max: usize, prediction: Option<&Prediction>) {
         let n = self.model.n_joints();
-        let bound = chi2_bound(n.saturating_sub(5));
-        // A candidate fitted with the history prior did not fit its five parameters freely: the prior's
-        // pseudo-observations pin them, so its torque residual is tested with n degrees of freedom.
-        let history_bound = chi2_bound(n);
-        let fails = |c: &Candidate| {
-            c.residual
-                > if c.origin == Origin::History {
-                    history_bound
-                } else {
-                    bound
-                }
-        };
+        let fails = |c: &Candidate| !passes_chi2(c, n);
         // Approach 1 ranks face centres by residual alone (Algorithm 14, line 21): their discretisation
         // error is what the residual measures.
         let by_residual = self.config.method == Method::Approach1;
@@ -1046,6 +1034,18 @@ impl<'m> Estimator<'m> {
             }
         });
     }
+}
+
+/// Whether a candidate's residual over n joints passes the χ² test at 99.9 %: n − 5 degrees of freedom for
+/// F and a surface point fitted to the torques; n for a candidate fitted with the history prior, whose
+/// pseudo-observations pin those parameters.
+fn passes_chi2(c: &Candidate, n: usize) -> bool {
+    let dof = if c.origin == Origin::History {
+        n
+    } else {
+        n.saturating_sub(5)
+    };
+    c.residual <= chi2_bound(dof)
 }
 
 /// The prior's information: (cov + Q)⁻¹ of the previous estimate with the process noise Q, or the weak fixed

@@ -4,8 +4,8 @@
 //!
 //! Row i of Σ_τ⁻¹D_k is [ (e_i × (p − p_i))ᵀ  (F × e_i)ᵀ ]/σ_i. Its null space always holds (δF, δp) = (0, F):
 //! sliding along the action line (Statement 7), so d ≥ 1. A second direction u = (u^F, u^p) with a small
-//! singular value s moves the action line: by t·(u^p + s·u^F/|F|) at arc length s along it, and t has the
-//! standard deviation 1/s under the torque noise. When that displacement over the link's extent ℓ exceeds
+//! singular value √λ moves the action line: by t·(u^p + a·u^F/|F|) at arc length a along it, and t has the
+//! standard deviation 1/√λ under the torque noise. When that displacement over the link's extent ℓ exceeds
 //! `LATERAL_TOLERANCE` the line is not determined by the torques and the direction counts as null — the
 //! thesis's remedy for the ill-conditioned link-5 cases of §4.4.2: treat D_k as the next higher d. The set
 //! is then the plane spanned by F and the displacement.
@@ -152,7 +152,6 @@ impl Linearised {
             across(Vector3::new(u[3], u[4], u[5])),
             across(Vector3::new(u[0], u[1], u[2])) / f_norm,
         );
-        // Mean square displacement over arc lengths s ∈ [−ℓ, ℓ]: up upᵀ + (ℓ²/3) uf ufᵀ.
         // Mean square displacement over arc lengths s ∈ [−ℓ, ℓ]: A = up upᵀ + (ℓ²/3) uf ufᵀ = U W² Uᵀ with
         // U = [up uf], W = diag(1, ℓ/√3). Its top eigenpair comes from the 2×2 matrix W UᵀU W: (λ, y) there
         // gives (λ, U W y) for A.

@@ -28,7 +28,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use super::normal_bins::NormalBins;
 use crate::friction::in_friction_cone;
 use parry3d_f64::math::Vector as GVec;
-use parry3d_f64::partitioning::{Bvh, BvhLeafCost, BvhNode, TraversalAction};
+use parry3d_f64::partitioning::{BvhLeafCost, BvhNode, TraversalAction};
 use parry3d_f64::query::{PointQuery, Ray, RayCast};
 use parry3d_f64::shape::{TriMesh, Triangle};
 
@@ -546,14 +546,7 @@ impl LinkSurface {
         normal: &Vector3<f64>,
         visit: impl FnMut(usize, Point3<f64>, Point3<f64>),
     ) -> usize {
-        self.slice(
-            self.mesh.bvh(),
-            |leaf| leaf,
-            point,
-            normal,
-            |_, _| true,
-            visit,
-        )
+        self.slice(point, normal, |_, _| true, visit)
     }
 
     /// [`plane_slice`](Self::plane_slice) restricted to the cuts within `radius` of the line
@@ -580,15 +573,12 @@ impl LinkSurface {
             line.distance_to(0.5 * (mins + maxs))
                 <= radius + 0.5 * (maxs - mins).length() + line.pad
         };
-        self.slice(self.mesh.bvh(), |leaf| leaf, point, normal, near, visit)
+        self.slice(point, normal, near, visit)
     }
 
-    /// Plane slice over one BVH whose leaves are faces of this surface; `leaf_face` maps a leaf to its face
-    /// index — the identity for the surface's own BVH.
+    /// The plane slice, pruning also the boxes `keep_box` rejects.
     fn slice(
         &self,
-        bvh: &Bvh,
-        leaf_face: impl Fn(u32) -> u32,
         point: &Point3<f64>,
         normal: &Vector3<f64>,
         keep_box: impl Fn(GVec, GVec) -> bool,
@@ -599,19 +589,18 @@ impl LinkSurface {
             return 0;
         }
         let mut count = 0;
-        bvh.traverse(|node: &BvhNode| {
+        self.mesh.bvh().traverse(|node: &BvhNode| {
             let (mins, maxs) = (node.mins(), node.maxs());
             let centre = 0.5 * (mins + maxs);
             let reach = (0.5 * (maxs - mins)).dot(n.abs()) + self.box_pad * n.length();
             if n.dot(centre - p0).abs() > reach || !keep_box(mins, maxs) {
                 return TraversalAction::Prune;
             }
-            if let Some(leaf) = node.leaf_data() {
-                let face = leaf_face(leaf);
-                if let Some((a, b)) = triangle_plane_segment(&self.mesh.triangle(face), p0, n) {
-                    count += 1;
-                    visit(face as usize, to_point(a), to_point(b));
-                }
+            if let Some(face) = node.leaf_data()
+                && let Some((a, b)) = triangle_plane_segment(&self.mesh.triangle(face), p0, n)
+            {
+                count += 1;
+                visit(face as usize, to_point(a), to_point(b));
             }
             TraversalAction::Continue
         });
