@@ -179,6 +179,7 @@ class Estimate:
         "no_intersection",
         "plane_pencil",
         "ambiguous_force",
+        "surface_region",
         "unidentifiable",
     ]:
         """The kind of answer the torques allow (thesis §4.3.1)."""

@@ -7,6 +7,8 @@ use nalgebra::{Matrix6, Point3, Vector3};
 pub const MAX_CANDIDATES: usize = 16;
 /// Most solution-set segments one estimate holds; further ones are counted in [`Estimate::dropped`].
 pub const MAX_SEGMENTS: usize = 512;
+/// Most faces of surface-region sets one estimate holds; further ones are counted in [`Estimate::dropped`].
+pub const MAX_FACES: usize = 2048;
 
 /// The kind of answer the torques allow (thesis §4.3.1 "Resume of singular cases").
 #[non_exhaustive]
@@ -28,6 +30,11 @@ pub enum Kind {
     /// d = 3 (4.24)–(4.25): the feasible points lie in one plane and the force at each is not unique; each
     /// segment carries the range of forces its cone admits.
     AmbiguousForce,
+    /// An exactly singular family with no line or plane of solutions (the stretched iiwa, q2 = q4 = q6 = 0:
+    /// axes 1, 3, 5, 7 on one line; k = 4 on an arm without a shoulder point): the exact solutions are
+    /// curves on the surface, reported as the faces near them where a force inside the friction cone
+    /// explains the torques within the noise, [`Estimate::faces`].
+    SurfaceRegion,
     /// d ≥ 4 (contact on links 1–2), or a singular case on an arm whose first three axes do not meet: the
     /// torques cannot place the contact. [`Estimate::k_range`] lists the candidate links.
     Unidentifiable,
@@ -42,6 +49,7 @@ impl Kind {
             Kind::NoIntersection => "no_intersection",
             Kind::PlanePencil => "plane_pencil",
             Kind::AmbiguousForce => "ambiguous_force",
+            Kind::SurfaceRegion => "surface_region",
             Kind::Unidentifiable => "unidentifiable",
         }
     }
@@ -112,6 +120,24 @@ pub struct Segment {
     pub rank_deficiency: usize,
 }
 
+/// A face of a surface-region set ([`Kind::SurfaceRegion`]): it holds a point whose least-squares force
+/// explains the torques within the noise and lies in the friction cone; `force` is that force at the first
+/// such sample point (centroid first), `residual` its Σ_τ⁻²-weighted residual.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaceMember {
+    pub link: usize,
+    pub face: usize,
+    pub force: Vector3<f64>,
+    pub residual: f64,
+}
+
+const EMPTY_FACE: FaceMember = FaceMember {
+    link: 0,
+    face: 0,
+    force: Vector3::new(0.0, 0.0, 0.0),
+    residual: 0.0,
+};
+
 const EMPTY_SEGMENT: Segment = Segment {
     link: 0,
     face: 0,
@@ -132,6 +158,8 @@ pub struct Estimate {
     pub(crate) len: usize,
     pub(crate) segments: [Segment; MAX_SEGMENTS],
     pub(crate) n_segments: usize,
+    pub(crate) faces: [FaceMember; MAX_FACES],
+    pub(crate) n_faces: usize,
     pub(crate) dropped: usize,
     pub(crate) selected: Option<usize>,
     pub(crate) held: Option<Candidate>,
@@ -158,6 +186,8 @@ impl Default for Estimate {
             len: 0,
             segments: [EMPTY_SEGMENT; MAX_SEGMENTS],
             n_segments: 0,
+            faces: [EMPTY_FACE; MAX_FACES],
+            n_faces: 0,
             dropped: 0,
             selected: None,
             held: None,
@@ -174,6 +204,7 @@ impl std::fmt::Debug for Estimate {
             .field("selected", &self.selected)
             .field("candidates", &self.candidates())
             .field("segments", &self.segments())
+            .field("faces", &self.faces())
             .field("dropped", &self.dropped)
             .field("held", &self.held)
             .finish()
@@ -202,7 +233,11 @@ impl Estimate {
     pub fn segments(&self) -> &[Segment] {
         &self.segments[..self.n_segments]
     }
-    /// Candidates and segments that did not fit in the fixed capacity.
+    /// The surface-region set when the torques leave one (kind `SurfaceRegion`); empty otherwise.
+    pub fn faces(&self) -> &[FaceMember] {
+        &self.faces[..self.n_faces]
+    }
+    /// Candidates, segments and faces that did not fit in the fixed capacity.
     pub fn dropped(&self) -> usize {
         self.dropped
     }
@@ -228,6 +263,7 @@ impl Estimate {
         self.rank_deficiency = None;
         self.len = 0;
         self.n_segments = 0;
+        self.n_faces = 0;
         self.dropped = 0;
         self.selected = None;
         self.held = None;
@@ -237,6 +273,15 @@ impl Estimate {
         if self.n_segments < MAX_SEGMENTS {
             self.segments[self.n_segments] = s;
             self.n_segments += 1;
+        } else {
+            self.dropped += 1;
+        }
+    }
+
+    pub(crate) fn push_face(&mut self, f: FaceMember) {
+        if self.n_faces < MAX_FACES {
+            self.faces[self.n_faces] = f;
+            self.n_faces += 1;
         } else {
             self.dropped += 1;
         }

@@ -9,7 +9,7 @@
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 
 use crate::approach1::{BestFits, fit_faces};
-use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin, Segment};
+use crate::estimate::{Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, Origin, Segment};
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
@@ -99,6 +99,10 @@ const PROCESS_FORCE_SIGMA: f64 = 1.0; // N
 /// Largest force a solution set reports: the cap of a d = 3 force range, where the torques leave the
 /// magnitude along x − S free, and the bound beyond which a pencil piece is dropped.
 const MAX_SET_FORCE: f64 = 1e4; // N
+
+/// A face whose centroid's residual exceeds this multiple of the χ² bound is not examined further for a
+/// surface-region set.
+const NEAR_SET: f64 = 10.0;
 
 /// Wrench standard deviation, relative to the largest torque over a 1 m lever, beyond which the extended
 /// system's weakest direction counts as free.
@@ -377,6 +381,14 @@ impl<'m> Estimator<'m> {
             };
             let mut link_d = family.map_or(1, |f| f.null_dim.max(1));
             if self.model.surface(k).is_none() {
+                best_d = best_d.min(link_d);
+                continue;
+            }
+            // An exactly singular family of two or more free directions and no pure-force line (the stretched
+            // arm, or k = 4 on an arm without a shoulder point): no plane holds the set, so the faces are
+            // tested one by one.
+            if count == 0 && k >= 4 && family.is_some_and(|f| f.null_dim >= 2) {
+                self.surface_set(k, tau_ext);
                 best_d = best_d.min(link_d);
                 continue;
             }
@@ -719,6 +731,75 @@ impl<'m> Estimator<'m> {
         }
     }
 
+    /// The surface-region set of link k ([`Kind::SurfaceRegion`]): the faces holding a point where the
+    /// Σ_τ⁻²-weighted least-squares force explains the first k torques within χ²(k − 3) and lies in the
+    /// face's friction cone. The exact solutions form curves on the surface (four independent torques for the
+    /// five parameters of a contact); the noise widens them into this region. Each face is tested at its
+    /// centroid and, when the centroid is within `NEAR_SET` × the bound, at nine more points (vertices, edge
+    /// midpoints, halfway to the vertices): near the common axis the force changes fast across one face.
+    /// Its member whose force is closest to the surface normal (Hypothesis 6) becomes a candidate. Every
+    /// face of the link is visited — one least-squares solve each, far more work than any other call, but
+    /// only in these exactly singular poses.
+    fn surface_set(&mut self, k: usize, tau: &[f64]) {
+        let Some(surface) = self.model.surface(k) else {
+            return;
+        };
+        let n = self.model.n_joints();
+        let pose = *self.kin.link_pose(k);
+        let (kin, weights, mu) = (&self.kin, &self.weights[..n], self.config.friction);
+        let bound = chi2_bound(k.saturating_sub(3));
+        let mut best: Option<(f64, FaceContact)> = None;
+        for face in 0..surface.face_count() {
+            let inward = -(pose.rotation * surface.normal(face));
+            let [a, b, c] = surface.vertices(face).map(|v| pose * v).map(|v| v.coords);
+            let centroid = (a + b + c) / 3.0;
+            let samples = [
+                centroid,
+                a,
+                b,
+                c,
+                (a + b) * 0.5,
+                (b + c) * 0.5,
+                (c + a) * 0.5,
+                (centroid + a) * 0.5,
+                (centroid + b) * 0.5,
+                (centroid + c) * 0.5,
+            ];
+            // The centroid decides whether the face is near the set at all: far from it every sample's
+            // residual is large, and the other nine solves are skipped.
+            let near = force_at_point(kin, tau, weights, k, &Point3::from(centroid))
+                .is_some_and(|(_, r)| r <= NEAR_SET * bound);
+            let admitted = samples
+                .iter()
+                .take(if near { samples.len() } else { 1 })
+                .filter_map(|&x| {
+                    let x = Point3::from(x);
+                    force_at_point(kin, tau, weights, k, &x).map(|(f, r)| (x, f, r))
+                })
+                .find(|(_, force, residual)| {
+                    *residual <= bound
+                        && force.norm() <= MAX_SET_FORCE
+                        && in_friction_cone(&inward, force, mu)
+                });
+            let Some((point, force, residual)) = admitted else {
+                continue;
+            };
+            self.estimate.push_face(FaceMember {
+                link: k,
+                face,
+                force,
+                residual,
+            });
+            let angle = force.angle(&inward);
+            if best.as_ref().is_none_or(|(b, _)| angle < *b) {
+                best = Some((angle, FaceContact { point, force, face }));
+            }
+        }
+        if let Some((_, member)) = best {
+            self.push_candidate(k, member, None, Origin::SolutionSet, false, tau);
+        }
+    }
+
     /// The solution set of link k (§4.3.1): the plane Π of its action lines cut with Ω_k through the BVH,
     /// each cut clipped to where the friction cone admits the set's force — for the pencil (d = 2) the force
     /// of the line through the point, for d = 3 some force of the range (4.24)–(4.25). Its representative
@@ -1012,6 +1093,7 @@ impl<'m> Estimator<'m> {
             (2.., _) => Kind::Multiple,
             (0, Some(2)) => Kind::PlanePencil,
             (0, Some(_)) => Kind::AmbiguousForce,
+            (0, None) if e.n_faces > 0 => Kind::SurfaceRegion,
             (0, None) if any_line => Kind::NoIntersection,
             (0, None) if k_max <= 2 || e.len == 0 => Kind::Unidentifiable,
             (0, None) => Kind::NoIntersection,

@@ -35,7 +35,9 @@ mod solution_set;
 mod wrench;
 
 pub use batch::{BatchError, estimate_batch};
-pub use estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, MAX_SEGMENTS, Origin, Segment};
+pub use estimate::{
+    Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, MAX_FACES, MAX_SEGMENTS, Origin, Segment,
+};
 pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
 pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;

@@ -1,5 +1,6 @@
 //! The real-time path allocates nothing: a counting global allocator watches 10⁴ calls of `estimate` on a
-//! mix of unique, multiple, no-contact, singular, noisy and invalid inputs.
+//! mix of unique, multiple, no-contact, singular (every 7th in the stretched pose), noisy and invalid
+//! inputs, and two-contact calls with `multiple_contacts`.
 
 mod common;
 
@@ -38,12 +39,22 @@ fn estimate_never_allocates() {
     // Inputs are prepared first: only the estimator calls are counted.
     let mut cases = Vec::new();
     for i in 0..10_000usize {
-        let q = sim.random_configuration(0.01);
+        let mut q = sim.random_configuration(0.01);
+        if i % 7 == 3 {
+            (q[1], q[3], q[5]) = (0.0, 0.0, 0.0);
+        }
         let link = 1 + i % 7;
         let contact = sim
             .contact(&q, link, 100.0, ForceDirection::FrictionCone { mu: 0.6 })
             .unwrap();
         let mut tau = sim.torques(&q, &contact);
+        if i % 11 == 0 {
+            // A second contact on top of the previous one's torques: Algorithm 16's path.
+            let second = sim.contact(&q, 7, 40.0, ForceDirection::Normal).unwrap();
+            for (t, s) in tau.iter_mut().zip(sim.torques(&q, &second)) {
+                *t += s;
+            }
+        }
         match i % 5 {
             0 => sim.add_noise(&mut tau, &sigma),
             1 => tau.iter_mut().for_each(|t| *t = 0.0),
@@ -57,6 +68,7 @@ fn estimate_never_allocates() {
             model,
             Config {
                 method,
+                multiple_contacts: true,
                 ..Config::default()
             },
         )

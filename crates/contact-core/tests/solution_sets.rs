@@ -1,8 +1,9 @@
 //! Noise-free truth lies in the reported set (§4.3): for contacts on iiwa links 3–7 — random forces in the
 //! friction cone, forces along the normal, forces through a joint axis — the nearest candidate point or
-//! solution-set segment is within 1 µm of the truth. The stretched pose q2 = q4 = q6 = 0, where axes 1, 3,
-//! 5, 7 coincide and no shoulder point is defined, has no computed set yet: it must say so (unidentifiable)
-//! rather than claim an answer.
+//! solution-set segment is within 1 µm of the truth. In the stretched pose q2 = q4 = q6 = 0, where axes 1,
+//! 3, 5, 7 coincide and no shoulder point is defined, the exact set is curves on the surface and the estimate
+//! reports the faces near them (a surface region): the truth's own face must be among them in nearly all
+//! cases.
 
 mod common;
 
@@ -20,8 +21,14 @@ fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64
     (a + ab * t - p).norm()
 }
 
-/// Distance from the truth to the nearest reported member on the true link.
+/// Distance from the truth to the nearest reported member on the true link (0 on a member face).
 fn distance_to_set(e: &Estimate, c: &Contact) -> f64 {
+    if e.faces()
+        .iter()
+        .any(|f| f.link == c.link && f.face == c.face)
+    {
+        return 0.0;
+    }
     let points = e
         .candidates()
         .iter()
@@ -101,26 +108,49 @@ fn the_truth_is_in_the_reported_set() {
 }
 
 #[test]
-fn the_stretched_pose_is_reported_unidentifiable() {
+fn the_stretched_pose_reports_the_surface_region_around_the_truth() {
     let model = common::iiwa_2k();
     let config = common::independent();
     let mu = config.friction;
     let mut estimator = Estimator::new(model, config).unwrap();
     let mut sim = Simulator::new(model, 4);
+    let (mut held, mut misses) = (0, Vec::new());
     for i in 0..200 {
         let mut q = sim.random_configuration(0.05);
         (q[1], q[3], q[5]) = (0.0, 0.0, 0.0);
+        let link = 4 + i % 4;
         let contact = sim
-            .contact(&q, 3 + i % 5, 100.0, ForceDirection::FrictionCone { mu })
+            .contact(&q, link, 100.0, ForceDirection::FrictionCone { mu })
             .unwrap();
         let tau = sim.torques(&q, &contact);
         let estimate = estimator.estimate(&q, &tau).unwrap();
-        if estimate.k_range().is_some() {
-            assert_eq!(
-                estimate.kind(),
-                contact_core::Kind::Unidentifiable,
-                "{estimate:?}"
-            );
+        let Some((k_min, k_max)) = estimate.k_range() else {
+            continue; // a zero-torque case (Table 4.4)
+        };
+        if !(k_min..=k_max).contains(&link) {
+            continue;
+        }
+        assert_eq!(
+            estimate.kind(),
+            contact_core::Kind::SurfaceRegion,
+            "case {i}"
+        );
+        let d = distance_to_set(estimate, &contact);
+        if d == 0.0 {
+            held += 1;
+        } else {
+            misses.push(format!(
+                "{i} link {link}: {} faces, {d:.2e} m",
+                estimate.faces().len()
+            ));
         }
     }
+    println!("stretched: the truth's face is in the set in {held} cases, misses {misses:#?}");
+    // Faces are admitted by ten sample points each: where the force turns fast across a face near the
+    // common axis, the truth's face can fall through.
+    assert!(
+        held >= 150 && misses.len() * 20 <= held,
+        "{held} held, {} missed",
+        misses.len()
+    );
 }
