@@ -148,10 +148,29 @@ pub(crate) fn fit_faces<const N: usize>(
     mu: f64,
     best: &mut BestFits<N>,
 ) {
+    fit_faces_where(kin, surface, k, n, tau, weights, mu, |_| true, best);
+}
+
+/// [`fit_faces`] over the faces `admit` accepts only.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the inputs of Algorithm 14 for one link, kept flat for the allocation-free hot path"
+)]
+pub(crate) fn fit_faces_where<const N: usize>(
+    kin: &Kinematics,
+    surface: &LinkSurface,
+    k: usize,
+    n: usize,
+    tau: &[f64],
+    weights: &[f64],
+    mu: f64,
+    admit: impl Fn(usize) -> bool,
+    best: &mut BestFits<N>,
+) {
     let Some(link) = LinkFit::new(kin, surface, k, n, tau, weights, mu) else {
         return;
     };
-    for face in 0..surface.face_count() {
+    for face in (0..surface.face_count()).filter(|&f| admit(f)) {
         if let Some(fit) = link.face(face) {
             best.offer(fit);
         }

@@ -8,7 +8,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 
-use crate::approach1::{BestFits, fit_faces};
+use crate::approach1::{BestFits, fit_faces, fit_faces_where};
 use crate::estimate::{Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, Origin, Segment};
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::history::{History, MAX_HISTORY, Prediction};
@@ -99,6 +99,11 @@ const PROCESS_FORCE_SIGMA: f64 = 1.0; // N
 /// Largest force a solution set reports: the cap of a d = 3 force range, where the torques leave the
 /// magnitude along x − S free, and the bound beyond which a pencil piece is dropped.
 const MAX_SET_FORCE: f64 = 1e4; // N
+
+/// Face centres Approach 1 contributes for the shoulder-point sets that came out empty.
+const EMPTY_SET_STAND_INS: usize = 4;
+/// Angle about the shoulder point within which an emptied set's faces are refitted [rad].
+const EMPTY_SET_WEDGE: f64 = 0.1;
 
 /// A face whose centroid's residual exceeds this multiple of the χ² bound is not examined further for a
 /// surface-region set.
@@ -197,6 +202,10 @@ pub struct Estimator<'m> {
     history: History,
     /// Bit k set: link k's action line is too weakly determined, its hits belong to a d = 2 set.
     ambiguous_links: u32,
+    /// Bit k set: link k's shoulder-point set (§4.3.1) came out empty this call; its plane Π (S, unit
+    /// normal) is kept in `empty_set_planes[k]`.
+    empty_set_links: u32,
+    empty_set_planes: [(Point3<f64>, Vector3<f64>); MAX_JOINTS + 1],
     /// Approach 1's running best faces.
     best_faces: BestFits<MAX_CANDIDATES>,
     estimate: Estimate,
@@ -239,6 +248,8 @@ impl<'m> Estimator<'m> {
             model,
             history: History::new(config.history_length),
             ambiguous_links: 0,
+            empty_set_links: 0,
+            empty_set_planes: [(Point3::origin(), Vector3::zeros()); MAX_JOINTS + 1],
             config,
             weights,
             variances,
@@ -320,6 +331,7 @@ impl<'m> Estimator<'m> {
         let n = self.model.n_joints();
         self.estimate.clear();
         self.ambiguous_links = 0;
+        self.empty_set_links = 0;
         let (weights, variances) = (self.weights, self.variances);
         let (weights, variances) = (&weights[..n], &variances[..n]);
         // Algorithm 9 solves (4.4) with the plain pseudoinverse; the enhanced pipeline weights by Σ_τ⁻².
@@ -467,12 +479,68 @@ impl<'m> Estimator<'m> {
                 self.fallback(&solved, tau_ext);
             }
         }
+        // A shoulder-point set that noise emptied — its plane Π ⊥ M_S tilted off the truth, or the set's
+        // forces pushed out of every cone they meet (d = 3 on a link around the axis through S) — is stood in
+        // for by Approach 1 (Algorithm 14) on the faces of that link near Π, flagged approximate: only when no
+        // candidate explains the torques, which keeps the extra fits off the common path.
+        let explained = self.estimate.candidates().iter().any(|c| passes_chi2(c, n));
+        if self.empty_set_links != 0 && !explained {
+            self.stand_in_for_empty_sets(k_min, k_max, tau_ext);
+        }
         let prediction = with_history
             .then(|| self.predict(k_min, k_max, tau_ext))
             .flatten();
         self.estimate.rank_deficiency = Some(best_d.min(if k_max <= 2 { 4 } else { usize::MAX }));
         self.finish(n_lines > 0, k_max, prediction.as_ref());
         true
+    }
+
+    /// Approach 1 on the faces within `EMPTY_SET_WEDGE` of the plane Π of each emptied shoulder-point set, seen
+    /// from S (the noise tilts Π about S): its best face centres become approximate candidates.
+    fn stand_in_for_empty_sets(&mut self, k_min: usize, k_max: usize, tau: &[f64]) {
+        let n = self.model.n_joints();
+        self.best_faces.clear();
+        for k in k_min..=k_max {
+            if self.empty_set_links & (1 << k) == 0 {
+                continue;
+            }
+            let Some(surface) = self.model.surface(k) else {
+                continue;
+            };
+            let (shoulder, normal) = self.empty_set_planes[k];
+            let pose = self.kin.link_pose(k);
+            let (s_local, n_local) = (
+                pose.inverse_transform_point(&shoulder),
+                pose.inverse_transform_vector(&normal),
+            );
+            let near_plane = |face: usize| {
+                let r = surface.centroid(face) - s_local;
+                r.dot(&n_local).abs() <= EMPTY_SET_WEDGE.sin() * r.norm()
+            };
+            fit_faces_where(
+                &self.kin,
+                surface,
+                k,
+                n,
+                tau,
+                &self.weights[..n],
+                self.config.friction,
+                near_plane,
+                &mut self.best_faces,
+            );
+        }
+        for fit in self.best_faces.as_slice().iter().take(EMPTY_SET_STAND_INS) {
+            self.estimate.push(Candidate {
+                link: fit.link,
+                point: fit.point,
+                force: fit.force,
+                face: fit.face,
+                residual: fit.residual,
+                covariance: None,
+                origin: Origin::Approach1,
+                approximate: true,
+            });
+        }
     }
 
     /// History's prediction on a link of the k-range, and the candidate refined from it (Hypothesis 8).
@@ -915,6 +983,10 @@ impl<'m> Estimator<'m> {
                 ForceSet::Unique => {}
             }
         });
+        if self.estimate.n_segments == first {
+            self.empty_set_links |= 1 << k;
+            self.empty_set_planes[k] = (set.shoulder, normal);
+        }
         let mut best: Option<(f64, Point3<f64>, Vector3<f64>, usize)> = None;
         for seg in &self.estimate.segments()[first..] {
             let inward = -(pose.rotation * surface.normal(seg.face));
