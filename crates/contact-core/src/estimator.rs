@@ -17,7 +17,7 @@ use crate::linearised::{Linearised, MAX_ITERATIONS, force_at_point};
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::refine::{FaceContact, Prior, RefineSettings, refine};
 use crate::solution_set::{ForceSet, ShoulderSet, cone_pieces};
-use crate::wrench::{ActionLine, ExtendedSystem, chi2_bound, k_range};
+use crate::wrench::{ActionLine, ExtendedSystem, Solved, chi2_bound, k_range};
 
 /// Which point-estimation method runs after the wrench solve.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -339,7 +339,7 @@ impl<'m> Estimator<'m> {
             Method::Conventional => &[1.0; MAX_JOINTS][..n],
             Method::Enhanced | Method::Approach1 => weights,
         };
-        let Some((k_min, k_max)) = k_range(
+        let Some(range) = k_range(
             &self.kin,
             tau_ext,
             weights,
@@ -348,6 +348,7 @@ impl<'m> Estimator<'m> {
         ) else {
             return false;
         };
+        let (k_min, k_max) = (range.k_min, range.k_max);
         self.estimate.k_range = Some((k_min, k_max));
         if self.config.method == Method::Approach1 {
             self.approach1(k_min, k_max, tau_ext);
@@ -370,15 +371,27 @@ impl<'m> Estimator<'m> {
                 continue;
             }
             let p0 = self.kin.joint_origin(k);
-            let system = ExtendedSystem::build(&self.kin, tau_ext, row_weights, variances, k, p0);
             let mut wrenches = [Vector6::zeros(); 2];
+            // The k-range test solved the same weighted system already (not the unweighted one of the
+            // conventional method).
+            let solved = range
+                .solved(k)
+                .filter(|_| self.config.method != Method::Conventional)
+                .unwrap_or_else(|| {
+                    let system =
+                        ExtendedSystem::build(&self.kin, tau_ext, row_weights, variances, k, p0);
+                    match system.solve_unique() {
+                        Some((w, cov)) => Solved::Unique(w, cov),
+                        None => Solved::Family(system.solution_family(0.0)),
+                    }
+                });
             // Near a kinematic singularity the unique wrench fits noise along a direction the torques hardly
             // fix (§4.4.2): if its standard deviation there exceeds FREE_WRENCH × the torque scale over a 1 m
             // lever, its line is kept (it is exact without noise) and the Σ_τ⁻²-weighted family with that
             // direction left free is searched for a set as well.
             let floor = FREE_WRENCH * tau_ext[..k].iter().fold(0.0f64, |m, t| m.max(t.abs()));
-            let (count, covariance, family) = match system.solve_unique() {
-                Some((w, cov)) => {
+            let (count, covariance, family) = match solved {
+                Solved::Unique(w, cov) => {
                     wrenches[0] = w;
                     let family = (largest_eigenvalue(&cov) > floor * floor).then(|| {
                         ExtendedSystem::build(&self.kin, tau_ext, weights, variances, k, p0)
@@ -386,10 +399,7 @@ impl<'m> Estimator<'m> {
                     });
                     (1, Some(cov), family)
                 }
-                None => {
-                    let family = system.solution_family(0.0);
-                    (family.pure_forces(&mut wrenches), None, Some(family))
-                }
+                Solved::Family(family) => (family.pure_forces(&mut wrenches), None, Some(family)),
             };
             let mut link_d = family.map_or(1, |f| f.null_dim.max(1));
             if self.model.surface(k).is_none() {

@@ -221,6 +221,29 @@ impl ActionLine {
     }
 }
 
+/// What the k-range test solved for each i > k_min: the unique wrench and its covariance, or the family.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Solved {
+    Unique(Vector6<f64>, Matrix6<f64>),
+    Family(WrenchFamily),
+}
+
+/// The k-index range and, for reuse, the Σ_τ⁻²-weighted solves of the systems it tested (about the k-th
+/// joint origin, as the estimator builds them).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct KRange {
+    pub k_min: usize,
+    pub k_max: usize,
+    solved: [Option<Solved>; MAX_JOINTS + 1],
+}
+
+impl KRange {
+    /// The weighted solve of the first k equations about p_k, if the range test made it.
+    pub fn solved(&self, k: usize) -> Option<Solved> {
+        self.solved.get(k).copied().flatten()
+    }
+}
+
 /// The k-index range (4.26): k_min is the last joint whose torque exceeds its threshold (1.12); k_max grows
 /// from k_min while the extended system of the first i equations stays consistent with the noise (χ² test).
 /// Returns `None` when no torque exceeds its threshold ("no contact").
@@ -230,30 +253,36 @@ pub(crate) fn k_range(
     weights: &[f64],
     variances: &[f64],
     thresholds: &[f64],
-) -> Option<(usize, usize)> {
+) -> Option<KRange> {
     let n = kin.n_joints();
     let k_min = (1..=n)
         .rev()
         .find(|&i| tau[i - 1].abs() >= thresholds[i - 1])?;
-    let mut k_max = k_min;
+    let mut range = KRange {
+        k_min,
+        k_max: k_min,
+        solved: [None; MAX_JOINTS + 1],
+    };
     for i in (k_min + 1)..=n {
         let p0 = kin.joint_origin(i);
         let system = ExtendedSystem::build(kin, tau, weights, variances, i, p0);
-        let (residual, rank) = match system.solve_unique() {
-            Some((w, _)) => (system.weighted_residual(&w), 6),
+        let (residual, rank, solved) = match system.solve_unique() {
+            Some((w, cov)) => (system.weighted_residual(&w), 6, Solved::Unique(w, cov)),
             None => {
                 let family = system.solution_family(0.0);
                 (
                     system.weighted_residual(&family.particular),
                     6 - family.null_dim,
+                    Solved::Family(family),
                 )
             }
         };
+        range.solved[i] = Some(solved);
         if residual <= chi2_bound(i.saturating_sub(rank)) {
-            k_max = i;
+            range.k_max = i;
         } else {
             break;
         }
     }
-    Some((k_min, k_max))
+    Some(range)
 }
