@@ -118,7 +118,7 @@ impl<const N: usize> BestFits<N> {
 }
 
 /// Enhanced Approach 1 (Algorithm 14, lines 10–16) on link k: offers to `best` the fit at every touchable face
-/// centre p_c whose force lies in the friction cone of coefficient `mu` around the inward normal −R·n.
+/// centre p_c (of the faces `admit` accepts) whose force lies in the friction cone of coefficient `mu` around the inward normal −R·n.
 ///
 /// * k ≥ 4: F = (J Σ⁻² Jᵀ)⁻¹ J Σ⁻² τ over the first k joints (line 13), J = J_k(q, p_c) the 3×k point
 ///   Jacobian; faces where that 3×3 matrix is numerically singular (a kinematic singularity of the point) are
@@ -139,24 +139,6 @@ impl<const N: usize> BestFits<N> {
     reason = "the inputs of Algorithm 14 for one link, kept flat for the allocation-free hot path"
 )]
 pub(crate) fn fit_faces<const N: usize>(
-    kin: &Kinematics,
-    surface: &LinkSurface,
-    k: usize,
-    n: usize,
-    tau: &[f64],
-    weights: &[f64],
-    mu: f64,
-    best: &mut BestFits<N>,
-) {
-    fit_faces_where(kin, surface, k, n, tau, weights, mu, |_| true, best);
-}
-
-/// [`fit_faces`] over the faces `admit` accepts only.
-#[expect(
-    clippy::too_many_arguments,
-    reason = "the inputs of Algorithm 14 for one link, kept flat for the allocation-free hot path"
-)]
-pub(crate) fn fit_faces_where<const N: usize>(
     kin: &Kinematics,
     surface: &LinkSurface,
     k: usize,
@@ -580,6 +562,7 @@ mod tests {
             tau,
             &weights(),
             mu,
+            |_| true,
             &mut best,
         );
         best
@@ -1075,7 +1058,7 @@ mod tests {
             (7, 7, &tau[..], &w[..], -0.1),
             (7, 7, &tau[..], &w[..], f64::NAN),
         ] {
-            fit_faces(&kin, s, k, n, tau, w, mu, &mut best);
+            fit_faces(&kin, s, k, n, tau, w, mu, |_| true, &mut best);
             assert_eq!(best.as_slice().len(), 0, "k = {k}, n = {n}, μ = {mu}");
         }
         // Non-finite torques reach every branch (Cholesky, eigen, NNLS) and yield no fit, without panicking.
@@ -1083,12 +1066,22 @@ mod tests {
             let mut tau = tau;
             tau[1] = bad;
             for (k, mu) in [(7, MU), (3, MU), (3, f64::INFINITY)] {
-                fit_faces(&kin, surface(k), k, 7, &tau, &w, mu, &mut best);
+                fit_faces(&kin, surface(k), k, 7, &tau, &w, mu, |_| true, &mut best);
                 assert_eq!(best.as_slice().len(), 0, "τ₂ = {bad}, k = {k}, μ = {mu}");
             }
         }
         // A shorter chain (n = 5) is valid and ignores the later entries.
-        fit_faces(&kin, surface(5), 5, 5, &tau[..5], &w[..5], MU, &mut best);
+        fit_faces(
+            &kin,
+            surface(5),
+            5,
+            5,
+            &tau[..5],
+            &w[..5],
+            MU,
+            |_| true,
+            &mut best,
+        );
         assert!(!best.as_slice().is_empty());
     }
 
@@ -1162,6 +1155,7 @@ mod tests {
                     &tau,
                     &weights(),
                     MU,
+                    |_| true,
                     &mut best,
                 );
                 elapsed += start.elapsed();

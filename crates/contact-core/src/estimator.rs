@@ -8,7 +8,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 
-use crate::approach1::{BestFits, fit_faces, fit_faces_where};
+use crate::approach1::{BestFits, fit_faces};
 use crate::estimate::{Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, Origin, Segment};
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::history::{History, MAX_HISTORY, Prediction};
@@ -527,7 +527,7 @@ impl<'m> Estimator<'m> {
                 let r = surface.centroid(face) - s_local;
                 r.dot(&n_local).abs() <= EMPTY_SET_WEDGE.sin() * r.norm()
             };
-            fit_faces_where(
+            fit_faces(
                 &self.kin,
                 surface,
                 k,
@@ -539,7 +539,12 @@ impl<'m> Estimator<'m> {
                 &mut self.best_faces,
             );
         }
-        for fit in self.best_faces.as_slice().iter().take(EMPTY_SET_STAND_INS) {
+        self.push_best_faces(EMPTY_SET_STAND_INS, true);
+    }
+
+    /// The first `limit` of Approach 1's best face fits as candidates.
+    fn push_best_faces(&mut self, limit: usize, approximate: bool) {
+        for fit in self.best_faces.as_slice().iter().take(limit) {
             self.estimate.push(Candidate {
                 link: fit.link,
                 point: fit.point,
@@ -548,7 +553,7 @@ impl<'m> Estimator<'m> {
                 residual: fit.residual,
                 covariance: None,
                 origin: Origin::Approach1,
-                approximate: true,
+                approximate,
             });
         }
     }
@@ -591,22 +596,12 @@ impl<'m> Estimator<'m> {
                     tau,
                     &self.weights[..n],
                     self.config.friction,
+                    |_| true,
                     &mut self.best_faces,
                 );
             }
         }
-        for fit in self.best_faces.as_slice() {
-            self.estimate.push(Candidate {
-                link: fit.link,
-                point: fit.point,
-                force: fit.force,
-                face: fit.face,
-                residual: fit.residual,
-                covariance: None,
-                origin: Origin::Approach1,
-                approximate: false,
-            });
-        }
+        self.push_best_faces(MAX_CANDIDATES, false);
     }
 
     fn validate(&self, q: &[f64], tau: &[f64]) -> Result<(), EstimateError> {
