@@ -891,7 +891,14 @@ impl<'m> Estimator<'m> {
         let mu = self.config.friction;
         let first = self.estimate.n_segments;
         let estimate = &mut self.estimate;
+        // A pencil's forces lie in its plane, and no force in a plane is nearer to a face's normal than the
+        // plane itself: faces tilted out of it by more than the cone's half-angle hold no member.
+        let pencil = matches!(set.forces, ForceSet::Pencil { .. });
+        let tilt_limit = mu.atan().sin() * plane_normal.norm();
         surface.plane_slice(&plane_point, &plane_normal, |face, a, b| {
+            if pencil && surface.normal(face).dot(&plane_normal).abs() > tilt_limit {
+                return;
+            }
             let (a, b) = (pose * a, pose * b);
             let inward = -(pose.rotation * surface.normal(face));
             match set.forces {

@@ -1,5 +1,6 @@
 //! The immutable robot model: built once (it may allocate), then shared by every estimator.
 
+mod face_clusters;
 mod normal_bins;
 mod robot;
 pub mod surface;

@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
+use super::face_clusters::FaceClusters;
 use super::normal_bins::NormalBins;
 use crate::friction::in_friction_cone;
 use parry3d_f64::math::Vector as GVec;
@@ -206,6 +207,7 @@ pub struct LinkSurface {
     bounds: (Point3<f64>, Point3<f64>),
     box_pad: f64,
     normal_bins: NormalBins,
+    clusters: FaceClusters,
 }
 
 impl fmt::Debug for LinkSurface {
@@ -353,8 +355,10 @@ impl LinkSurface {
         let aabb = mesh.local_aabb();
         let box_pad = BOX_PAD_REL * (aabb.maxs - aabb.mins).length();
         let normal_bins = NormalBins::build(&mesh, &normals);
+        let clusters = FaceClusters::build(&mesh);
         Self {
             normal_bins,
+            clusters,
             bounds: (to_point(aabb.mins), to_point(aabb.maxs)),
             mesh,
             normals,
@@ -576,7 +580,7 @@ impl LinkSurface {
         self.slice(point, normal, near, visit)
     }
 
-    /// The plane slice, pruning also the boxes `keep_box` rejects.
+    /// The plane slice over the face clusters, pruning also the cluster boxes `keep_box` rejects.
     fn slice(
         &self,
         point: &Point3<f64>,
@@ -588,22 +592,31 @@ impl LinkSurface {
         if !(p0.is_finite() && n.is_finite()) || n.length_squared() == 0.0 {
             return 0;
         }
-        let mut count = 0;
-        self.mesh.bvh().traverse(|node: &BvhNode| {
-            let (mins, maxs) = (node.mins(), node.maxs());
+        let pad = self.box_pad * n.length();
+        let cut = |mins: GVec, maxs: GVec| {
             let centre = 0.5 * (mins + maxs);
-            let reach = (0.5 * (maxs - mins)).dot(n.abs()) + self.box_pad * n.length();
-            if n.dot(centre - p0).abs() > reach || !keep_box(mins, maxs) {
-                return TraversalAction::Prune;
+            let reach = (0.5 * (maxs - mins)).dot(n.abs()) + pad;
+            n.dot(centre - p0).abs() <= reach && keep_box(mins, maxs)
+        };
+        let mut count = 0;
+        let clusters = &self.clusters;
+        for cluster in clusters.clusters.iter().filter(|c| cut(c.mins, c.maxs)) {
+            let slots = cluster.start as usize..cluster.end as usize;
+            let faces = clusters.triangles[slots.clone()]
+                .iter()
+                .zip(&clusters.faces[slots]);
+            for (tri, &face) in faces {
+                // Most faces of a cut cluster lie wholly on one side: reject them before the edge walk.
+                let above = [tri.a, tri.b, tri.c].map(|v| n.dot(v - p0) > 0.0);
+                if above[0] == above[1] && above[1] == above[2] {
+                    continue;
+                }
+                if let Some((a, b)) = triangle_plane_segment(tri, p0, n) {
+                    count += 1;
+                    visit(face as usize, to_point(a), to_point(b));
+                }
             }
-            if let Some(face) = node.leaf_data()
-                && let Some((a, b)) = triangle_plane_segment(&self.mesh.triangle(face), p0, n)
-            {
-                count += 1;
-                visit(face as usize, to_point(a), to_point(b));
-            }
-            TraversalAction::Continue
-        });
+        }
         count
     }
 
