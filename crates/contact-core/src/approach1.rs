@@ -343,7 +343,7 @@ impl FaceSystem {
 
 /// F = N⁻¹b by the Cholesky factorisation N = LLᵀ of the symmetric 3×3 normal matrix; `None` if a pivot fails
 /// the [`SINGULAR_PIVOT`] test or is NaN.
-fn solve_spd3(n: &Matrix3<f64>, b: &Vector3<f64>) -> Option<Vector3<f64>> {
+pub(crate) fn solve_spd3(n: &Matrix3<f64>, b: &Vector3<f64>) -> Option<Vector3<f64>> {
     let pivot = |s: f64, diagonal: f64| (s > SINGULAR_PIVOT * diagonal).then(|| s.sqrt());
     let l00 = pivot(n[(0, 0)], n[(0, 0)])?;
     let l10 = n[(1, 0)] / l00;

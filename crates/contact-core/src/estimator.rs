@@ -13,7 +13,7 @@ use crate::estimate::{Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, Ori
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
-use crate::linearised::{Linearised, MAX_ITERATIONS, force_at_point};
+use crate::linearised::{Linearised, MAX_ITERATIONS, PointSystem, force_at_point};
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::refine::{FaceContact, Prior, RefineSettings, refine};
 use crate::solution_set::{ForceSet, ShoulderSet, cone_pieces};
@@ -108,6 +108,14 @@ const EMPTY_SET_WEDGE: f64 = 0.1;
 /// A face whose centroid's residual exceeds this multiple of the χ² bound is not examined further for a
 /// surface-region set.
 const NEAR_SET: f64 = 10.0;
+/// Subdivisions per edge of the barycentric grid on which a near face whose ten samples all fail is tested.
+const FACE_GRID: usize = 4;
+/// [`PointSystem::isotropy`] above which, with the residual passing, a face's least-squares force counts as
+/// well determined.
+const GRID_ISOTROPY: f64 = 1e-3;
+/// Angle beyond the cone's half-angle [rad] past which a well-determined force cannot turn into the cone
+/// within one face.
+const GRID_CONE_MARGIN: f64 = 0.3;
 
 /// Wrench standard deviation, relative to the largest torque over a 1 m lever, beyond which the extended
 /// system's weakest direction counts as free.
@@ -807,9 +815,10 @@ impl<'m> Estimator<'m> {
     /// The surface-region set of link k ([`Kind::SurfaceRegion`]): the faces holding a point where the
     /// Σ_τ⁻²-weighted least-squares force explains the first k torques within χ²(k − 3) and lies in the
     /// face's friction cone. The exact solutions form curves on the surface (four independent torques for the
-    /// five parameters of a contact); the noise widens them into this region. Each face is tested at its
-    /// centroid and, when the centroid is within `NEAR_SET` × the bound, at nine more points (vertices, edge
-    /// midpoints, halfway to the vertices): near the common axis the force changes fast across one face.
+    /// five parameters of a contact) or regions (k = 4: three independent torques fix F at almost every
+    /// point); the noise widens them. Each face is tested at its centroid and, when the centroid is within
+    /// `NEAR_SET` × the bound, on a barycentric grid of `FACE_GRID` steps per edge: near the common axis the
+    /// force changes fast across one face.
     /// Its member whose force is closest to the surface normal (Hypothesis 6) becomes a candidate. Every
     /// face of the link is visited — one least-squares solve each, far more work than any other call, but
     /// only in these exactly singular poses.
@@ -826,33 +835,45 @@ impl<'m> Estimator<'m> {
             let inward = -(pose.rotation * surface.normal(face));
             let [a, b, c] = surface.vertices(face).map(|v| pose * v).map(|v| v.coords);
             let centroid = (a + b + c) / 3.0;
-            let samples = [
-                centroid,
-                a,
-                b,
-                c,
-                (a + b) * 0.5,
-                (b + c) * 0.5,
-                (c + a) * 0.5,
-                (centroid + a) * 0.5,
-                (centroid + b) * 0.5,
-                (centroid + c) * 0.5,
-            ];
-            // The centroid decides whether the face is near the set at all: far from it every sample's
-            // residual is large, and the other nine solves are skipped.
-            let near = force_at_point(kin, tau, weights, k, &Point3::from(centroid))
-                .is_some_and(|(_, r)| r <= NEAR_SET * bound);
-            let admitted = samples
-                .iter()
-                .take(if near { samples.len() } else { 1 })
-                .filter_map(|&x| {
-                    let x = Point3::from(x);
-                    force_at_point(kin, tau, weights, k, &x).map(|(f, r)| (x, f, r))
-                })
-                .find(|(_, force, residual)| {
-                    *residual <= bound
-                        && force.norm() <= MAX_SET_FORCE
-                        && in_friction_cone(&inward, force, mu)
+            let admits = |x: &Point3<f64>, force: &Vector3<f64>, residual: f64| {
+                residual <= bound
+                    && force.norm() <= MAX_SET_FORCE
+                    && in_friction_cone(&inward, force, mu)
+                    && force.iter().chain(x.coords.iter()).all(|v| v.is_finite())
+            };
+            let sample = |x: Vector3<f64>| {
+                let x = Point3::from(x);
+                force_at_point(kin, tau, weights, k, &x)
+                    .map(|(f, r)| (x, f, r))
+                    .filter(|(x, f, r)| admits(x, f, *r))
+            };
+            // The centroid decides whether the face is near the set at all: far from it every point's residual
+            // is large. A near face whose centroid fails is tested on a barycentric grid (vertices, edge
+            // points, interior) unless the force there is well determined, explains the torques and lies
+            // far outside the cone (most faces of a k = 4 region): across one face it then turns too little
+            // to enter the cone.
+            let system = PointSystem::at(kin, tau, weights, k, &Point3::from(centroid));
+            let at_centroid = system.solve();
+            let near = at_centroid.is_some_and(|(_, r)| r <= NEAR_SET * bound);
+            let settled = |force: &Vector3<f64>, residual: f64| {
+                residual <= bound
+                    && system.isotropy() >= GRID_ISOTROPY
+                    && force.angle(&inward) >= mu.atan() + GRID_CONE_MARGIN
+            };
+            let admitted = at_centroid
+                .map(|(f, r)| (Point3::from(centroid), f, r))
+                .filter(|(x, f, r)| admits(x, f, *r))
+                .or_else(|| {
+                    let (force, residual) = at_centroid.filter(|_| near)?;
+                    if settled(&force, residual) {
+                        return None;
+                    }
+                    (0..=FACE_GRID).find_map(|i| {
+                        (0..=FACE_GRID - i).find_map(|j| {
+                            let (u, v) = (i as f64 / FACE_GRID as f64, j as f64 / FACE_GRID as f64);
+                            sample(a + (b - a) * u + (c - a) * v)
+                        })
+                    })
                 });
             let Some((point, force, residual)) = admitted else {
                 continue;

@@ -12,6 +12,7 @@
 
 use nalgebra::{Matrix3, Matrix6, Point3, SymmetricEigen, Vector3, Vector6};
 
+use crate::approach1::solve_spd3;
 use crate::kinematics::Kinematics;
 use crate::wrench::chi2_bound;
 
@@ -212,19 +213,54 @@ pub(crate) fn force_at_point(
     k: usize,
     x: &Point3<f64>,
 ) -> Option<(Vector3<f64>, f64)> {
-    let (mut normal, mut rhs, mut tt) = (Matrix3::zeros(), Vector3::zeros(), 0.0);
-    for i in 1..=k {
-        let j = kin.point_jacobian_column(i, x);
-        let w = weights[i - 1];
-        normal += j * j.transpose() * w;
-        rhs += j * (tau[i - 1] * w);
-        tt += tau[i - 1] * tau[i - 1] * w;
+    PointSystem::at(kin, tau, weights, k, x).solve()
+}
+
+/// The weighted normal equations N F = b of the first k torques at a fixed point x (N = Σ c_i c_iᵀ/σ_i²,
+/// c_i = e_i × (x − p_i)), with τᵀΣ⁻²τ for the residual.
+pub(crate) struct PointSystem {
+    normal: Matrix3<f64>,
+    rhs: Vector3<f64>,
+    tau_norm: f64,
+}
+
+impl PointSystem {
+    pub fn at(kin: &Kinematics, tau: &[f64], weights: &[f64], k: usize, x: &Point3<f64>) -> Self {
+        let (mut normal, mut rhs, mut tau_norm) = (Matrix3::zeros(), Vector3::zeros(), 0.0);
+        for i in 1..=k {
+            let j = kin.point_jacobian_column(i, x);
+            let w = weights[i - 1];
+            normal += j * j.transpose() * w;
+            rhs += j * (tau[i - 1] * w);
+            tau_norm += tau[i - 1] * tau[i - 1] * w;
+        }
+        Self {
+            normal,
+            rhs,
+            tau_norm,
+        }
     }
-    let force = normal.cholesky()?.solve(&rhs);
-    force
-        .iter()
-        .all(|v| v.is_finite())
-        .then(|| (force, (tt - rhs.dot(&force)).max(0.0)))
+
+    /// The least-squares force and its squared residual, if N is positive definite (the 3×3 Cholesky
+    /// written out: nalgebra's generic one cost half of a surface-region set).
+    pub fn solve(&self) -> Option<(Vector3<f64>, f64)> {
+        let force = solve_spd3(&self.normal, &self.rhs)?;
+        force
+            .iter()
+            .all(|v| v.is_finite())
+            .then(|| (force, (self.tau_norm - self.rhs.dot(&force)).max(0.0)))
+    }
+
+    /// det N / (tr N / 3)³ ∈ [0, 1]: 1 when the torques fix every force direction alike, → 0 as one
+    /// direction becomes free (N singular), where the least-squares force turns fast with x.
+    pub fn isotropy(&self) -> f64 {
+        let mean = self.normal.trace() / 3.0;
+        if mean > 0.0 {
+            (self.normal.determinant() / (mean * mean * mean)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    }
 }
 
 #[cfg(test)]

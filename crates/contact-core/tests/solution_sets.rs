@@ -2,8 +2,7 @@
 //! friction cone, forces along the normal, forces through a joint axis — the nearest candidate point or
 //! solution-set segment is within 1 µm of the truth. In the stretched pose q2 = q4 = q6 = 0, where axes 1,
 //! 3, 5, 7 coincide and no shoulder point is defined, the exact set is curves on the surface and the estimate
-//! reports the faces near them (a surface region): the truth's own face must be among them in nearly all
-//! cases.
+//! reports the faces near them (a surface region): the truth's own face must be among them.
 
 mod common;
 
@@ -146,11 +145,6 @@ fn the_stretched_pose_reports_the_surface_region_around_the_truth() {
         }
     }
     println!("stretched: the truth's face is in the set in {held} cases, misses {misses:#?}");
-    // Faces are admitted by ten sample points each: where the force turns fast across a face near the
-    // common axis, the truth's face can fall through.
-    assert!(
-        held >= 150 && misses.len() * 20 <= held,
-        "{held} held, {} missed",
-        misses.len()
-    );
+    assert!(held >= 150, "only {held} cases reached the truth's link");
+    assert!(misses.is_empty(), "{held} held, missed: {misses:#?}");
 }
