@@ -3,7 +3,8 @@
 //! The truth is sampled on one model (full-resolution mesh) and estimated with another (the 2k mesh), as the
 //! thesis's estimator works with its model mesh while the real surface is finer. Both models must share the
 //! kinematics. Errors: |ΔF| and |Δp| to the candidate nearest the truth (the thesis's metric) and to the
-//! selected candidate; "fail" counts estimates with no candidate at all.
+//! selected candidate; "fail" counts detected contacts with no candidate at all (the thesis's empty solution
+//! sets), "undetected" those whose torques all stay under the detection threshold (Table 4.4).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -11,7 +12,7 @@ use std::time::Instant;
 
 use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{
-    Config, Estimate, Estimator, IIWA_TORQUE_SIGMA, Method, ModelOptions, RobotModel, assets,
+    Config, Estimate, Estimator, IIWA_TORQUE_SIGMA, Kind, Method, ModelOptions, RobotModel, assets,
 };
 use nalgebra::Vector3;
 
@@ -58,6 +59,7 @@ impl Stats {
 struct LinkReport {
     cases: usize,
     failed: usize,
+    undetected: usize,
     wrong_link: usize,
     df_nearest: Stats,
     dp_nearest: Stats,
@@ -99,8 +101,8 @@ fn nearest_in_set(estimate: &Estimate, truth: &Contact) -> Option<(f64, f64)> {
 
 impl LinkReport {
     /// The table's figures, in column order: nearest |ΔF| mean/std/max, nearest |Δp| mean/std/max, selected
-    /// |Δp| mean, selected |ΔF| mean, wrong-link %, fail %, mean T_c.
-    fn row(&self) -> [f64; 11] {
+    /// |Δp| mean, selected |ΔF| mean, wrong-link %, fail %, undetected %, mean T_c.
+    fn row(&self) -> [f64; 12] {
         let percent = |count: usize| 100.0 * count as f64 / self.cases.max(1) as f64;
         [
             self.df_nearest.mean(),
@@ -113,6 +115,7 @@ impl LinkReport {
             self.df_selected.mean(),
             percent(self.wrong_link),
             percent(self.failed),
+            percent(self.undetected),
             self.micros.mean(),
         ]
     }
@@ -142,7 +145,7 @@ pub fn run(options: &Options) -> Result<(), String> {
     let mut out = String::new();
     let mut csv = String::from(
         "method,link,cases,df_nearest_mean_n,df_nearest_std_n,df_nearest_max_n,dp_nearest_mean_mm,\
-         dp_nearest_std_mm,dp_nearest_max_mm,dp_selected_mean_mm,df_selected_mean_n,wrong_link_pct,fail_pct,tc_mean_us\n",
+         dp_nearest_std_mm,dp_nearest_max_mm,dp_selected_mean_mm,df_selected_mean_n,wrong_link_pct,fail_pct,undetected_pct,tc_mean_us\n",
     );
     let _ = writeln!(
         out,
@@ -158,9 +161,9 @@ pub fn run(options: &Options) -> Result<(), String> {
     );
     let _ = writeln!(
         out,
-        "\n| method | link | cases | mean/std/max nearest |ΔF| [N] | mean/std/max nearest |Δp| [mm] | mean selected |Δp| [mm] | mean selected |ΔF| [N] | wrong link % | fail % | mean T_c [µs] |"
+        "\n| method | link | cases | mean/std/max nearest |ΔF| [N] | mean/std/max nearest |Δp| [mm] | mean selected |Δp| [mm] | mean selected |ΔF| [N] | wrong link % | fail % | undetected % | mean T_c [µs] |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
     for &method_arg in &options.methods {
         let method = match method_arg {
             MethodArg::Conventional => Method::Conventional,
@@ -208,6 +211,9 @@ pub fn run(options: &Options) -> Result<(), String> {
                         r.wrong_link += 1;
                     }
                 }
+                // All torques under the detection threshold (Table 4.4: a force through the shoulder point,
+                // or along the axes it crosses, moves no joint): not a failure to solve.
+                _ if estimate.kind() == Kind::NoContact => r.undetected += 1,
                 _ => r.failed += 1,
             }
         }
@@ -215,7 +221,7 @@ pub fn run(options: &Options) -> Result<(), String> {
             let v = r.row();
             let _ = writeln!(
                 csv,
-                "{},{link},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.3}",
+                "{},{link},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.4},{:.3}",
                 method.as_str(),
                 r.cases,
                 v[0],
@@ -229,11 +235,12 @@ pub fn run(options: &Options) -> Result<(), String> {
                 v[8],
                 v[9],
                 v[10],
+                v[11],
             );
             let _ = writeln!(
                 out,
-                "| {method:?} | {link} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} |",
-                r.cases, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10],
+                "| {method:?} | {link} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} |",
+                r.cases, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11],
             );
         }
     }
@@ -244,4 +251,63 @@ pub fn run(options: &Options) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CSV rows as (method, link, column name → value).
+    fn table(csv: &str) -> Vec<std::collections::HashMap<String, String>> {
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+        lines
+            .map(|l| {
+                header
+                    .iter()
+                    .zip(l.split(','))
+                    .map(|(h, v)| (h.to_string(), v.to_string()))
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn noise_free_contacts_are_recovered_and_noise_degrades_them() {
+        let dir = std::env::temp_dir().join(format!("contactid-eval-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let run_with = |noise_free: bool| {
+            let csv = dir.join(format!("eval-{noise_free}.csv"));
+            run(&Options {
+                robot: None,
+                // The same mesh for truth and estimate: without noise the recovery is then exact.
+                truth: Some(assets::iiwa14_2k_urdf()),
+                cases: 60,
+                links: vec![5, 6, 7],
+                methods: vec![MethodArg::Enhanced],
+                noise_free,
+                seed: 3,
+                markdown: None,
+                csv: Some(csv.clone()),
+            })
+            .unwrap();
+            table(&std::fs::read_to_string(csv).unwrap())
+        };
+        let exact = run_with(true);
+        let noisy = run_with(false);
+        assert_eq!(exact.len(), 3);
+        for (e, n) in exact.iter().zip(&noisy) {
+            let value = |row: &std::collections::HashMap<String, String>, key: &str| -> f64 {
+                row[key].parse().unwrap()
+            };
+            assert_eq!(value(e, "cases"), 20.0);
+            assert_eq!(value(e, "fail_pct"), 0.0, "{e:?}");
+            assert!(value(e, "dp_nearest_max_mm") < 1e-3, "{e:?}");
+            assert!(value(e, "df_nearest_max_n") < 1e-3, "{e:?}");
+            // Table 4.8 noise moves the point by millimetres, not by nothing and not by the link size.
+            let dp = value(n, "dp_nearest_mean_mm");
+            assert!(dp > 0.05 && dp < 50.0, "{n:?}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
