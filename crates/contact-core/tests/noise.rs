@@ -1,6 +1,8 @@
 //! Noise propagation (thesis §4.4, Tables 4.9–4.11): with Table 4.8 torque noise, the analytic covariances of
 //! the conventional (4.32) and enhanced (4.42) estimates match a 10⁴-sample Monte Carlo, and the enhanced
-//! method's point spread is at least 3× smaller than the conventional one.
+//! method's point spread is at least 3× smaller than the conventional one; the plane of the link 3–4 solution
+//! sets tilts with the shoulder moment's noise as first-order propagation predicts, which bounds how close
+//! any such set comes to the truth.
 
 mod common;
 
@@ -332,4 +334,85 @@ fn enhanced_point_spread_is_three_times_smaller() {
         "median improvement {} ({ratios:?})",
         ratios[4]
     );
+}
+
+/// The point where the iiwa's first three axes meet (the shoulder S): the least-squares intersection of the
+/// three axis lines, Σ (I − e eᵀ)(S − p) = 0.
+fn shoulder(kin: &contact_core::Kinematics) -> Vector3<f64> {
+    let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
+    for i in 1..=3 {
+        let e = kin.joint_axis(i);
+        let projector = Matrix3::identity() - e * e.transpose();
+        a += projector;
+        b += projector * kin.joint_origin(i).coords;
+    }
+    a.lu().solve(&b).expect("the axes meet")
+}
+
+/// The accuracy floor of the link 3–4 solution sets (§4.3.1, d = 2, 3): they lie in the plane Π through S
+/// normal to the shoulder moment M_S, and M_S comes from τ₁…τ₃ alone (τ_i = e_i·M_S for the axes through S),
+/// so no method narrows Π's noise. To first order a true point at r = p − S is |δM_S·r|/|M_S| from the noisy
+/// Π, with δM_S = A⁻¹ε (rows of A the axes e₁…e₃): a normal distance of variance rᵀA⁻¹Σ_τA⁻ᵀr/|M_S|², whose
+/// mean absolute value is √(2/π) σ. Where |M_S| is well above its noise (≥ 3σ) the Monte Carlo mean must
+/// match that prediction; the mean over all contacts (small moments tilt Π much further) is printed per link
+/// as the floor: the nearest |Δp| of any set in Π cannot go below it on average.
+#[test]
+fn the_shoulder_plane_noise_sets_the_link_3_4_floor() {
+    let model = common::iiwa_2k();
+    let mut sim = Simulator::new(model, 21);
+    let mut kin = contact_core::Kinematics::new(model);
+    let sigma = contact_core::IIWA_TORQUE_SIGMA;
+    let noise = Matrix3::from_diagonal(&Vector3::from_fn(|i, _| sigma[i].powi(2)));
+    for link in [3, 4] {
+        let (mut floor, mut all) = (0.0, 0);
+        let (mut measured, mut predicted, mut linear) = (0.0, 0.0, 0);
+        for _ in 0..4000 {
+            let q = sim.random_configuration(0.0);
+            let contact = sim
+                .contact(&q, link, 100.0, ForceDirection::FrictionCone { mu: 0.6 })
+                .unwrap();
+            let mut tau = sim.torques(&q, &contact);
+            sim.add_noise(&mut tau, &sigma);
+            kin.update(model, &q);
+            let r = contact.point.coords - shoulder(&kin);
+            let axes = Matrix3::from_rows(&[
+                kin.joint_axis(1).transpose(),
+                kin.joint_axis(2).transpose(),
+                kin.joint_axis(3).transpose(),
+            ]);
+            let Some(inverse) = axes.try_inverse() else {
+                continue; // axes 1 and 3 aligned (q2 = 0): no shoulder plane
+            };
+            let m_true = r.cross(&contact.force);
+            let m_noisy = inverse * Vector3::new(tau[0], tau[1], tau[2]);
+            let distance = m_noisy.normalize().dot(&r).abs();
+            floor += distance;
+            all += 1;
+            let cov = inverse * noise * inverse.transpose();
+            if m_true.norm() >= 3.0 * cov.trace().sqrt() {
+                measured += distance;
+                predicted +=
+                    (2.0 / std::f64::consts::PI).sqrt() * r.dot(&(cov * r)).sqrt() / m_true.norm();
+                linear += 1;
+            }
+        }
+        let (floor, measured, predicted) = (
+            1e3 * floor / all as f64,
+            1e3 * measured / linear as f64,
+            1e3 * predicted / linear as f64,
+        );
+        println!(
+            "link {link}: mean distance of the truth from the noisy plane Π {floor:.2} mm over {all} contacts; \
+             {measured:.2} mm (first-order prediction {predicted:.2} mm) over the {linear} with |M_S| ≥ 3σ"
+        );
+        assert!(
+            linear > 3000,
+            "link {link}: {linear} contacts with a defined plane"
+        );
+        assert!(
+            (measured / predicted - 1.0).abs() < 0.1,
+            "link {link}: measured {measured} mm vs predicted {predicted} mm"
+        );
+        assert!(floor > measured, "small moments tilt Π further");
+    }
 }
