@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from os import PathLike
-from typing import Literal, Optional, Sequence, Tuple, Union, final
+from typing import Any, Literal, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -125,7 +125,7 @@ class Estimator:
         *,
         friction: float = 0.6,
         torque_sigma: Optional[_Vector] = None,
-        method: Literal["conventional", "enhanced", "approach1"] = "enhanced",
+        method: Literal["conventional", "enhanced", "approach1", "approach2"] = "enhanced",
         history: int = 8,
         multiple_contacts: bool = False,
     ) -> Estimator:
@@ -134,7 +134,8 @@ class Estimator:
         torque_sigma: per-joint torque noise σ_i [N·m], n entries; weights the fit and sets the detection
             thresholds 4σ_i. Defaults to the iiwa's Table 4.8 when the robot has 7 joints; required otherwise.
         method: "conventional" = action line ∩ mesh (Algorithm 9); "enhanced" = that, refined by the
-            face-constrained Gauss–Newton (Algorithm 13); "approach1" = every face centre of the k-range
+            face-constrained Gauss–Newton (Algorithm 13), with the solution sets of singular links (enhanced
+            Approach 2, Algorithm 15; "approach2" is an alias); "approach1" = every face centre of the k-range
             fitted by weighted least squares (Algorithm 14).
         history: selected contacts remembered to resolve ambiguous cases (Hypothesis 8, at most 16); 0 makes
             every call independent. Cleared when no contact is detected and by ``reset()``.
@@ -151,7 +152,8 @@ class Estimator:
     @property
     def torque_sigma(self) -> _F64: ...
     @property
-    def method(self) -> Literal["conventional", "enhanced", "approach1"]: ...
+    def method(self) -> Literal["conventional", "enhanced", "approach1"]:
+        """The method's canonical name ("approach2" reads back as "enhanced")."""
     @property
     def history(self) -> int: ...
     @property
@@ -164,6 +166,25 @@ class Estimator:
         Raises ValueError if q or tau_ext does not have n entries, holds NaN or inf, or q is outside the
         joint limits. A failed call leaves the estimator as it was.
         """
+    def estimate_batch(
+        self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, independent: bool = True
+    ) -> dict[str, npt.NDArray[Any]]:
+        """Estimate every row of ``q`` and ``tau_ext`` (both (N, n)).
+
+        ``independent=True``: the rows are unrelated contacts, estimated without history on all cores (the GIL
+        is released); this estimator's history is neither used nor changed. ``independent=False``: the rows
+        are a time series, estimated in order by this estimator with its history, as a loop of ``estimate``
+        would.
+
+        Returns ``{"point": (N, 3), "force": (N, 3)`` (NaN rows where nothing was selected), ``"link": (N,)``
+        int64 (0 where none), ``"kind": (N,)`` str, ``"n_candidates": (N,)`` int64 (``len`` of each
+        ``Estimate``)``}``. Raises ValueError for other shapes or naming the first row that ``estimate`` would
+        reject (with ``independent=False`` the rows before it have advanced the history).
+        """
+    def time_estimates(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike) -> _F64:
+        """Seconds per ``estimate`` call measured inside Rust, one per row of ``q``/``tau_ext`` ((N, n)), run in
+        order by this estimator (history as configured): the core's latency without the Python call around
+        it. Raises ValueError as ``estimate_batch`` does."""
 
 @final
 class Estimate:
@@ -201,7 +222,8 @@ class Estimate:
         were subtracted before this estimate's candidates were identified; None for a single contact."""
     @property
     def candidates(self) -> list[Candidate]:
-        """Every feasible hypothesis found (at most MAX_CANDIDATES)."""
+        """The whole reported set: the point hypotheses (at most MAX_CANDIDATES), then the segments of the
+        solution sets, then the faces of a surface region (see ``Candidate.shape``)."""
     @property
     def k_range(self) -> Optional[Tuple[int, int]]:
         """(k_min, k_max) of (4.26): the links that may carry the contact; None when no contact was detected."""
@@ -210,40 +232,54 @@ class Estimate:
         """Smallest rank deficiency d of D_k over the links tried; None when no contact was detected."""
     @property
     def dropped(self) -> int:
-        """Candidates that did not fit in MAX_CANDIDATES."""
+        """Points, segments and faces that did not fit in the core's fixed capacity."""
     def nearest_to(self, p: _Vector) -> Optional[Candidate]:
-        """The candidate nearest to world point p, or None if there is none."""
+        """The point candidate nearest to world point p, or None if there is none."""
     def __len__(self) -> int:
-        """Number of candidates."""
+        """Number of candidates (points, segments and faces)."""
 
 @final
 class Candidate:
-    """One feasible contact hypothesis, world frame."""
+    """One member of the reported set, world frame: a point hypothesis, a segment of a solution set (§4.3.1),
+    or a face of a surface region."""
 
+    @property
+    def shape(self) -> Literal["point", "segment", "face"]:
+        """What the member is."""
     @property
     def link(self) -> int:
         """Link index k, 1..n."""
     @property
     def point(self) -> _F64:
-        """Application point p [m], (3,)."""
+        """Application point p [m], (3,): the point, a segment's centre, a face's centroid."""
     @property
     def points(self) -> _F64:
-        """Application points [m], (1, 3): one row per contact point of the hypothesis."""
+        """Application points [m]: (1, 3) for a point, (2, 3) for a segment's ends, (3, 3) for a face's vertices."""
     @property
     def force(self) -> _F64:
-        """Force F [N], (3,), pushing into the link."""
+        """Force F [N], (3,), pushing into the link (a segment: the mean of its end forces)."""
+    @property
+    def forces(self) -> _F64:
+        """Forces [N] row by row with ``points`` for a segment ((2, 3): the force at each end, or for d = 3 the
+        two ends of the force range); (1, 3) for a point or a face."""
     @property
     def face(self) -> int:
         """Index of the surface triangle holding the point."""
     @property
-    def residual(self) -> float:
-        """Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² over all n joints."""
+    def residual(self) -> Optional[float]:
+        """Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² (all n joints for a point, the first k for a face); None for a segment."""
     @property
     def covariance(self) -> Optional[_F64]:
         """(6, 6) covariance of (F, p) [N, m] where the linearisation defines one, else None."""
     @property
+    def rank_deficiency(self) -> Optional[int]:
+        """Rank deficiency d of a segment's solution set (1: the noise band of a line that met no feasible
+        point); None for points and faces."""
+    @property
     def origin(self) -> Literal["conventional", "enhanced", "history", "solution_set", "approach1"]:
-        """Which computation produced the candidate ("history": refined from the contact history predicts)."""
+        """Which computation produced the candidate ("history": refined from the contact history predicts;
+        segments and faces are "solution_set")."""
     @property
     def approximate(self) -> bool:
-        """True when the action line met no feasible surface point: the feasible point nearest to it (Fig. 4.12c)."""
+        """True when the member is not on the estimated action line: the feasible point nearest to a line that
+        met none (Fig. 4.12c), or a segment of such a line's noise band."""

@@ -120,12 +120,17 @@ def test_estimate_result_types(iiwa, method):
     assert isinstance(result.rank_deficiency, int)
     assert result.point.shape == (3,) and result.force.shape == (3,) and result.link == 6
     assert len(result) == len(result.candidates) >= 1 and result.dropped == 0
+    rows = {"point": 1, "segment": 2, "face": 3}
     for c in result.candidates:
         assert isinstance(c, contactid.Candidate)
-        assert c.points.shape == (1, 3)
-        np.testing.assert_array_equal(c.points[0], c.point)
-        assert c.force.shape == (3,) and isinstance(c.face, int) and c.residual >= 0.0
-        assert c.covariance is None or c.covariance.shape == (6, 6)
+        assert c.points.shape == (rows[c.shape], 3)
+        np.testing.assert_allclose(c.points.mean(axis=0), c.point, atol=1e-15)
+        assert c.forces.shape == (2 if c.shape == "segment" else 1, 3)
+        np.testing.assert_allclose(c.forces.mean(axis=0), c.force, atol=1e-12)
+        assert c.force.shape == (3,) and isinstance(c.face, int)
+        assert (c.residual is None) == (c.shape == "segment") and (c.residual is None or c.residual >= 0.0)
+        assert (c.rank_deficiency is not None) == (c.shape == "segment")
+        assert c.covariance is None or (c.shape == "point" and c.covariance.shape == (6, 6))
         # A fresh estimator has no history yet; a weakly fixed line adds its set's member.
         assert c.origin in (method, "solution_set")
     best = result.nearest_to(point)

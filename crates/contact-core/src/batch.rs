@@ -37,6 +37,19 @@ pub fn estimate_batch(
     q: &[f64],
     tau_ext: &[f64],
 ) -> Result<Vec<Result<Estimate, EstimateError>>, BatchError> {
+    estimate_batch_map(model, config, q, tau_ext, |_, result| result.cloned())
+}
+
+/// [`estimate_batch`] keeping of each row only what `summarise` extracts from its result (and the
+/// estimator's state after it, e.g. its kinematics): a whole [`Estimate`] is a fixed-capacity block of some
+/// 100 KB, too much to keep per row of a long log.
+pub fn estimate_batch_map<T: Send>(
+    model: &RobotModel,
+    config: &Config,
+    q: &[f64],
+    tau_ext: &[f64],
+    summarise: impl Fn(&Estimator<'_>, Result<&Estimate, EstimateError>) -> T + Sync,
+) -> Result<Vec<T>, BatchError> {
     let n = model.n_joints();
     if n == 0 || q.len() != tau_ext.len() || !q.len().is_multiple_of(n) {
         return Err(BatchError::Shape {
@@ -52,14 +65,17 @@ pub fn estimate_batch(
     // Fails here, before any work, if the settings do not fit the model.
     Estimator::new(model, config.clone())?;
     let chunk = ROWS_PER_TASK * n;
-    let parts: Vec<Vec<Result<Estimate, EstimateError>>> = q
+    let parts: Vec<Vec<T>> = q
         .par_chunks(chunk)
         .zip(tau_ext.par_chunks(chunk))
         .map(|(q, tau)| {
             let mut estimator = Estimator::new(model, config.clone())?;
             Ok(q.chunks(n)
                 .zip(tau.chunks(n))
-                .map(|(q, tau)| estimator.estimate(q, tau).cloned())
+                .map(|(q, tau)| {
+                    let result = estimator.estimate(q, tau).map(|_| ());
+                    summarise(&estimator, result.map(|()| estimator.last_estimate()))
+                })
                 .collect())
         })
         .collect::<Result<_, ConfigError>>()?;

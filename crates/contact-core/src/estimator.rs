@@ -47,14 +47,21 @@ impl Method {
     }
 }
 
+/// "approach2" names the enhanced pipeline too: the thesis's enhanced Approach 2 (Algorithm 15) is its
+/// line and solution-set part, which Algorithm 13 then refines.
 impl std::str::FromStr for Method {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "approach2" {
+            return Ok(Method::Enhanced);
+        }
         Method::ALL
             .into_iter()
             .find(|m| m.as_str() == s)
             .ok_or_else(|| {
-                format!("unknown method '{s}': expected one of conventional, enhanced, approach1")
+                format!(
+                    "unknown method '{s}': expected one of conventional, enhanced (alias approach2), approach1"
+                )
             })
     }
 }
@@ -283,6 +290,12 @@ impl<'m> Estimator<'m> {
     /// Kinematics of the last successful call.
     pub fn kinematics(&self) -> &Kinematics {
         &self.kin
+    }
+
+    /// The estimate of the last successful call (what [`Estimator::estimate`] returned), to read next to
+    /// its [`kinematics`](Self::kinematics); empty (no contact) before the first.
+    pub fn last_estimate(&self) -> &Estimate {
+        &self.estimate
     }
 
     /// Estimates the contact(s) explaining `tau_ext` at `q`. No heap allocation, no panic.

@@ -34,7 +34,7 @@ pub mod sim;
 mod solution_set;
 mod wrench;
 
-pub use batch::{BatchError, estimate_batch};
+pub use batch::{BatchError, estimate_batch, estimate_batch_map};
 pub use estimate::{
     Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, MAX_FACES, MAX_SEGMENTS, Origin, Segment,
 };

@@ -15,17 +15,20 @@ use std::sync::{Arc, Mutex, PoisonError};
 use contact_core::model::{LinkSurface, MeshSource, SurfaceError};
 use contact_core::sim::Contact;
 use contact_core::{
-    Config, ConfigError, EstimateError, Estimator, Kinematics, Method, ModelError, ModelOptions,
-    RobotModel,
+    BatchError, Config, ConfigError, EstimateError, Estimator, FaceMember, Kind, Kinematics,
+    Method, ModelError, ModelOptions, RobotModel, Segment, estimate_batch_map,
 };
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 /// A 1-D float64 argument: a NumPy array or anything `numpy.asarray(x, dtype=float)` accepts.
 type Vector<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+/// A 2-D float64 argument (rows of a batch).
+type Matrix<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
 /// Returned NumPy arrays.
 type Out1<'py> = Bound<'py, PyArray1<f64>>;
 type Out2<'py> = Bound<'py, PyArray2<f64>>;
@@ -200,18 +203,22 @@ impl PyRobot {
         })
     }
 
+    /// The URDF's robot name.
     #[getter]
     fn name(&self) -> &str {
         self.model.name()
     }
+    /// URDF name of the fixed base link the chain starts from.
     #[getter]
     fn base_link(&self) -> &str {
         self.model.base_link()
     }
+    /// URDF name of the last link of the chain.
     #[getter]
     fn tip_link(&self) -> &str {
         self.model.tip_link()
     }
+    /// Number of moving joints n.
     #[getter]
     fn n_joints(&self) -> usize {
         self.n()
@@ -221,6 +228,7 @@ impl PyRobot {
     fn link_names(&self) -> Vec<String> {
         self.model.link_names().to_vec()
     }
+    /// URDF names of the moving joints 1..n.
     #[getter]
     fn joint_names(&self) -> Vec<String> {
         self.model.joints().iter().map(|j| j.name.clone()).collect()
@@ -405,27 +413,33 @@ impl PyEstimator {
         })
     }
 
+    /// The robot this estimator works on.
     #[getter]
     fn robot(&self, py: Python<'_>) -> Py<PyRobot> {
         self.robot.clone_ref(py)
     }
+    /// Coulomb coefficient μ of the friction cone.
     #[getter]
     fn friction(&self) -> f64 {
         self.with_config(|c| c.friction)
     }
+    /// Per-joint torque noise σ_i [N·m], (n,).
     #[getter]
     fn torque_sigma<'py>(&self, py: Python<'py>) -> Out1<'py> {
         let sigma = self.with_config(|c| c.torque_sigma.clone());
         PyArray1::from_vec(py, sigma)
     }
+    /// The method's canonical name ("approach2" reads back as "enhanced").
     #[getter]
     fn method(&self) -> &'static str {
         self.with_config(|c| c.method.as_str())
     }
+    /// Selected contacts remembered to resolve ambiguous cases (Hypothesis 8).
     #[getter]
     fn history(&self) -> usize {
         self.with_config(|c| c.history_length)
     }
+    /// Whether Algorithm 16 identifies a second contact next to a held one.
     #[getter]
     fn multiple_contacts(&self) -> bool {
         self.with_config(|c| c.multiple_contacts)
@@ -442,13 +456,97 @@ impl PyEstimator {
     fn estimate(&self, py: Python<'_>, q: Vector<'_>, tau_ext: Vector<'_>) -> PyResult<PyEstimate> {
         let q = to_vec(&q);
         let tau = to_vec(&tau_ext);
-        let result = py.detach(|| {
+        py.detach(|| {
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
-            cell.with_dependent_mut(|_, estimator| estimator.estimate(&q, &tau).cloned())
+            cell.with_dependent_mut(|model, estimator| {
+                estimator.estimate(&q, &tau).map_err(estimate_error)?;
+                Ok(PyEstimate::new(
+                    estimator.last_estimate(),
+                    model,
+                    estimator.kinematics(),
+                ))
+            })
+        })
+    }
+
+    /// Estimates every row of `q` and `tau_ext` ((N, n) each): a dict of arrays, see the stub.
+    #[pyo3(signature = (q, tau_ext, independent=true))]
+    fn estimate_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: Matrix<'py>,
+        tau_ext: Matrix<'py>,
+        independent: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.robot.get().model.n_joints();
+        let (q, tau) = (rows(&q, "q", n)?, rows(&tau_ext, "tau_ext", n)?);
+        if q.len() != tau.len() {
+            return Err(PyValueError::new_err(format!(
+                "q has {} rows and tau_ext {}: one row of each per sample",
+                q.len() / n,
+                tau.len() / n
+            )));
+        }
+        let results: Result<Vec<Result<RowSummary, EstimateError>>, BatchError> = py.detach(|| {
+            let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+            cell.with_dependent_mut(|model, estimator| {
+                if independent {
+                    estimate_batch_map(model, estimator.config(), &q, &tau, |_, r| {
+                        r.map(RowSummary::of)
+                    })
+                } else {
+                    Ok(q.chunks(n)
+                        .zip(tau.chunks(n))
+                        .map(|(q, tau)| estimator.estimate(q, tau).map(RowSummary::of))
+                        .collect())
+                }
+            })
         });
-        result
-            .map(|inner| PyEstimate { inner })
-            .map_err(estimate_error)
+        let results = results.map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let mut summaries = Vec::with_capacity(results.len());
+        for (i, result) in results.into_iter().enumerate() {
+            summaries.push(
+                result.map_err(|e| {
+                    PyValueError::new_err(format!("row {i}: {}", estimate_error(e)))
+                })?,
+            );
+        }
+        RowSummary::into_dict(py, &summaries)
+    }
+
+    /// Seconds per `estimate` call measured inside Rust, one per row, with this estimator in row order
+    /// (history as configured): the core's own latency, without the Python call around it.
+    fn time_estimates<'py>(
+        &self,
+        py: Python<'py>,
+        q: Matrix<'py>,
+        tau_ext: Matrix<'py>,
+    ) -> PyResult<Out1<'py>> {
+        let n = self.robot.get().model.n_joints();
+        let (q, tau) = (rows(&q, "q", n)?, rows(&tau_ext, "tau_ext", n)?);
+        if q.len() != tau.len() {
+            return Err(PyValueError::new_err(
+                "q and tau_ext must have the same number of rows",
+            ));
+        }
+        let seconds: Result<Vec<f64>, (usize, EstimateError)> = py.detach(|| {
+            let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+            cell.with_dependent_mut(|_, estimator| {
+                q.chunks(n)
+                    .zip(tau.chunks(n))
+                    .enumerate()
+                    .map(|(row, (q, tau))| {
+                        let start = std::time::Instant::now();
+                        estimator.estimate(q, tau).map_err(|e| (row, e))?;
+                        Ok(start.elapsed().as_secs_f64())
+                    })
+                    .collect()
+            })
+        });
+        let seconds = seconds.map_err(|(row, e)| {
+            PyValueError::new_err(format!("row {row}: {}", estimate_error(e)))
+        })?;
+        Ok(PyArray1::from_vec(py, seconds))
     }
 
     fn __repr__(&self) -> String {
@@ -463,153 +561,331 @@ impl PyEstimator {
     }
 }
 
+/// The rows of an (N, n) array-like, row-major; ValueError for another shape.
+fn rows(a: &Matrix<'_>, name: &str, n: usize) -> PyResult<Vec<f64>> {
+    let view = a.as_array();
+    if view.ncols() != n {
+        return Err(PyValueError::new_err(format!(
+            "{name} has shape {:?}: expected (N, {n}), one row of {n} joint values per sample",
+            view.shape()
+        )));
+    }
+    Ok(view.iter().copied().collect())
+}
+
+/// What `estimate_batch` keeps of one row.
+struct RowSummary {
+    point: [f64; 3],
+    force: [f64; 3],
+    link: i64,
+    kind: &'static str,
+    members: usize,
+}
+
+impl RowSummary {
+    fn of(e: &contact_core::Estimate) -> Self {
+        let selected = e.selected();
+        Self {
+            point: selected.map_or([f64::NAN; 3], |c| c.point.coords.into()),
+            force: selected.map_or([f64::NAN; 3], |c| c.force.into()),
+            link: selected.map_or(0, |c| c.link as i64),
+            kind: e.kind().as_str(),
+            members: e.candidates().len() + e.segments().len() + e.faces().len(),
+        }
+    }
+
+    fn into_dict<'py>(py: Python<'py>, rows: &[Self]) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        dict.set_item("point", rows3(py, rows.iter().map(|r| r.point)))?;
+        dict.set_item("force", rows3(py, rows.iter().map(|r| r.force)))?;
+        let links: Vec<i64> = rows.iter().map(|r| r.link).collect();
+        dict.set_item("link", PyArray1::from_vec(py, links))?;
+        let kinds: Vec<&str> = rows.iter().map(|r| r.kind).collect();
+        dict.set_item("kind", py.import("numpy")?.call_method1("array", (kinds,))?)?;
+        let members: Vec<i64> = rows.iter().map(|r| r.members as i64).collect();
+        dict.set_item("n_candidates", PyArray1::from_vec(py, members))?;
+        Ok(dict)
+    }
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // Results
 
-/// One feasible contact hypothesis, world frame.
+/// What one Python `Candidate` stands for: a point hypothesis, a solution-set segment, or a face of a surface
+/// region (with its world-frame vertices, which the core does not store).
+#[derive(Clone)]
+enum Member {
+    /// Boxed: its covariance makes it three times the size of the others.
+    Point(Box<contact_core::Candidate>),
+    Segment(Segment),
+    Face(FaceMember, [Point3<f64>; 3]),
+}
+
+/// One feasible contact hypothesis, world frame: a point, a segment of a solution set, or a face of a
+/// surface region.
 #[pyclass(frozen, module = "contactid._core", name = "Candidate")]
 pub struct PyCandidate {
-    inner: contact_core::Candidate,
+    member: Member,
+}
+
+impl PyCandidate {
+    fn point(inner: contact_core::Candidate) -> Self {
+        Self {
+            member: Member::Point(Box::new(inner)),
+        }
+    }
+
+    fn points(&self) -> Vec<Point3<f64>> {
+        match &self.member {
+            Member::Point(c) => vec![c.point],
+            Member::Segment(s) => vec![s.a, s.b],
+            Member::Face(_, vertices) => vertices.to_vec(),
+        }
+    }
+
+    fn forces(&self) -> Vec<Vector3<f64>> {
+        match &self.member {
+            Member::Point(c) => vec![c.force],
+            Member::Segment(s) => vec![s.force_a, s.force_b],
+            Member::Face(f, _) => vec![f.force],
+        }
+    }
 }
 
 #[pymethods]
 impl PyCandidate {
+    /// "point", "segment" or "face".
+    #[getter]
+    fn shape(&self) -> &'static str {
+        match &self.member {
+            Member::Point(_) => "point",
+            Member::Segment(_) => "segment",
+            Member::Face(..) => "face",
+        }
+    }
     /// Link index k, 1..n.
     #[getter]
     fn link(&self) -> usize {
-        self.inner.link
+        match &self.member {
+            Member::Point(c) => c.link,
+            Member::Segment(s) => s.link,
+            Member::Face(f, _) => f.link,
+        }
     }
-    /// Application point p [m], shape (3,).
+    /// Application point p [m], shape (3,): the point, a segment's centre, a face's centroid.
     #[getter]
-    fn point<'py>(&self, py: Python<'py>) -> Out1<'py> {
-        point3(py, &self.inner.point)
+    #[pyo3(name = "point")]
+    fn py_point<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        let points = self.points();
+        let centre = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len() as f64;
+        vector3(py, &centre)
     }
-    /// Application points [m], shape (1, 3) (one row per contact point; a single-contact candidate has one).
+    /// Application points [m]: (1, 3) for a point, (2, 3) for a segment's ends, (3, 3) for a face's vertices.
     #[getter]
-    fn points<'py>(&self, py: Python<'py>) -> Out2<'py> {
-        rows3(py, std::iter::once(self.inner.point.coords.into()))
+    #[pyo3(name = "points")]
+    fn py_points<'py>(&self, py: Python<'py>) -> Out2<'py> {
+        rows3(py, self.points().iter().map(|p| p.coords.into()))
     }
-    /// Force F [N], shape (3,), pushing into the link.
+    /// Force F [N], shape (3,), pushing into the link: for a segment the mean of its end forces.
     #[getter]
     fn force<'py>(&self, py: Python<'py>) -> Out1<'py> {
-        vector3(py, &self.inner.force)
+        let forces = self.forces();
+        vector3(
+            py,
+            &(forces.iter().sum::<Vector3<f64>>() / forces.len() as f64),
+        )
+    }
+    /// Forces [N] row by row with `points`: (1, 3), or (2, 3) for a segment (the force at each end; for a
+    /// d = 3 segment the two ends of the force range). A face carries one force, (1, 3).
+    #[getter]
+    #[pyo3(name = "forces")]
+    fn py_forces<'py>(&self, py: Python<'py>) -> Out2<'py> {
+        rows3(py, self.forces().iter().map(|f| (*f).into()))
     }
     /// Index of the surface triangle holding the point.
     #[getter]
     fn face(&self) -> usize {
-        self.inner.face
+        match &self.member {
+            Member::Point(c) => c.face,
+            Member::Segment(s) => s.face,
+            Member::Face(f, _) => f.face,
+        }
     }
-    /// Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² over all n joints.
+    /// Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² (over all n joints for a point, the first k for a face); None for a
+    /// segment, whose force varies along it.
     #[getter]
-    fn residual(&self) -> f64 {
-        self.inner.residual
+    fn residual(&self) -> Option<f64> {
+        match &self.member {
+            Member::Point(c) => Some(c.residual),
+            Member::Segment(_) => None,
+            Member::Face(f, _) => Some(f.residual),
+        }
     }
     /// 6×6 covariance of (F, p) [N, m], or None.
     #[getter]
     fn covariance<'py>(&self, py: Python<'py>) -> Option<Out2<'py>> {
-        self.inner.covariance.as_ref().map(|c| matrix(py, c))
+        match &self.member {
+            Member::Point(c) => c.covariance.as_ref().map(|c| matrix(py, c)),
+            _ => None,
+        }
     }
-    /// "conventional" (action line ∩ mesh) or "enhanced" (refined on the face).
+    /// Rank deficiency d of the solution set a segment belongs to; None for points and faces.
+    #[getter]
+    fn rank_deficiency(&self) -> Option<usize> {
+        match &self.member {
+            Member::Segment(s) => Some(s.rank_deficiency),
+            _ => None,
+        }
+    }
+    /// Which computation produced the candidate; segments and faces are "solution_set".
     #[getter]
     fn origin(&self) -> &'static str {
-        self.inner.origin.as_str()
+        match &self.member {
+            Member::Point(c) => c.origin.as_str(),
+            _ => "solution_set",
+        }
     }
-    /// True when the action line met no feasible surface point and this is the feasible point nearest to it.
+    /// True when the hypothesis is not on the estimated action line: the feasible point nearest to a line
+    /// that met none (Fig. 4.12c), or a segment of such a line's noise band (d = 1).
     #[getter]
     fn approximate(&self) -> bool {
-        self.inner.approximate
+        match &self.member {
+            Member::Point(c) => c.approximate,
+            Member::Segment(s) => s.rank_deficiency == 1,
+            Member::Face(..) => false,
+        }
     }
 
     fn __repr__(&self) -> String {
-        let c = &self.inner;
+        let points = self.points();
+        let force = self.forces()[0];
         format!(
-            "Candidate(link={}, point=[{:.6}, {:.6}, {:.6}], force=[{:.4}, {:.4}, {:.4}], face={}, residual={:.3e})",
-            c.link,
-            c.point.x,
-            c.point.y,
-            c.point.z,
-            c.force.x,
-            c.force.y,
-            c.force.z,
-            c.face,
-            c.residual
+            "Candidate(shape={:?}, link={}, point=[{:.6}, {:.6}, {:.6}], force=[{:.4}, {:.4}, {:.4}], face={})",
+            self.shape(),
+            self.link(),
+            points[0].x,
+            points[0].y,
+            points[0].z,
+            force.x,
+            force.y,
+            force.z,
+            self.face(),
         )
     }
 }
 
-/// The result of one `Estimator.estimate` call (an immutable copy).
+/// The result of one `Estimator.estimate` call: an owned copy of the used part of the core's fixed-capacity
+/// estimate, with the faces of a surface region already in world coordinates.
 #[pyclass(frozen, module = "contactid._core", name = "Estimate")]
 pub struct PyEstimate {
-    inner: contact_core::Estimate,
+    kind: Kind,
+    selected: Option<contact_core::Candidate>,
+    held: Option<contact_core::Candidate>,
+    members: Vec<Member>,
+    k_range: Option<(usize, usize)>,
+    rank_deficiency: Option<usize>,
+    dropped: usize,
+}
+
+impl PyEstimate {
+    fn new(e: &contact_core::Estimate, model: &RobotModel, kin: &Kinematics) -> Self {
+        let points = e.candidates().iter().map(|&c| Member::Point(Box::new(c)));
+        let segments = e.segments().iter().map(|&s| Member::Segment(s));
+        let faces = e.faces().iter().filter_map(|&f| {
+            let surface = model.surface(f.link)?;
+            let pose = kin.link_pose(f.link);
+            Some(Member::Face(f, surface.vertices(f.face).map(|v| pose * v)))
+        });
+        Self {
+            kind: e.kind(),
+            selected: e.selected().copied(),
+            held: e.held().copied(),
+            members: points.chain(segments).chain(faces).collect(),
+            k_range: e.k_range(),
+            rank_deficiency: e.rank_deficiency(),
+            dropped: e.dropped(),
+        }
+    }
+
+    fn point_candidates(&self) -> impl Iterator<Item = &contact_core::Candidate> {
+        self.members.iter().filter_map(|m| match m {
+            Member::Point(c) => Some(c.as_ref()),
+            _ => None,
+        })
+    }
 }
 
 #[pymethods]
 impl PyEstimate {
-    /// "no_contact", "unique", "multiple", "no_intersection", "plane_pencil", "ambiguous_force" or "unidentifiable".
+    /// "no_contact", "unique", "multiple", "no_intersection", "plane_pencil", "ambiguous_force",
+    /// "surface_region" or "unidentifiable".
     #[getter]
     fn kind(&self) -> &'static str {
-        self.inner.kind().as_str()
+        self.kind.as_str()
     }
     /// Point of the selected candidate, shape (3,), or None.
     #[getter]
     fn point<'py>(&self, py: Python<'py>) -> Option<Out1<'py>> {
-        self.inner.selected().map(|c| point3(py, &c.point))
+        self.selected.as_ref().map(|c| point3(py, &c.point))
     }
     /// Force of the selected candidate, shape (3,), or None.
     #[getter]
     fn force<'py>(&self, py: Python<'py>) -> Option<Out1<'py>> {
-        self.inner.selected().map(|c| vector3(py, &c.force))
+        self.selected.as_ref().map(|c| vector3(py, &c.force))
     }
     /// Link of the selected candidate, or None.
     #[getter]
     fn link(&self) -> Option<usize> {
-        self.inner.selected().map(|c| c.link)
+        self.selected.as_ref().map(|c| c.link)
     }
     /// The selected candidate, or None.
     #[getter]
     fn selected(&self) -> Option<PyCandidate> {
-        self.inner.selected().map(|&inner| PyCandidate { inner })
+        self.selected.map(PyCandidate::point)
     }
     /// Algorithm 16: the earlier contact held from the previous call, whose torques were subtracted before
     /// this estimate's candidates were identified; None for a single contact.
     #[getter]
     fn held(&self) -> Option<PyCandidate> {
-        self.inner.held().map(|&inner| PyCandidate { inner })
+        self.held.map(PyCandidate::point)
     }
+    /// Every member of the reported set: the point hypotheses first, then the solution-set segments, then
+    /// the faces of a surface region.
     #[getter]
     fn candidates(&self) -> Vec<PyCandidate> {
-        self.inner
-            .candidates()
+        self.members
             .iter()
-            .map(|&inner| PyCandidate { inner })
+            .map(|member| PyCandidate {
+                member: member.clone(),
+            })
             .collect()
     }
     /// (k_min, k_max) of (4.26), or None when no contact was detected.
     #[getter]
     fn k_range(&self) -> Option<(usize, usize)> {
-        self.inner.k_range()
+        self.k_range
     }
     /// Smallest rank deficiency d of D_k over the links tried, or None when no contact was detected.
     #[getter]
     fn rank_deficiency(&self) -> Option<usize> {
-        self.inner.rank_deficiency()
+        self.rank_deficiency
     }
-    /// Candidates that did not fit in the fixed capacity (MAX_CANDIDATES).
+    /// Candidates, segments and faces that did not fit in the core's fixed capacity.
     #[getter]
     fn dropped(&self) -> usize {
-        self.inner.dropped()
+        self.dropped
     }
-    /// The candidate nearest to world point p, or None if there is none.
+    /// The point candidate nearest to world point p, or None if there is none.
     fn nearest_to(&self, p: Vector<'_>) -> PyResult<Option<PyCandidate>> {
         let p = Point3::from(finite3("p", &p)?);
         Ok(self
-            .inner
-            .nearest_to(&p)
-            .map(|&inner| PyCandidate { inner }))
+            .point_candidates()
+            .min_by(|a, b| (a.point - p).norm().total_cmp(&(b.point - p).norm()))
+            .map(|&c| PyCandidate::point(c)))
     }
 
     fn __len__(&self) -> usize {
-        self.inner.candidates().len()
+        self.members.len()
     }
 
     fn __repr__(&self) -> String {
@@ -617,9 +893,9 @@ impl PyEstimate {
             "Estimate(kind={:?}, link={:?}, candidates={}, k_range={:?}, rank_deficiency={:?})",
             self.kind(),
             self.link(),
-            self.inner.candidates().len(),
-            self.inner.k_range(),
-            self.inner.rank_deficiency()
+            self.members.len(),
+            self.k_range,
+            self.rank_deficiency
         )
     }
 }
