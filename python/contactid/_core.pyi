@@ -102,6 +102,10 @@ class Robot:
         """
     def surface_face_count(self, k: int) -> int:
         """Number of touchable triangles of link k's surface (0 if the link has no mesh)."""
+    def surface_triangles(self, q: _Vector, k: int) -> npt.NDArray[np.float64]:
+        """The touchable triangles of link k at q in the world frame, (F, 3, 3): face, vertex, coordinate
+        (F = 0 if the link has no mesh). Row f is the face ``Candidate.face == f``. Raises ValueError as
+        ``link_pose`` does."""
     def excluded_face_count(self, k: int) -> int:
         """Number of link k's triangles excluded as internal (unreachable from outside)."""
     def sample_surface_point(self, q: _Vector, k: int, u1: float, u2: float, u3: float) -> Tuple[_F64, _F64]:

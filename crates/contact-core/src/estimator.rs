@@ -115,7 +115,7 @@ const EMPTY_SET_WEDGE: f64 = 0.1;
 /// A face whose centroid's residual exceeds this multiple of the χ² bound is not examined further for a
 /// surface-region set.
 const NEAR_SET: f64 = 10.0;
-/// Subdivisions per edge of the barycentric grid on which a near face whose ten samples all fail is tested.
+/// Subdivisions per edge of the barycentric grid (15 points) on which a face near a surface-region set is tested.
 const FACE_GRID: usize = 4;
 /// [`PointSystem::isotropy`] above which, with the residual passing, a face's least-squares force counts as
 /// well determined.
@@ -833,8 +833,8 @@ impl<'m> Estimator<'m> {
     /// `NEAR_SET` × the bound, on a barycentric grid of `FACE_GRID` steps per edge: near the common axis the
     /// force changes fast across one face.
     /// Its member whose force is closest to the surface normal (Hypothesis 6) becomes a candidate. Every
-    /// face of the link is visited — one least-squares solve each, far more work than any other call, but
-    /// only in these exactly singular poses.
+    /// face of the link is visited — one least-squares solve each and up to 15 more near the set, far more
+    /// work than any other call, but only in these exactly singular poses.
     fn surface_set(&mut self, k: usize, tau: &[f64]) {
         let Some(surface) = self.model.surface(k) else {
             return;

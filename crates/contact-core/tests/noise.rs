@@ -336,17 +336,17 @@ fn enhanced_point_spread_is_three_times_smaller() {
     );
 }
 
-/// The point where the iiwa's first three axes meet (the shoulder S): the least-squares intersection of the
-/// three axis lines, Σ (I − e eᵀ)(S − p) = 0.
+/// The iiwa's shoulder S, where its first three axes meet: joint 2's origin, which lies on axes 1 and 3 too.
 fn shoulder(kin: &contact_core::Kinematics) -> Vector3<f64> {
-    let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
-    for i in 1..=3 {
-        let e = kin.joint_axis(i);
-        let projector = Matrix3::identity() - e * e.transpose();
-        a += projector;
-        b += projector * kin.joint_origin(i).coords;
+    let s = kin.joint_origin(2);
+    for i in [1, 3] {
+        let off_axis = (s - kin.joint_origin(i)).cross(&kin.joint_axis(i)).norm();
+        assert!(
+            off_axis < 1e-9,
+            "joint 2's origin is {off_axis} m off axis {i}"
+        );
     }
-    a.lu().solve(&b).expect("the axes meet")
+    s.coords
 }
 
 /// The accuracy floor of the link 3–4 solution sets (§4.3.1, d = 2, 3): they lie in the plane Π through S

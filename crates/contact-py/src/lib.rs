@@ -19,8 +19,8 @@ use contact_core::{
     Method, ModelError, ModelOptions, RobotModel, Segment, estimate_batch_map,
 };
 use nalgebra::{Point3, Vector3};
-use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -295,6 +295,31 @@ impl PyRobot {
     /// Number of triangles of link k's surface (0 if the link has no mesh).
     fn surface_face_count(&self, k: usize) -> PyResult<usize> {
         Ok(self.surface(k)?.map_or(0, |s| s.face_count()))
+    }
+
+    /// The touchable triangles of link k at q in the world frame, shape (F, 3, 3): face, vertex, coordinate
+    /// (F = 0 if the link has no mesh). Face f is the `Candidate.face` index f.
+    fn surface_triangles<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        k: usize,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let kin = self.kinematics(&q)?;
+        let Some(surface) = self.surface(k)? else {
+            return Ok(PyArray3::zeros(py, [0, 3, 3], false));
+        };
+        let pose = kin.link_pose(k);
+        let mut triangles = Array3::zeros((surface.face_count(), 3, 3));
+        for face in 0..surface.face_count() {
+            for (v, vertex) in surface.vertices(face).iter().enumerate() {
+                let world = pose * vertex;
+                for c in 0..3 {
+                    triangles[(face, v, c)] = world[c];
+                }
+            }
+        }
+        Ok(PyArray3::from_owned_array(py, triangles))
     }
 
     /// Number of triangles of link k's mesh excluded from the touchable surface (0 if the link has no mesh).
@@ -889,13 +914,14 @@ impl PyEstimate {
     }
 
     fn __repr__(&self) -> String {
+        let or_none = |v: Option<String>| v.unwrap_or_else(|| "None".into());
         format!(
-            "Estimate(kind={:?}, link={:?}, candidates={}, k_range={:?}, rank_deficiency={:?})",
+            "Estimate(kind={:?}, link={}, candidates={}, k_range={}, rank_deficiency={})",
             self.kind(),
-            self.link(),
+            or_none(self.link().map(|k| k.to_string())),
             self.members.len(),
-            self.k_range,
-            self.rank_deficiency
+            or_none(self.k_range.map(|(a, b)| format!("({a}, {b})"))),
+            or_none(self.rank_deficiency.map(|d| d.to_string()))
         )
     }
 }

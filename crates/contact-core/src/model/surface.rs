@@ -540,9 +540,10 @@ impl LinkSurface {
     }
 
     /// The intersection of the plane {x : n·(x − point) = 0} with the touchable surface: `visit(face, a, b)`
-    /// for every face the plane cuts, with the segment [a, b] where it does. BVH nodes the plane misses
-    /// (|n·(c − point)| > Σ_i |n_i| h_i for box centre c and half size h) are pruned; nothing is allocated —
-    /// parry's `intersection_with_plane` builds a new mesh and tests every face. Faces lying in the plane
+    /// for every face the plane cuts, with the segment [a, b] where it does. Face clusters (a shallow BVH,
+    /// see `face_clusters`) whose box the plane misses (|n·(c − point)| > Σ_i |n_i| h_i for box centre c and
+    /// half size h) are pruned; nothing is allocated — parry's `intersection_with_plane` builds a new mesh and
+    /// tests every face. Faces lying in the plane
     /// are skipped (no segment). Returns the number of segments.
     pub fn plane_slice(
         &self,
