@@ -9,8 +9,11 @@ The estimator runs in Rust (crate ``contact-core``); this package is its thin Py
     result = est.estimate(q, tau_ext)
     if result.point is not None:
         print(result.kind, result.link, result.point, result.force)
+
+``contactid.sim`` simulates contacts and ``contactid.evaluate`` runs the thesis's accuracy protocol on them.
 """
 
+from contactid import sim
 from contactid._core import (
     IIWA_TORQUE_SIGMA,
     MAX_CANDIDATES,
@@ -20,6 +23,7 @@ from contactid._core import (
     Estimator,
     Robot,
     __version__,
+    evaluate,
 )
 
 __all__ = [
@@ -31,4 +35,6 @@ __all__ = [
     "Estimator",
     "Robot",
     "__version__",
+    "evaluate",
+    "sim",
 ]

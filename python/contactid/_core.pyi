@@ -27,7 +27,10 @@ __all__ = [
     "Estimate",
     "Estimator",
     "Robot",
+    "SimulatedContact",
+    "Simulator",
     "__version__",
+    "evaluate",
 ]
 
 __version__: str
@@ -287,3 +290,74 @@ class Candidate:
     def approximate(self) -> bool:
         """True when the member is not on the estimated action line: the feasible point nearest to a line that
         met none (Fig. 4.12c), or a segment of such a line's noise band."""
+
+@final
+class SimulatedContact:
+    """A simulated contact, world frame."""
+
+    @property
+    def link(self) -> int:
+        """Link index k, 1..n."""
+    @property
+    def face(self) -> int:
+        """Touchable face of link k holding the point."""
+    @property
+    def point(self) -> _F64:
+        """Contact point [m], (3,)."""
+    @property
+    def force(self) -> _F64:
+        """Force [N], (3,), pushing into the link."""
+    @property
+    def inward_normal(self) -> _F64:
+        """Inward unit surface normal at the point, (3,)."""
+
+@final
+class Simulator:
+    """The core's seeded contact simulator: the same random configurations, contacts and noise the Rust tests
+    and ``evaluate`` draw. Deterministic for a seed; thread-safe (calls are serialised)."""
+
+    def __new__(cls, robot: Robot, seed: int = 0) -> Simulator: ...
+    def random_configuration(self, margin: float = 0.0) -> _F64:
+        """Uniform q inside the joint limits (continuous joints: [−π, π]) shrunk by ``margin`` [rad] per side."""
+    def contact(
+        self,
+        q: _Vector,
+        k: int,
+        force: float = 100.0,
+        direction: Literal["cone", "normal"] = "cone",
+        friction: float = 0.6,
+    ) -> SimulatedContact:
+        """A point of link k's touchable surface sampled by area at q, with a force of ``force`` [N] along the
+        inward normal ("normal") or uniform over the cap of the friction cone of coefficient ``friction``
+        ("cone"). Raises ValueError for a bad q, link, direction, friction or force."""
+    def torques(self, q: _Vector, contact: SimulatedContact) -> _F64:
+        """τ = J_kᵀ F at q for ``contact``, (n,)."""
+    def add_noise(self, tau: _Vector, sigma: _Vector) -> _F64:
+        """A copy of ``tau`` with independent N(0, σ_i²) noise added to each entry (n values each)."""
+
+def evaluate(
+    robot: Robot,
+    truth: Optional[Robot] = None,
+    *,
+    cases: int = 1000,
+    links: Sequence[int] = (3, 4, 5, 6, 7),
+    methods: Sequence[str] = ("conventional", "enhanced"),
+    noise: bool = True,
+    torque_sigma: Optional[_Vector] = None,
+    force: float = 100.0,
+    friction: float = 0.6,
+    seed: int = 1,
+) -> list[dict[str, Any]]:
+    """The thesis's accuracy protocol (§4.4, Tables 4.12–4.15), as ``contactid eval`` runs it: ``cases``
+    random configurations, a contact of ``force`` [N] inside the ``friction`` cone at a random point of each
+    of ``links`` in turn, sampled on ``truth`` (default: ``robot`` itself) and estimated on ``robot`` without
+    history, with N(0, σ²) torque noise when ``noise`` (σ = ``torque_sigma``, default Table 4.8 for 7
+    joints). The GIL is released while it runs.
+
+    One dict per method and link: ``method``, ``link``, ``cases``; ``point_nearest_{mean,std,max}`` [m] and
+    ``force_nearest_{mean,std,max}`` [N] from the truth to the nearest point and force of the reported set;
+    ``point_selected_mean`` [m], ``force_selected_mean`` [N] of the selected candidate; ``wrong_link``,
+    ``failed`` (detected, nothing reported), ``undetected`` (all torques under threshold) as fractions; and
+    ``mean_time`` [s] per call. Raises ValueError for an unknown method, empty links, a bad force, a link
+    without surface or a torque_sigma of the wrong length.
+    """

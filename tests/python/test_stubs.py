@@ -7,7 +7,8 @@ from pathlib import Path
 
 import contactid._core as core
 
-STUBS = Path(contactid_path := core.__file__).parent / "_core.pyi"
+STUBS = Path(core.__file__).parent / "_core.pyi"
+CLASSES = (core.Robot, core.Estimator, core.Estimate, core.Candidate, core.Simulator, core.SimulatedContact)
 
 
 def stub_members() -> dict[str, set[str]]:
@@ -21,6 +22,8 @@ def stub_members() -> dict[str, set[str]]:
             members[""].add(node.name)
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             members[""].add(node.target.id)
+        elif isinstance(node, ast.FunctionDef):
+            members[""].add(node.name)
     return members
 
 
@@ -28,13 +31,14 @@ def test_stubs_match_the_extension():
     stubs = stub_members()
     runtime = {name for name in dir(core) if not name.startswith("_")} | {"__version__"}
     assert stubs[""] - {"__version__"} == runtime - {"__version__"}
-    for cls in (core.Robot, core.Estimator, core.Estimate, core.Candidate):
+    for cls in CLASSES:
         public = {name for name in dir(cls) if not name.startswith("_")}
         assert stubs[cls.__name__] == public, cls.__name__
 
 
 def test_every_public_name_has_a_docstring():
-    for cls in (core.Robot, core.Estimator, core.Estimate, core.Candidate):
+    assert core.evaluate.__doc__
+    for cls in CLASSES:
         assert cls.__doc__, cls.__name__
         missing = [
             name for name in dir(cls) if not name.startswith("_") and not (getattr(cls, name).__doc__ or "").strip()

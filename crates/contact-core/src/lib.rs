@@ -24,6 +24,7 @@ pub mod assets;
 mod batch;
 mod estimate;
 mod estimator;
+pub mod evaluation;
 pub mod friction;
 mod history;
 pub mod kinematics;

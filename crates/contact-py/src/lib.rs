@@ -12,8 +12,9 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, PoisonError};
 
+use contact_core::evaluation::Protocol;
 use contact_core::model::{LinkSurface, MeshSource, SurfaceError};
-use contact_core::sim::Contact;
+use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{
     BatchError, Config, ConfigError, EstimateError, Estimator, FaceMember, Kind, Kinematics,
     Method, ModelError, ModelOptions, RobotModel, Segment, estimate_batch_map,
@@ -927,6 +928,253 @@ impl PyEstimate {
 }
 
 // ---------------------------------------------------------------------------------------------------------
+// Simulation and evaluation
+
+self_cell::self_cell!(
+    /// An `Arc<RobotModel>` and the seeded `Simulator` borrowing it.
+    struct SimulatorCell {
+        owner: Arc<RobotModel>,
+        #[covariant]
+        dependent: Simulator,
+    }
+);
+
+/// The core's seeded contact simulator (the one the estimator's tests and `evaluate` use).
+#[pyclass(frozen, module = "contactid._core", name = "Simulator")]
+pub struct PySimulator {
+    robot: Py<PyRobot>,
+    cell: Mutex<SimulatorCell>,
+}
+
+/// A simulated contact, world frame.
+#[pyclass(frozen, module = "contactid._core", name = "SimulatedContact")]
+pub struct PySimulatedContact {
+    inner: Contact,
+}
+
+#[pymethods]
+impl PySimulator {
+    #[new]
+    #[pyo3(signature = (robot, seed=0))]
+    fn new(robot: Bound<'_, PyRobot>, seed: u64) -> Self {
+        let model = Arc::clone(&robot.get().model);
+        Self {
+            robot: robot.unbind(),
+            cell: Mutex::new(SimulatorCell::new(model, |m| Simulator::new(m, seed))),
+        }
+    }
+
+    /// Uniform q inside the joint limits (continuous joints: [−π, π]) shrunk by `margin` [rad] on each side.
+    #[pyo3(signature = (margin=0.0))]
+    fn random_configuration<'py>(&self, py: Python<'py>, margin: f64) -> Out1<'py> {
+        let q = self.with(|sim| sim.random_configuration(margin));
+        PyArray1::from_vec(py, q)
+    }
+
+    /// A point of link k's touchable surface sampled by area at q, with a force of `force` [N] along the
+    /// inward normal ("normal") or uniform over the friction cone of coefficient `friction` ("cone").
+    #[pyo3(signature = (q, k, force=100.0, direction="cone", friction=0.6))]
+    fn contact(
+        &self,
+        q: Vector<'_>,
+        k: usize,
+        force: f64,
+        direction: &str,
+        friction: f64,
+    ) -> PyResult<PySimulatedContact> {
+        let robot = self.robot.get();
+        let k = robot.link_index(k)?;
+        robot.kinematics(&q)?; // q: n finite values
+        let direction = match direction {
+            "normal" => ForceDirection::Normal,
+            "cone" if friction >= 0.0 => ForceDirection::FrictionCone { mu: friction },
+            "cone" => {
+                return Err(PyValueError::new_err(format!(
+                    "friction = {friction}: must be ≥ 0"
+                )));
+            }
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "direction '{other}': expected 'cone' or 'normal'"
+                )));
+            }
+        };
+        if !force.is_finite() {
+            return Err(PyValueError::new_err("force must be finite"));
+        }
+        let q = to_vec(&q);
+        self.with(|sim| sim.contact(&q, k, force, direction))
+            .map(|inner| PySimulatedContact { inner })
+            .ok_or_else(|| PyValueError::new_err(format!("link {k} has no surface")))
+    }
+
+    /// τ = J_kᵀ F at q for `contact`, shape (n,).
+    fn torques<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        contact: &PySimulatedContact,
+    ) -> PyResult<Out1<'py>> {
+        self.robot.get().kinematics(&q)?; // q: n finite values
+        let q = to_vec(&q);
+        let tau = self.with(|sim| sim.torques(&q, &contact.inner));
+        Ok(PyArray1::from_vec(py, tau))
+    }
+
+    /// A copy of `tau` with independent N(0, σ_i²) noise added to each entry (σ: n values).
+    fn add_noise<'py>(
+        &self,
+        py: Python<'py>,
+        tau: Vector<'py>,
+        sigma: Vector<'py>,
+    ) -> PyResult<Out1<'py>> {
+        let (mut tau, sigma) = (to_vec(&tau), to_vec(&sigma));
+        let n = self.robot.get().n();
+        if tau.len() != n || sigma.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "tau has {} and sigma {} entries: both need {n}",
+                tau.len(),
+                sigma.len()
+            )));
+        }
+        if !sigma.iter().all(|s| s.is_finite() && *s >= 0.0) {
+            return Err(PyValueError::new_err("sigma must be finite and ≥ 0"));
+        }
+        self.with(|sim| sim.add_noise(&mut tau, &sigma));
+        Ok(PyArray1::from_vec(py, tau))
+    }
+}
+
+impl PySimulator {
+    fn with<T>(&self, f: impl FnOnce(&mut Simulator<'_>) -> T) -> T {
+        let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        cell.with_dependent_mut(|_, sim| f(sim))
+    }
+}
+
+#[pymethods]
+impl PySimulatedContact {
+    /// Link index k, 1..n.
+    #[getter]
+    fn link(&self) -> usize {
+        self.inner.link
+    }
+    /// Touchable face of link k holding the point.
+    #[getter]
+    fn face(&self) -> usize {
+        self.inner.face
+    }
+    /// Contact point [m], (3,).
+    #[getter]
+    fn point<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        point3(py, &self.inner.point)
+    }
+    /// Force [N], (3,), pushing into the link.
+    #[getter]
+    fn force<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        vector3(py, &self.inner.force)
+    }
+    /// Inward unit surface normal at the point, (3,).
+    #[getter]
+    fn inward_normal<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        vector3(py, &self.inner.inward_normal)
+    }
+
+    fn __repr__(&self) -> String {
+        let (p, f) = (self.inner.point, self.inner.force);
+        format!(
+            "SimulatedContact(link={}, point=[{:.6}, {:.6}, {:.6}], force=[{:.4}, {:.4}, {:.4}])",
+            self.inner.link, p.x, p.y, p.z, f.x, f.y, f.z
+        )
+    }
+}
+
+/// The thesis's accuracy protocol (Tables 4.12–4.15) on simulated contacts: see the stub.
+#[pyfunction]
+#[pyo3(signature = (robot, truth=None, *, cases=1000, links=vec![3, 4, 5, 6, 7], methods=vec!["conventional".to_string(), "enhanced".to_string()], noise=true, torque_sigma=None, force=100.0, friction=0.6, seed=1))]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "keyword arguments of one Python function"
+)]
+fn evaluate<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    truth: Option<&PyRobot>,
+    cases: usize,
+    links: Vec<usize>,
+    methods: Vec<String>,
+    noise: bool,
+    torque_sigma: Option<Vector<'py>>,
+    force: f64,
+    friction: f64,
+    seed: u64,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let model = &robot.model;
+    let truth = truth.map_or(model, |t| &t.model);
+    let n = model.n_joints();
+    let sigma = match torque_sigma {
+        Some(s) => to_vec(&s),
+        None if n == contact_core::IIWA_TORQUE_SIGMA.len() => {
+            contact_core::IIWA_TORQUE_SIGMA.to_vec()
+        }
+        None => {
+            return Err(PyValueError::new_err(format!(
+                "torque_sigma is required for a robot with {n} joints"
+            )));
+        }
+    };
+    let methods = methods
+        .iter()
+        .map(|m| m.parse::<Method>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(PyValueError::new_err)?;
+    if links.is_empty() || !(force.is_finite() && force > 0.0) {
+        return Err(PyValueError::new_err(
+            "links must not be empty and force must be finite and > 0",
+        ));
+    }
+    let protocol = Protocol {
+        cases,
+        links,
+        noise: noise.then(|| sigma.clone()),
+        force,
+        mu: friction,
+        seed,
+    };
+    let config = Config {
+        torque_sigma: sigma,
+        friction,
+        ..Config::default()
+    };
+    let rows = py
+        .detach(|| contact_core::evaluation::evaluate(model, truth, &config, &methods, &protocol))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    rows.iter()
+        .map(|r| {
+            let d = PyDict::new(py);
+            d.set_item("method", r.method.as_str())?;
+            d.set_item("link", r.link)?;
+            d.set_item("cases", r.cases)?;
+            for (name, stats) in [
+                ("force_nearest", r.force_nearest),
+                ("point_nearest", r.point_nearest),
+            ] {
+                d.set_item(format!("{name}_mean"), stats.mean)?;
+                d.set_item(format!("{name}_std"), stats.std)?;
+                d.set_item(format!("{name}_max"), stats.max)?;
+            }
+            d.set_item("point_selected_mean", r.point_selected)?;
+            d.set_item("force_selected_mean", r.force_selected)?;
+            d.set_item("wrong_link", r.wrong_link)?;
+            d.set_item("failed", r.failed)?;
+            d.set_item("undetected", r.undetected)?;
+            d.set_item("mean_time", r.mean_time)?;
+            Ok(d)
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------------------
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -934,6 +1182,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEstimator>()?;
     m.add_class::<PyEstimate>()?;
     m.add_class::<PyCandidate>()?;
+    m.add_class::<PySimulator>()?;
+    m.add_class::<PySimulatedContact>()?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add(
         "IIWA_TORQUE_SIGMA",
         contact_core::IIWA_TORQUE_SIGMA.to_vec(),
