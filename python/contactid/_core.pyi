@@ -68,7 +68,8 @@ class Robot:
         """
     @staticmethod
     def iiwa14() -> Robot:
-        """The bundled KUKA LBR iiwa 14 R820 with its full-resolution visual meshes (from the checkout's assets/)."""
+        """The bundled KUKA LBR iiwa 14 R820 with its full-resolution visual meshes: from the installed package's
+        ``data/iiwa`` (the wheel carries the model), else from the checkout's ``assets/iiwa``."""
     @staticmethod
     def iiwa14_2k() -> Robot:
         """The bundled iiwa 14 with ~2000-triangle meshes per link (faster to load and to query)."""

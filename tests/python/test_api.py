@@ -337,3 +337,18 @@ def test_multiple_contacts_hold_the_first_and_find_the_second(iiwa):
         np.testing.assert_allclose(both.nearest_to(point2).point, point2, atol=1e-6)
         assert est.estimate(Q0, tau1).held is None
     assert split >= 1
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "empty"])
+def test_broken_mesh_raises_value_error_naming_it(tmp_path, damage):
+    source = ASSETS / "iiwa"
+    (tmp_path / "meshes_2k").mkdir()
+    for mesh in (source / "meshes_2k").iterdir():
+        (tmp_path / "meshes_2k" / mesh.name).write_bytes(mesh.read_bytes())
+    broken = tmp_path / "meshes_2k" / "link_5.stl"
+    data = broken.read_bytes()
+    broken.write_bytes({"truncated": data[: len(data) // 3], "garbage": b"\x00\xff solid?" * 40, "empty": b""}[damage])
+    urdf = tmp_path / "iiwa.urdf"
+    urdf.write_text((source / "iiwa14_2k.urdf").read_text())
+    with pytest.raises(ValueError, match="link_5"):
+        contactid.Robot.from_urdf(urdf)

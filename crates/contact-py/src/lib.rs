@@ -135,6 +135,23 @@ impl PyRobot {
     fn surface(&self, k: usize) -> PyResult<Option<&LinkSurface>> {
         Ok(self.model.surface(self.link_index(k)?))
     }
+
+    /// A bundled iiwa URDF: from the installed package's `data/iiwa` (the wheel carries the model), else from
+    /// the checkout's `assets/iiwa` this extension was built in.
+    fn bundled(py: Python<'_>, urdf: &str) -> PyResult<Self> {
+        let package: PathBuf = py.import("contactid")?.getattr("__file__")?.extract()?;
+        let path = package
+            .parent()
+            .map(|dir| dir.join("data").join("iiwa").join(urdf))
+            .filter(|p| p.is_file())
+            .unwrap_or_else(|| contact_core::assets::dir().join("iiwa").join(urdf));
+        let model = py
+            .detach(|| RobotModel::from_urdf(&path, &ModelOptions::default()))
+            .map_err(model_error)?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
 }
 
 fn finite3(name: &str, a: &Vector<'_>) -> PyResult<[f64; 3]> {
@@ -189,19 +206,13 @@ impl PyRobot {
     /// The bundled KUKA LBR iiwa 14 R820 with its full-resolution visual meshes.
     #[staticmethod]
     fn iiwa14(py: Python<'_>) -> PyResult<Self> {
-        let model = py.detach(RobotModel::iiwa14).map_err(model_error)?;
-        Ok(Self {
-            model: Arc::new(model),
-        })
+        Self::bundled(py, "iiwa14.urdf")
     }
 
     /// The bundled iiwa 14 with the ~2000-triangle meshes.
     #[staticmethod]
     fn iiwa14_2k(py: Python<'_>) -> PyResult<Self> {
-        let model = py.detach(RobotModel::iiwa14_2k).map_err(model_error)?;
-        Ok(Self {
-            model: Arc::new(model),
-        })
+        Self::bundled(py, "iiwa14_2k.urdf")
     }
 
     /// The URDF's robot name.
