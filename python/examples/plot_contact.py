@@ -20,16 +20,13 @@ import contactid
 
 
 def simulate(robot: contactid.Robot, link: int, seed: int):
-    """A configuration, a 100 N contact inside the μ = 0.6 cone on `link`, and its torques with Table 4.8 noise."""
-    rng = np.random.default_rng(seed)
-    limits = robot.joint_limits
-    q = rng.uniform(limits[:, 0] + 0.1, limits[:, 1] - 0.1)
-    point, inward = robot.sample_surface_point(q, link, *rng.uniform(0, 1, 3))
-    tangent = np.cross(inward, rng.normal(size=3))
-    direction = inward + rng.uniform(0.0, 0.5) * tangent / np.linalg.norm(tangent)
-    force = 100.0 * direction / np.linalg.norm(direction)
-    tau = robot.point_jacobian(q, link, point).T @ force
-    return q, point, force, tau + rng.normal(0.0, contactid.IIWA_TORQUE_SIGMA)
+    """A configuration, a 100 N contact inside the μ = 0.6 cone on `link`, and its torques with Table 4.8 noise,
+    from the core's simulator (`contactid.sim`)."""
+    sim = contactid.sim.Simulator(robot, seed=seed)
+    q = sim.random_configuration(margin=0.1)
+    contact = sim.contact(q, link, force=100.0, direction="cone", friction=0.6)
+    tau = sim.add_noise(sim.torques(q, contact), contactid.IIWA_TORQUE_SIGMA)
+    return q, contact.point, contact.force, tau
 
 
 def plot(robot, q, link, point, force, estimate, path):

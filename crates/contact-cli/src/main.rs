@@ -1,6 +1,8 @@
 //! `contactid`: command-line front of contact-core.
 
 mod eval;
+mod inspect;
+mod mcap_file;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -59,6 +61,21 @@ enum Command {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+    /// What MCAP files hold: channels, schemas, message counts, time range. A damaged file is reported up to
+    /// the byte where it breaks, and the command exits non-zero.
+    ///
+    /// Example: contactid inspect log.mcap
+    Inspect {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// What a robot model holds: joints, limits, links, touchable triangles and excluded internal faces.
+    ///
+    /// Example: contactid robot assets/iiwa/iiwa14.urdf
+    Robot {
+        /// A URDF, or a folder holding exactly one.
+        target: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -85,6 +102,21 @@ fn main() -> ExitCode {
             markdown,
             csv,
         }),
+        Command::Inspect { files } => {
+            let mut failed = Vec::new();
+            for file in &files {
+                match inspect::inspect(file) {
+                    Ok(report) => print!("{report}"),
+                    Err(e) => failed.push(e),
+                }
+            }
+            if failed.is_empty() {
+                Ok(())
+            } else {
+                Err(failed.join("\n"))
+            }
+        }
+        Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

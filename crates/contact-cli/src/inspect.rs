@@ -1,0 +1,132 @@
+//! `contactid inspect` (what an MCAP file holds) and `contactid robot` (what a robot model holds).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use contact_core::{ModelOptions, RobotModel};
+
+use crate::mcap_file::{Summary, summarize};
+
+/// The report of one file: its summary, then the error that cut the reading short, if any.
+pub fn inspect(path: &Path) -> Result<String, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (summary, error) = summarize(&bytes);
+    let mut out = report(path, bytes.len(), &summary);
+    match error {
+        None => Ok(out),
+        // Nothing was read: no summary to show.
+        Some(e) if e.offset() == 0 => Err(format!("{}: {e}", path.display())),
+        Some(e) => {
+            let _ = writeln!(
+                out,
+                "(the summary covers the records before byte {})",
+                e.offset()
+            );
+            print!("{out}");
+            Err(format!("{}: {e}", path.display()))
+        }
+    }
+}
+
+fn report(path: &Path, size: usize, s: &Summary) -> String {
+    let mut out = String::new();
+    let span = s.time_range.map_or("no messages".to_string(), |(a, b)| {
+        format!("log time {a} … {b} ns ({:.3} s)", (b - a) as f64 * 1e-9)
+    });
+    let _ = writeln!(
+        out,
+        "{}: {size} bytes, {} messages on {} channels, {} schemas, {} attachments, {} metadata; {span}",
+        path.display(),
+        s.messages,
+        s.channels.len(),
+        s.schemas,
+        s.attachments,
+        s.metadata,
+    );
+    if !s.channels.is_empty() {
+        let _ = writeln!(
+            out,
+            "\n| channel | topic | message encoding | schema (encoding) | messages |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|");
+        for (id, c) in &s.channels {
+            let schema = c
+                .schema
+                .as_ref()
+                .map_or("—".to_string(), |(name, encoding)| {
+                    format!("{name} ({encoding})")
+                });
+            let _ = writeln!(
+                out,
+                "| {id} | {} | {} | {schema} | {} |",
+                c.topic, c.message_encoding, c.messages
+            );
+        }
+    }
+    if s.orphan_messages > 0 {
+        let _ = writeln!(out, "{} messages on undeclared channels", s.orphan_messages);
+    }
+    out
+}
+
+/// The report of a robot: `target` is a URDF, or a folder holding exactly one.
+pub fn robot(target: &Path) -> Result<String, String> {
+    let urdf = urdf_in(target)?;
+    let model = RobotModel::from_urdf(&urdf, &ModelOptions::default())
+        .map_err(|e| format!("{}: {e}", urdf.display()))?;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{} ({}): {} moving joints from {} to {}",
+        model.name(),
+        urdf.display(),
+        model.n_joints(),
+        model.base_link(),
+        model.tip_link()
+    );
+    let _ = writeln!(
+        out,
+        "\n| k | joint | limits [rad] | link | triangles | internal faces excluded | area [m²] |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    for (i, (joint, link)) in model.joints().iter().zip(model.link_names()).enumerate() {
+        let k = i + 1;
+        let (faces, excluded, area) = model.surface(k).map_or((0, 0, 0.0), |s| {
+            (s.face_count(), s.excluded_face_count(), s.total_area())
+        });
+        let _ = writeln!(
+            out,
+            "| {k} | {} | [{:.4}, {:.4}] | {link} | {faces} | {excluded} | {area:.4} |",
+            joint.name, joint.lower, joint.upper
+        );
+    }
+    Ok(out)
+}
+
+fn urdf_in(target: &Path) -> Result<PathBuf, String> {
+    if !target.is_dir() {
+        return Ok(target.to_path_buf());
+    }
+    let mut urdfs: Vec<PathBuf> = std::fs::read_dir(target)
+        .map_err(|e| format!("{}: {e}", target.display()))?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "urdf"))
+        .collect();
+    urdfs.sort();
+    match urdfs.as_slice() {
+        [one] => Ok(one.clone()),
+        [] => Err(format!(
+            "{}: no .urdf file in this folder",
+            target.display()
+        )),
+        many => Err(format!(
+            "{}: {} URDFs here, name one: {}",
+            target.display(),
+            many.len(),
+            many.iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+    }
+}

@@ -1,0 +1,450 @@
+//! MCAP files read record by record: the top-level records are walked here (opcode, length, body), each body
+//! parsed by the `mcap` crate and each chunk unpacked by its `ChunkReader`, so that a truncated or corrupted
+//! file is reported at the byte offset of the record where it breaks, after everything before it was
+//! visited. Nothing here panics on any input.
+
+use std::collections::BTreeMap;
+
+use mcap::records::Record;
+
+/// Opcode of the footer record, after which only the closing magic follows.
+const FOOTER: u8 = 0x02;
+/// Opcode byte and 8-byte little-endian body length before every record body.
+const RECORD_PREFIX: usize = 9;
+
+#[derive(Debug, thiserror::Error)]
+pub enum McapFileError {
+    #[error("not an MCAP file: the first 8 bytes are not the MCAP magic")]
+    BadMagic,
+    #[error(
+        "not MCAP data but a Git LFS pointer to a {size}-byte file: fetch the file itself (git lfs pull)"
+    )]
+    LfsPointer { size: u64 },
+    #[error("truncated at byte {offset}: {what}")]
+    Truncated { offset: u64, what: &'static str },
+    #[error("corrupt record at byte {offset}: {source}")]
+    Corrupt {
+        offset: u64,
+        #[source]
+        source: mcap::McapError,
+    },
+}
+
+impl McapFileError {
+    /// The byte offset where reading stopped.
+    pub fn offset(&self) -> u64 {
+        match self {
+            McapFileError::BadMagic | McapFileError::LfsPointer { .. } => 0,
+            McapFileError::Truncated { offset, .. } | McapFileError::Corrupt { offset, .. } => {
+                *offset
+            }
+        }
+    }
+}
+
+/// Visits every record of the file in order, the records inside a chunk in place of the chunk. Fails, with the
+/// byte offset of the top-level record concerned, at the first record that is cut short or does not parse,
+/// and when the file ends without its footer and closing magic.
+pub fn for_each_record(
+    buf: &[u8],
+    mut visit: impl FnMut(&Record<'_>),
+) -> Result<(), McapFileError> {
+    let magic = mcap::MAGIC;
+    if buf.len() < magic.len() || &buf[..magic.len()] != magic {
+        return Err(
+            lfs_pointer_size(buf).map_or(McapFileError::BadMagic, |size| {
+                McapFileError::LfsPointer { size }
+            }),
+        );
+    }
+    let mut pos = magic.len();
+    loop {
+        let offset = pos as u64;
+        let Some(prefix) = buf.get(pos..pos + RECORD_PREFIX) else {
+            return Err(McapFileError::Truncated {
+                offset,
+                what: "the file ends before its footer",
+            });
+        };
+        let opcode = prefix[0];
+        let mut length = [0u8; 8];
+        length.copy_from_slice(&prefix[1..]);
+        let body_start = pos + RECORD_PREFIX;
+        let body = usize::try_from(u64::from_le_bytes(length))
+            .ok()
+            .and_then(|len| body_start.checked_add(len))
+            .and_then(|end| buf.get(body_start..end))
+            .ok_or(McapFileError::Truncated {
+                offset,
+                what: "a record runs past the end of the file",
+            })?;
+        let corrupt = |source| McapFileError::Corrupt { offset, source };
+        let record = mcap::parse_record(opcode, body).map_err(corrupt)?;
+        match &record {
+            Record::Chunk { header, data } => {
+                for inner in mcap::read::ChunkReader::new(header.clone(), data).map_err(corrupt)? {
+                    visit(&inner.map_err(corrupt)?);
+                }
+            }
+            other => visit(other),
+        }
+        pos = body_start + body.len();
+        if opcode == FOOTER {
+            return if buf.get(pos..) == Some(magic) {
+                Ok(())
+            } else {
+                Err(McapFileError::Truncated {
+                    offset: pos as u64,
+                    what: "the closing magic after the footer is missing or cut",
+                })
+            };
+        }
+    }
+}
+
+/// The size a Git LFS pointer file announces ("version https://git-lfs…", "oid …", "size N"), if `buf` is one.
+fn lfs_pointer_size(buf: &[u8]) -> Option<u64> {
+    let text = std::str::from_utf8(buf.get(..buf.len().min(1024))?).ok()?;
+    if !text.starts_with("version https://git-lfs.github.com/spec/") {
+        return None;
+    }
+    text.lines()
+        .find_map(|line| line.strip_prefix("size "))
+        .and_then(|size| size.trim().parse().ok())
+}
+
+/// One channel of a file and how many messages it carries.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelSummary {
+    pub topic: String,
+    pub message_encoding: String,
+    /// Schema name and encoding; `None` for a schemaless channel (schema id 0) or a schema never seen.
+    pub schema: Option<(String, String)>,
+    pub messages: u64,
+}
+
+/// What `contactid inspect` reports of a file: channels by id (a channel repeated in the summary section
+/// counts once), schemas, message counts, the log-time range, attachments and metadata records.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Summary {
+    pub channels: BTreeMap<u16, ChannelSummary>,
+    pub schemas: usize,
+    pub messages: u64,
+    /// Messages on a channel id no channel record declared.
+    pub orphan_messages: u64,
+    /// First and last message log time [ns].
+    pub time_range: Option<(u64, u64)>,
+    pub attachments: u64,
+    pub metadata: u64,
+}
+
+/// The summary of everything read, and the error that stopped the reading if the file is damaged: the
+/// summary then covers the records before it.
+pub fn summarize(buf: &[u8]) -> (Summary, Option<McapFileError>) {
+    let mut summary = Summary::default();
+    let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
+    let result = for_each_record(buf, |record| match record {
+        Record::Schema { header, .. } => {
+            schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
+        }
+        Record::Channel(c) => {
+            let messages = summary.channels.get(&c.id).map_or(0, |s| s.messages);
+            summary.channels.insert(
+                c.id,
+                ChannelSummary {
+                    topic: c.topic.clone(),
+                    message_encoding: c.message_encoding.clone(),
+                    schema: schemas.get(&c.schema_id).cloned(),
+                    messages,
+                },
+            );
+        }
+        Record::Message { header, .. } => {
+            summary.messages += 1;
+            match summary.channels.get_mut(&header.channel_id) {
+                Some(channel) => channel.messages += 1,
+                None => summary.orphan_messages += 1,
+            }
+            let t = header.log_time;
+            summary.time_range = Some(
+                summary
+                    .time_range
+                    .map_or((t, t), |(a, b)| (a.min(t), b.max(t))),
+            );
+        }
+        Record::Attachment { .. } => summary.attachments += 1,
+        Record::Metadata(_) => summary.metadata += 1,
+        _ => {}
+    });
+    summary.schemas = schemas.len();
+    (summary, result.err())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::{BTreeMap, BTreeSet};
+    use std::io::Cursor;
+    use std::path::PathBuf;
+
+    use serde_json::Value;
+
+    use super::*;
+
+    fn conformance_dir() -> PathBuf {
+        PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/data/mcap-conformance"
+        ))
+    }
+
+    /// Every (`.mcap`, its `.json`) pair of the conformance set.
+    fn conformance_files() -> Vec<(PathBuf, Value)> {
+        let mut files = Vec::new();
+        for dir in std::fs::read_dir(conformance_dir()).unwrap() {
+            let dir = dir.unwrap().path();
+            if !dir.is_dir() {
+                continue;
+            }
+            for file in std::fs::read_dir(&dir).unwrap() {
+                let mcap = file.unwrap().path();
+                if mcap.extension().is_some_and(|x| x == "mcap") {
+                    let json = std::fs::read_to_string(mcap.with_extension("json")).unwrap();
+                    files.push((mcap, serde_json::from_str(&json).unwrap()));
+                }
+            }
+        }
+        files.sort_by(|a, b| a.0.cmp(&b.0));
+        files
+    }
+
+    /// The `(type, fields)` of the expected records.
+    fn records(expected: &Value) -> Vec<(&str, BTreeMap<&str, &Value>)> {
+        expected["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                let fields = r["fields"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|f| (f[0].as_str().unwrap(), &f[1]))
+                    .collect();
+                (r["type"].as_str().unwrap(), fields)
+            })
+            .collect()
+    }
+
+    fn number(v: &Value) -> u64 {
+        v.as_str().unwrap().parse().unwrap()
+    }
+
+    fn bytes(v: &Value) -> Vec<u8> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|b| b.as_str().unwrap().parse().unwrap())
+            .collect()
+    }
+
+    fn text(v: &Value) -> &str {
+        v.as_str().unwrap()
+    }
+
+    fn map(v: &Value) -> BTreeMap<String, String> {
+        v.as_object()
+            .unwrap()
+            .iter()
+            .map(|(k, v)| (k.clone(), text(v).to_string()))
+            .collect()
+    }
+
+    /// The file a conformance case describes, written again with the `mcap` crate's writer and the options
+    /// its name lists (ch chunked, mx/chx message/chunk indexes, rch/rsh repeated channels/schemas, st
+    /// statistics, sum summary offsets, ax/mdx attachment/metadata indexes): the checkout holds the
+    /// reference files only as Git LFS pointers.
+    fn rewrite(name: &str, expected: &Value) -> Vec<u8> {
+        let options: BTreeSet<&str> = name.split('-').skip(1).collect();
+        let has = |o: &str| options.contains(o);
+        let mut writer = mcap::WriteOptions::new()
+            .compression(None)
+            .use_chunks(has("ch"))
+            .emit_message_indexes(has("mx"))
+            .emit_chunk_indexes(has("chx"))
+            .repeat_channels(has("rch"))
+            .repeat_schemas(has("rsh"))
+            .emit_statistics(has("st"))
+            .emit_summary_offsets(has("sum"))
+            .emit_attachment_indexes(has("ax"))
+            .emit_metadata_indexes(has("mdx"))
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        for (kind, f) in records(expected) {
+            match kind {
+                "Schema" => {
+                    writer
+                        .add_schema_with_id(
+                            number(f["id"]) as u16,
+                            text(f["name"]),
+                            text(f["encoding"]),
+                            &bytes(f["data"]),
+                        )
+                        .unwrap();
+                }
+                "Channel" => {
+                    writer
+                        .add_channel_with_id(
+                            number(f["id"]) as u16,
+                            number(f["schema_id"]) as u16,
+                            text(f["topic"]),
+                            text(f["message_encoding"]),
+                            &map(f["metadata"]),
+                        )
+                        .unwrap();
+                }
+                "Message" => {
+                    let header = mcap::records::MessageHeader {
+                        channel_id: number(f["channel_id"]) as u16,
+                        sequence: number(f["sequence"]) as u32,
+                        log_time: number(f["log_time"]),
+                        publish_time: number(f["publish_time"]),
+                    };
+                    writer
+                        .write_to_known_channel(&header, &bytes(f["data"]))
+                        .unwrap();
+                }
+                "Attachment" => writer
+                    .attach(&mcap::Attachment {
+                        log_time: number(f["log_time"]),
+                        create_time: number(f["create_time"]),
+                        name: text(f["name"]).into(),
+                        media_type: text(f["media_type"]).into(),
+                        data: bytes(f["data"]).into(),
+                    })
+                    .unwrap(),
+                "Metadata" => writer
+                    .write_metadata(&mcap::records::Metadata {
+                        name: text(f["name"]).into(),
+                        metadata: map(f["metadata"]),
+                    })
+                    .unwrap(),
+                _ => {}
+            }
+        }
+        writer.finish().unwrap();
+        writer.into_inner().into_inner()
+    }
+
+    /// What the expected records say `summarize` must find.
+    fn expected_summary(expected: &Value) -> (u64, BTreeMap<u16, (String, u64)>, u64, u64) {
+        let (mut messages, mut channels, mut attachments, mut metadata) =
+            (0, BTreeMap::new(), 0, 0);
+        let mut per_channel: BTreeMap<u16, u64> = BTreeMap::new();
+        for (kind, f) in records(expected) {
+            match kind {
+                "Message" => {
+                    messages += 1;
+                    *per_channel
+                        .entry(number(f["channel_id"]) as u16)
+                        .or_default() += 1;
+                }
+                "Channel" => {
+                    channels.insert(number(f["id"]) as u16, text(f["topic"]).to_string());
+                }
+                "Attachment" => attachments += 1,
+                "Metadata" => metadata += 1,
+                _ => {}
+            }
+        }
+        let channels = channels
+            .into_iter()
+            .map(|(id, topic)| (id, (topic, per_channel.get(&id).copied().unwrap_or(0))))
+            .collect();
+        (messages, channels, attachments, metadata)
+    }
+
+    #[test]
+    fn every_conformance_case_is_read_with_its_messages_and_channels() {
+        let files = conformance_files();
+        assert!(files.len() >= 400, "{} conformance files", files.len());
+        let (mut pointers, mut real) = (0, 0);
+        for (path, expected) in &files {
+            let name = path.file_stem().unwrap().to_str().unwrap();
+            let (messages, channels, attachments, metadata) = expected_summary(expected);
+            let check = |buf: &[u8], what: &str| {
+                let (s, error) = summarize(buf);
+                assert!(error.is_none(), "{name} ({what}): {error:?}");
+                assert_eq!(s.messages, messages, "{name} ({what})");
+                let got: BTreeMap<u16, (String, u64)> = s
+                    .channels
+                    .iter()
+                    .map(|(&id, c)| (id, (c.topic.clone(), c.messages)))
+                    .collect();
+                assert_eq!(got, channels, "{name} ({what})");
+                assert_eq!(
+                    (s.attachments, s.metadata),
+                    (attachments, metadata),
+                    "{name} ({what})"
+                );
+                assert_eq!(s.orphan_messages, 0, "{name} ({what})");
+            };
+            let original = std::fs::read(path).unwrap();
+            match summarize(&original) {
+                // The reference bytes are absent from this checkout (Git LFS): the pointer must be named.
+                (_, Some(McapFileError::LfsPointer { size })) => {
+                    assert!(size > 0, "{name}");
+                    pointers += 1;
+                }
+                _ => {
+                    check(&original, "reference file");
+                    real += 1;
+                }
+            }
+            check(&rewrite(name, expected), "rewritten");
+        }
+        println!(
+            "{real} reference files read, {pointers} Git LFS pointers named; all {} rewritten and read",
+            files.len()
+        );
+    }
+
+    /// TenMessages written chunked and unchunked, every cut of it and single-byte flips: an error naming an
+    /// offset inside the bytes read, or a summary — never a panic, never an offset past the data.
+    #[test]
+    fn cut_and_flipped_files_fail_at_an_offset_without_panicking() {
+        let files = conformance_files();
+        for variant in ["TenMessages-ch-chx-mx-rch-rsh-st-sum", "TenMessages-st-sum"] {
+            let (_, expected) = files
+                .iter()
+                .find(|(p, _)| p.file_stem().unwrap() == variant)
+                .unwrap();
+            let whole = rewrite(variant, expected);
+            assert!(summarize(&whole).1.is_none());
+            for cut in 0..whole.len() {
+                let (s, error) = summarize(&whole[..cut]);
+                let error =
+                    error.unwrap_or_else(|| panic!("{variant} cut at {cut} read as complete"));
+                assert!(
+                    error.offset() <= cut as u64,
+                    "{variant} cut at {cut}: {error}"
+                );
+                assert!(s.messages <= 10);
+            }
+            let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+            for _ in 0..2000 {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                let mut damaged = whole.clone();
+                let at = (seed % damaged.len() as u64) as usize;
+                damaged[at] ^= 1 << (seed >> 61);
+                if let (_, Some(error)) = summarize(&damaged) {
+                    assert!(
+                        error.offset() <= damaged.len() as u64,
+                        "{variant} flip at {at}: {error}"
+                    );
+                }
+            }
+        }
+    }
+}
