@@ -516,14 +516,7 @@ impl PyEstimator {
         independent: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let n = self.robot.get().model.n_joints();
-        let (q, tau) = (rows(&q, "q", n)?, rows(&tau_ext, "tau_ext", n)?);
-        if q.len() != tau.len() {
-            return Err(PyValueError::new_err(format!(
-                "q has {} rows and tau_ext {}: one row of each per sample",
-                q.len() / n,
-                tau.len() / n
-            )));
-        }
+        let (q, tau) = paired_rows(&q, &tau_ext, n)?;
         let results: Result<Vec<Result<RowSummary, EstimateError>>, BatchError> = py.detach(|| {
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
             cell.with_dependent_mut(|model, estimator| {
@@ -532,10 +525,17 @@ impl PyEstimator {
                         r.map(RowSummary::of)
                     })
                 } else {
-                    Ok(q.chunks(n)
-                        .zip(tau.chunks(n))
-                        .map(|(q, tau)| estimator.estimate(q, tau).map(RowSummary::of))
-                        .collect())
+                    // In order, stopping at the first bad row: the history has seen the rows before it only.
+                    let mut results = Vec::with_capacity(q.len() / n);
+                    for (q, tau) in q.chunks(n).zip(tau.chunks(n)) {
+                        let result = estimator.estimate(q, tau).map(RowSummary::of);
+                        let failed = result.is_err();
+                        results.push(result);
+                        if failed {
+                            break;
+                        }
+                    }
+                    Ok(results)
                 }
             })
         });
@@ -560,12 +560,7 @@ impl PyEstimator {
         tau_ext: Matrix<'py>,
     ) -> PyResult<Out1<'py>> {
         let n = self.robot.get().model.n_joints();
-        let (q, tau) = (rows(&q, "q", n)?, rows(&tau_ext, "tau_ext", n)?);
-        if q.len() != tau.len() {
-            return Err(PyValueError::new_err(
-                "q and tau_ext must have the same number of rows",
-            ));
-        }
+        let (q, tau) = paired_rows(&q, &tau_ext, n)?;
         let seconds: Result<Vec<f64>, (usize, EstimateError)> = py.detach(|| {
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
             cell.with_dependent_mut(|_, estimator| {
@@ -608,6 +603,19 @@ fn rows(a: &Matrix<'_>, name: &str, n: usize) -> PyResult<Vec<f64>> {
         )));
     }
     Ok(view.iter().copied().collect())
+}
+
+/// The rows of `q` and `tau_ext`, which must be (N, n) each with the same N.
+fn paired_rows(q: &Matrix<'_>, tau_ext: &Matrix<'_>, n: usize) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    let (q, tau) = (rows(q, "q", n)?, rows(tau_ext, "tau_ext", n)?);
+    if q.len() != tau.len() {
+        return Err(PyValueError::new_err(format!(
+            "q has {} rows and tau_ext {}: one row of each per sample",
+            q.len() / n,
+            tau.len() / n
+        )));
+    }
+    Ok((q, tau))
 }
 
 /// What `estimate_batch` keeps of one row.
