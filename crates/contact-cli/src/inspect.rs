@@ -63,6 +63,23 @@ fn report(path: &Path, size: usize, s: &Summary) -> String {
             );
         }
     }
+    for (id, c) in &s.channels {
+        if let Some(joints) = &c.joints {
+            let _ = writeln!(
+                out,
+                "channel {id} ({}): joints {}",
+                c.topic,
+                joints.join(", ")
+            );
+        }
+        if c.undecodable > 0 {
+            let _ = writeln!(
+                out,
+                "channel {id} ({}): {} of {} messages are not decodable joint states",
+                c.topic, c.undecodable, c.messages
+            );
+        }
+    }
     if s.orphan_messages > 0 {
         let _ = writeln!(out, "{} messages on undeclared channels", s.orphan_messages);
     }

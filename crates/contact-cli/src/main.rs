@@ -2,6 +2,7 @@
 
 mod eval;
 mod inspect;
+mod joint_state;
 mod mcap_file;
 
 use std::path::PathBuf;

@@ -7,6 +7,8 @@ use std::collections::BTreeMap;
 
 use mcap::records::Record;
 
+use crate::joint_state;
+
 /// Opcode of the footer record, after which only the closing magic follows.
 const FOOTER: u8 = 0x02;
 /// Opcode byte and 8-byte little-endian body length before every record body.
@@ -121,6 +123,10 @@ pub struct ChannelSummary {
     /// Schema name and encoding; `None` for a schemaless channel (schema id 0) or a schema never seen.
     pub schema: Option<(String, String)>,
     pub messages: u64,
+    /// For a `sensor_msgs/msg/JointState` channel: the joint names of its first decodable message, and how
+    /// many of its messages did not decode.
+    pub joints: Option<Vec<String>>,
+    pub undecodable: u64,
 }
 
 /// What `contactid inspect` reports of a file: channels by id (a channel repeated in the summary section
@@ -148,21 +154,37 @@ pub fn summarize(buf: &[u8]) -> (Summary, Option<McapFileError>) {
             schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
         }
         Record::Channel(c) => {
-            let messages = summary.channels.get(&c.id).map_or(0, |s| s.messages);
-            summary.channels.insert(
-                c.id,
-                ChannelSummary {
+            // A channel repeated in the summary section is the same channel.
+            summary
+                .channels
+                .entry(c.id)
+                .or_insert_with(|| ChannelSummary {
                     topic: c.topic.clone(),
                     message_encoding: c.message_encoding.clone(),
                     schema: schemas.get(&c.schema_id).cloned(),
-                    messages,
-                },
-            );
+                    messages: 0,
+                    joints: None,
+                    undecodable: 0,
+                });
         }
-        Record::Message { header, .. } => {
+        Record::Message { header, data } => {
             summary.messages += 1;
             match summary.channels.get_mut(&header.channel_id) {
-                Some(channel) => channel.messages += 1,
+                Some(channel) => {
+                    channel.messages += 1;
+                    let joint_states = channel
+                        .schema
+                        .as_ref()
+                        .is_some_and(|(name, _)| name == joint_state::SCHEMA);
+                    if joint_states {
+                        match joint_state::decode(&channel.message_encoding, data) {
+                            Ok(state) => {
+                                channel.joints.get_or_insert(state.name);
+                            }
+                            Err(_) => channel.undecodable += 1,
+                        }
+                    }
+                }
                 None => summary.orphan_messages += 1,
             }
             let t = header.log_time;
@@ -406,6 +428,50 @@ mod tests {
             "{real} reference files read, {pointers} Git LFS pointers named; all {} rewritten and read",
             files.len()
         );
+    }
+
+    #[test]
+    fn joint_state_channels_report_their_joints() {
+        let state = joint_state::tests::sample();
+        let mut writer = mcap::WriteOptions::new()
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        let schema = writer
+            .add_schema(joint_state::SCHEMA, "ros2msg", b"# JointState")
+            .unwrap();
+        let cdr = writer
+            .add_channel(schema, "/joint_states", "cdr", &BTreeMap::new())
+            .unwrap();
+        let json = writer
+            .add_channel(schema, "/joint_states_json", "json", &BTreeMap::new())
+            .unwrap();
+        let good = joint_state::tests::cdr_message(&state);
+        for (i, (channel, data)) in [
+            (cdr, good.clone()),
+            (cdr, good[..good.len() - 3].to_vec()),
+            (json, b"{\"header\":{\"stamp\":{\"sec\":1,\"nanosec\":0},\"frame_id\":\"\"},\"name\":[\"a\",\"b\"],\"position\":[0,1],\"velocity\":[],\"effort\":[]}".to_vec()),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: i as u32,
+                log_time: i as u64,
+                publish_time: i as u64,
+            };
+            writer.write_to_known_channel(&header, &data).unwrap();
+        }
+        writer.finish().unwrap();
+        let (s, error) = summarize(&writer.into_inner().into_inner());
+        assert!(error.is_none());
+        assert_eq!(s.channels[&cdr].joints.as_ref(), Some(&state.name));
+        assert_eq!(s.channels[&cdr].undecodable, 1);
+        assert_eq!(
+            s.channels[&json].joints,
+            Some(vec!["a".to_string(), "b".to_string()])
+        );
+        assert_eq!(s.channels[&json].undecodable, 0);
     }
 
     /// TenMessages written chunked and unchunked, every cut of it and single-byte flips: an error naming an
