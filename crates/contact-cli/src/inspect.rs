@@ -86,11 +86,20 @@ fn report(path: &Path, size: usize, s: &Summary) -> String {
     out
 }
 
+/// The robot at `target` (a URDF, or a folder holding exactly one), or the bundled full-resolution iiwa 14.
+pub fn load_robot(target: Option<&Path>) -> Result<RobotModel, String> {
+    let urdf = match target {
+        Some(target) => urdf_in(target)?,
+        None => contact_core::assets::iiwa14_urdf(),
+    };
+    RobotModel::from_urdf(&urdf, &ModelOptions::default())
+        .map_err(|e| format!("{}: {e}", urdf.display()))
+}
+
 /// The report of a robot: `target` is a URDF, or a folder holding exactly one.
 pub fn robot(target: &Path) -> Result<String, String> {
     let urdf = urdf_in(target)?;
-    let model = RobotModel::from_urdf(&urdf, &ModelOptions::default())
-        .map_err(|e| format!("{}: {e}", urdf.display()))?;
+    let model = load_robot(Some(&urdf))?;
     let mut out = String::new();
     let _ = writeln!(
         out,

@@ -6,18 +6,25 @@
 //! relative to the end of that header — what `cdr-encoding` implements.
 
 use byteorder::{BigEndian, LittleEndian};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// The schema name ROS 2 logs record for joint states.
 pub const SCHEMA: &str = "sensor_msgs/msg/JointState";
 
-#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+/// The `ros2msg` schema text of [`SCHEMA`] with its dependencies, as ROS 2 recorders write it.
+pub const SCHEMA_TEXT: &str = "std_msgs/Header header\n\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n\
+================================================================================\nMSG: std_msgs/Header\n\
+builtin_interfaces/Time stamp\nstring frame_id\n\
+================================================================================\nMSG: builtin_interfaces/Time\n\
+int32 sec\nuint32 nanosec\n";
+
+#[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
 }
 
-#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Header {
     pub stamp: Time,
     pub frame_id: String,
@@ -25,7 +32,7 @@ pub struct Header {
 
 /// One joint-state sample: names and, per joint, position [rad], velocity [rad/s] and effort [N·m] (the
 /// arrays may be empty when a driver does not publish them).
-#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct JointState {
     pub header: Header,
     pub name: Vec<String>,
@@ -48,6 +55,26 @@ pub enum DecodeError {
     Json(#[from] serde_json::Error),
     #[error("message encoding '{0}': expected cdr or json")]
     Encoding(String),
+}
+
+impl Time {
+    /// The time `t` [ns] as ROS 2 stores it.
+    pub fn from_nanos(t: u64) -> Self {
+        Self {
+            sec: (t / 1_000_000_000) as i32,
+            nanosec: (t % 1_000_000_000) as u32,
+        }
+    }
+}
+
+/// Encodes `state` as little-endian CDR with its encapsulation header.
+pub fn encode_cdr(state: &JointState) -> Vec<u8> {
+    let mut out = vec![0x00, 0x01, 0x00, 0x00];
+    // Writing into a Vec cannot fail, and every field of a JointState has a CDR form.
+    if let Ok(body) = cdr_encoding::to_vec::<JointState, LittleEndian>(state) {
+        out.extend_from_slice(&body);
+    }
+    out
 }
 
 /// Decodes one message of `message_encoding` ("cdr" or "json").
@@ -136,6 +163,12 @@ pub(crate) mod tests {
             "name":["iiwa_joint_1","iiwa_joint_2","iiwa_joint_3","iiwa_joint_4","iiwa_joint_5","iiwa_joint_6","iiwa_joint_7"],
             "position":[0.1,0.5,0.0,-1.2,0.3,0.8,0.0],"velocity":[],"effort":[1.5,-2.0,0.25,3.0,0.0,0.125,-0.5]}"#;
         assert_eq!(decode("json", json.as_bytes()).unwrap(), state);
+    }
+
+    #[test]
+    fn encoding_writes_what_ros_2_writes() {
+        let state = sample();
+        assert_eq!(encode_cdr(&state), cdr_message(&state));
     }
 
     #[test]

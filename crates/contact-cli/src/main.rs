@@ -4,6 +4,7 @@ mod eval;
 mod inspect;
 mod joint_state;
 mod mcap_file;
+mod simulate;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -70,6 +71,28 @@ enum Command {
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
+    /// A simulated log: joint states and external torques (Table 4.8 noise) of the moving arm with contact
+    /// episodes, and their truth on /contact/truth.
+    ///
+    /// Example: contactid simulate --scenario random --duration 60 --rate 1000 -o sim.mcap
+    Simulate {
+        /// URDF, or a folder holding exactly one (default: the bundled full-resolution iiwa 14).
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        #[arg(long, value_enum, default_value_t = simulate::Scenario::Random)]
+        scenario: simulate::Scenario,
+        /// Log length [s].
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// Samples per second.
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The MCAP file to write (written as OUT.mcap.partial and renamed when complete).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// What a robot model holds: joints, limits, links, touchable triangles and excluded internal faces.
     ///
     /// Example: contactid robot assets/iiwa/iiwa14.urdf
@@ -118,6 +141,24 @@ fn main() -> ExitCode {
             }
         }
         Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
+        Command::Simulate {
+            robot,
+            scenario,
+            duration,
+            rate,
+            seed,
+            output,
+        } => {
+            let options = simulate::Options {
+                scenario,
+                duration,
+                rate,
+                seed,
+            };
+            inspect::load_robot(robot.as_deref())
+                .and_then(|model| simulate::run(&model, &options, &output))
+                .map(|samples| println!("{}: {samples} samples", output.display()))
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,329 @@
+//! `contactid simulate`: a log as a torque-sensing arm would record it — joint states and external joint
+//! torques (Table 4.8 noise) at a fixed rate while the arm moves, with contact episodes and their truth.
+//!
+//! The arm follows q(t) = q₀ + a ⊙ sin(2π f t + φ) (amplitudes ≤ 0.25 rad, 0.05–0.2 Hz, inside the joint
+//! limits). A contact holds a point fixed on its link and a force fixed in the link frame, its magnitude
+//! ramped up and down over 0.1 s; τ_ext = J_k(q, p)ᵀ F (1.11). Scenarios: `random` — episodes of 0.5–3 s on
+//! links 3–7 of 20–120 N, 1–3 s apart; `track` — one contact on link 6 for the whole log.
+//!
+//! Channels: `/joint_states` and `/external_torque` as `sensor_msgs/msg/JointState` in CDR (positions and
+//! velocities; τ_ext in `effort`), `/contact/truth` as JSON (time, active, link, point, force) with a JSON
+//! schema. The file is written next to its destination and renamed when complete.
+
+use std::collections::BTreeMap;
+use std::f64::consts::TAU;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use contact_core::sim::{ForceDirection, Simulator};
+use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
+use nalgebra::{Point3, Vector3};
+
+use crate::joint_state::{self, Header, JointState, Time};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scenario {
+    Random,
+    Track,
+}
+
+pub struct Options {
+    pub scenario: Scenario,
+    pub duration: f64,
+    pub rate: f64,
+    pub seed: u64,
+}
+
+/// The JSON schema of `/contact/truth` messages.
+const TRUTH_SCHEMA: &str = r#"{"type":"object","title":"contactid truth","properties":{"time":{"type":"number","description":"s"},"active":{"type":"boolean"},"link":{"type":"integer","description":"1-based link index k"},"point":{"type":"array","items":{"type":"number"},"description":"world frame, m"},"force":{"type":"array","items":{"type":"number"},"description":"world frame, N"}},"required":["time","active"]}"#;
+
+/// One contact episode: a point and force direction fixed on link k, active over [start, end) seconds.
+struct Episode {
+    link: usize,
+    point_local: Point3<f64>,
+    direction_local: Vector3<f64>,
+    peak: f64,
+    start: f64,
+    end: f64,
+}
+
+impl Episode {
+    /// The force magnitude at t: 0 outside the episode, ramped over `RAMP` seconds at both ends.
+    fn magnitude(&self, t: f64) -> f64 {
+        const RAMP: f64 = 0.1;
+        if t < self.start || t >= self.end {
+            return 0.0;
+        }
+        let edge = ((t - self.start).min(self.end - t) / RAMP).min(1.0);
+        self.peak * (0.5 - 0.5 * (std::f64::consts::PI * edge).cos())
+    }
+}
+
+/// Writes the simulated log to `out`; returns the number of samples.
+pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, String> {
+    if !(options.duration > 0.0 && options.rate > 0.0 && (options.duration * options.rate) < 1e9) {
+        return Err(
+            "duration and rate must be positive (and their product a sane sample count)".into(),
+        );
+    }
+    if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
+        return Err("simulate uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into());
+    }
+    let mut sim = Simulator::new(model, options.seed);
+    let mut kin = Kinematics::new(model);
+    let n = model.n_joints();
+    let (q0, amplitude, frequency, phase) = trajectory(model, &mut sim);
+    let episodes = episodes(model, options, &mut sim, &mut kin, &q0);
+    let names: Vec<String> = model.joints().iter().map(|j| j.name.clone()).collect();
+    let samples = (options.duration * options.rate).round() as usize;
+
+    let temp = out.with_extension("mcap.partial");
+    let file = std::fs::File::create(&temp).map_err(|e| format!("{}: {e}", temp.display()))?;
+    let write = |e: mcap::McapError| format!("{}: {e}", temp.display());
+    let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(write)?;
+    let state_schema = writer
+        .add_schema(
+            joint_state::SCHEMA,
+            "ros2msg",
+            joint_state::SCHEMA_TEXT.as_bytes(),
+        )
+        .map_err(write)?;
+    let truth_schema = writer
+        .add_schema("contactid.Truth", "jsonschema", TRUTH_SCHEMA.as_bytes())
+        .map_err(write)?;
+    let none = BTreeMap::new();
+    let states = writer
+        .add_channel(state_schema, "/joint_states", "cdr", &none)
+        .map_err(write)?;
+    let torques = writer
+        .add_channel(state_schema, "/external_torque", "cdr", &none)
+        .map_err(write)?;
+    let truth = writer
+        .add_channel(truth_schema, "/contact/truth", "json", &none)
+        .map_err(write)?;
+
+    let mut tau = vec![0.0; n];
+    for i in 0..samples {
+        let t = i as f64 / options.rate;
+        let nanos = (t * 1e9).round() as u64;
+        let q: Vec<f64> = (0..n)
+            .map(|j| q0[j] + amplitude[j] * (TAU * frequency[j] * t + phase[j]).sin())
+            .collect();
+        let v: Vec<f64> = (0..n)
+            .map(|j| amplitude[j] * TAU * frequency[j] * (TAU * frequency[j] * t + phase[j]).cos())
+            .collect();
+        kin.update(model, &q);
+        let active = episodes.iter().find(|e| e.magnitude(t) > 0.0);
+        let contact = active.map(|e| {
+            let pose = kin.link_pose(e.link);
+            let force = pose.rotation * e.direction_local * e.magnitude(t);
+            (e.link, pose * e.point_local, force)
+        });
+        match &contact {
+            Some((k, point, force)) => kin.joint_torques(*k, point, force, &mut tau),
+            None => tau.iter_mut().for_each(|x| *x = 0.0),
+        }
+        sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
+        let header = Header {
+            stamp: Time::from_nanos(nanos),
+            frame_id: String::new(),
+        };
+        let joint_states = JointState {
+            header: header.clone(),
+            name: names.clone(),
+            position: q,
+            velocity: v,
+            effort: Vec::new(),
+        };
+        let external = JointState {
+            header,
+            name: names.clone(),
+            position: Vec::new(),
+            velocity: Vec::new(),
+            effort: tau.clone(),
+        };
+        let record = truth_json(t, contact.as_ref());
+        for (channel, data) in [
+            (states, joint_state::encode_cdr(&joint_states)),
+            (torques, joint_state::encode_cdr(&external)),
+            (truth, record.into_bytes()),
+        ] {
+            let message = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: i as u32,
+                log_time: nanos,
+                publish_time: nanos,
+            };
+            writer
+                .write_to_known_channel(&message, &data)
+                .map_err(write)?;
+        }
+    }
+    writer.finish().map_err(write)?;
+    writer
+        .into_inner()
+        .flush()
+        .map_err(|e| format!("{}: {e}", temp.display()))?;
+    std::fs::rename(&temp, out).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok(samples)
+}
+
+type Trajectory = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// Centre, amplitude, frequency and phase per joint, the swing kept inside the limits.
+fn trajectory(model: &RobotModel, sim: &mut Simulator<'_>) -> Trajectory {
+    let q0 = sim.random_configuration(0.3);
+    let n = model.n_joints();
+    let amplitude = (0..n).map(|_| 0.25 * sim.uniform()).collect();
+    let frequency = (0..n).map(|_| 0.05 + 0.15 * sim.uniform()).collect();
+    let phase = (0..n).map(|_| TAU * sim.uniform()).collect();
+    (q0, amplitude, frequency, phase)
+}
+
+/// The contact episodes of the scenario, each on a surface point drawn at the pose q₀.
+fn episodes(
+    model: &RobotModel,
+    options: &Options,
+    sim: &mut Simulator<'_>,
+    kin: &mut Kinematics,
+    q0: &[f64],
+) -> Vec<Episode> {
+    kin.update(model, q0);
+    let draw = |sim: &mut Simulator<'_>, link: usize, peak: f64, start: f64, end: f64| {
+        let contact = sim.contact(q0, link, 1.0, ForceDirection::FrictionCone { mu: 0.6 })?;
+        let pose = kin.link_pose(link);
+        Some(Episode {
+            link,
+            point_local: contact.point_local,
+            direction_local: pose.rotation.inverse() * contact.force,
+            peak,
+            start,
+            end,
+        })
+    };
+    match options.scenario {
+        Scenario::Track => draw(sim, 6, 60.0, 0.0, f64::INFINITY).into_iter().collect(),
+        Scenario::Random => {
+            let mut out = Vec::new();
+            let mut t = 0.5 + sim.uniform();
+            while t < options.duration {
+                let length = 0.5 + 2.5 * sim.uniform();
+                let link = 3 + (sim.uniform() * 5.0) as usize % 5;
+                let peak = 20.0 + 100.0 * sim.uniform();
+                out.extend(draw(sim, link, peak, t, t + length));
+                t += length + 1.0 + 2.0 * sim.uniform();
+            }
+            out
+        }
+    }
+}
+
+/// The `/contact/truth` record at t.
+fn truth_json(t: f64, contact: Option<&(usize, Point3<f64>, Vector3<f64>)>) -> String {
+    match contact {
+        None => format!(r#"{{"time":{t},"active":false}}"#),
+        Some((k, p, f)) => format!(
+            r#"{{"time":{t},"active":true,"link":{k},"point":[{},{},{}],"force":[{},{},{}]}}"#,
+            p.x, p.y, p.z, f.x, f.y, f.z
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mcap_file::{for_each_record, summarize};
+    use mcap::records::Record;
+
+    /// The messages of each topic, in order.
+    fn messages(buf: &[u8]) -> BTreeMap<String, Vec<Vec<u8>>> {
+        let mut topics = BTreeMap::new();
+        let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+        for_each_record(buf, |record| match record {
+            Record::Channel(c) => {
+                topics.insert(c.id, c.topic.clone());
+            }
+            Record::Message { header, data } => {
+                out.entry(topics[&header.channel_id].clone())
+                    .or_default()
+                    .push(data.to_vec());
+            }
+            _ => {}
+        })
+        .unwrap();
+        out
+    }
+
+    #[test]
+    fn the_log_holds_the_torques_of_its_truth() {
+        let model = RobotModel::from_urdf(
+            &contact_core::assets::iiwa14_2k_urdf(),
+            &contact_core::ModelOptions::default(),
+        )
+        .unwrap();
+        let dir = std::env::temp_dir().join(format!("contactid-sim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("sim.mcap");
+        let options = Options {
+            scenario: Scenario::Random,
+            duration: 6.0,
+            rate: 200.0,
+            seed: 5,
+        };
+        assert_eq!(run(&model, &options, &out).unwrap(), 1200);
+        assert!(!out.with_extension("mcap.partial").exists());
+        let bytes = std::fs::read(&out).unwrap();
+        let (summary, error) = summarize(&bytes);
+        assert!(error.is_none());
+        assert_eq!(summary.messages, 3 * 1200);
+        let all = messages(&bytes);
+        let mut kin = Kinematics::new(&model);
+        let (mut active, mut local_points) = (0, Vec::new());
+        let samples = all["/joint_states"]
+            .iter()
+            .zip(&all["/external_torque"])
+            .zip(&all["/contact/truth"]);
+        for (i, ((state, torque), truth)) in samples.enumerate() {
+            let state = joint_state::decode("cdr", state).unwrap();
+            let torque = joint_state::decode("cdr", torque).unwrap();
+            let truth: serde_json::Value = serde_json::from_slice(truth).unwrap();
+            assert_eq!(state.header, torque.header);
+            assert_eq!(state.name.len(), 7);
+            kin.update(&model, &state.position);
+            let mut expected = [0.0; 7];
+            if truth["active"].as_bool().unwrap() {
+                active += 1;
+                let v = |key: &str| {
+                    let a = truth[key].as_array().unwrap();
+                    Vector3::new(
+                        a[0].as_f64().unwrap(),
+                        a[1].as_f64().unwrap(),
+                        a[2].as_f64().unwrap(),
+                    )
+                };
+                let k = truth["link"].as_u64().unwrap() as usize;
+                let point = Point3::from(v("point"));
+                kin.joint_torques(k, &point, &v("force"), &mut expected);
+                local_points.push((k, kin.link_pose(k).inverse_transform_point(&point)));
+            }
+            for j in 0..7 {
+                let off = (torque.effort[j] - expected[j]).abs();
+                assert!(
+                    off < 6.0 * IIWA_TORQUE_SIGMA[j],
+                    "sample {i} joint {j}: {off}"
+                );
+            }
+        }
+        assert!(active > 100 && active < 1100, "{active} samples in contact");
+        // Within an episode the contact point stays where it is on its link.
+        for pair in local_points.windows(2) {
+            if pair[0].0 == pair[1].0 && (pair[0].1 - pair[1].1).norm() > 1e-9 {
+                assert!(
+                    (pair[0].1 - pair[1].1).norm() > 1e-3,
+                    "a point that drifts on its link"
+                );
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
