@@ -68,15 +68,7 @@ pub fn run(options: &Options) -> Result<(), String> {
         mu: 0.6,
         seed: options.seed,
     };
-    let methods: Vec<Method> = options
-        .methods
-        .iter()
-        .map(|m| match m {
-            MethodArg::Conventional => Method::Conventional,
-            MethodArg::Enhanced => Method::Enhanced,
-            MethodArg::Approach1 => Method::Approach1,
-        })
-        .collect();
+    let methods: Vec<Method> = options.methods.iter().map(|&m| m.into()).collect();
     let rows = evaluate(&model, &truth, &Config::default(), &methods, &protocol)
         .map_err(|e| e.to_string())?;
     let mut out = String::new();

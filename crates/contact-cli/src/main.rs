@@ -1,5 +1,6 @@
 //! `contactid`: command-line front of contact-core.
 
+mod estimate;
 mod eval;
 mod inspect;
 mod joint_state;
@@ -27,6 +28,16 @@ pub enum MethodArg {
     Conventional,
     Enhanced,
     Approach1,
+}
+
+impl From<MethodArg> for contact_core::Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Conventional => contact_core::Method::Conventional,
+            MethodArg::Enhanced => contact_core::Method::Enhanced,
+            MethodArg::Approach1 => contact_core::Method::Approach1,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -93,6 +104,31 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Contact estimates over an MCAP log: joint states and external torques (sensor_msgs/msg/JointState,
+    /// CDR or JSON) paired by log time, estimated with history; /contact/estimate (JSON) written to OUT, and
+    /// the accuracy against /contact/truth when the log has it.
+    ///
+    /// Example: contactid estimate sim.mcap -o estimates.mcap
+    Estimate {
+        input: PathBuf,
+        /// The MCAP file to write (written as OUT.mcap.partial and renamed when complete).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// URDF, or a folder holding exactly one (default: the bundled iiwa 14 with 2k-triangle meshes).
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        #[arg(long, default_value = "/joint_states")]
+        joint_topic: String,
+        #[arg(long, default_value = "/external_torque")]
+        torque_topic: String,
+        #[arg(long, default_value = "/contact/truth")]
+        truth_topic: String,
+        /// Largest log-time difference of a paired joint-state and torque sample [ms].
+        #[arg(long, default_value_t = 1.0)]
+        tolerance_ms: f64,
+        #[arg(long, value_enum, default_value_t = MethodArg::Enhanced)]
+        method: MethodArg,
+    },
     /// What a robot model holds: joints, limits, links, touchable triangles and excluded internal faces.
     ///
     /// Example: contactid robot assets/iiwa/iiwa14.urdf
@@ -139,6 +175,28 @@ fn main() -> ExitCode {
             } else {
                 Err(failed.join("\n"))
             }
+        }
+        Command::Estimate {
+            input,
+            output,
+            robot,
+            joint_topic,
+            torque_topic,
+            truth_topic,
+            tolerance_ms,
+            method,
+        } => {
+            let options = estimate::Options {
+                joint_topic,
+                torque_topic,
+                truth_topic,
+                tolerance: (tolerance_ms.max(0.0) * 1e6) as u64,
+                method: method.into(),
+            };
+            let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
+            inspect::load_robot(Some(&robot))
+                .and_then(|model| estimate::run(&model, &options, &input, &output))
+                .map(|report| print!("{}", estimate::describe(&report)))
         }
         Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
         Command::Simulate {

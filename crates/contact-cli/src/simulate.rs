@@ -8,7 +8,7 @@
 //!
 //! Channels: `/joint_states` and `/external_torque` as `sensor_msgs/msg/JointState` in CDR (positions and
 //! velocities; τ_ext in `effort`), `/contact/truth` as JSON (time, active, link, point, force) with a JSON
-//! schema. The file is written next to its destination and renamed when complete.
+//! schema, in chunks of 128 KiB. The file is written next to its destination and renamed when complete.
 
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;
@@ -80,7 +80,11 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
     let temp = out.with_extension("mcap.partial");
     let file = std::fs::File::create(&temp).map_err(|e| format!("{}: {e}", temp.display()))?;
     let write = |e: mcap::McapError| format!("{}: {e}", temp.display());
-    let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(write)?;
+    // Chunks of 128 KiB: a damaged file loses little of what comes before the damage.
+    let mut writer = mcap::WriteOptions::new()
+        .chunk_size(Some(128 * 1024))
+        .create(BufWriter::new(file))
+        .map_err(write)?;
     let state_schema = writer
         .add_schema(
             joint_state::SCHEMA,
