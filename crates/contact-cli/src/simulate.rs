@@ -4,7 +4,9 @@
 //! The arm follows q(t) = q₀ + a ⊙ sin(2π f t + φ) (amplitudes ≤ 0.25 rad, 0.05–0.2 Hz, inside the joint
 //! limits). A contact holds a point fixed on its link and a force fixed in the link frame, its magnitude
 //! ramped up and down over 0.1 s; τ_ext = J_k(q, p)ᵀ F (1.11). Scenarios: `random` — episodes of 0.5–3 s on
-//! links 3–7 of 20–120 N, 1–3 s apart; `track` — one contact on link 6 for the whole log.
+//! links 3–7 of 20–120 N, 1–3 s apart; `track` — one contact on link 6 for the whole log;
+//! `singular-crossing` — one contact on link 5 while q4 swings from 0.4 rad through the singular q4 = 0 to
+//! −0.4 rad and back (one period over the log) and the other joints stay put (§4.4: the case history must carry through).
 //!
 //! Channels: `/joint_states` and `/external_torque` as `sensor_msgs/msg/JointState` in CDR (positions and
 //! velocities; τ_ext in `effort`), `/contact/truth` as JSON (time, active, link, point, force) with a JSON
@@ -25,6 +27,7 @@ use crate::joint_state::{self, Header, JointState, Time};
 pub enum Scenario {
     Random,
     Track,
+    SingularCrossing,
 }
 
 pub struct Options {
@@ -72,7 +75,7 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
     let mut sim = Simulator::new(model, options.seed);
     let mut kin = Kinematics::new(model);
     let n = model.n_joints();
-    let (q0, amplitude, frequency, phase) = trajectory(model, &mut sim);
+    let (q0, amplitude, frequency, phase) = trajectory(model, options, &mut sim);
     let episodes = episodes(model, options, &mut sim, &mut kin, &q0);
     let names: Vec<String> = model.joints().iter().map(|j| j.name.clone()).collect();
     let samples = (options.duration * options.rate).round() as usize;
@@ -175,9 +178,20 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
 type Trajectory = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
 /// Centre, amplitude, frequency and phase per joint, the swing kept inside the limits.
-fn trajectory(model: &RobotModel, sim: &mut Simulator<'_>) -> Trajectory {
-    let q0 = sim.random_configuration(0.3);
+fn trajectory(model: &RobotModel, options: &Options, sim: &mut Simulator<'_>) -> Trajectory {
+    let mut q0 = sim.random_configuration(0.3);
     let n = model.n_joints();
+    if options.scenario == Scenario::SingularCrossing {
+        q0[3] = 0.0;
+        let mut amplitude = vec![0.0; n];
+        amplitude[3] = 0.4;
+        let mut frequency = vec![0.0; n];
+        frequency[3] = 1.0 / options.duration;
+        // Starting at q4 = 0.4 rad: the contact is identified before the first crossing.
+        let mut phase = vec![0.0; n];
+        phase[3] = std::f64::consts::FRAC_PI_2;
+        return (q0, amplitude, frequency, phase);
+    }
     let amplitude = (0..n).map(|_| 0.25 * sim.uniform()).collect();
     let frequency = (0..n).map(|_| 0.05 + 0.15 * sim.uniform()).collect();
     let phase = (0..n).map(|_| TAU * sim.uniform()).collect();
@@ -207,6 +221,7 @@ fn episodes(
     };
     match options.scenario {
         Scenario::Track => draw(sim, 6, 60.0, 0.0, f64::INFINITY).into_iter().collect(),
+        Scenario::SingularCrossing => draw(sim, 5, 60.0, 0.0, f64::INFINITY).into_iter().collect(),
         Scenario::Random => {
             let mut out = Vec::new();
             let mut t = 0.5 + sim.uniform();
@@ -256,6 +271,51 @@ mod tests {
         })
         .unwrap();
         out
+    }
+
+    #[test]
+    fn the_singular_crossing_swings_q4_through_zero_and_back() {
+        let model = RobotModel::from_urdf(
+            &contact_core::assets::iiwa14_2k_urdf(),
+            &contact_core::ModelOptions::default(),
+        )
+        .unwrap();
+        let dir = std::env::temp_dir().join(format!("contactid-crossing-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("crossing.mcap");
+        let options = Options {
+            scenario: Scenario::SingularCrossing,
+            duration: 4.0,
+            rate: 100.0,
+            seed: 2,
+        };
+        run(&model, &options, &out).unwrap();
+        let all = messages(&std::fs::read(&out).unwrap());
+        let q: Vec<Vec<f64>> = all["/joint_states"]
+            .iter()
+            .map(|m| joint_state::decode("cdr", m).unwrap().position)
+            .collect();
+        let crossings = q
+            .windows(2)
+            .filter(|w| w[0][3].signum() != w[1][3].signum())
+            .count();
+        assert_eq!(crossings, 2);
+        assert!((q[0][3] - 0.4).abs() < 1e-12);
+        for j in [0, 1, 2, 4, 5, 6] {
+            assert!(
+                q.iter().all(|row| row[j] == q[0][j]),
+                "joint {} moves",
+                j + 1
+            );
+        }
+        // In contact on link 5 throughout, once the force has ramped up from zero at t = 0.
+        let links: Vec<Option<u64>> = all["/contact/truth"]
+            .iter()
+            .map(|m| serde_json::from_slice::<serde_json::Value>(m).unwrap()["link"].as_u64())
+            .collect();
+        assert_eq!(links[0], None);
+        assert!(links[1..].iter().all(|&k| k == Some(5)));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
