@@ -8,7 +8,6 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use contact_core::{Config, Estimator, Method, RobotModel};
@@ -16,7 +15,7 @@ use mcap::records::Record;
 use nalgebra::{Point3, Vector3};
 
 use crate::joint_state::{self, JointState};
-use crate::mcap_file::for_each_record;
+use crate::mcap_file::{McapOutput, for_each_record};
 
 pub struct Options {
     pub joint_topic: String,
@@ -129,20 +128,13 @@ pub fn run(
         ..Config::default()
     };
     let mut estimator = Estimator::new(model, config).map_err(|e| e.to_string())?;
-    let temp = output.with_extension("mcap.partial");
-    let file = std::fs::File::create(&temp).map_err(|e| format!("{}: {e}", temp.display()))?;
-    let write = |e: mcap::McapError| format!("{}: {e}", temp.display());
-    let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(write)?;
-    let schema = writer
-        .add_schema(
-            "contactid.Estimate",
-            "jsonschema",
-            ESTIMATE_SCHEMA.as_bytes(),
-        )
-        .map_err(write)?;
-    let channel = writer
-        .add_channel(schema, "/contact/estimate", "json", &BTreeMap::new())
-        .map_err(write)?;
+    let mut out = McapOutput::create(output)?;
+    let schema = out.schema(
+        "contactid.Estimate",
+        "jsonschema",
+        ESTIMATE_SCHEMA.as_bytes(),
+    )?;
+    let channel = out.channel(schema, "/contact/estimate", "json")?;
     for (sequence, torque) in torques.iter().enumerate() {
         let Some(state) = nearest(&states, torque.time)
             .filter(|s| s.time.abs_diff(torque.time) <= options.tolerance)
@@ -179,22 +171,9 @@ pub fn run(
             selected,
             estimate.candidates().len() + estimate.segments().len() + estimate.faces().len(),
         );
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: sequence as u32,
-            log_time: torque.time,
-            publish_time: torque.time,
-        };
-        writer
-            .write_to_known_channel(&header, json.as_bytes())
-            .map_err(write)?;
+        out.write(channel, sequence as u32, torque.time, json.as_bytes())?;
     }
-    writer.finish().map_err(write)?;
-    writer
-        .into_inner()
-        .flush()
-        .map_err(|e| format!("{}: {e}", temp.display()))?;
-    std::fs::rename(&temp, output).map_err(|e| format!("{}: {e}", output.display()))?;
+    out.finish()?;
     match read {
         Ok(()) => Ok(report),
         Err(e) => Err(format!(
@@ -302,14 +281,7 @@ mod tests {
     use super::*;
     use crate::mcap_file::summarize;
     use crate::simulate::{self, Scenario};
-
-    fn model() -> RobotModel {
-        RobotModel::from_urdf(
-            &contact_core::assets::iiwa14_2k_urdf(),
-            &contact_core::ModelOptions::default(),
-        )
-        .unwrap()
-    }
+    use crate::test_support::{iiwa_2k, scratch};
 
     fn options() -> Options {
         Options {
@@ -323,9 +295,8 @@ mod tests {
 
     #[test]
     fn a_simulated_contact_is_tracked_through_the_log_and_damage_keeps_what_came_before() {
-        let model = model();
-        let dir = std::env::temp_dir().join(format!("contactid-estimate-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let model = iiwa_2k();
+        let dir = scratch("estimate");
         let (log, out) = (dir.join("track.mcap"), dir.join("estimates.mcap"));
         let sim = simulate::Options {
             scenario: Scenario::Track,

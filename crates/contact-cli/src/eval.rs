@@ -9,9 +9,10 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use contact_core::evaluation::{LinkSummary, Protocol, evaluate};
-use contact_core::{Config, IIWA_TORQUE_SIGMA, Method, ModelOptions, RobotModel, assets};
+use contact_core::{Config, IIWA_TORQUE_SIGMA, Method, assets};
 
 use crate::MethodArg;
+use crate::inspect::load_robot;
 
 pub struct Options {
     pub robot: Option<PathBuf>,
@@ -51,9 +52,7 @@ fn figures(r: &LinkSummary) -> [f64; 12] {
 
 pub fn run(options: &Options) -> Result<(), String> {
     let load = |path: &Option<PathBuf>, default: PathBuf| {
-        let path = path.clone().unwrap_or(default);
-        RobotModel::from_urdf(&path, &ModelOptions::default())
-            .map_err(|e| format!("{}: {e}", path.display()))
+        load_robot(Some(path.as_deref().unwrap_or(&default)))
     };
     let model = load(&options.robot, assets::iiwa14_2k_urdf())?;
     let truth = load(&options.truth, assets::iiwa14_urdf())?;
@@ -133,11 +132,11 @@ pub fn run(options: &Options) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::scratch;
 
     #[test]
     fn the_csv_has_a_row_per_method_and_link_under_its_header() {
-        let dir = std::env::temp_dir().join(format!("contactid-eval-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("eval");
         let csv = dir.join("eval.csv");
         run(&Options {
             robot: None,

@@ -6,6 +6,8 @@ mod inspect;
 mod joint_state;
 mod mcap_file;
 mod simulate;
+#[cfg(test)]
+mod test_support;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

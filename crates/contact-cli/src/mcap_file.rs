@@ -4,6 +4,9 @@
 //! visited. Nothing here panics on any input.
 
 use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
 
@@ -113,6 +116,78 @@ fn lfs_pointer_size(buf: &[u8]) -> Option<u64> {
     text.lines()
         .find_map(|line| line.strip_prefix("size "))
         .and_then(|size| size.trim().parse().ok())
+}
+
+/// An MCAP file being written as `OUT.mcap.partial` next to its destination and renamed onto it by
+/// [`finish`](Self::finish), so that a reader never sees a half-written file under the final name. Chunks of
+/// 128 KiB: a file damaged later loses little of what comes before the damage.
+pub struct McapOutput {
+    writer: mcap::Writer<BufWriter<File>>,
+    temp: PathBuf,
+    destination: PathBuf,
+}
+
+impl McapOutput {
+    pub fn create(destination: &Path) -> Result<Self, String> {
+        let temp = destination.with_extension("mcap.partial");
+        let file = File::create(&temp).map_err(|e| format!("{}: {e}", temp.display()))?;
+        let writer = mcap::WriteOptions::new()
+            .chunk_size(Some(128 * 1024))
+            .create(BufWriter::new(file))
+            .map_err(|e| format!("{}: {e}", temp.display()))?;
+        Ok(Self {
+            writer,
+            temp,
+            destination: destination.to_path_buf(),
+        })
+    }
+
+    fn error(&self, e: impl std::fmt::Display) -> String {
+        format!("{}: {e}", self.temp.display())
+    }
+
+    pub fn schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16, String> {
+        let id = self.writer.add_schema(name, encoding, data);
+        id.map_err(|e| self.error(e))
+    }
+
+    /// A channel of `schema` on `topic` without metadata.
+    pub fn channel(&mut self, schema: u16, topic: &str, encoding: &str) -> Result<u16, String> {
+        let id = self
+            .writer
+            .add_channel(schema, topic, encoding, &BTreeMap::new());
+        id.map_err(|e| self.error(e))
+    }
+
+    /// One message on `channel`, logged and published at `time` [ns].
+    pub fn write(
+        &mut self,
+        channel: u16,
+        sequence: u32,
+        time: u64,
+        data: &[u8],
+    ) -> Result<(), String> {
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence,
+            log_time: time,
+            publish_time: time,
+        };
+        let written = self.writer.write_to_known_channel(&header, data);
+        written.map_err(|e| self.error(e))
+    }
+
+    /// Writes the summary and footer, flushes, and renames the file onto its destination.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.writer.finish().map_err(|e| self.error(e))?;
+        let temp = self.temp.clone();
+        self.writer
+            .into_inner()
+            .flush()
+            .map_err(|e| format!("{}: {e}", temp.display()))?;
+        std::fs::rename(&temp, &self.destination)
+            .map_err(|e| format!("{}: {e}", self.destination.display()))
+    }
 }
 
 /// One channel of a file and how many messages it carries.

@@ -10,11 +10,9 @@
 //!
 //! Channels: `/joint_states` and `/external_torque` as `sensor_msgs/msg/JointState` in CDR (positions and
 //! velocities; τ_ext in `effort`), `/contact/truth` as JSON (time, active, link, point, force) with a JSON
-//! schema, in chunks of 128 KiB. The file is written next to its destination and renamed when complete.
+//! schema. The file is written next to its destination and renamed when complete ([`McapOutput`]).
 
-use std::collections::BTreeMap;
 use std::f64::consts::TAU;
-use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use contact_core::sim::{ForceDirection, Simulator};
@@ -22,6 +20,7 @@ use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
 use nalgebra::{Point3, Vector3};
 
 use crate::joint_state::{self, Header, JointState, Time};
+use crate::mcap_file::McapOutput;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Scenario {
@@ -80,34 +79,16 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
     let names: Vec<String> = model.joints().iter().map(|j| j.name.clone()).collect();
     let samples = (options.duration * options.rate).round() as usize;
 
-    let temp = out.with_extension("mcap.partial");
-    let file = std::fs::File::create(&temp).map_err(|e| format!("{}: {e}", temp.display()))?;
-    let write = |e: mcap::McapError| format!("{}: {e}", temp.display());
-    // Chunks of 128 KiB: a damaged file loses little of what comes before the damage.
-    let mut writer = mcap::WriteOptions::new()
-        .chunk_size(Some(128 * 1024))
-        .create(BufWriter::new(file))
-        .map_err(write)?;
-    let state_schema = writer
-        .add_schema(
-            joint_state::SCHEMA,
-            "ros2msg",
-            joint_state::SCHEMA_TEXT.as_bytes(),
-        )
-        .map_err(write)?;
-    let truth_schema = writer
-        .add_schema("contactid.Truth", "jsonschema", TRUTH_SCHEMA.as_bytes())
-        .map_err(write)?;
-    let none = BTreeMap::new();
-    let states = writer
-        .add_channel(state_schema, "/joint_states", "cdr", &none)
-        .map_err(write)?;
-    let torques = writer
-        .add_channel(state_schema, "/external_torque", "cdr", &none)
-        .map_err(write)?;
-    let truth = writer
-        .add_channel(truth_schema, "/contact/truth", "json", &none)
-        .map_err(write)?;
+    let mut log = McapOutput::create(out)?;
+    let state_schema = log.schema(
+        joint_state::SCHEMA,
+        "ros2msg",
+        joint_state::SCHEMA_TEXT.as_bytes(),
+    )?;
+    let truth_schema = log.schema("contactid.Truth", "jsonschema", TRUTH_SCHEMA.as_bytes())?;
+    let states = log.channel(state_schema, "/joint_states", "cdr")?;
+    let torques = log.channel(state_schema, "/external_torque", "cdr")?;
+    let truth = log.channel(truth_schema, "/contact/truth", "json")?;
 
     let mut tau = vec![0.0; n];
     for i in 0..samples {
@@ -155,23 +136,10 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
             (torques, joint_state::encode_cdr(&external)),
             (truth, record.into_bytes()),
         ] {
-            let message = mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence: i as u32,
-                log_time: nanos,
-                publish_time: nanos,
-            };
-            writer
-                .write_to_known_channel(&message, &data)
-                .map_err(write)?;
+            log.write(channel, i as u32, nanos, &data)?;
         }
     }
-    writer.finish().map_err(write)?;
-    writer
-        .into_inner()
-        .flush()
-        .map_err(|e| format!("{}: {e}", temp.display()))?;
-    std::fs::rename(&temp, out).map_err(|e| format!("{}: {e}", out.display()))?;
+    log.finish()?;
     Ok(samples)
 }
 
@@ -251,6 +219,9 @@ fn truth_json(t: f64, contact: Option<&(usize, Point3<f64>, Vector3<f64>)>) -> S
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::{iiwa_2k, scratch};
+    use std::collections::BTreeMap;
+
     use crate::mcap_file::{for_each_record, summarize};
     use mcap::records::Record;
 
@@ -275,13 +246,8 @@ mod tests {
 
     #[test]
     fn the_singular_crossing_swings_q4_through_zero_and_back() {
-        let model = RobotModel::from_urdf(
-            &contact_core::assets::iiwa14_2k_urdf(),
-            &contact_core::ModelOptions::default(),
-        )
-        .unwrap();
-        let dir = std::env::temp_dir().join(format!("contactid-crossing-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let model = iiwa_2k();
+        let dir = scratch("crossing");
         let out = dir.join("crossing.mcap");
         let options = Options {
             scenario: Scenario::SingularCrossing,
@@ -320,13 +286,8 @@ mod tests {
 
     #[test]
     fn the_log_holds_the_torques_of_its_truth() {
-        let model = RobotModel::from_urdf(
-            &contact_core::assets::iiwa14_2k_urdf(),
-            &contact_core::ModelOptions::default(),
-        )
-        .unwrap();
-        let dir = std::env::temp_dir().join(format!("contactid-sim-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let model = iiwa_2k();
+        let dir = scratch("sim");
         let out = dir.join("sim.mcap");
         let options = Options {
             scenario: Scenario::Random,

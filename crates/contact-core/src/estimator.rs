@@ -529,7 +529,6 @@ impl<'m> Estimator<'m> {
     /// Approach 1 on the faces within `EMPTY_SET_WEDGE` of the plane Π of each emptied shoulder-point set, seen
     /// from S (the noise tilts Π about S): its best face centres become approximate candidates.
     fn stand_in_for_empty_sets(&mut self, k_min: usize, k_max: usize, tau: &[f64]) {
-        let n = self.model.n_joints();
         self.best_faces.clear();
         for k in k_min..=k_max {
             if self.empty_set_links & (1 << k) == 0 {
@@ -548,19 +547,31 @@ impl<'m> Estimator<'m> {
                 let r = surface.centroid(face) - s_local;
                 r.dot(&n_local).abs() <= EMPTY_SET_WEDGE.sin() * r.norm()
             };
-            fit_faces(
-                &self.kin,
-                surface,
-                k,
-                n,
-                tau,
-                &self.weights[..n],
-                self.config.friction,
-                near_plane,
-                &mut self.best_faces,
-            );
+            self.fit_link_faces(k, surface, tau, near_plane);
         }
         self.push_best_faces(EMPTY_SET_STAND_INS, true);
+    }
+
+    /// Approach 1's fits (Algorithm 14) of the faces of link k that `admit` accepts, offered to `best_faces`.
+    fn fit_link_faces(
+        &mut self,
+        k: usize,
+        surface: &LinkSurface,
+        tau: &[f64],
+        admit: impl Fn(usize) -> bool,
+    ) {
+        let n = self.model.n_joints();
+        fit_faces(
+            &self.kin,
+            surface,
+            k,
+            n,
+            tau,
+            &self.weights[..n],
+            self.config.friction,
+            admit,
+            &mut self.best_faces,
+        );
     }
 
     /// The first `limit` of Approach 1's best face fits as candidates.
@@ -605,21 +616,10 @@ impl<'m> Estimator<'m> {
 
     /// Enhanced Approach 1 (Algorithm 14) over the k-range: the lowest-residual face centres of all its links.
     fn approach1(&mut self, k_min: usize, k_max: usize, tau: &[f64]) {
-        let n = self.model.n_joints();
         self.best_faces.clear();
         for k in k_min..=k_max {
             if let Some(surface) = self.model.surface(k) {
-                fit_faces(
-                    &self.kin,
-                    surface,
-                    k,
-                    n,
-                    tau,
-                    &self.weights[..n],
-                    self.config.friction,
-                    |_| true,
-                    &mut self.best_faces,
-                );
+                self.fit_link_faces(k, surface, tau, |_| true);
             }
         }
         self.push_best_faces(MAX_CANDIDATES, false);

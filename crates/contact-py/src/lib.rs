@@ -518,25 +518,25 @@ impl PyEstimator {
         let n = self.robot.get().model.n_joints();
         let (q, tau) = paired_rows(&q, &tau_ext, n)?;
         let results: Result<Vec<Result<RowSummary, EstimateError>>, BatchError> = py.detach(|| {
+            if independent {
+                // Rows without history need only the settings: other threads keep using this estimator.
+                let config = self.with_config(Config::clone);
+                let model = &self.robot.get().model;
+                return estimate_batch_map(model, &config, &q, &tau, |_, r| r.map(RowSummary::of));
+            }
+            // In order, stopping at the first bad row: the history has seen the rows before it only.
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
-            cell.with_dependent_mut(|model, estimator| {
-                if independent {
-                    estimate_batch_map(model, estimator.config(), &q, &tau, |_, r| {
-                        r.map(RowSummary::of)
-                    })
-                } else {
-                    // In order, stopping at the first bad row: the history has seen the rows before it only.
-                    let mut results = Vec::with_capacity(q.len() / n);
-                    for (q, tau) in q.chunks(n).zip(tau.chunks(n)) {
-                        let result = estimator.estimate(q, tau).map(RowSummary::of);
-                        let failed = result.is_err();
-                        results.push(result);
-                        if failed {
-                            break;
-                        }
+            cell.with_dependent_mut(|_, estimator| {
+                let mut results = Vec::with_capacity(q.len() / n);
+                for (q, tau) in q.chunks(n).zip(tau.chunks(n)) {
+                    let result = estimator.estimate(q, tau).map(RowSummary::of);
+                    let failed = result.is_err();
+                    results.push(result);
+                    if failed {
+                        break;
                     }
-                    Ok(results)
                 }
+                Ok(results)
             })
         });
         let results = results.map_err(|e| PyValueError::new_err(e.to_string()))?;
