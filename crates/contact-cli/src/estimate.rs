@@ -1,33 +1,77 @@
-//! `contactid estimate`: contact estimates over MCAP logs. Joint positions and external torques come as
-//! `sensor_msgs/msg/JointState` (CDR or JSON) on two topics; each torque sample is paired with the joint-state
-//! sample nearest in log time (within a tolerance), the joints taken by name in the model's order, and the
-//! pairs estimated in time order with history (Hypothesis 8; it resets by itself when a contact ends). Out:
-//! `/contact/estimate` (JSON with a JSON schema) in a new MCAP file, written as `.partial` and renamed when
-//! complete; and a report of what was read, paired, estimated and skipped — with the accuracy against
-//! `/contact/truth` when the log carries it (as `contactid simulate` writes it).
+//! `contactid estimate`: contact estimates over MCAP logs.
+//!
+//! Joint positions and external torques come as `sensor_msgs/msg/JointState` (CDR or JSON) on two topics,
+//! the joints taken by name in the model's order; each torque sample is paired with the joint-state sample
+//! nearest in log time (within a tolerance), and the pairs are estimated in time order with history
+//! (Hypothesis 8). The estimator forgets its history at every sample where it feels no contact
+//! ([`Estimator::ends_contact`]), so the log is cut there into pieces of a few thousand samples that are
+//! estimated in parallel (rayon) with results identical to one pass; several files run in parallel too.
+//!
+//! Out, in a new MCAP file written as `.partial` and renamed when complete: `/contact/estimate`,
+//! `/contact/wrench` and `/contact/scene` ([`contact_messages`]), optionally the input channels copied
+//! through; and a [`Report`] of what was read, paired, estimated and skipped — with the accuracy against
+//! `/contact/truth` when the log carries it (as `contactid simulate` writes it) — and the contact episodes.
+//! A damaged input keeps what was read before the damage: it is estimated and written, and the damage
+//! reported.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
 
-use contact_core::{Config, Estimator, Method, RobotModel};
+use contact_core::{Config, EstimateError, Estimator, Kind, RobotModel};
+use indicatif::ProgressBar;
 use mcap::records::Record;
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
+use rayon::prelude::*;
 
-use crate::joint_state::{self, JointState};
-use crate::mcap_file::{McapOutput, for_each_record};
+use crate::contact_messages;
+use crate::episodes::{self, Episode, Outcome};
+use crate::mcap_file::{McapOutput, for_each_batch};
+use crate::ros_messages::{self, JointField, JointStateView};
+
+/// Topics this command writes; input channels on them are not copied through.
+const ESTIMATE_TOPIC: &str = "/contact/estimate";
+const WRENCH_TOPIC: &str = "/contact/wrench";
+const SCENE_TOPIC: &str = "/contact/scene";
+
+/// Samples per piece of a log estimated on one thread (pieces start where no contact is felt, so a long
+/// contact makes a longer piece).
+pub const PIECE_SAMPLES: usize = 2048;
+
+/// Which `JointState` array of the torque topic holds τ_ext.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TorqueField {
+    Effort,
+    Position,
+    Velocity,
+}
 
 pub struct Options {
     pub joint_topic: String,
     pub torque_topic: String,
+    pub torque_field: TorqueField,
     pub truth_topic: String,
     /// Largest log-time difference of a joint-state and a torque sample that are paired [ns].
     pub tolerance: u64,
-    pub method: Method,
+    pub config: Config,
+    /// Copy every input channel into the output next to the estimates.
+    pub copy_inputs: bool,
+    /// Every segment of a solution set in every `/contact/estimate` message, not only their number.
+    pub full_sets: bool,
+    /// `/contact/scene` updates per second of log time (0: none). Foxglove draws at display rate; a scene
+    /// per 1 kHz sample would only multiply the file size.
+    pub scene_rate: f64,
+    /// Contacts closer in time than this are one episode of the summary [ns].
+    pub episode_gap: u64,
+    /// Episodes shorter than this are counted as brief detections, not listed [ns]: at the 4σ threshold
+    /// of Table 4.4 the noise alone crosses it about once per 2000 samples.
+    pub min_episode: u64,
+    /// Samples per piece estimated on one thread ([`PIECE_SAMPLES`]; `usize::MAX`: one pass).
+    pub piece_samples: usize,
 }
-
-/// The JSON schema of `/contact/estimate` messages.
-const ESTIMATE_SCHEMA: &str = r#"{"type":"object","title":"contactid estimate","properties":{"time":{"type":"number","description":"log time, s"},"kind":{"type":"string"},"link":{"type":["integer","null"]},"point":{"type":["array","null"],"items":{"type":"number"},"description":"world frame, m"},"force":{"type":["array","null"],"items":{"type":"number"},"description":"world frame, N"},"candidates":{"type":"integer"}},"required":["time","kind"]}"#;
 
 /// What a run did, for the report.
 #[derive(Debug, Default, PartialEq)]
@@ -38,213 +82,724 @@ pub struct Report {
     pub estimated: usize,
     /// Reason → count.
     pub skipped: BTreeMap<String, usize>,
-    /// Selected-point errors [m] at samples whose truth is an active contact and whose estimate selected one.
+    /// Input messages copied into the output.
+    pub copied: usize,
+    /// Selected-point errors [m] at samples whose truth is an active contact and whose estimate selected one
+    /// (distance to the nearest true contact).
     pub point_errors: Vec<f64>,
     /// Samples with an active true contact where nothing was selected.
     pub missed: usize,
+    pub episodes: Vec<Episode>,
+    /// Detections shorter than [`Options::min_episode`], left out of `episodes`.
+    pub brief_detections: usize,
+    /// Pieces the log was cut into for parallel estimation.
+    pub pieces: usize,
+    /// Where the input broke off: what was read before it was estimated and written.
+    pub damage: Option<String>,
 }
 
-struct Sample {
+impl Report {
+    fn skip(&mut self, why: impl Into<String>, count: usize) {
+        *self.skipped.entry(why.into()).or_default() += count;
+    }
+}
+
+/// Samples of one topic: log times and n values each, in the model's joint order.
+#[derive(Default)]
+struct Series {
+    times: Vec<u64>,
+    values: Vec<f64>,
+}
+
+impl Series {
+    fn extend(&mut self, other: Series) {
+        self.times.extend(other.times);
+        self.values.extend(other.values);
+    }
+
+    fn values(&self, i: usize, n: usize) -> &[f64] {
+        &self.values[i * n..(i + 1) * n]
+    }
+
+    /// Sorted by time (logs are almost always in order already).
+    fn sort(&mut self, n: usize) {
+        if self.times.is_sorted() {
+            return;
+        }
+        let mut order: Vec<usize> = (0..self.times.len()).collect();
+        order.sort_by_key(|&i| self.times[i]);
+        self.times = order.iter().map(|&i| self.times[i]).collect();
+        self.values = order
+            .iter()
+            .flat_map(|&i| self.values[i * n..(i + 1) * n].iter().copied())
+            .collect();
+    }
+}
+
+/// The model's joint order of the joints a message names: the message's names are kept for the next
+/// message, which almost always names the same joints in the same order.
+struct JointOrder<'a> {
+    model: &'a [&'a str],
+    names: Vec<String>,
+    /// Message index of each model joint; `None` when a model joint is missing.
+    index: Option<Vec<usize>>,
+}
+
+impl<'a> JointOrder<'a> {
+    fn new(model: &'a [&'a str]) -> Self {
+        Self {
+            model,
+            names: Vec::new(),
+            index: None,
+        }
+    }
+
+    /// The values of a message naming `names`, `value(i)` for its joint i, appended to `out` in the model's
+    /// order; false (and nothing appended) if a model joint has no value.
+    fn append<'n>(
+        &mut self,
+        names: impl Iterator<Item = &'n str> + Clone,
+        value: impl Fn(usize) -> Option<f64>,
+        out: &mut Vec<f64>,
+    ) -> bool {
+        if self.names.is_empty() || !self.names.iter().map(String::as_str).eq(names.clone()) {
+            self.names = names.map(str::to_string).collect();
+            self.index = self
+                .model
+                .iter()
+                .map(|joint| self.names.iter().position(|n| n == joint))
+                .collect();
+        }
+        let Some(index) = &self.index else {
+            return false;
+        };
+        let start = out.len();
+        for &i in index {
+            match value(i) {
+                Some(v) => out.push(v),
+                None => {
+                    out.truncate(start);
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// True contacts at each `/contact/truth` time: (link, point); empty when no contact is active.
+#[derive(Default)]
+struct Truths {
+    times: Vec<u64>,
+    contacts: Vec<Vec<(usize, Point3<f64>)>>,
+}
+
+/// Copies input schemas, channels and messages into the output as they are read.
+struct Copier<'o> {
+    out: &'o mut McapOutput,
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    /// Input channel id → output channel id (`None`: not copied, its topic is written by this command).
+    channels: BTreeMap<u16, Option<u16>>,
+    copied: usize,
+    error: Option<String>,
+}
+
+impl Copier<'_> {
+    fn visit(&mut self, record: &Record<'_>) {
+        if self.error.is_some() {
+            return;
+        }
+        let result = match record {
+            Record::Schema { header, data } => {
+                self.schemas.entry(header.id).or_insert_with(|| {
+                    (header.name.clone(), header.encoding.clone(), data.to_vec())
+                });
+                Ok(())
+            }
+            Record::Channel(c) if !self.channels.contains_key(&c.id) => {
+                let ours = [ESTIMATE_TOPIC, WRENCH_TOPIC, SCENE_TOPIC].contains(&c.topic.as_str());
+                let copy = (!ours).then(|| {
+                    let schema = match self.schemas.get(&c.schema_id) {
+                        Some((name, encoding, data)) => self.out.schema(name, encoding, data)?,
+                        None => 0,
+                    };
+                    self.out
+                        .channel(schema, &c.topic, &c.message_encoding, &c.metadata)
+                });
+                copy.transpose().map(|id| {
+                    self.channels.insert(c.id, id);
+                })
+            }
+            Record::Message { header, data } => match self.channels.get(&header.channel_id) {
+                Some(Some(id)) => {
+                    let mut header = *header;
+                    header.channel_id = *id;
+                    self.copied += 1;
+                    self.out.write_with_header(&header, data)
+                }
+                _ => Ok(()),
+            },
+            _ => Ok(()),
+        };
+        if let Err(e) = result {
+            self.error = Some(e);
+        }
+    }
+}
+
+/// What was read from one file.
+#[derive(Default)]
+struct Input {
+    states: Series,
+    torques: Series,
+    truths: Truths,
+}
+
+/// Joint-state and torque messages decoded per rayon task.
+const DECODE_TASK: usize = 2048;
+
+/// Reads joint states, torques and truth from `bytes`, copying everything through `copier` if given. The
+/// file is walked batch by batch ([`for_each_batch`]); within a batch the joint-state and torque messages are
+/// decoded in parallel and appended in file order.
+fn read(
+    bytes: &[u8],
+    options: &Options,
+    joints: &[&str],
+    report: &mut Report,
+    mut copier: Option<&mut Copier<'_>>,
+) -> (Input, Result<(), String>) {
+    let mut input = Input::default();
+    let mut topics: BTreeMap<u16, (String, String)> = BTreeMap::new();
+    let read = for_each_batch(bytes, |records| {
+        let mut samples: Vec<(usize, Sampled)> = Vec::new();
+        for (i, record) in records.iter().enumerate() {
+            if let Some(copier) = copier.as_deref_mut() {
+                copier.visit(record);
+            }
+            match record {
+                Record::Channel(c) => {
+                    topics
+                        .entry(c.id)
+                        .or_insert_with(|| (c.topic.clone(), c.message_encoding.clone()));
+                }
+                Record::Message { header, .. } => {
+                    let Some((topic, _)) = topics.get(&header.channel_id) else {
+                        continue;
+                    };
+                    if *topic == options.truth_topic {
+                        samples.push((i, Sampled::Truth));
+                    } else if *topic == options.joint_topic {
+                        samples.push((i, Sampled::State));
+                    } else if *topic == options.torque_topic {
+                        samples.push((i, Sampled::Torque));
+                    }
+                }
+                _ => {}
+            }
+        }
+        let decoded: Vec<Decoded> = samples
+            .par_chunks(DECODE_TASK)
+            .map(|task| {
+                let mut decoded = Decoded::default();
+                let mut orders = [JointOrder::new(joints), JointOrder::new(joints)];
+                for &(i, sampled) in task {
+                    let Record::Message { header, data } = &records[i] else {
+                        continue;
+                    };
+                    let Some((topic, encoding)) = topics.get(&header.channel_id) else {
+                        continue;
+                    };
+                    let (series, order, field) = match sampled {
+                        Sampled::Truth => {
+                            if let Some(contacts) = truth_contacts(data) {
+                                decoded.truths.times.push(header.log_time);
+                                decoded.truths.contacts.push(contacts);
+                            }
+                            continue;
+                        }
+                        Sampled::State => {
+                            (&mut decoded.states, &mut orders[0], JointField::Position)
+                        }
+                        Sampled::Torque => {
+                            let field = options.torque_field.into();
+                            (&mut decoded.torques, &mut orders[1], field)
+                        }
+                    };
+                    match decode_sample(encoding, data, field, order, &mut series.values) {
+                        Ok(true) => series.times.push(header.log_time),
+                        Ok(false) => {
+                            decoded.skip(format!("a model joint missing from a message on {topic}"))
+                        }
+                        Err(_) => decoded.skip(format!("undecodable on {topic}")),
+                    }
+                }
+                decoded
+            })
+            .collect();
+        for part in decoded {
+            input.states.extend(part.states);
+            input.torques.extend(part.torques);
+            input.truths.times.extend(part.truths.times);
+            input.truths.contacts.extend(part.truths.contacts);
+            for (why, count) in part.skipped {
+                report.skip(why, count);
+            }
+        }
+    });
+    (input, read.map_err(|e| e.to_string()))
+}
+
+/// What a message of a batch holds, by its topic.
+#[derive(Clone, Copy)]
+enum Sampled {
+    State,
+    Torque,
+    Truth,
+}
+
+/// Samples and skips decoded by one task.
+#[derive(Default)]
+struct Decoded {
+    states: Series,
+    torques: Series,
+    truths: Truths,
+    skipped: BTreeMap<String, usize>,
+}
+
+impl Decoded {
+    fn skip(&mut self, why: String) {
+        *self.skipped.entry(why).or_default() += 1;
+    }
+}
+
+/// One message's `field` appended to `out` in the model's joint order: `Ok(false)` if a model joint is
+/// missing from it.
+fn decode_sample(
+    encoding: &str,
+    data: &[u8],
+    field: JointField,
+    order: &mut JointOrder<'_>,
+    out: &mut Vec<f64>,
+) -> Result<bool, ros_messages::DecodeError> {
+    if encoding == "cdr" {
+        let view = JointStateView::parse(data)?;
+        return Ok(order.append(view.names(), |i| view.value(field, i), out));
+    }
+    let state = ros_messages::decode(encoding, data)?;
+    let values = match field {
+        JointField::Position => &state.position,
+        JointField::Velocity => &state.velocity,
+        JointField::Effort => &state.effort,
+    };
+    let names = state.name.iter().map(String::as_str);
+    Ok(order.append(names, |i| values.get(i).copied(), out))
+}
+
+impl From<TorqueField> for JointField {
+    fn from(field: TorqueField) -> Self {
+        match field {
+            TorqueField::Effort => JointField::Effort,
+            TorqueField::Position => JointField::Position,
+            TorqueField::Velocity => JointField::Velocity,
+        }
+    }
+}
+
+/// One torque sample and the joint-state sample it is paired with (indices into their series).
+#[derive(Clone, Copy)]
+struct Pair {
     time: u64,
-    state: JointState,
+    state: usize,
+    torque: usize,
 }
 
-struct Truth {
-    point: Point3<f64>,
+/// One estimated sample: its summary and the messages to write (none for a rejected sample).
+struct Row {
+    time: u64,
+    outcome: Result<Outcome, String>,
+    estimate: Option<Vec<u8>>,
+    wrench: Option<Vec<u8>>,
+    scene: Option<Vec<u8>>,
 }
 
-/// Estimates `input` into `output` with `model`.
+/// Estimates `input` into `output` with `model`. `Err` when nothing could be estimated (unreadable or
+/// without usable channels; no output is left behind); a damaged file gives `Ok` with
+/// [`Report::damage`] set, the estimates of what came before the damage written.
 pub fn run(
     model: &RobotModel,
     options: &Options,
     input: &Path,
     output: &Path,
+    progress: &ProgressBar,
 ) -> Result<Report, String> {
     let bytes = std::fs::read(input).map_err(|e| format!("{}: {e}", input.display()))?;
+    let joints: Vec<&str> = model.joints().iter().map(|j| j.name.as_str()).collect();
+    let n = joints.len();
+    let probe = Estimator::new(model, options.config.clone()).map_err(|e| e.to_string())?;
     let mut report = Report::default();
-    let (mut states, mut torques, mut truths) = (Vec::new(), Vec::new(), BTreeMap::new());
-    let mut topics: BTreeMap<u16, (String, String)> = BTreeMap::new();
-    let read = for_each_record(&bytes, |record| match record {
-        Record::Channel(c) => {
-            topics
-                .entry(c.id)
-                .or_insert_with(|| (c.topic.clone(), c.message_encoding.clone()));
+    let mut out = McapOutput::create(output)?;
+    let (mut data, read) = if options.copy_inputs {
+        let mut copier = Copier {
+            out: &mut out,
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            copied: 0,
+            error: None,
+        };
+        let read = read(&bytes, options, &joints, &mut report, Some(&mut copier));
+        if let Some(e) = copier.error {
+            return Err(e);
         }
-        Record::Message { header, data } => {
-            let Some((topic, encoding)) = topics.get(&header.channel_id) else {
-                return;
-            };
-            let time = header.log_time;
-            if *topic == options.truth_topic {
-                if let Some(t) = truth_point(data) {
-                    truths.insert(time, t);
-                }
-                return;
-            }
-            let target = if *topic == options.joint_topic {
-                &mut states
-            } else if *topic == options.torque_topic {
-                &mut torques
-            } else {
-                return;
-            };
-            match joint_state::decode(encoding, data) {
-                Ok(state) => target.push(Sample { time, state }),
-                Err(_) => {
-                    *report
-                        .skipped
-                        .entry(format!("undecodable on {topic}"))
-                        .or_default() += 1
-                }
-            }
-        }
-        _ => {}
-    });
-    // After damage, what was read before it is still estimated; the error is returned at the end.
-    report.joint_states = states.len();
-    report.torques = torques.len();
-    if let (Err(e), true) = (&read, states.is_empty() || torques.is_empty()) {
+        report.copied = copier.copied;
+        read
+    } else {
+        read(&bytes, options, &joints, &mut report, None)
+    };
+    drop(bytes);
+    report.joint_states = data.states.times.len();
+    report.torques = data.torques.times.len();
+    if let (Err(e), true) = (&read, report.joint_states == 0 || report.torques == 0) {
         return Err(format!(
             "{}: {e}; no joint states and torques before it",
             input.display()
         ));
     }
-    if states.is_empty() || torques.is_empty() {
+    if report.joint_states == 0 || report.torques == 0 {
         return Err(format!(
             "{}: no usable channels: {} joint states on {}, {} torque samples on {}",
             input.display(),
-            states.len(),
+            report.joint_states,
             options.joint_topic,
-            torques.len(),
+            report.torques,
             options.torque_topic
         ));
     }
-    states.sort_by_key(|s| s.time);
-    torques.sort_by_key(|s| s.time);
+    data.states.sort(n);
+    data.torques.sort(n);
 
-    let names: Vec<&str> = model.joints().iter().map(|j| j.name.as_str()).collect();
-    let config = Config {
-        method: options.method,
-        ..Config::default()
-    };
-    let mut estimator = Estimator::new(model, config).map_err(|e| e.to_string())?;
-    let mut out = McapOutput::create(output)?;
-    let schema = out.schema(
-        "contactid.Estimate",
-        "jsonschema",
-        ESTIMATE_SCHEMA.as_bytes(),
-    )?;
-    let channel = out.channel(schema, "/contact/estimate", "json")?;
-    for (sequence, torque) in torques.iter().enumerate() {
-        let Some(state) = nearest(&states, torque.time)
-            .filter(|s| s.time.abs_diff(torque.time) <= options.tolerance)
-        else {
-            skip(&mut report, "no joint state within the pairing tolerance");
-            continue;
-        };
-        report.paired += 1;
-        let (Some(q), Some(tau)) = (
-            by_name(&names, &state.state.name, &state.state.position),
-            by_name(&names, &torque.state.name, &torque.state.effort),
-        ) else {
-            skip(&mut report, "a model joint missing from the message");
-            continue;
-        };
-        let estimate = match estimator.estimate(&q, &tau) {
-            Ok(e) => e,
-            Err(e) => {
-                skip(&mut report, &format!("rejected by the estimator: {e}"));
-                continue;
-            }
-        };
-        report.estimated += 1;
-        let selected = estimate.selected();
-        if let Some(truth) = truths.get(&torque.time) {
-            match selected {
-                Some(c) => report.point_errors.push((c.point - truth.point).norm()),
-                None => report.missed += 1,
+    let mut pairs = Vec::with_capacity(data.torques.times.len());
+    for (torque, &time) in data.torques.times.iter().enumerate() {
+        match nearest(&data.states.times, time)
+            .filter(|&i| data.states.times[i].abs_diff(time) <= options.tolerance)
+        {
+            Some(state) => pairs.push(Pair {
+                time,
+                state,
+                torque,
+            }),
+            None => report.skip("no joint state within the pairing tolerance", 1),
+        }
+    }
+    report.paired = pairs.len();
+    progress.inc_length(pairs.len() as u64);
+
+    let ends_contact: Vec<bool> = pairs
+        .par_iter()
+        .map(|p| {
+            probe.ends_contact(
+                data.states.values(p.state, n),
+                data.torques.values(p.torque, n),
+            )
+        })
+        .collect();
+    let pieces = pieces(&ends_contact, options.piece_samples);
+    report.pieces = pieces.len();
+
+    let frame = model.base_link();
+    let ids = OutputChannels::add(&mut out)?;
+    // Workers take the pieces in order from a shared counter, so the pieces finish nearly in order and this
+    // thread, writing them in order, holds back few; no worker waits for another.
+    let workers = rayon::current_num_threads().max(1);
+    let next_piece = AtomicUsize::new(0);
+    let (finished, received) = mpsc::sync_channel::<(usize, Vec<Row>)>(2 * workers);
+    let written = std::thread::scope(|scope| {
+        for _ in 0..workers {
+            let finished = finished.clone();
+            let (next_piece, pieces, pairs, data) = (&next_piece, &pieces, &pairs, &data);
+            scope.spawn(move || {
+                while let Some(piece) = pieces.get(next_piece.fetch_add(1, Ordering::Relaxed)) {
+                    let Ok(mut estimator) = Estimator::new(model, options.config.clone()) else {
+                        return;
+                    };
+                    let rows = piece
+                        .clone()
+                        .map(|i| {
+                            let previous = i.checked_sub(1).map(|j| pairs[j].time);
+                            estimate_row(&mut estimator, data, &pairs[i], previous, options, frame)
+                        })
+                        .collect();
+                    progress.inc(piece.len() as u64);
+                    // A closed channel: the writer stopped on an error.
+                    if finished.send((piece.start, rows)).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+        drop(finished);
+        let mut sequence = [0u32; 3];
+        let mut outcomes = Vec::with_capacity(pairs.len());
+        let mut waiting = BTreeMap::new();
+        for (start, rows) in received {
+            waiting.insert(start, rows);
+            while let Some(rows) = waiting.remove(&outcomes.len()) {
+                for row in rows {
+                    ids.write(&mut out, &mut sequence, &row)?;
+                    outcomes.push(row.outcome);
+                }
             }
         }
-        let json = estimate_json(
-            torque.time,
-            estimate.kind().as_str(),
-            selected,
-            estimate.candidates().len() + estimate.segments().len() + estimate.faces().len(),
-        );
-        out.write(channel, sequence as u32, torque.time, json.as_bytes())?;
+        Ok::<_, String>(outcomes)
+    });
+    let outcomes = written?;
+    if outcomes.len() < pairs.len() {
+        return Err(format!(
+            "{}: estimated {} of {} samples: the estimator could not be set up",
+            input.display(),
+            outcomes.len(),
+            pairs.len()
+        ));
     }
+    for outcome in outcomes.iter() {
+        match outcome {
+            Ok(o) => {
+                report.estimated += 1;
+                match (o.error, o.true_link) {
+                    (Some(e), _) => report.point_errors.push(e),
+                    (None, Some(_)) => report.missed += 1,
+                    _ => {}
+                }
+            }
+            Err(why) => report.skip(why.clone(), 1),
+        }
+    }
+    let estimated: Vec<Outcome> = outcomes.into_iter().flatten().collect();
+    let (kept, brief): (Vec<Episode>, Vec<Episode>) =
+        episodes::episodes(&estimated, options.episode_gap)
+            .into_iter()
+            .partition(|e| e.end - e.start >= options.min_episode);
+    report.episodes = kept;
+    report.brief_detections = brief.len();
     out.finish()?;
-    match read {
-        Ok(()) => Ok(report),
-        Err(e) => Err(format!(
+    if let Err(e) = read {
+        report.damage = Some(format!(
             "{}: {e} — the {} estimates made from the records before it are in {}",
             input.display(),
             report.estimated,
             output.display()
-        )),
+        ));
     }
+    Ok(report)
 }
 
-fn skip(report: &mut Report, why: &str) {
-    *report.skipped.entry(why.to_string()).or_default() += 1;
-}
-
-/// The sample nearest in time to `t` (`samples` sorted by time).
-fn nearest(samples: &[Sample], t: u64) -> Option<&Sample> {
-    let i = samples.partition_point(|s| s.time < t);
-    [i.checked_sub(1), Some(i)]
-        .into_iter()
-        .flatten()
-        .filter_map(|j| samples.get(j))
-        .min_by_key(|s| s.time.abs_diff(t))
-}
-
-/// `values` reordered to the model's joints by name, if every joint is there with a value.
-fn by_name(model_joints: &[&str], names: &[String], values: &[f64]) -> Option<Vec<f64>> {
-    model_joints
-        .iter()
-        .map(|joint| {
-            let i = names.iter().position(|n| n == joint)?;
-            values.get(i).copied()
-        })
+/// Estimates several files in parallel, `inputs[i]` into `outputs[i]`.
+pub fn run_all(
+    model: &RobotModel,
+    options: &Options,
+    inputs: &[PathBuf],
+    outputs: &[PathBuf],
+    progress: &ProgressBar,
+) -> Vec<Result<Report, String>> {
+    inputs
+        .par_iter()
+        .zip(outputs)
+        .map(|(input, output)| run(model, options, input, output, progress))
         .collect()
 }
 
-/// The true contact point of an active `/contact/truth` record.
-fn truth_point(data: &[u8]) -> Option<Truth> {
-    let v: serde_json::Value = serde_json::from_slice(data).ok()?;
-    if !v["active"].as_bool()? {
-        return None;
-    }
-    let p = v["point"].as_array()?;
-    let x = |i: usize| p.get(i)?.as_f64();
-    Some(Truth {
-        point: Point3::new(x(0)?, x(1)?, x(2)?),
-    })
+/// The channels of the estimates in an output file.
+#[derive(Clone, Copy)]
+struct OutputChannels {
+    estimate: u16,
+    wrench: u16,
+    scene: u16,
 }
 
-fn estimate_json(
-    time: u64,
-    kind: &str,
-    selected: Option<&contact_core::Candidate>,
-    candidates: usize,
-) -> String {
-    let t = time as f64 * 1e-9;
-    match selected {
-        None => format!(
-            r#"{{"time":{t},"kind":"{kind}","link":null,"point":null,"force":null,"candidates":{candidates}}}"#
-        ),
-        Some(c) => {
-            let (p, f): (Point3<f64>, Vector3<f64>) = (c.point, c.force);
-            format!(
-                r#"{{"time":{t},"kind":"{kind}","link":{},"point":[{},{},{}],"force":[{},{},{}],"candidates":{candidates}}}"#,
-                c.link, p.x, p.y, p.z, f.x, f.y, f.z
-            )
+impl OutputChannels {
+    fn add(out: &mut McapOutput) -> Result<Self, String> {
+        let none = BTreeMap::new();
+        let schema = out.schema(
+            "contactid.Estimate",
+            "jsonschema",
+            contact_messages::ESTIMATE_SCHEMA.as_bytes(),
+        )?;
+        let estimate = out.channel(schema, ESTIMATE_TOPIC, "json", &none)?;
+        let schema = out.schema(
+            ros_messages::WRENCH_STAMPED,
+            "ros2msg",
+            ros_messages::WRENCH_STAMPED_TEXT.as_bytes(),
+        )?;
+        let wrench = out.channel(schema, WRENCH_TOPIC, "cdr", &none)?;
+        let schema = out.schema(
+            "foxglove.SceneUpdate",
+            "jsonschema",
+            contact_messages::SCENE_SCHEMA.as_bytes(),
+        )?;
+        let scene = out.channel(schema, SCENE_TOPIC, "json", &none)?;
+        Ok(Self {
+            estimate,
+            wrench,
+            scene,
+        })
+    }
+
+    fn write(
+        &self,
+        out: &mut McapOutput,
+        sequence: &mut [u32; 3],
+        row: &Row,
+    ) -> Result<(), String> {
+        let messages = [
+            (self.estimate, row.estimate.as_ref()),
+            (self.wrench, row.wrench.as_ref()),
+            (self.scene, row.scene.as_ref()),
+        ];
+        for (i, (channel, data)) in messages.into_iter().enumerate() {
+            if let Some(data) = data {
+                out.write(channel, sequence[i], row.time, data)?;
+                sequence[i] = sequence[i].wrapping_add(1);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Estimates one pair and encodes its messages.
+fn estimate_row(
+    estimator: &mut Estimator<'_>,
+    data: &Input,
+    pair: &Pair,
+    previous: Option<u64>,
+    options: &Options,
+    frame: &str,
+) -> Row {
+    let n = estimator.model().n_joints();
+    let q = data.states.values(pair.state, n);
+    let tau = data.torques.values(pair.torque, n);
+    if let Err(e) = estimator.estimate(q, tau) {
+        return Row {
+            time: pair.time,
+            outcome: Err(rejection(&e)),
+            estimate: None,
+            wrench: None,
+            scene: None,
+        };
+    }
+    let estimate = estimator.last_estimate();
+    let truth = nearest(&data.truths.times, pair.time)
+        .filter(|&i| data.truths.times[i].abs_diff(pair.time) <= options.tolerance)
+        .map_or(&[][..], |i| &data.truths.contacts[i][..]);
+    let selected = estimate.selected();
+    let nearest_truth = selected.and_then(|c| {
+        truth
+            .iter()
+            .map(|(k, p)| (*k, (c.point - p).norm()))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    });
+    let outcome = Outcome {
+        time: pair.time,
+        kind: estimate.kind(),
+        link: selected.map(|c| c.link),
+        force: selected
+            .filter(|_| estimate.kind() != Kind::AmbiguousForce)
+            .map(|c| c.force.norm()),
+        true_link: nearest_truth.map(|(k, _)| k).or(truth.first().map(|t| t.0)),
+        error: nearest_truth.map(|(_, e)| e),
+    };
+    let scene_due = options.scene_rate > 0.0
+        && previous.is_none_or(|t| {
+            let slot = |t: u64| (t as f64 * 1e-9 * options.scene_rate).floor();
+            slot(t) != slot(pair.time)
+        });
+    let scene = scene_due.then(|| {
+        let points: Vec<Point3<f64>> = truth.iter().map(|t| t.1).collect();
+        contact_messages::scene_json(
+            pair.time,
+            estimator.model(),
+            estimator.kinematics(),
+            estimate,
+            &points,
+        )
+    });
+    Row {
+        time: pair.time,
+        outcome: Ok(outcome),
+        estimate: Some(contact_messages::estimate_json(
+            pair.time,
+            estimate,
+            options.full_sets,
+        )),
+        wrench: selected.map(|c| contact_messages::wrench_cdr(pair.time, frame, c)),
+        scene,
+    }
+}
+
+/// The skip reason of a sample the estimator rejects, without the values (one line per kind of fault).
+fn rejection(e: &EstimateError) -> String {
+    let what = match e {
+        EstimateError::QLength { .. } | EstimateError::TauLength { .. } => {
+            "wrong number of joints".to_string()
+        }
+        EstimateError::QNotFinite { index, .. } => format!("q[{index}] not finite"),
+        EstimateError::TauNotFinite { index, .. } => format!("tau_ext[{index}] not finite"),
+        EstimateError::JointLimit { index, .. } => {
+            format!("q[{index}] outside the joint limits")
+        }
+    };
+    format!("rejected by the estimator: {what}")
+}
+
+/// `0..len` cut into consecutive pieces of at least `target` samples (the last may be shorter), each
+/// starting at 0 or at a sample where `ends_contact` holds, so that a fresh estimator starting there
+/// estimates exactly what one pass would.
+fn pieces(ends_contact: &[bool], target: usize) -> Vec<Range<usize>> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for (i, &ends) in ends_contact.iter().enumerate() {
+        if ends && i - start >= target.max(1) {
+            out.push(start..i);
+            start = i;
         }
     }
+    if start < ends_contact.len() {
+        out.push(start..ends_contact.len());
+    }
+    out
 }
 
-/// The report as text: counts, skips with their reasons, and the accuracy against the truth if any.
+/// Index of the time nearest to `t` in the sorted `times`.
+fn nearest(times: &[u64], t: u64) -> Option<usize> {
+    let i = times.partition_point(|&s| s < t);
+    [i.checked_sub(1), Some(i)]
+        .into_iter()
+        .flatten()
+        .filter(|&j| j < times.len())
+        .min_by_key(|&j| times[j].abs_diff(t))
+}
+
+/// A `/contact/truth` record as `contactid simulate` writes it (the fields read here).
+#[derive(serde::Deserialize)]
+struct TruthRecord {
+    active: bool,
+    #[serde(default)]
+    contacts: Vec<TruthContact>,
+}
+
+#[derive(serde::Deserialize)]
+struct TruthContact {
+    link: usize,
+    point: [f64; 3],
+}
+
+/// The active true contacts of a `/contact/truth` record (empty when none is), `None` if it is not one.
+fn truth_contacts(data: &[u8]) -> Option<Vec<(usize, Point3<f64>)>> {
+    let record: TruthRecord = serde_json::from_slice(data).ok()?;
+    let active = record.contacts.iter().filter(|_| record.active);
+    Some(active.map(|c| (c.link, Point3::from(c.point))).collect())
+}
+
+/// The report as text: counts, skips with their reasons, episodes, and the accuracy against the truth if
+/// any.
 pub fn describe(report: &Report) -> String {
     let mut out = String::new();
     let _ = writeln!(
@@ -252,9 +807,19 @@ pub fn describe(report: &Report) -> String {
         "read {} joint states and {} torque samples; paired {}; estimated {}",
         report.joint_states, report.torques, report.paired, report.estimated
     );
+    if report.copied > 0 {
+        let _ = writeln!(out, "copied {} input messages", report.copied);
+    }
     for (why, count) in &report.skipped {
         let _ = writeln!(out, "skipped {count}: {why}");
     }
+    let in_contact: usize = report.episodes.iter().map(|e| e.samples).sum();
+    let _ = writeln!(
+        out,
+        "{} contact episodes, {in_contact} samples in contact; {} brief detections left out",
+        report.episodes.len(),
+        report.brief_detections
+    );
     if !report.point_errors.is_empty() || report.missed > 0 {
         let mut e = report.point_errors.clone();
         e.sort_by(f64::total_cmp);
@@ -281,34 +846,51 @@ mod tests {
     use super::*;
     use crate::mcap_file::summarize;
     use crate::simulate::{self, Scenario};
-    use crate::test_support::{iiwa_2k, scratch};
+    use crate::test_support::{iiwa_2k, messages, scratch};
 
-    fn options() -> Options {
+    pub fn options() -> Options {
         Options {
             joint_topic: "/joint_states".into(),
             torque_topic: "/external_torque".into(),
+            torque_field: TorqueField::Effort,
             truth_topic: "/contact/truth".into(),
             tolerance: 1_000_000,
-            method: Method::Enhanced,
+            config: Config::default(),
+            copy_inputs: false,
+            full_sets: false,
+            scene_rate: 50.0,
+            episode_gap: 50_000_000,
+            min_episode: 5_000_000,
+            piece_samples: PIECE_SAMPLES,
         }
+    }
+
+    fn simulated(dir: &Path, scenario: Scenario, duration: f64, seed: u64) -> PathBuf {
+        let log = dir.join(format!("{scenario:?}-{seed}.mcap"));
+        let sim = simulate::Options {
+            scenario,
+            duration,
+            rate: 500.0,
+            seed,
+        };
+        simulate::run(&iiwa_2k(), &sim, &log, &ProgressBar::hidden()).unwrap();
+        log
     }
 
     #[test]
     fn a_simulated_contact_is_tracked_through_the_log_and_damage_keeps_what_came_before() {
         let model = iiwa_2k();
         let dir = scratch("estimate");
-        let (log, out) = (dir.join("track.mcap"), dir.join("estimates.mcap"));
-        let sim = simulate::Options {
-            scenario: Scenario::Track,
-            duration: 2.0,
-            rate: 500.0,
-            seed: 4,
-        };
-        simulate::run(&model, &sim, &log).unwrap();
-        let report = run(&model, &options(), &log, &out).unwrap();
+        let log = simulated(&dir, Scenario::Track, 2.0, 4);
+        let out = dir.join("estimates.mcap");
+        let hidden = ProgressBar::hidden();
+        let report = run(&model, &options(), &log, &out, &hidden).unwrap();
         assert_eq!((report.joint_states, report.torques), (1000, 1000));
         assert_eq!((report.paired, report.estimated), (1000, 1000));
-        assert!(report.skipped.is_empty(), "{report:?}");
+        assert!(
+            report.skipped.is_empty() && report.damage.is_none(),
+            "{report:?}"
+        );
         let mut errors = report.point_errors.clone();
         errors.sort_by(f64::total_cmp);
         assert!(
@@ -321,58 +903,202 @@ mod tests {
             "median selected error {} m",
             errors[errors.len() / 2]
         );
-        let (written, error) = summarize(&std::fs::read(&out).unwrap());
-        assert!(error.is_none());
-        assert_eq!(written.messages, 1000);
+        // One contact from the first ramp to the end of the log.
+        assert_eq!(report.episodes.len(), 1, "{:?}", report.episodes);
+        assert_eq!(report.episodes[0].link, Some(6));
+        assert_eq!(report.episodes[0].true_link, Some(6));
+        let written = messages(&std::fs::read(&out).unwrap());
+        assert_eq!(written[ESTIMATE_TOPIC].len(), 1000);
+        // A scene per 20 ms of log time.
+        assert_eq!(written[SCENE_TOPIC].len(), 100);
         assert!(describe(&report).contains("paired 1000; estimated 1000"));
 
-        // A log cut in half: the estimates of what was read are written, and the error names the offset.
+        // A log cut in half: the estimates of what was read are written, and the damage names the offset.
         let bytes = std::fs::read(&log).unwrap();
         let cut = dir.join("cut.mcap");
         std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-        let error = run(&model, &options(), &cut, &out).unwrap_err();
+        let report = run(&model, &options(), &cut, &out, &hidden).unwrap();
+        let damage = report.damage.unwrap();
         assert!(
-            error.contains("truncated at byte") || error.contains("corrupt record at byte"),
-            "{error}"
+            damage.contains("truncated at byte") || damage.contains("corrupt record at byte"),
+            "{damage}"
         );
         let (partial, _) = summarize(&std::fs::read(&out).unwrap());
+        let estimates = partial
+            .channels
+            .values()
+            .find(|c| c.topic == ESTIMATE_TOPIC)
+            .unwrap();
         assert!(
-            partial.messages > 0 && partial.messages < 1000,
+            estimates.messages > 0 && estimates.messages < 1000,
             "{}",
-            partial.messages
+            estimates.messages
         );
 
-        // Other topics: nothing to estimate is an error, not an empty output.
+        // Other topics: nothing to estimate is an error, not an empty output, and leaves no file behind.
         let other = Options {
             torque_topic: "/nothing".into(),
             ..options()
         };
+        let none = dir.join("none.mcap");
+        let error = run(&model, &other, &log, &none, &hidden).unwrap_err();
+        assert!(error.contains("no usable channels"), "{error}");
+        assert!(!none.exists() && !none.with_extension("mcap.partial").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Every message of every topic, in file order.
+    fn all_messages(path: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
+        messages(&std::fs::read(path).unwrap())
+    }
+
+    #[test]
+    fn pieces_in_parallel_and_files_in_parallel_equal_one_sequential_pass() {
+        let model = iiwa_2k();
+        let dir = scratch("parallel");
+        let logs = [
+            simulated(&dir, Scenario::Random, 12.0, 7),
+            simulated(&dir, Scenario::Multi, 12.0, 8),
+        ];
+        let hidden = ProgressBar::hidden();
+        let one_pass = Options {
+            piece_samples: usize::MAX,
+            ..options()
+        };
+        let small_pieces = Options {
+            piece_samples: 50,
+            ..options()
+        };
+        let sequential: Vec<PathBuf> = logs
+            .iter()
+            .map(|log| {
+                let out = log.with_extension("sequential.mcap");
+                let report = run(&model, &one_pass, log, &out, &hidden).unwrap();
+                assert_eq!(report.pieces, 1);
+                out
+            })
+            .collect();
+        let parallel: Vec<PathBuf> = logs
+            .iter()
+            .map(|l| l.with_extension("parallel.mcap"))
+            .collect();
+        let reports = run_all(&model, &small_pieces, &logs, &parallel, &hidden);
+        for ((a, b), report) in sequential.iter().zip(&parallel).zip(&reports) {
+            let report = report.as_ref().unwrap();
+            assert!(report.episodes.len() >= 3, "{:?}", report.episodes);
+            assert!(report.pieces > 20, "{} pieces", report.pieces);
+            let (a, b) = (all_messages(a), all_messages(b));
+            assert_eq!(a.len(), 3);
+            assert_eq!(a, b);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn outputs_carry_the_estimate_the_wrench_and_the_scene_and_inputs_are_copied() {
+        let model = iiwa_2k();
+        let dir = scratch("outputs");
+        let log = simulated(&dir, Scenario::Random, 6.0, 3);
+        let out = dir.join("out.mcap");
+        let copy = Options {
+            copy_inputs: true,
+            full_sets: true,
+            ..options()
+        };
+        let report = run(&model, &copy, &log, &out, &ProgressBar::hidden()).unwrap();
+        assert_eq!(report.copied, 3 * 3000);
+        let written = all_messages(&out);
+        let input = all_messages(&log);
+        for topic in ["/joint_states", "/external_torque", "/contact/truth"] {
+            assert_eq!(written[topic], input[topic], "{topic}");
+        }
+        let mut wrenches = written[WRENCH_TOPIC].iter();
+        let mut selected = 0;
+        for message in &written[ESTIMATE_TOPIC] {
+            let e: serde_json::Value = serde_json::from_slice(message).unwrap();
+            if e["selected"].is_null() {
+                continue;
+            }
+            selected += 1;
+            let v = |x: &serde_json::Value| {
+                nalgebra::Vector3::new(
+                    x[0].as_f64().unwrap(),
+                    x[1].as_f64().unwrap(),
+                    x[2].as_f64().unwrap(),
+                )
+            };
+            let (p, f) = (v(&e["selected"]["point"]), v(&e["selected"]["force"]));
+            let (w, _) = cdr_encoding::from_bytes::<
+                ros_messages::WrenchStamped,
+                byteorder::LittleEndian,
+            >(&wrenches.next().unwrap()[4..])
+            .unwrap();
+            assert_eq!(w.header.frame_id, model.base_link());
+            let force = w.wrench.force;
+            let torque = w.wrench.torque;
+            assert_eq!([force.x, force.y, force.z], [f.x, f.y, f.z]);
+            let moment = p.cross(&f);
+            assert!((nalgebra::Vector3::new(torque.x, torque.y, torque.z) - moment).norm() < 1e-12);
+            let segments = e["segments"].as_array().unwrap().len();
+            assert_eq!(segments as u64, e["segment_count"].as_u64().unwrap());
+            assert!(e["candidates"].as_array().unwrap().len() + segments > 0);
+        }
+        assert!(selected > 500, "{selected} estimates with a selection");
+        assert!(wrenches.next().is_none(), "a wrench without an estimate");
+        // Scenes: an arrow onto the selected point while in contact, an empty entity otherwise.
+        let (mut arrows, mut empty) = (0, 0);
+        for message in &written[SCENE_TOPIC] {
+            let s: serde_json::Value = serde_json::from_slice(message).unwrap();
+            let entity = &s["entities"][0];
+            assert_eq!(entity["frame_id"], model.base_link());
+            match entity["arrows"].as_array().unwrap().len() {
+                0 => empty += 1,
+                _ => arrows += 1,
+            }
+        }
         assert!(
-            run(&model, &other, &log, &dir.join("none.mcap"))
-                .unwrap_err()
-                .contains("no usable channels")
+            arrows > 50 && empty > 50,
+            "{arrows} scenes with a force, {empty} without"
         );
+        // Re-estimating the output copies its inputs but not its own estimate topics.
+        let again = dir.join("again.mcap");
+        let report = run(&model, &copy, &out, &again, &ProgressBar::hidden()).unwrap();
+        assert_eq!(report.copied, 3 * 3000);
+        assert_eq!(all_messages(&again), written);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn samples_pair_by_nearest_time_and_joints_by_name() {
-        let sample = |time: u64| Sample {
-            time,
-            state: JointState::default(),
-        };
-        let states = [sample(10), sample(20), sample(40)];
-        assert_eq!(nearest(&states, 24).map(|s| s.time), Some(20));
-        assert_eq!(nearest(&states, 31).map(|s| s.time), Some(40));
-        assert_eq!(nearest(&states, 0).map(|s| s.time), Some(10));
-        assert_eq!(nearest(&states, 99).map(|s| s.time), Some(40));
+        let times = [10, 20, 40];
+        assert_eq!(nearest(&times, 24), Some(1));
+        assert_eq!(nearest(&times, 31), Some(2));
+        assert_eq!(nearest(&times, 0), Some(0));
+        assert_eq!(nearest(&times, 99), Some(2));
         assert!(nearest(&[], 5).is_none());
-        let names = ["b".to_string(), "a".to_string()];
-        assert_eq!(
-            by_name(&["a", "b"], &names, &[2.0, 1.0]),
-            Some(vec![1.0, 2.0])
-        );
-        assert_eq!(by_name(&["a", "c"], &names, &[2.0, 1.0]), None);
-        assert_eq!(by_name(&["a", "b"], &names, &[2.0]), None);
+        let model = ["a", "b"];
+        let mut order = JointOrder::new(&model);
+        let mut out = Vec::new();
+        let mut append = |names: &[&str], values: &[f64]| {
+            order.append(names.iter().copied(), |i| values.get(i).copied(), &mut out)
+        };
+        assert!(append(&["b", "a"], &[2.0, 1.0]));
+        assert!(append(&["b", "a"], &[4.0, 3.0]));
+        assert!(!append(&["b", "a"], &[2.0]));
+        assert!(!append(&["a", "c"], &[2.0, 1.0]));
+        assert!(append(&["c", "b", "a"], &[0.0, 6.0, 5.0]));
+        assert_eq!(out, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    }
+
+    #[test]
+    fn pieces_start_only_where_no_contact_is_felt() {
+        let ends = [false, true, false, false, true, true, false, true, false];
+        assert_eq!(pieces(&ends, 2), vec![0..4, 4..7, 7..9]);
+        assert_eq!(pieces(&ends, usize::MAX), vec![0..9]);
+        assert_eq!(pieces(&ends, 0), vec![0..1, 1..4, 4..5, 5..7, 7..9]);
+        assert!(pieces(&[], 3).is_empty());
+        for piece in pieces(&ends, 1).iter().skip(1) {
+            assert!(ends[piece.start]);
+        }
     }
 }

@@ -1,24 +1,29 @@
 //! `contactid`: command-line front of contact-core.
 
+mod contact_messages;
+mod episodes;
 mod estimate;
 mod eval;
 mod inspect;
-mod joint_state;
 mod mcap_file;
+mod ros_messages;
 mod simulate;
 #[cfg(test)]
 mod test_support;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 #[derive(Parser)]
 #[command(
     name = "contactid",
     version,
-    about = "Where a robot is touched and how hard, from its joint torques"
+    about = "Where a robot is touched and how hard, from its joint torques",
+    after_help = "Examples:\n  contactid simulate --duration 60 -o sim.mcap\n  contactid estimate sim.mcap -o estimates.mcap --summary episodes.csv\n  contactid inspect estimates.mcap\n  contactid robot assets/iiwa\n  contactid eval --cases 1000"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -87,7 +92,12 @@ enum Command {
     /// A simulated log: joint states and external torques (Table 4.8 noise) of the moving arm with contact
     /// episodes, and their truth on /contact/truth.
     ///
-    /// Example: contactid simulate --scenario random --duration 60 --rate 1000 -o sim.mcap
+    /// Scenarios: random (contacts of 0.5–3 s on links 3–7, 1–3 s apart), track (one contact on link 6
+    /// throughout), singular-crossing (link 5 held while q4 swings through 0), multi (the random episodes,
+    /// each joined by a second contact on another link).
+    #[command(
+        after_help = "Examples:\n  contactid simulate --scenario random --duration 60 --rate 1000 -o sim.mcap\n  contactid simulate --scenario multi --duration 3600 --seed 7 -o hour.mcap"
+    )]
     Simulate {
         /// URDF, or a folder holding exactly one (default: the bundled full-resolution iiwa 14).
         #[arg(long)]
@@ -105,15 +115,26 @@ enum Command {
         /// The MCAP file to write (written as OUT.mcap.partial and renamed when complete).
         #[arg(short, long)]
         output: PathBuf,
+        /// No progress bar.
+        #[arg(short, long)]
+        quiet: bool,
     },
-    /// Contact estimates over an MCAP log: joint states and external torques (sensor_msgs/msg/JointState,
-    /// CDR or JSON) paired by log time, estimated with history; /contact/estimate (JSON) written to OUT, and
-    /// the accuracy against /contact/truth when the log has it.
-    ///
-    /// Example: contactid estimate sim.mcap -o estimates.mcap
+    /// Contact estimates over MCAP logs: joint states and external torques (sensor_msgs/msg/JointState,
+    /// CDR or JSON) paired by log time and joint name, estimated with history (reset whenever no contact
+    /// is felt), in parallel across files and across the contact episodes of a file. Written: /contact/estimate
+    /// (JSON: kind, selection, the whole candidate set), /contact/wrench (geometry_msgs/msg/WrenchStamped,
+    /// CDR: F and p × F in the base frame) and /contact/scene (foxglove.SceneUpdate JSON: force arrow,
+    /// candidates), with the input channels if asked. Reports what was read, paired, estimated and skipped,
+    /// the contact episodes, and the accuracy against /contact/truth when the log has it. A damaged input
+    /// keeps what was read before the damage and exits non-zero.
+    #[command(
+        after_help = "Examples:\n  contactid estimate sim.mcap -o estimates.mcap\n  contactid estimate day/*.mcap -o estimates/ --summary episodes.csv\n  contactid estimate robot.mcap -o out.mcap --robot my_arm/ --joint-topic /arm/joint_states \\\n      --torque-topic /arm/external_torque --copy-inputs"
+    )]
     Estimate {
-        input: PathBuf,
-        /// The MCAP file to write (written as OUT.mcap.partial and renamed when complete).
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The MCAP file to write for one input (written as OUT.mcap.partial and renamed when complete);
+        /// for several, a folder that receives INPUT_STEM.contact.mcap for each.
         #[arg(short, long)]
         output: PathBuf,
         /// URDF, or a folder holding exactly one (default: the bundled iiwa 14 with 2k-triangle meshes).
@@ -125,11 +146,39 @@ enum Command {
         torque_topic: String,
         #[arg(long, default_value = "/contact/truth")]
         truth_topic: String,
+        /// The JointState array of the torque topic that holds the external torques.
+        #[arg(long, value_enum, default_value_t = estimate::TorqueField::Effort)]
+        torque_field: estimate::TorqueField,
         /// Largest log-time difference of a paired joint-state and torque sample [ms].
         #[arg(long, default_value_t = 1.0)]
         tolerance_ms: f64,
         #[arg(long, value_enum, default_value_t = MethodArg::Enhanced)]
         method: MethodArg,
+        /// Algorithm 16: a second contact while the first is held.
+        #[arg(long)]
+        multiple_contacts: bool,
+        /// Copy every input channel into the output.
+        #[arg(long)]
+        copy_inputs: bool,
+        /// Write every segment of a solution set in each /contact/estimate, not only their number (the
+        /// scene draws them either way).
+        #[arg(long)]
+        full_sets: bool,
+        /// /contact/scene updates per second of log time (0: none).
+        #[arg(long, default_value_t = 50.0)]
+        scene_rate: f64,
+        /// Contacts closer in time than this are one episode of the summary [ms].
+        #[arg(long, default_value_t = 50.0)]
+        episode_gap_ms: f64,
+        /// Shorter episodes are counted as brief detections, not listed in the summary [ms].
+        #[arg(long, default_value_t = 5.0)]
+        min_episode_ms: f64,
+        /// Write the contact episodes (start, end, link, peak force, kind) of every file as CSV.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+        /// No progress bar and no report on standard output (errors still go to standard error).
+        #[arg(short, long)]
+        quiet: bool,
     },
     /// What a robot model holds: joints, limits, links, touchable triangles and excluded internal faces.
     ///
@@ -179,26 +228,50 @@ fn main() -> ExitCode {
             }
         }
         Command::Estimate {
-            input,
+            inputs,
             output,
             robot,
             joint_topic,
             torque_topic,
             truth_topic,
+            torque_field,
             tolerance_ms,
             method,
+            multiple_contacts,
+            copy_inputs,
+            full_sets,
+            scene_rate,
+            episode_gap_ms,
+            min_episode_ms,
+            summary,
+            quiet,
         } => {
             let options = estimate::Options {
                 joint_topic,
                 torque_topic,
+                torque_field,
                 truth_topic,
-                tolerance: (tolerance_ms.max(0.0) * 1e6) as u64,
-                method: method.into(),
+                tolerance: milliseconds(tolerance_ms),
+                config: contact_core::Config {
+                    method: method.into(),
+                    multiple_contacts,
+                    ..contact_core::Config::default()
+                },
+                copy_inputs,
+                full_sets,
+                scene_rate: scene_rate.max(0.0),
+                episode_gap: milliseconds(episode_gap_ms),
+                min_episode: milliseconds(min_episode_ms),
+                piece_samples: estimate::PIECE_SAMPLES,
             };
             let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
-            inspect::load_robot(Some(&robot))
-                .and_then(|model| estimate::run(&model, &options, &input, &output))
-                .map(|report| print!("{}", estimate::describe(&report)))
+            inspect::load_robot(Some(&robot)).and_then(|model| {
+                let outputs = output_paths(&inputs, &output)?;
+                let progress = progress_bar(quiet, "samples estimated");
+                let results = estimate::run_all(&model, &options, &inputs, &outputs, &progress);
+                progress.finish_and_clear();
+                report_estimates(&inputs, &results, summary.as_deref(), quiet)
+            })
         }
         Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
         Command::Simulate {
@@ -208,6 +281,7 @@ fn main() -> ExitCode {
             rate,
             seed,
             output,
+            quiet,
         } => {
             let options = simulate::Options {
                 scenario,
@@ -216,7 +290,12 @@ fn main() -> ExitCode {
                 seed,
             };
             inspect::load_robot(robot.as_deref())
-                .and_then(|model| simulate::run(&model, &options, &output))
+                .and_then(|model| {
+                    let progress = progress_bar(quiet, "samples simulated");
+                    let samples = simulate::run(&model, &options, &output, &progress);
+                    progress.finish_and_clear();
+                    samples
+                })
                 .map(|samples| println!("{}: {samples} samples", output.display()))
         }
     };
@@ -226,5 +305,85 @@ fn main() -> ExitCode {
             eprintln!("contactid: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// `ms` milliseconds in nanoseconds (negative: 0).
+fn milliseconds(ms: f64) -> u64 {
+    (ms.max(0.0) * 1e6) as u64
+}
+
+/// A progress bar with rate and ETA on standard error; hidden with `quiet` (and by indicatif when standard
+/// error is not a terminal).
+fn progress_bar(quiet: bool, what: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+    let template = format!(
+        "{{elapsed_precise}} {{wide_bar}} {{human_pos}}/{{human_len}} {what} ({{per_sec}}, ETA {{eta}})"
+    );
+    if let Ok(style) = ProgressStyle::with_template(&template) {
+        bar.set_style(style);
+    }
+    bar.enable_steady_tick(Duration::from_millis(250));
+    bar
+}
+
+/// Where each input's estimates go: `output` itself for one input, `output/STEM.contact.mcap` for several
+/// (the folder is created; two inputs with one stem are refused rather than overwritten).
+fn output_paths(inputs: &[PathBuf], output: &Path) -> Result<Vec<PathBuf>, String> {
+    if let [_] = inputs {
+        return Ok(vec![output.to_path_buf()]);
+    }
+    std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
+    let mut paths: Vec<PathBuf> = Vec::new();
+    for input in inputs {
+        let stem = input.file_stem().unwrap_or(input.as_os_str());
+        let path = output.join(format!("{}.contact.mcap", stem.to_string_lossy()));
+        if paths.contains(&path) {
+            return Err(format!(
+                "two inputs would write {}: give them distinct names",
+                path.display()
+            ));
+        }
+        paths.push(path);
+    }
+    Ok(paths)
+}
+
+/// Prints each file's report (unless `quiet`), writes the episode summary, and fails if any file failed
+/// or was damaged.
+fn report_estimates(
+    inputs: &[PathBuf],
+    results: &[Result<estimate::Report, String>],
+    summary: Option<&Path>,
+    quiet: bool,
+) -> Result<(), String> {
+    let mut failures = Vec::new();
+    let mut episodes = Vec::new();
+    for (input, result) in inputs.iter().zip(results) {
+        match result {
+            Ok(report) => {
+                if !quiet {
+                    if inputs.len() > 1 {
+                        println!("{}:", input.display());
+                    }
+                    print!("{}", estimate::describe(report));
+                }
+                failures.extend(report.damage.clone());
+                episodes.push((input.display().to_string(), report.episodes.clone()));
+            }
+            Err(e) => failures.push(e.clone()),
+        }
+    }
+    if let Some(path) = summary {
+        std::fs::write(path, episodes::csv(&episodes))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(failures.join("\n"))
     }
 }

@@ -9,8 +9,9 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
+use rayon::prelude::*;
 
-use crate::joint_state;
+use crate::ros_messages;
 
 /// Opcode of the footer record, after which only the closing magic follows.
 const FOOTER: u8 = 0x02;
@@ -47,12 +48,63 @@ impl McapFileError {
     }
 }
 
+/// Chunks unpacked ahead of their visit, in parallel, per batch.
+const CHUNKS_PER_BATCH: usize = 64;
+
 /// Visits every record of the file in order, the records inside a chunk in place of the chunk. Fails, with the
 /// byte offset of the top-level record concerned, at the first record that is cut short or does not parse,
 /// and when the file ends without its footer and closing magic.
 pub fn for_each_record(
     buf: &[u8],
     mut visit: impl FnMut(&Record<'_>),
+) -> Result<(), McapFileError> {
+    for_each_batch(buf, |records| records.iter().for_each(&mut visit))
+}
+
+/// A top-level record read but not yet visited; chunks still packed.
+enum Pending<'a> {
+    Record(Record<'a>),
+    Chunk {
+        offset: u64,
+        header: mcap::records::ChunkHeader,
+        data: std::borrow::Cow<'a, [u8]>,
+    },
+}
+
+impl<'a> Pending<'a> {
+    /// The records it stands for, up to the first that does not unpack or parse (then with the error).
+    fn unpack(self) -> (Vec<Record<'a>>, Option<McapFileError>) {
+        match self {
+            Pending::Record(record) => (vec![record], None),
+            Pending::Chunk {
+                offset,
+                header,
+                data,
+            } => {
+                let corrupt = |source| McapFileError::Corrupt { offset, source };
+                let mut records = Vec::new();
+                let reader = match mcap::read::ChunkReader::new(header, &data) {
+                    Ok(reader) => reader,
+                    Err(e) => return (records, Some(corrupt(e))),
+                };
+                for record in reader {
+                    match record {
+                        Ok(record) => records.push(record.into_owned()),
+                        Err(e) => return (records, Some(corrupt(e))),
+                    }
+                }
+                (records, None)
+            }
+        }
+    }
+}
+
+/// [`for_each_record`] a batch at a time: `visit` receives, in file order, the records of up to
+/// [`CHUNKS_PER_BATCH`] chunks — unpacked in parallel — and the top-level records among them. On damage
+/// the records before it are visited first.
+pub fn for_each_batch(
+    buf: &[u8],
+    mut visit: impl FnMut(&[Record<'_>]),
 ) -> Result<(), McapFileError> {
     let magic = mcap::MAGIC;
     if buf.len() < magic.len() || &buf[..magic.len()] != magic {
@@ -62,10 +114,29 @@ pub fn for_each_record(
             }),
         );
     }
+    let mut pending = Vec::new();
+    let mut chunks = 0;
+    let mut flush = |pending: &mut Vec<Pending<'_>>| -> Result<(), McapFileError> {
+        let unpacked: Vec<_> = std::mem::take(pending)
+            .into_par_iter()
+            .map(Pending::unpack)
+            .collect();
+        let mut records = Vec::new();
+        for (part, error) in unpacked {
+            records.extend(part);
+            if let Some(e) = error {
+                visit(&records);
+                return Err(e);
+            }
+        }
+        visit(&records);
+        Ok(())
+    };
     let mut pos = magic.len();
     loop {
         let offset = pos as u64;
         let Some(prefix) = buf.get(pos..pos + RECORD_PREFIX) else {
+            flush(&mut pending)?;
             return Err(McapFileError::Truncated {
                 offset,
                 what: "the file ends before its footer",
@@ -78,23 +149,36 @@ pub fn for_each_record(
         let body = usize::try_from(u64::from_le_bytes(length))
             .ok()
             .and_then(|len| body_start.checked_add(len))
-            .and_then(|end| buf.get(body_start..end))
-            .ok_or(McapFileError::Truncated {
+            .and_then(|end| buf.get(body_start..end));
+        let Some(body) = body else {
+            flush(&mut pending)?;
+            return Err(McapFileError::Truncated {
                 offset,
                 what: "a record runs past the end of the file",
-            })?;
-        let corrupt = |source| McapFileError::Corrupt { offset, source };
-        let record = mcap::parse_record(opcode, body).map_err(corrupt)?;
-        match &record {
-            Record::Chunk { header, data } => {
-                for inner in mcap::read::ChunkReader::new(header.clone(), data).map_err(corrupt)? {
-                    visit(&inner.map_err(corrupt)?);
-                }
+            });
+        };
+        match mcap::parse_record(opcode, body) {
+            Ok(Record::Chunk { header, data }) => {
+                pending.push(Pending::Chunk {
+                    offset,
+                    header,
+                    data,
+                });
+                chunks += 1;
             }
-            other => visit(other),
+            Ok(record) => pending.push(Pending::Record(record)),
+            Err(source) => {
+                flush(&mut pending)?;
+                return Err(McapFileError::Corrupt { offset, source });
+            }
+        }
+        if chunks == CHUNKS_PER_BATCH {
+            flush(&mut pending)?;
+            chunks = 0;
         }
         pos = body_start + body.len();
         if opcode == FOOTER {
+            flush(&mut pending)?;
             return if buf.get(pos..) == Some(magic) {
                 Ok(())
             } else {
@@ -119,12 +203,30 @@ fn lfs_pointer_size(buf: &[u8]) -> Option<u64> {
 }
 
 /// An MCAP file being written as `OUT.mcap.partial` next to its destination and renamed onto it by
-/// [`finish`](Self::finish), so that a reader never sees a half-written file under the final name. Chunks of
-/// 128 KiB: a file damaged later loses little of what comes before the damage.
+/// [`finish`](Self::finish), so that a reader never sees a half-written file under the final name; dropped
+/// unfinished (an error on the way), the partial file is removed. Chunks of 128 KiB: a file damaged later
+/// loses little of what comes before the damage.
 pub struct McapOutput {
     writer: mcap::Writer<BufWriter<File>>,
-    temp: PathBuf,
+    temp: PartialFile,
     destination: PathBuf,
+}
+
+/// The path of a file being written, removed when dropped unless it was renamed into place.
+struct PartialFile(Option<PathBuf>);
+
+impl PartialFile {
+    fn path(&self) -> &Path {
+        self.0.as_deref().unwrap_or(Path::new(""))
+    }
+}
+
+impl Drop for PartialFile {
+    fn drop(&mut self) {
+        if let Some(path) = &self.0 {
+            let _ = std::fs::remove_file(path);
+        }
+    }
 }
 
 impl McapOutput {
@@ -133,17 +235,18 @@ impl McapOutput {
         let file = File::create(&temp).map_err(|e| format!("{}: {e}", temp.display()))?;
         let writer = mcap::WriteOptions::new()
             .chunk_size(Some(128 * 1024))
+            .compression_level(1)
             .create(BufWriter::new(file))
             .map_err(|e| format!("{}: {e}", temp.display()))?;
         Ok(Self {
             writer,
-            temp,
+            temp: PartialFile(Some(temp)),
             destination: destination.to_path_buf(),
         })
     }
 
     fn error(&self, e: impl std::fmt::Display) -> String {
-        format!("{}: {e}", self.temp.display())
+        format!("{}: {e}", self.temp.path().display())
     }
 
     pub fn schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16, String> {
@@ -151,11 +254,15 @@ impl McapOutput {
         id.map_err(|e| self.error(e))
     }
 
-    /// A channel of `schema` on `topic` without metadata.
-    pub fn channel(&mut self, schema: u16, topic: &str, encoding: &str) -> Result<u16, String> {
-        let id = self
-            .writer
-            .add_channel(schema, topic, encoding, &BTreeMap::new());
+    /// A channel of `schema` (0: schemaless) on `topic`.
+    pub fn channel(
+        &mut self,
+        schema: u16,
+        topic: &str,
+        encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> Result<u16, String> {
+        let id = self.writer.add_channel(schema, topic, encoding, metadata);
         id.map_err(|e| self.error(e))
     }
 
@@ -173,20 +280,36 @@ impl McapOutput {
             log_time: time,
             publish_time: time,
         };
-        let written = self.writer.write_to_known_channel(&header, data);
+        self.write_with_header(&header, data)
+    }
+
+    /// One message with its header as given (a copied message keeps its sequence and times).
+    pub fn write_with_header(
+        &mut self,
+        header: &mcap::records::MessageHeader,
+        data: &[u8],
+    ) -> Result<(), String> {
+        let written = self.writer.write_to_known_channel(header, data);
         written.map_err(|e| self.error(e))
     }
 
     /// Writes the summary and footer, flushes, and renames the file onto its destination.
     pub fn finish(mut self) -> Result<(), String> {
         self.writer.finish().map_err(|e| self.error(e))?;
-        let temp = self.temp.clone();
-        self.writer
+        let Self {
+            writer,
+            mut temp,
+            destination,
+        } = self;
+        let path = temp.path().to_path_buf();
+        writer
             .into_inner()
             .flush()
-            .map_err(|e| format!("{}: {e}", temp.display()))?;
-        std::fs::rename(&temp, &self.destination)
-            .map_err(|e| format!("{}: {e}", self.destination.display()))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::rename(&path, &destination)
+            .map_err(|e| format!("{}: {e}", destination.display()))?;
+        temp.0 = None;
+        Ok(())
     }
 }
 
@@ -250,9 +373,9 @@ pub fn summarize(buf: &[u8]) -> (Summary, Option<McapFileError>) {
                     let joint_states = channel
                         .schema
                         .as_ref()
-                        .is_some_and(|(name, _)| name == joint_state::SCHEMA);
+                        .is_some_and(|(name, _)| name == ros_messages::JOINT_STATE);
                     if joint_states {
-                        match joint_state::decode(&channel.message_encoding, data) {
+                        match ros_messages::decode(&channel.message_encoding, data) {
                             Ok(state) => {
                                 channel.joints.get_or_insert(state.name);
                             }
@@ -507,12 +630,12 @@ mod tests {
 
     #[test]
     fn joint_state_channels_report_their_joints() {
-        let state = joint_state::tests::sample();
+        let state = ros_messages::tests::sample();
         let mut writer = mcap::WriteOptions::new()
             .create(Cursor::new(Vec::new()))
             .unwrap();
         let schema = writer
-            .add_schema(joint_state::SCHEMA, "ros2msg", b"# JointState")
+            .add_schema(ros_messages::JOINT_STATE, "ros2msg", b"# JointState")
             .unwrap();
         let cdr = writer
             .add_channel(schema, "/joint_states", "cdr", &BTreeMap::new())
@@ -520,7 +643,7 @@ mod tests {
         let json = writer
             .add_channel(schema, "/joint_states_json", "json", &BTreeMap::new())
             .unwrap();
-        let good = joint_state::tests::cdr_message(&state);
+        let good = ros_messages::tests::cdr_message(&state);
         for (i, (channel, data)) in [
             (cdr, good.clone()),
             (cdr, good[..good.len() - 3].to_vec()),

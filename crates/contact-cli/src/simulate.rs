@@ -3,30 +3,36 @@
 //!
 //! The arm follows q(t) = q₀ + a ⊙ sin(2π f t + φ) (amplitudes ≤ 0.25 rad, 0.05–0.2 Hz, inside the joint
 //! limits). A contact holds a point fixed on its link and a force fixed in the link frame, its magnitude
-//! ramped up and down over 0.1 s; τ_ext = J_k(q, p)ᵀ F (1.11). Scenarios: `random` — episodes of 0.5–3 s on
-//! links 3–7 of 20–120 N, 1–3 s apart; `track` — one contact on link 6 for the whole log;
-//! `singular-crossing` — one contact on link 5 while q4 swings from 0.4 rad through the singular q4 = 0 to
-//! −0.4 rad and back (one period over the log) and the other joints stay put (§4.4: the case history must carry through).
+//! ramped up and down over 0.1 s; τ_ext = Σ J_k(q, p)ᵀ F over the active contacts (1.11). Scenarios:
+//! `random` — episodes of 0.5–3 s on links 3–7 of 20–120 N, 1–3 s apart; `track` — one contact on link 6
+//! for the whole log; `singular-crossing` — one contact on link 5 while q4 swings from 0.4 rad through the
+//! singular q4 = 0 to −0.4 rad and back (one period over the log) and the other joints stay put (§4.4: the
+//! case history must carry through); `multi` — the episodes of `random`, each joined a third of the way in
+//! by a second contact on another link that lasts to its end (§4.5.2: contacts appear one after another).
 //!
 //! Channels: `/joint_states` and `/external_torque` as `sensor_msgs/msg/JointState` in CDR (positions and
-//! velocities; τ_ext in `effort`), `/contact/truth` as JSON (time, active, link, point, force) with a JSON
-//! schema. The file is written next to its destination and renamed when complete ([`McapOutput`]).
+//! velocities; τ_ext in `effort`), `/contact/truth` as JSON (time, active, contacts: link, point, force)
+//! with a JSON schema. The file is written next to its destination and renamed when complete
+//! ([`McapOutput`]).
 
+use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 use std::path::Path;
 
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
+use indicatif::ProgressBar;
 use nalgebra::{Point3, Vector3};
 
-use crate::joint_state::{self, Header, JointState, Time};
 use crate::mcap_file::McapOutput;
+use crate::ros_messages::{self, Header, JointState, Time};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Scenario {
     Random,
     Track,
     SingularCrossing,
+    Multi,
 }
 
 pub struct Options {
@@ -37,7 +43,7 @@ pub struct Options {
 }
 
 /// The JSON schema of `/contact/truth` messages.
-const TRUTH_SCHEMA: &str = r#"{"type":"object","title":"contactid truth","properties":{"time":{"type":"number","description":"s"},"active":{"type":"boolean"},"link":{"type":"integer","description":"1-based link index k"},"point":{"type":"array","items":{"type":"number"},"description":"world frame, m"},"force":{"type":"array","items":{"type":"number"},"description":"world frame, N"}},"required":["time","active"]}"#;
+const TRUTH_SCHEMA: &str = r#"{"type":"object","title":"contactid.Truth","properties":{"time":{"type":"number","description":"s"},"active":{"type":"boolean"},"contacts":{"type":"array","items":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"type":"array","items":{"type":"number"},"description":"base frame, m"},"force":{"type":"array","items":{"type":"number"},"description":"base frame, N"}},"required":["link","point","force"]}}},"required":["time","active","contacts"]}"#;
 
 /// One contact episode: a point and force direction fixed on link k, active over [start, end) seconds.
 struct Episode {
@@ -61,8 +67,16 @@ impl Episode {
     }
 }
 
+/// Progress is reported in steps of this many samples.
+const PROGRESS_STEP: usize = 1000;
+
 /// Writes the simulated log to `out`; returns the number of samples.
-pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, String> {
+pub fn run(
+    model: &RobotModel,
+    options: &Options,
+    out: &Path,
+    progress: &ProgressBar,
+) -> Result<usize, String> {
     if !(options.duration > 0.0 && options.rate > 0.0 && (options.duration * options.rate) < 1e9) {
         return Err(
             "duration and rate must be positive (and their product a sane sample count)".into(),
@@ -78,19 +92,21 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
     let episodes = episodes(model, options, &mut sim, &mut kin, &q0);
     let names: Vec<String> = model.joints().iter().map(|j| j.name.clone()).collect();
     let samples = (options.duration * options.rate).round() as usize;
+    progress.inc_length(samples as u64);
 
     let mut log = McapOutput::create(out)?;
     let state_schema = log.schema(
-        joint_state::SCHEMA,
+        ros_messages::JOINT_STATE,
         "ros2msg",
-        joint_state::SCHEMA_TEXT.as_bytes(),
+        ros_messages::JOINT_STATE_TEXT.as_bytes(),
     )?;
     let truth_schema = log.schema("contactid.Truth", "jsonschema", TRUTH_SCHEMA.as_bytes())?;
-    let states = log.channel(state_schema, "/joint_states", "cdr")?;
-    let torques = log.channel(state_schema, "/external_torque", "cdr")?;
-    let truth = log.channel(truth_schema, "/contact/truth", "json")?;
+    let none = BTreeMap::new();
+    let states = log.channel(state_schema, "/joint_states", "cdr", &none)?;
+    let torques = log.channel(state_schema, "/external_torque", "cdr", &none)?;
+    let truth = log.channel(truth_schema, "/contact/truth", "json", &none)?;
 
-    let mut tau = vec![0.0; n];
+    let (mut tau, mut one) = (vec![0.0; n], vec![0.0; n]);
     for i in 0..samples {
         let t = i as f64 / options.rate;
         let nanos = (t * 1e9).round() as u64;
@@ -101,15 +117,19 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
             .map(|j| amplitude[j] * TAU * frequency[j] * (TAU * frequency[j] * t + phase[j]).cos())
             .collect();
         kin.update(model, &q);
-        let active = episodes.iter().find(|e| e.magnitude(t) > 0.0);
-        let contact = active.map(|e| {
-            let pose = kin.link_pose(e.link);
-            let force = pose.rotation * e.direction_local * e.magnitude(t);
-            (e.link, pose * e.point_local, force)
-        });
-        match &contact {
-            Some((k, point, force)) => kin.joint_torques(*k, point, force, &mut tau),
-            None => tau.iter_mut().for_each(|x| *x = 0.0),
+        let contacts: Vec<TrueContact> = episodes
+            .iter()
+            .filter(|e| e.magnitude(t) > 0.0)
+            .map(|e| {
+                let pose = kin.link_pose(e.link);
+                let force = pose.rotation * e.direction_local * e.magnitude(t);
+                (e.link, pose * e.point_local, force)
+            })
+            .collect();
+        tau.iter_mut().for_each(|x| *x = 0.0);
+        for (k, point, force) in &contacts {
+            kin.joint_torques(*k, point, force, &mut one);
+            tau.iter_mut().zip(&one).for_each(|(t, o)| *t += o);
         }
         sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
         let header = Header {
@@ -130,13 +150,16 @@ pub fn run(model: &RobotModel, options: &Options, out: &Path) -> Result<usize, S
             velocity: Vec::new(),
             effort: tau.clone(),
         };
-        let record = truth_json(t, contact.as_ref());
+        let record = truth_json(t, &contacts);
         for (channel, data) in [
-            (states, joint_state::encode_cdr(&joint_states)),
-            (torques, joint_state::encode_cdr(&external)),
+            (states, ros_messages::encode_cdr(&joint_states)),
+            (torques, ros_messages::encode_cdr(&external)),
             (truth, record.into_bytes()),
         ] {
             log.write(channel, i as u32, nanos, &data)?;
+        }
+        if (i + 1) % PROGRESS_STEP == 0 || i + 1 == samples {
+            progress.inc(((i % PROGRESS_STEP) + 1) as u64);
         }
     }
     log.finish()?;
@@ -190,14 +213,20 @@ fn episodes(
     match options.scenario {
         Scenario::Track => draw(sim, 6, 60.0, 0.0, f64::INFINITY).into_iter().collect(),
         Scenario::SingularCrossing => draw(sim, 5, 60.0, 0.0, f64::INFINITY).into_iter().collect(),
-        Scenario::Random => {
+        Scenario::Random | Scenario::Multi => {
             let mut out = Vec::new();
             let mut t = 0.5 + sim.uniform();
+            let link = |sim: &mut Simulator<'_>| 3 + (sim.uniform() * 5.0) as usize % 5;
             while t < options.duration {
                 let length = 0.5 + 2.5 * sim.uniform();
-                let link = 3 + (sim.uniform() * 5.0) as usize % 5;
+                let first = link(sim);
                 let peak = 20.0 + 100.0 * sim.uniform();
-                out.extend(draw(sim, link, peak, t, t + length));
+                out.extend(draw(sim, first, peak, t, t + length));
+                if options.scenario == Scenario::Multi {
+                    let second = 3 + (first - 3 + 1 + (sim.uniform() * 4.0) as usize % 4) % 5;
+                    let peak = 20.0 + 100.0 * sim.uniform();
+                    out.extend(draw(sim, second, peak, t + length / 3.0, t + length));
+                }
                 t += length + 1.0 + 2.0 * sim.uniform();
             }
             out
@@ -205,44 +234,32 @@ fn episodes(
     }
 }
 
+/// A contact active at one sample: link, point and force in the base frame.
+type TrueContact = (usize, Point3<f64>, Vector3<f64>);
+
 /// The `/contact/truth` record at t.
-fn truth_json(t: f64, contact: Option<&(usize, Point3<f64>, Vector3<f64>)>) -> String {
-    match contact {
-        None => format!(r#"{{"time":{t},"active":false}}"#),
-        Some((k, p, f)) => format!(
-            r#"{{"time":{t},"active":true,"link":{k},"point":[{},{},{}],"force":[{},{},{}]}}"#,
-            p.x, p.y, p.z, f.x, f.y, f.z
-        ),
-    }
+fn truth_json(t: f64, contacts: &[TrueContact]) -> String {
+    let listed: Vec<String> = contacts
+        .iter()
+        .map(|(k, p, f)| {
+            format!(
+                r#"{{"link":{k},"point":[{},{},{}],"force":[{},{},{}]}}"#,
+                p.x, p.y, p.z, f.x, f.y, f.z
+            )
+        })
+        .collect();
+    format!(
+        r#"{{"time":{t},"active":{},"contacts":[{}]}}"#,
+        !contacts.is_empty(),
+        listed.join(",")
+    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::{iiwa_2k, scratch};
-    use std::collections::BTreeMap;
-
-    use crate::mcap_file::{for_each_record, summarize};
-    use mcap::records::Record;
-
-    /// The messages of each topic, in order.
-    fn messages(buf: &[u8]) -> BTreeMap<String, Vec<Vec<u8>>> {
-        let mut topics = BTreeMap::new();
-        let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
-        for_each_record(buf, |record| match record {
-            Record::Channel(c) => {
-                topics.insert(c.id, c.topic.clone());
-            }
-            Record::Message { header, data } => {
-                out.entry(topics[&header.channel_id].clone())
-                    .or_default()
-                    .push(data.to_vec());
-            }
-            _ => {}
-        })
-        .unwrap();
-        out
-    }
+    use crate::mcap_file::summarize;
+    use crate::test_support::{iiwa_2k, messages, scratch};
 
     #[test]
     fn the_singular_crossing_swings_q4_through_zero_and_back() {
@@ -255,11 +272,11 @@ mod tests {
             rate: 100.0,
             seed: 2,
         };
-        run(&model, &options, &out).unwrap();
+        run(&model, &options, &out, &ProgressBar::hidden()).unwrap();
         let all = messages(&std::fs::read(&out).unwrap());
         let q: Vec<Vec<f64>> = all["/joint_states"]
             .iter()
-            .map(|m| joint_state::decode("cdr", m).unwrap().position)
+            .map(|m| ros_messages::decode("cdr", m).unwrap().position)
             .collect();
         let crossings = q
             .windows(2)
@@ -277,7 +294,10 @@ mod tests {
         // In contact on link 5 throughout, once the force has ramped up from zero at t = 0.
         let links: Vec<Option<u64>> = all["/contact/truth"]
             .iter()
-            .map(|m| serde_json::from_slice::<serde_json::Value>(m).unwrap()["link"].as_u64())
+            .map(|m| {
+                serde_json::from_slice::<serde_json::Value>(m).unwrap()["contacts"][0]["link"]
+                    .as_u64()
+            })
             .collect();
         assert_eq!(links[0], None);
         assert!(links[1..].iter().all(|&k| k == Some(5)));
@@ -288,66 +308,82 @@ mod tests {
     fn the_log_holds_the_torques_of_its_truth() {
         let model = iiwa_2k();
         let dir = scratch("sim");
-        let out = dir.join("sim.mcap");
-        let options = Options {
-            scenario: Scenario::Random,
-            duration: 6.0,
-            rate: 200.0,
-            seed: 5,
-        };
-        assert_eq!(run(&model, &options, &out).unwrap(), 1200);
-        assert!(!out.with_extension("mcap.partial").exists());
-        let bytes = std::fs::read(&out).unwrap();
-        let (summary, error) = summarize(&bytes);
-        assert!(error.is_none());
-        assert_eq!(summary.messages, 3 * 1200);
-        let all = messages(&bytes);
-        let mut kin = Kinematics::new(&model);
-        let (mut active, mut local_points) = (0, Vec::new());
-        let samples = all["/joint_states"]
-            .iter()
-            .zip(&all["/external_torque"])
-            .zip(&all["/contact/truth"]);
-        for (i, ((state, torque), truth)) in samples.enumerate() {
-            let state = joint_state::decode("cdr", state).unwrap();
-            let torque = joint_state::decode("cdr", torque).unwrap();
-            let truth: serde_json::Value = serde_json::from_slice(truth).unwrap();
-            assert_eq!(state.header, torque.header);
-            assert_eq!(state.name.len(), 7);
-            kin.update(&model, &state.position);
-            let mut expected = [0.0; 7];
-            if truth["active"].as_bool().unwrap() {
-                active += 1;
-                let v = |key: &str| {
-                    let a = truth[key].as_array().unwrap();
-                    Vector3::new(
-                        a[0].as_f64().unwrap(),
-                        a[1].as_f64().unwrap(),
-                        a[2].as_f64().unwrap(),
-                    )
-                };
-                let k = truth["link"].as_u64().unwrap() as usize;
-                let point = Point3::from(v("point"));
-                kin.joint_torques(k, &point, &v("force"), &mut expected);
-                local_points.push((k, kin.link_pose(k).inverse_transform_point(&point)));
-            }
-            for j in 0..7 {
-                let off = (torque.effort[j] - expected[j]).abs();
+        for (scenario, most) in [(Scenario::Random, 1), (Scenario::Multi, 2)] {
+            let out = dir.join("sim.mcap");
+            let options = Options {
+                scenario,
+                duration: 6.0,
+                rate: 200.0,
+                seed: 5,
+            };
+            let progress = ProgressBar::hidden();
+            assert_eq!(run(&model, &options, &out, &progress).unwrap(), 1200);
+            assert_eq!(progress.position(), 1200);
+            assert!(!out.with_extension("mcap.partial").exists());
+            let bytes = std::fs::read(&out).unwrap();
+            let (summary, error) = summarize(&bytes);
+            assert!(error.is_none());
+            assert_eq!(summary.messages, 3 * 1200);
+            let all = messages(&bytes);
+            let mut kin = Kinematics::new(&model);
+            let (mut active, mut simultaneous) = (0, 0);
+            // The last contact point seen on each link, in the link frame.
+            let mut local_points: BTreeMap<usize, Point3<f64>> = BTreeMap::new();
+            let samples = all["/joint_states"]
+                .iter()
+                .zip(&all["/external_torque"])
+                .zip(&all["/contact/truth"]);
+            for (i, ((state, torque), truth)) in samples.enumerate() {
+                let state = ros_messages::decode("cdr", state).unwrap();
+                let torque = ros_messages::decode("cdr", torque).unwrap();
+                let truth: serde_json::Value = serde_json::from_slice(truth).unwrap();
+                assert_eq!(state.header, torque.header);
+                assert_eq!(state.name.len(), 7);
+                kin.update(&model, &state.position);
+                let contacts = truth["contacts"].as_array().unwrap();
+                assert_eq!(truth["active"].as_bool().unwrap(), !contacts.is_empty());
                 assert!(
-                    off < 6.0 * IIWA_TORQUE_SIGMA[j],
-                    "sample {i} joint {j}: {off}"
+                    contacts.len() <= most,
+                    "{scenario:?}: {} contacts",
+                    contacts.len()
                 );
+                active += usize::from(!contacts.is_empty());
+                simultaneous = simultaneous.max(contacts.len());
+                let (mut expected, mut one) = ([0.0; 7], [0.0; 7]);
+                for contact in contacts {
+                    let v = |key: &str| {
+                        let a = contact[key].as_array().unwrap();
+                        Vector3::new(
+                            a[0].as_f64().unwrap(),
+                            a[1].as_f64().unwrap(),
+                            a[2].as_f64().unwrap(),
+                        )
+                    };
+                    let k = contact["link"].as_u64().unwrap() as usize;
+                    let point = Point3::from(v("point"));
+                    kin.joint_torques(k, &point, &v("force"), &mut one);
+                    expected.iter_mut().zip(&one).for_each(|(e, o)| *e += o);
+                    // Within an episode the contact point stays where it is on its link; a new
+                    // episode on the link starts elsewhere.
+                    let local = kin.link_pose(k).inverse_transform_point(&point);
+                    if let Some(last) = local_points.insert(k, local) {
+                        let moved = (last - local).norm();
+                        assert!(
+                            !(1e-9..=1e-3).contains(&moved),
+                            "a point that drifts on link {k}"
+                        );
+                    }
+                }
+                for j in 0..7 {
+                    let off = (torque.effort[j] - expected[j]).abs();
+                    assert!(
+                        off < 6.0 * IIWA_TORQUE_SIGMA[j],
+                        "{scenario:?} sample {i} joint {j}: {off}"
+                    );
+                }
             }
-        }
-        assert!(active > 100 && active < 1100, "{active} samples in contact");
-        // Within an episode the contact point stays where it is on its link.
-        for pair in local_points.windows(2) {
-            if pair[0].0 == pair[1].0 && (pair[0].1 - pair[1].1).norm() > 1e-9 {
-                assert!(
-                    (pair[0].1 - pair[1].1).norm() > 1e-3,
-                    "a point that drifts on its link"
-                );
-            }
+            assert!(active > 100 && active < 1100, "{active} samples in contact");
+            assert_eq!(simultaneous, most, "{scenario:?}");
         }
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -1,8 +1,10 @@
 //! Fixtures shared by the command tests.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use contact_core::{RobotModel, assets};
+use mcap::records::Record;
 
 /// The bundled iiwa 14 with its 2k-triangle meshes.
 pub fn iiwa_2k() -> RobotModel {
@@ -14,4 +16,23 @@ pub fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("contactid-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp folder");
     dir
+}
+
+/// The messages of each topic of an MCAP file, in file order.
+pub fn messages(buf: &[u8]) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let mut topics = BTreeMap::new();
+    let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    crate::mcap_file::for_each_record(buf, |record| match record {
+        Record::Channel(c) => {
+            topics.insert(c.id, c.topic.clone());
+        }
+        Record::Message { header, data } => {
+            out.entry(topics[&header.channel_id].clone())
+                .or_default()
+                .push(data.to_vec());
+        }
+        _ => {}
+    })
+    .expect("a readable MCAP file");
+    out
 }

@@ -287,6 +287,19 @@ impl<'m> Estimator<'m> {
         self.history.clear();
     }
 
+    /// Whether a call with these inputs would succeed without detecting a contact (every |τ_i| under its
+    /// threshold, Table 4.4). Such a call clears the history, so every estimate after it is independent of
+    /// the calls before it: a time series can be cut there and its pieces estimated apart, in parallel,
+    /// with results identical to one pass. Needs no kinematics; no allocation.
+    pub fn ends_contact(&self, q: &[f64], tau_ext: &[f64]) -> bool {
+        let n = self.model.n_joints();
+        self.validate(q, tau_ext).is_ok()
+            && tau_ext
+                .iter()
+                .zip(&self.thresholds[..n])
+                .all(|(t, threshold)| t.abs() < *threshold)
+    }
+
     /// Kinematics of the last successful call.
     pub fn kinematics(&self) -> &Kinematics {
         &self.kin

@@ -124,3 +124,74 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
         "history must help under noise: {noisy_with} m with, {noisy_without} m without"
     );
 }
+
+/// A series cut where [`Estimator::ends_contact`] holds gives, piece by piece from fresh estimators, the same
+/// estimates bit for bit as one pass: the parallel log estimation of `contactid estimate` rests on it.
+#[test]
+fn a_series_cut_where_no_contact_is_felt_estimates_the_same_in_pieces() {
+    let model = common::iiwa_2k();
+    let mut sim = Simulator::new(model, 23);
+    // Held contacts of 1–40 samples on links 3–7 with pure-noise gaps of 0–3 samples between them, and
+    // now and then a sample the estimator rejects (which must not count as a cut).
+    let mut series = Vec::new();
+    while series.len() < 600 {
+        let q = sim.random_configuration(0.3);
+        let link = 3 + (sim.uniform() * 5.0) as usize % 5;
+        let contact = sim.contact(&q, link, 40.0, ForceDirection::FrictionCone { mu: 0.5 });
+        for _ in 0..1 + (sim.uniform() * 40.0) as usize {
+            let mut tau = match &contact {
+                Some(c) => sim.torques(&q, c),
+                None => vec![0.0; 7],
+            };
+            sim.add_noise(&mut tau, &contact_core::IIWA_TORQUE_SIGMA);
+            if sim.uniform() < 0.02 {
+                tau[2] = f64::NAN;
+            }
+            series.push((q.clone(), tau));
+        }
+        for _ in 0..(sim.uniform() * 4.0) as usize {
+            let mut tau = vec![0.0; 7];
+            sim.add_noise(&mut tau, &contact_core::IIWA_TORQUE_SIGMA);
+            series.push((q.clone(), tau));
+        }
+    }
+    let summary = |e: Result<&contact_core::Estimate, _>| {
+        e.ok().map(|e| {
+            let s = e.selected().map(|c| (c.link, c.point, c.force));
+            (e.kind(), s, e.candidates().len(), e.segments().len())
+        })
+    };
+    let mut one_pass = Estimator::new(model, Config::default()).unwrap();
+    let expected: Vec<_> = series
+        .iter()
+        .map(|(q, tau)| summary(one_pass.estimate(q, tau)))
+        .collect();
+    let mut cuts = 0;
+    let probe = Estimator::new(model, Config::default()).unwrap();
+    for (i, (q, tau)) in series.iter().enumerate() {
+        let ends = probe.ends_contact(q, tau);
+        let undetected = expected[i]
+            .as_ref()
+            .is_some_and(|(kind, ..)| *kind == contact_core::Kind::NoContact);
+        assert_eq!(ends, undetected, "sample {i}");
+        if !ends {
+            continue;
+        }
+        cuts += 1;
+        let mut piece = Estimator::new(model, Config::default()).unwrap();
+        for (j, (q, tau)) in series.iter().enumerate().skip(i).take(60) {
+            assert_eq!(
+                summary(piece.estimate(q, tau)),
+                expected[j],
+                "cut {i}, sample {j}"
+            );
+        }
+    }
+    assert!(cuts > 20 && cuts < 300, "{cuts} cuts");
+    // Without the cut rule the pieces differ: history does carry information across samples.
+    let differs = (1..series.len()).any(|i| {
+        let mut piece = Estimator::new(model, Config::default()).unwrap();
+        summary(piece.estimate(&series[i].0, &series[i].1)) != expected[i]
+    });
+    assert!(differs, "history never mattered: the test cannot fail");
+}

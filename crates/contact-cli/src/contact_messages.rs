@@ -1,0 +1,438 @@
+//! The messages `contactid estimate` writes per sample: `/contact/estimate` (JSON, the whole estimate),
+//! `/contact/wrench` (`geometry_msgs/msg/WrenchStamped`, CDR) and `/contact/scene` (`foxglove.SceneUpdate`,
+//! JSON: the force arrow and the candidate set drawn in the robot's base frame, so the result opens in
+//! Foxglove next to the robot).
+
+use contact_core::{Candidate, Estimate, Kinematics, RobotModel};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use crate::ros_messages::{self, Header, Time, Wrench, WrenchStamped};
+
+/// The JSON schema of `/contact/estimate` messages.
+pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}]},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of a surface-region set"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"}}}}}"##;
+
+/// The JSON schema of `/contact/scene`: the subset of `foxglove.SceneUpdate` written here.
+pub const SCENE_SCHEMA: &str = r##"{"type":"object","title":"foxglove.SceneUpdate","description":"The subset of foxglove.SceneUpdate contactid writes: one entity per update, replacing the previous one","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"$ref":"#/$defs/time"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"$ref":"#/$defs/time"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array","items":{"type":"object","properties":{"key":{"type":"string"},"value":{"type":"string"}}}},"arrows":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"shaft_length":{"type":"number"},"shaft_diameter":{"type":"number"},"head_length":{"type":"number"},"head_diameter":{"type":"number"},"color":{"$ref":"#/$defs/color"}}}},"spheres":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"size":{"$ref":"#/$defs/vector3"},"color":{"$ref":"#/$defs/color"}}}},"lines":{"type":"array","items":{"type":"object","properties":{"type":{"type":"integer","description":"2: LINE_LIST"},"pose":{"$ref":"#/$defs/pose"},"thickness":{"type":"number"},"scale_invariant":{"type":"boolean"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}},"triangles":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}}}}}},"$defs":{"time":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"vector3":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"pose":{"type":"object","properties":{"position":{"$ref":"#/$defs/vector3"},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"color":{"type":"object","properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}}}"##;
+
+#[derive(Serialize)]
+struct CandidateMessage {
+    link: usize,
+    point: [f64; 3],
+    force: [f64; 3],
+    residual: f64,
+    origin: &'static str,
+    approximate: bool,
+}
+
+impl From<&Candidate> for CandidateMessage {
+    fn from(c: &Candidate) -> Self {
+        Self {
+            link: c.link,
+            point: c.point.coords.into(),
+            force: c.force.into(),
+            residual: c.residual,
+            origin: c.origin.as_str(),
+            approximate: c.approximate,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct SegmentMessage {
+    link: usize,
+    a: [f64; 3],
+    b: [f64; 3],
+    force_a: [f64; 3],
+    force_b: [f64; 3],
+    rank_deficiency: usize,
+}
+
+#[derive(Serialize)]
+struct EstimateMessage {
+    time: f64,
+    kind: &'static str,
+    k_range: Option<[usize; 2]>,
+    selected: Option<CandidateMessage>,
+    held: Option<CandidateMessage>,
+    candidates: Vec<CandidateMessage>,
+    segment_count: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    segments: Option<Vec<SegmentMessage>>,
+    face_count: usize,
+    dropped: usize,
+}
+
+/// `/contact/estimate` at log time `time` [ns]: kind, selection, the candidate points, and the sizes of a
+/// segment or face set — the segments themselves with `full_sets` (a pencil set holds up to hundreds, which
+/// at 1 kHz would make the estimates most of the file; the scene draws them at its own rate).
+pub fn estimate_json(time: u64, estimate: &Estimate, full_sets: bool) -> Vec<u8> {
+    let message = EstimateMessage {
+        time: seconds(time),
+        kind: estimate.kind().as_str(),
+        k_range: estimate.k_range().map(|(a, b)| [a, b]),
+        selected: estimate.selected().map(Into::into),
+        held: estimate.held().map(Into::into),
+        candidates: estimate.candidates().iter().map(Into::into).collect(),
+        segment_count: estimate.segments().len(),
+        segments: full_sets.then(|| {
+            estimate
+                .segments()
+                .iter()
+                .map(|s| SegmentMessage {
+                    link: s.link,
+                    a: s.a.coords.into(),
+                    b: s.b.coords.into(),
+                    force_a: s.force_a.into(),
+                    force_b: s.force_b.into(),
+                    rank_deficiency: s.rank_deficiency,
+                })
+                .collect()
+        }),
+        face_count: estimate.faces().len(),
+        dropped: estimate.dropped(),
+    };
+    // A struct of numbers, strings and options always serializes (non-finite numbers become null).
+    serde_json::to_vec(&message).unwrap_or_default()
+}
+
+/// `/contact/wrench`: the selected force F and its moment p × F about the origin of `frame` (the base
+/// frame the estimate is expressed in) — the wrench at the frame origin, which with F fixes the action line.
+pub fn wrench_cdr(time: u64, frame: &str, selected: &Candidate) -> Vec<u8> {
+    let message = WrenchStamped {
+        header: Header {
+            stamp: Time::from_nanos(time),
+            frame_id: frame.to_string(),
+        },
+        wrench: Wrench {
+            force: selected.force.into(),
+            torque: selected.point.coords.cross(&selected.force).into(),
+        },
+    };
+    ros_messages::encode_cdr(&message)
+}
+
+#[derive(Serialize)]
+struct FoxgloveTime {
+    sec: u64,
+    nsec: u32,
+}
+
+#[derive(Clone, Copy, Serialize)]
+struct Point {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+impl From<Point3<f64>> for Point {
+    fn from(p: Point3<f64>) -> Self {
+        Self {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Orientation {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Serialize)]
+struct Pose {
+    position: Point,
+    orientation: Orientation,
+}
+
+impl Pose {
+    fn at(position: Point3<f64>, rotation: UnitQuaternion<f64>) -> Self {
+        let q = rotation.into_inner();
+        Self {
+            position: position.into(),
+            orientation: Orientation {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            },
+        }
+    }
+    fn identity() -> Self {
+        Self::at(Point3::origin(), UnitQuaternion::identity())
+    }
+}
+
+#[derive(Clone, Copy, Serialize)]
+struct Color {
+    r: f64,
+    g: f64,
+    b: f64,
+    a: f64,
+}
+
+const SELECTED: Color = Color {
+    r: 0.9,
+    g: 0.1,
+    b: 0.1,
+    a: 1.0,
+};
+const MEMBER: Color = Color {
+    r: 1.0,
+    g: 0.6,
+    b: 0.0,
+    a: 0.8,
+};
+const HELD: Color = Color {
+    r: 0.2,
+    g: 0.4,
+    b: 1.0,
+    a: 1.0,
+};
+const TRUTH: Color = Color {
+    r: 0.1,
+    g: 0.8,
+    b: 0.2,
+    a: 1.0,
+};
+
+#[derive(Serialize)]
+struct Arrow {
+    pose: Pose,
+    shaft_length: f64,
+    shaft_diameter: f64,
+    head_length: f64,
+    head_diameter: f64,
+    color: Color,
+}
+
+#[derive(Serialize)]
+struct Sphere {
+    pose: Pose,
+    size: Point,
+    color: Color,
+}
+
+#[derive(Serialize)]
+struct Lines {
+    #[serde(rename = "type")]
+    kind: u8,
+    pose: Pose,
+    thickness: f64,
+    scale_invariant: bool,
+    points: Vec<Point>,
+    color: Color,
+    colors: [Color; 0],
+    indices: [u32; 0],
+}
+
+#[derive(Serialize)]
+struct Triangles {
+    pose: Pose,
+    points: Vec<Point>,
+    color: Color,
+    colors: [Color; 0],
+    indices: [u32; 0],
+}
+
+#[derive(Serialize)]
+struct KeyValue {
+    key: &'static str,
+    value: String,
+}
+
+#[derive(Serialize)]
+struct Entity {
+    timestamp: FoxgloveTime,
+    frame_id: String,
+    id: &'static str,
+    lifetime: FoxgloveTime,
+    frame_locked: bool,
+    metadata: Vec<KeyValue>,
+    arrows: Vec<Arrow>,
+    spheres: Vec<Sphere>,
+    lines: Vec<Lines>,
+    triangles: Vec<Triangles>,
+}
+
+#[derive(Serialize)]
+struct SceneUpdate {
+    deletions: [u8; 0],
+    entities: [Entity; 1],
+}
+
+/// Arrow length per newton of force [m/N]: 100 N is drawn 0.2 m long.
+const ARROW_SCALE: f64 = 0.002;
+
+/// An arrow of `force` ending at `point` (the force pushes onto the surface there).
+fn force_arrow(point: &Point3<f64>, force: &Vector3<f64>, color: Color) -> Option<Arrow> {
+    let magnitude = force.norm();
+    if !(magnitude.is_finite() && magnitude > 0.0) {
+        return None;
+    }
+    let direction = force / magnitude;
+    let length = (ARROW_SCALE * magnitude).clamp(0.03, 0.5);
+    let rotation =
+        UnitQuaternion::rotation_between(&Vector3::x(), &direction).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+        });
+    Some(Arrow {
+        pose: Pose::at(point - direction * length, rotation),
+        shaft_length: 0.75 * length,
+        shaft_diameter: 0.01,
+        head_length: 0.25 * length,
+        head_diameter: 0.025,
+        color,
+    })
+}
+
+fn sphere(point: &Point3<f64>, diameter: f64, color: Color) -> Sphere {
+    Sphere {
+        pose: Pose::at(*point, UnitQuaternion::identity()),
+        size: Point {
+            x: diameter,
+            y: diameter,
+            z: diameter,
+        },
+        color,
+    }
+}
+
+/// `/contact/scene` for the estimate of the call whose kinematics is `kin`: the selected force as an arrow
+/// onto its point, the other candidate points, the held contact of Algorithm 16, the set's segments as
+/// lines, a surface region's faces as triangles, and the true contact points when the log has them. An
+/// update without contact carries an empty entity, which clears the previous drawing.
+pub fn scene_json(
+    time: u64,
+    model: &RobotModel,
+    kin: &Kinematics,
+    estimate: &Estimate,
+    truth: &[Point3<f64>],
+) -> Vec<u8> {
+    let mut arrows = Vec::new();
+    let mut spheres = Vec::new();
+    if let Some(c) = estimate.selected() {
+        arrows.extend(force_arrow(&c.point, &c.force, SELECTED));
+        spheres.push(sphere(&c.point, 0.02, SELECTED));
+    }
+    if let Some(c) = estimate.held() {
+        arrows.extend(force_arrow(&c.point, &c.force, HELD));
+        spheres.push(sphere(&c.point, 0.02, HELD));
+    }
+    spheres.extend(
+        estimate
+            .candidates()
+            .iter()
+            .map(|c| sphere(&c.point, 0.012, MEMBER)),
+    );
+    spheres.extend(truth.iter().map(|p| sphere(p, 0.015, TRUTH)));
+    let segment_points: Vec<Point> = estimate
+        .segments()
+        .iter()
+        .flat_map(|s| [s.a.into(), s.b.into()])
+        .collect();
+    let lines = (!segment_points.is_empty())
+        .then(|| Lines {
+            kind: 2,
+            pose: Pose::identity(),
+            thickness: 3.0,
+            scale_invariant: true,
+            points: segment_points,
+            color: MEMBER,
+            colors: [],
+            indices: [],
+        })
+        .into_iter()
+        .collect();
+    let face_points: Vec<Point> = estimate
+        .faces()
+        .iter()
+        .filter_map(|f| {
+            let surface = model.surface(f.link)?;
+            let pose = kin.link_pose(f.link);
+            Some(surface.vertices(f.face).map(|v| Point::from(pose * v)))
+        })
+        .flatten()
+        .collect();
+    let triangles = (!face_points.is_empty())
+        .then(|| Triangles {
+            pose: Pose::identity(),
+            points: face_points,
+            color: MEMBER,
+            colors: [],
+            indices: [],
+        })
+        .into_iter()
+        .collect();
+    let mut metadata = vec![KeyValue {
+        key: "kind",
+        value: estimate.kind().as_str().to_string(),
+    }];
+    if let Some(c) = estimate.selected() {
+        metadata.push(KeyValue {
+            key: "link",
+            value: c.link.to_string(),
+        });
+        metadata.push(KeyValue {
+            key: "force_n",
+            value: format!("{:.1}", c.force.norm()),
+        });
+    }
+    let update = SceneUpdate {
+        deletions: [],
+        entities: [Entity {
+            timestamp: FoxgloveTime {
+                sec: time / 1_000_000_000,
+                nsec: (time % 1_000_000_000) as u32,
+            },
+            frame_id: model.base_link().to_string(),
+            id: "contact",
+            lifetime: FoxgloveTime { sec: 0, nsec: 0 },
+            frame_locked: false,
+            metadata,
+            arrows,
+            spheres,
+            lines,
+            triangles,
+        }],
+    };
+    serde_json::to_vec(&update).unwrap_or_default()
+}
+
+fn seconds(time: u64) -> f64 {
+    time as f64 * 1e-9
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_arrow_ends_at_the_point_along_the_force() {
+        let point = Point3::new(0.1, -0.2, 0.5);
+        for force in [
+            Vector3::new(0.0, 0.0, -80.0),
+            Vector3::new(-30.0, 0.0, 0.0),
+            Vector3::new(10.0, -20.0, 5.0),
+        ] {
+            let arrow = force_arrow(&point, &force, SELECTED).unwrap();
+            let o = &arrow.pose.orientation;
+            let rotation =
+                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
+            let tail = Point3::new(
+                arrow.pose.position.x,
+                arrow.pose.position.y,
+                arrow.pose.position.z,
+            );
+            let length = arrow.shaft_length + arrow.head_length;
+            let tip = tail + rotation * Vector3::x() * length;
+            assert!((tip - point).norm() < 1e-12, "{force}");
+            assert!((length - (ARROW_SCALE * force.norm()).clamp(0.03, 0.5)).abs() < 1e-12);
+        }
+        assert!(force_arrow(&point, &Vector3::zeros(), SELECTED).is_none());
+    }
+}

@@ -1,0 +1,188 @@
+//! Contact episodes of an estimated log, for the summary table: maximal runs of samples in contact, runs
+//! separated by less than a gap (a force dipping under the detection threshold for a moment) merged into
+//! one.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use contact_core::Kind;
+
+/// What one estimated sample contributes to the summary.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outcome {
+    /// Log time [ns].
+    pub time: u64,
+    pub kind: Kind,
+    /// Link of the selected candidate.
+    pub link: Option<usize>,
+    /// |F| of the selected candidate [N], where the torques determine it at the selected point (not for
+    /// [`Kind::AmbiguousForce`], whose force at a point ranges over its cone).
+    pub force: Option<f64>,
+    /// Link of the (nearest) true contact, when the log has a truth that is active at this sample.
+    pub true_link: Option<usize>,
+    /// Distance from the selected point to the nearest true contact point [m].
+    pub error: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Episode {
+    /// First and last log time in contact [ns].
+    pub start: u64,
+    pub end: u64,
+    /// Samples in contact.
+    pub samples: usize,
+    /// The most frequent selected link (`None`: nothing selected in the episode).
+    pub link: Option<usize>,
+    /// Largest determined selected |F| [N] (`None`: no sample of the episode determines one).
+    pub peak_force: Option<f64>,
+    /// The most frequent estimate kind.
+    pub kind: &'static str,
+    /// The most frequent true link, when the log has a truth.
+    pub true_link: Option<usize>,
+    /// Median selected-point error [m], when the log has a truth.
+    pub median_error: Option<f64>,
+}
+
+/// The episodes of `outcomes` (in time order): samples with a detected contact, runs closer than `gap` [ns]
+/// joined.
+pub fn episodes(outcomes: &[Outcome], gap: u64) -> Vec<Episode> {
+    let mut out = Vec::new();
+    let mut current: Vec<&Outcome> = Vec::new();
+    for o in outcomes.iter().filter(|o| o.kind != Kind::NoContact) {
+        if current
+            .last()
+            .is_some_and(|last| o.time.saturating_sub(last.time) > gap)
+        {
+            out.push(summarize(&current));
+            current.clear();
+        }
+        current.push(o);
+    }
+    if !current.is_empty() {
+        out.push(summarize(&current));
+    }
+    out
+}
+
+/// The value seen most often (the smallest on a tie, so the result does not depend on order).
+fn most_frequent<T: Ord + Copy>(values: impl Iterator<Item = T>) -> Option<T> {
+    let mut counts = BTreeMap::new();
+    for v in values {
+        *counts.entry(v).or_insert(0usize) += 1;
+    }
+    let best = counts.values().copied().max()?;
+    counts.into_iter().find(|(_, c)| *c == best).map(|(v, _)| v)
+}
+
+fn summarize(run: &[&Outcome]) -> Episode {
+    let mut errors: Vec<f64> = run.iter().filter_map(|o| o.error).collect();
+    errors.sort_by(f64::total_cmp);
+    Episode {
+        start: run[0].time,
+        end: run[run.len() - 1].time,
+        samples: run.len(),
+        link: most_frequent(run.iter().filter_map(|o| o.link)),
+        peak_force: run.iter().filter_map(|o| o.force).reduce(f64::max),
+        kind: most_frequent(run.iter().map(|o| o.kind.as_str())).unwrap_or("no_contact"),
+        true_link: most_frequent(run.iter().filter_map(|o| o.true_link)),
+        median_error: errors.get(errors.len() / 2).copied(),
+    }
+}
+
+/// The summary table as CSV: one row per episode of each file.
+pub fn csv(files: &[(String, Vec<Episode>)]) -> String {
+    let mut out = String::from(
+        "file,episode,start_s,end_s,samples,link,peak_force_n,kind,true_link,median_error_mm\n",
+    );
+    let optional = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
+    for (file, episodes) in files {
+        for (i, e) in episodes.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "{},{},{:.3},{:.3},{},{},{},{},{},{}",
+                csv_field(file),
+                i + 1,
+                e.start as f64 * 1e-9,
+                e.end as f64 * 1e-9,
+                e.samples,
+                optional(e.link),
+                e.peak_force.map_or(String::new(), |f| format!("{f:.1}")),
+                e.kind,
+                optional(e.true_link),
+                e.median_error
+                    .map_or(String::new(), |m| format!("{:.1}", 1e3 * m)),
+            );
+        }
+    }
+    out
+}
+
+/// `s` quoted when it holds a comma, quote or line break (RFC 4180).
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(ms: u64, kind: Kind, link: Option<usize>, force: f64) -> Outcome {
+        Outcome {
+            time: ms * 1_000_000,
+            kind,
+            link,
+            force: link.map(|_| force),
+            true_link: link.map(|_| 6),
+            error: link.map(|_| ms as f64 * 1e-3),
+        }
+    }
+
+    #[test]
+    fn runs_closer_than_the_gap_are_one_episode() {
+        let none = |ms| at(ms, Kind::NoContact, None, 0.0);
+        let outcomes = [
+            none(0),
+            at(1, Kind::Unique, Some(6), 10.0),
+            at(2, Kind::Unique, Some(6), 30.0),
+            none(3),
+            at(4, Kind::Multiple, Some(5), 20.0),
+            at(5, Kind::Unique, Some(6), 25.0),
+            none(6),
+            none(200),
+            at(300, Kind::PlanePencil, None, 0.0),
+            none(301),
+        ];
+        let found = episodes(&outcomes, 50_000_000);
+        assert_eq!(found.len(), 2);
+        let first = &found[0];
+        assert_eq!(
+            (first.start, first.end, first.samples),
+            (1_000_000, 5_000_000, 4)
+        );
+        assert_eq!(
+            (first.link, first.kind, first.true_link),
+            (Some(6), "unique", Some(6))
+        );
+        assert_eq!(first.peak_force, Some(30.0));
+        assert_eq!(first.median_error, Some(4e-3));
+        let second = &found[1];
+        assert_eq!(
+            (second.samples, second.link, second.kind),
+            (1, None, "plane_pencil")
+        );
+        assert_eq!(second.median_error, None);
+        // Without merging, the dip at 3 ms splits the first episode.
+        assert_eq!(episodes(&outcomes, 1_000_000).len(), 3);
+        assert!(episodes(&[none(0), none(1)], 10).is_empty());
+
+        let table = csv(&[("a,b.mcap".into(), found)]);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[1], "\"a,b.mcap\",1,0.001,0.005,4,6,30.0,unique,6,4.0");
+        assert_eq!(lines[2], "\"a,b.mcap\",2,0.300,0.300,1,,,plane_pencil,,");
+    }
+}

@@ -1,0 +1,134 @@
+"""`contactid estimate` on a log written the way a ROS 2 user writes one — the `mcap` and
+`mcap-ros2-support` packages, sensor_msgs/msg/JointState in CDR — and its output read back by the Python
+`mcap` reader: the estimates as JSON, the wrenches decoded as geometry_msgs/msg/WrenchStamped."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from mcap_ros2.writer import Writer
+
+import contactid
+from support import ROOT, URDFS, load_robot
+
+JOINT_STATE = """std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+"""
+
+
+def contactid_binary() -> Path:
+    """The release binary `scripts/test-all` builds (or $CONTACTID_BIN)."""
+    path = Path(os.environ.get("CONTACTID_BIN", ROOT / "target" / "release" / "contactid"))
+    assert path.exists(), f"{path} missing: build it with `cargo build --release -p contact-cli`"
+    return path
+
+
+def write_ros2_log(path: Path, robot: contactid.Robot, samples: int = 300, chunk_size: int = 1 << 20) -> list:
+    """Joint states and noise-free external torques at 1 kHz of a contact held on one link per 100-sample
+    block, the joints listed in reverse order (pairing must go by name); returns the truth per sample."""
+    sim = contactid.sim.Simulator(robot, seed=3)
+    names = robot.joint_names[::-1]
+    truth = []
+    with open(path, "wb") as f:
+        writer = Writer(f, chunk_size=chunk_size)
+        schema = writer.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
+        for i in range(samples):
+            if i % 100 == 0:
+                q = sim.random_configuration(0.3)
+                contact = sim.contact(q, 5 + (i // 100) % 3, 60.0, "normal")
+                tau = sim.torques(q, contact)
+            t = 1_000_000_000 + i * 1_000_000
+            header = {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": ""}
+            for topic, field, values in (("/joint_states", "position", q), ("/external_torque", "effort", tau)):
+                message = {"header": header, "name": names, "position": [], "velocity": [], "effort": []}
+                message[field] = [float(v) for v in values[::-1]]
+                writer.write_message(topic, schema, message, log_time=t, publish_time=t)
+            truth.append((contact.link, np.asarray(contact.point), np.asarray(contact.force)))
+        writer.finish()
+    return truth
+
+
+def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
+    robot = load_robot("iiwa14")
+    log, out, summary = tmp_path / "ros2.mcap", tmp_path / "estimates.mcap", tmp_path / "episodes.csv"
+    truth = write_ros2_log(log, robot)
+    run = subprocess.run(
+        [contactid_binary(), "estimate", log, "-o", out, "--robot", URDFS["iiwa14"], "--summary", summary, "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    assert not (tmp_path / "estimates.mcap.partial").exists()
+
+    estimates, wrenches = [], []
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        topics = {c.topic: c for c in reader.get_summary().channels.values()}
+        assert topics["/contact/wrench"].message_encoding == "cdr"
+        assert reader.get_summary().schemas[topics["/contact/wrench"].schema_id].name == "geometry_msgs/msg/WrenchStamped"
+        for _, _, message in reader.iter_messages(topics=["/contact/estimate"]):
+            estimates.append((message.log_time, json.loads(message.data)))
+        for _, _, message, decoded in reader.iter_decoded_messages(topics=["/contact/wrench"]):
+            wrenches.append((message.log_time, decoded))
+    assert len(estimates) == len(truth)
+
+    # The noise-free torques of a contact on links 5–7 are explained exactly by the truth.
+    errors = []
+    for (_, e), (link, point, force) in zip(estimates, truth):
+        assert e["kind"] != "no_contact"
+        if e["selected"] is not None:
+            errors.append(np.linalg.norm(np.asarray(e["selected"]["point"]) - point))
+    assert len(errors) > 250
+    assert np.median(errors) < 1e-6, np.median(errors)
+
+    # Each wrench is the selected force and its moment about the base origin, at the estimate's time.
+    by_time = {t: e for t, e in estimates}
+    assert len(wrenches) == len(errors)
+    for t, w in wrenches:
+        selected = by_time[t]["selected"]
+        p, force = np.asarray(selected["point"]), np.asarray(selected["force"])
+        assert w.header.frame_id == robot.base_link
+        assert w.header.stamp.sec * 10**9 + w.header.stamp.nanosec == t
+        got_force = np.array([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z])
+        got_torque = np.array([w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z])
+        np.testing.assert_allclose(got_force, force, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got_torque, np.cross(p, force), rtol=0, atol=1e-9)
+
+    # Contact throughout: the three held contacts follow each other without a gap, one episode.
+    rows = summary.read_text().splitlines()
+    assert rows[0].startswith("file,episode,start_s,end_s,samples,link,peak_force_n,kind")
+    assert len(rows) == 2, rows
+    assert rows[1].split(",")[4] == "300"
+
+
+def test_a_damaged_ros2_log_keeps_what_came_before(tmp_path: Path):
+    robot = load_robot("iiwa14")
+    log, out = tmp_path / "ros2.mcap", tmp_path / "estimates.mcap"
+    write_ros2_log(log, robot, chunk_size=16 << 10)
+    data = log.read_bytes()
+    log.write_bytes(data[: len(data) * 2 // 3])
+    run = subprocess.run(
+        [contactid_binary(), "estimate", log, "-o", out, "--robot", URDFS["iiwa14"]],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode != 0
+    assert "at byte" in run.stderr, run.stderr
+    assert "estimated" in run.stdout
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        count = sum(1 for _ in reader.iter_messages(topics=["/contact/estimate"]))
+    assert 0 < count < 300
