@@ -4,8 +4,9 @@
 //! the joints taken by name in the model's order; each torque sample is paired with the joint-state sample
 //! nearest in log time (within a tolerance), and the pairs are estimated in time order with history
 //! (Hypothesis 8). The estimator forgets its history at every sample where it feels no contact
-//! ([`Estimator::ends_contact`]), so the log is cut there into pieces of a few thousand samples that are
-//! estimated in parallel (rayon) with results identical to one pass; several files run in parallel too.
+//! ([`Estimator::ends_contact`]), so the log is cut there into pieces of a few thousand samples that worker
+//! threads (as many as rayon's pool has) estimate apart, with results identical to one pass; several files
+//! run in parallel too.
 //!
 //! Out, in a new MCAP file written as `.partial` and renamed when complete: `/contact/estimate`,
 //! `/contact/wrench` and `/contact/scene` ([`contact_messages`]), optionally the input channels copied
@@ -98,10 +99,9 @@ pub struct Report {
     pub damage: Option<String>,
 }
 
-impl Report {
-    fn skip(&mut self, why: impl Into<String>, count: usize) {
-        *self.skipped.entry(why.into()).or_default() += count;
-    }
+/// Adds `count` samples skipped for `why`.
+fn skip(skipped: &mut BTreeMap<String, usize>, why: impl Into<String>, count: usize) {
+    *skipped.entry(why.into()).or_default() += count;
 }
 
 /// Samples of one topic: log times and n values each, in the model's joint order.
@@ -192,6 +192,18 @@ impl<'a> JointOrder<'a> {
 struct Truths {
     times: Vec<u64>,
     contacts: Vec<Vec<(usize, Point3<f64>)>>,
+}
+
+impl Truths {
+    fn sort(&mut self) {
+        if self.times.is_sorted() {
+            return;
+        }
+        let times = std::mem::take(&mut self.times);
+        let mut both: Vec<_> = times.into_iter().zip(self.contacts.drain(..)).collect();
+        both.sort_by_key(|(t, _)| *t);
+        (self.times, self.contacts) = both.into_iter().unzip();
+    }
 }
 
 /// Copies input schemas, channels and messages into the output as they are read.
@@ -311,9 +323,14 @@ fn read(
                     };
                     let (series, order, field) = match sampled {
                         Sampled::Truth => {
-                            if let Some(contacts) = truth_contacts(data) {
-                                decoded.truths.times.push(header.log_time);
-                                decoded.truths.contacts.push(contacts);
+                            match truth_contacts(data) {
+                                Some(contacts) => {
+                                    decoded.truths.times.push(header.log_time);
+                                    decoded.truths.contacts.push(contacts);
+                                }
+                                None => {
+                                    skip(&mut decoded.skipped, format!("undecodable on {topic}"), 1)
+                                }
                             }
                             continue;
                         }
@@ -328,9 +345,10 @@ fn read(
                     match decode_sample(encoding, data, field, order, &mut series.values) {
                         Ok(true) => series.times.push(header.log_time),
                         Ok(false) => {
-                            decoded.skip(format!("a model joint missing from a message on {topic}"))
+                            let why = format!("a model joint missing from a message on {topic}");
+                            skip(&mut decoded.skipped, why, 1)
                         }
-                        Err(_) => decoded.skip(format!("undecodable on {topic}")),
+                        Err(_) => skip(&mut decoded.skipped, format!("undecodable on {topic}"), 1),
                     }
                 }
                 decoded
@@ -342,7 +360,7 @@ fn read(
             input.truths.times.extend(part.truths.times);
             input.truths.contacts.extend(part.truths.contacts);
             for (why, count) in part.skipped {
-                report.skip(why, count);
+                skip(&mut report.skipped, why, count);
             }
         }
     });
@@ -364,12 +382,6 @@ struct Decoded {
     torques: Series,
     truths: Truths,
     skipped: BTreeMap<String, usize>,
-}
-
-impl Decoded {
-    fn skip(&mut self, why: String) {
-        *self.skipped.entry(why).or_default() += 1;
-    }
 }
 
 /// One message's `field` appended to `out` in the model's joint order: `Ok(false)` if a model joint is
@@ -476,20 +488,9 @@ pub fn run(
     }
     data.states.sort(n);
     data.torques.sort(n);
+    data.truths.sort();
 
-    let mut pairs = Vec::with_capacity(data.torques.times.len());
-    for (torque, &time) in data.torques.times.iter().enumerate() {
-        match nearest(&data.states.times, time)
-            .filter(|&i| data.states.times[i].abs_diff(time) <= options.tolerance)
-        {
-            Some(state) => pairs.push(Pair {
-                time,
-                state,
-                torque,
-            }),
-            None => report.skip("no joint state within the pairing tolerance", 1),
-        }
-    }
+    let pairs = pair(&data, options.tolerance, &mut report);
     report.paired = pairs.len();
     progress.inc_length(pairs.len() as u64);
 
@@ -505,17 +506,91 @@ pub fn run(
     let pieces = pieces(&ends_contact, options.piece_samples);
     report.pieces = pieces.len();
 
+    let outcomes = estimate_pieces(model, options, &data, &pairs, &pieces, &mut out, progress)?;
+    if outcomes.len() < pairs.len() {
+        return Err(format!(
+            "{}: estimated {} of {} samples: the estimator could not be set up",
+            input.display(),
+            outcomes.len(),
+            pairs.len()
+        ));
+    }
+    for outcome in outcomes.iter() {
+        match outcome {
+            Ok(o) => {
+                report.estimated += 1;
+                match (o.error, o.true_link) {
+                    (Some(e), _) => report.point_errors.push(e),
+                    (None, Some(_)) => report.missed += 1,
+                    _ => {}
+                }
+            }
+            Err(why) => skip(&mut report.skipped, why.clone(), 1),
+        }
+    }
+    let estimated: Vec<Outcome> = outcomes.into_iter().flatten().collect();
+    let (kept, brief): (Vec<Episode>, Vec<Episode>) =
+        episodes::episodes(&estimated, options.episode_gap)
+            .into_iter()
+            .partition(|e| e.end - e.start >= options.min_episode);
+    report.episodes = kept;
+    report.brief_detections = brief.len();
+    out.finish()?;
+    if let Err(e) = read {
+        report.damage = Some(format!(
+            "{}: {e} — the {} estimates made from the records before it are in {}",
+            input.display(),
+            report.estimated,
+            output.display()
+        ));
+    }
+    Ok(report)
+}
+
+/// Each torque sample paired with the joint state nearest in time, if within `tolerance`; the others are
+/// counted as skipped.
+fn pair(data: &Input, tolerance: u64, report: &mut Report) -> Vec<Pair> {
+    let mut pairs = Vec::with_capacity(data.torques.times.len());
+    for (torque, &time) in data.torques.times.iter().enumerate() {
+        match nearest(&data.states.times, time)
+            .filter(|&i| data.states.times[i].abs_diff(time) <= tolerance)
+        {
+            Some(state) => pairs.push(Pair {
+                time,
+                state,
+                torque,
+            }),
+            None => skip(
+                &mut report.skipped,
+                "no joint state within the pairing tolerance",
+                1,
+            ),
+        }
+    }
+    pairs
+}
+
+/// Estimates the pieces and writes their messages to `out` in order; returns each sample's outcome.
+fn estimate_pieces(
+    model: &RobotModel,
+    options: &Options,
+    data: &Input,
+    pairs: &[Pair],
+    pieces: &[Range<usize>],
+    out: &mut McapOutput,
+    progress: &ProgressBar,
+) -> Result<Vec<Result<Outcome, String>>, String> {
     let frame = model.base_link();
-    let ids = OutputChannels::add(&mut out)?;
+    let ids = OutputChannels::add(out)?;
     // Workers take the pieces in order from a shared counter, so the pieces finish nearly in order and this
     // thread, writing them in order, holds back few; no worker waits for another.
     let workers = rayon::current_num_threads().max(1);
     let next_piece = AtomicUsize::new(0);
     let (finished, received) = mpsc::sync_channel::<(usize, Vec<Row>)>(2 * workers);
-    let written = std::thread::scope(|scope| {
+    std::thread::scope(|scope| {
         for _ in 0..workers {
             let finished = finished.clone();
-            let (next_piece, pieces, pairs, data) = (&next_piece, &pieces, &pairs, &data);
+            let next_piece = &next_piece;
             scope.spawn(move || {
                 while let Some(piece) = pieces.get(next_piece.fetch_add(1, Ordering::Relaxed)) {
                     let Ok(mut estimator) = Estimator::new(model, options.config.clone()) else {
@@ -544,52 +619,13 @@ pub fn run(
             waiting.insert(start, rows);
             while let Some(rows) = waiting.remove(&outcomes.len()) {
                 for row in rows {
-                    ids.write(&mut out, &mut sequence, &row)?;
+                    ids.write(out, &mut sequence, &row)?;
                     outcomes.push(row.outcome);
                 }
             }
         }
-        Ok::<_, String>(outcomes)
-    });
-    let outcomes = written?;
-    if outcomes.len() < pairs.len() {
-        return Err(format!(
-            "{}: estimated {} of {} samples: the estimator could not be set up",
-            input.display(),
-            outcomes.len(),
-            pairs.len()
-        ));
-    }
-    for outcome in outcomes.iter() {
-        match outcome {
-            Ok(o) => {
-                report.estimated += 1;
-                match (o.error, o.true_link) {
-                    (Some(e), _) => report.point_errors.push(e),
-                    (None, Some(_)) => report.missed += 1,
-                    _ => {}
-                }
-            }
-            Err(why) => report.skip(why.clone(), 1),
-        }
-    }
-    let estimated: Vec<Outcome> = outcomes.into_iter().flatten().collect();
-    let (kept, brief): (Vec<Episode>, Vec<Episode>) =
-        episodes::episodes(&estimated, options.episode_gap)
-            .into_iter()
-            .partition(|e| e.end - e.start >= options.min_episode);
-    report.episodes = kept;
-    report.brief_detections = brief.len();
-    out.finish()?;
-    if let Err(e) = read {
-        report.damage = Some(format!(
-            "{}: {e} — the {} estimates made from the records before it are in {}",
-            input.display(),
-            report.estimated,
-            output.display()
-        ));
-    }
-    Ok(report)
+        Ok(outcomes)
+    })
 }
 
 /// Estimates several files in parallel, `inputs[i]` into `outputs[i]`.
