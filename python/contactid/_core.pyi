@@ -104,6 +104,17 @@ class Robot:
 
         Column i is e_i × (p − p_i) for i ≤ k and zero for i > k, so that τ = J_kᵀ F (1.11).
         """
+    def inverse_dynamics(self, q: _Vector, v: _Vector, a: _Vector) -> _F64:
+        """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) (RNEA) from the URDF inertials, (n,)."""
+    def gravity(self, q: _Vector) -> _F64:
+        """Gravity torques g(q) (gravity −9.81 m/s² along the base z axis), (n,)."""
+    def mass_matrix(self, q: _Vector) -> _F64:
+        """Joint-space mass matrix M(q) (CRBA), (n, n)."""
+    def coriolis(self, q: _Vector, v: _Vector) -> _F64:
+        """Coriolis matrix C(q, v) of the Christoffel symbols: C v is the Coriolis and centrifugal torque and
+        Ṁ = C + Cᵀ, (n, n)."""
+    def forward_dynamics(self, q: _Vector, v: _Vector, tau: _Vector) -> _F64:
+        """Joint accelerations a = M(q)⁻¹ (τ − C(q, v) v − g(q)), (n,)."""
     def surface_face_count(self, k: int) -> int:
         """Number of touchable triangles of link k's surface (0 if the link has no mesh)."""
     def surface_triangles(self, q: _Vector, k: int) -> npt.NDArray[np.float64]:

@@ -22,6 +22,7 @@
 mod approach1;
 pub mod assets;
 mod batch;
+pub mod dynamics;
 mod estimate;
 mod estimator;
 pub mod evaluation;
@@ -36,10 +37,11 @@ mod solution_set;
 mod wrench;
 
 pub use batch::{BatchError, estimate_batch, estimate_batch_map};
+pub use dynamics::{Dynamics, DynamicsError, JointMatrix};
 pub use estimate::{
     Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, MAX_FACES, MAX_SEGMENTS, Origin, Segment,
 };
 pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
 pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;
-pub use model::{ModelError, ModelOptions, RobotModel};
+pub use model::{Inertia, ModelError, ModelOptions, RobotModel};

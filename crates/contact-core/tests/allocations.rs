@@ -5,25 +5,37 @@
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{Config, Estimator, Method};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Allocations made by this thread: the tests run on parallel threads and must not count each other's.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: a thread being torn down may still free and allocate.
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -73,18 +85,52 @@ fn estimate_never_allocates() {
             },
         )
         .unwrap();
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocations();
         let mut answered = 0usize;
         for (q, tau) in &cases {
             if let Ok(e) = estimator.estimate(q, tau) {
                 answered += e.candidates().len();
             }
         }
-        let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        let allocated = allocations() - before;
         assert!(answered > 1000, "the mix must exercise the candidate path");
         assert_eq!(
             allocated, 0,
             "{method:?}: {allocated} allocations in 10⁴ calls"
         );
     }
+}
+
+#[test]
+fn dynamics_never_allocates() {
+    let model = common::iiwa_2k();
+    let mut sim = Simulator::new(model, 12);
+    let states: Vec<(Vec<f64>, Vec<f64>)> = (0..1000)
+        .map(|_| {
+            let q = sim.random_configuration(0.0);
+            let v = (0..7).map(|_| sim.standard_normal()).collect();
+            (q, v)
+        })
+        .collect();
+    let mut dynamics = contact_core::Dynamics::new(model);
+    let (mut tau, mut a) = ([0.0; 7], [0.0; 7]);
+    let mut checksum = 0.0;
+    let before = allocations();
+    for (q, v) in &states {
+        dynamics.inverse_dynamics(model, q, v, v, &mut tau).unwrap();
+        dynamics.gravity(model, q, &mut tau).unwrap();
+        dynamics.coriolis_torques(model, q, v, &mut tau).unwrap();
+        checksum += dynamics.mass_matrix(model, q).unwrap()[(0, 0)];
+        checksum += dynamics.coriolis_matrix(model, q, v).unwrap()[(1, 2)];
+        dynamics
+            .forward_dynamics(model, q, v, &tau, &mut a)
+            .unwrap();
+        checksum += a[0];
+    }
+    let allocated = allocations() - before;
+    assert!(checksum.is_finite());
+    assert_eq!(
+        allocated, 0,
+        "{allocated} allocations in 6000 dynamics calls"
+    );
 }

@@ -16,8 +16,9 @@ use contact_core::evaluation::Protocol;
 use contact_core::model::{LinkSurface, MeshSource, SurfaceError};
 use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{
-    BatchError, Config, ConfigError, EstimateError, Estimator, FaceMember, Kind, Kinematics,
-    Method, ModelError, ModelOptions, RobotModel, Segment, estimate_batch_map,
+    BatchError, Config, ConfigError, Dynamics, DynamicsError, EstimateError, Estimator, FaceMember,
+    JointMatrix, Kind, Kinematics, Method, ModelError, ModelOptions, RobotModel, Segment,
+    estimate_batch_map,
 };
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::{Array2, Array3};
@@ -60,6 +61,10 @@ fn config_error(e: ConfigError) -> PyErr {
 }
 
 fn estimate_error(e: EstimateError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn dynamics_error(e: DynamicsError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
@@ -130,6 +135,12 @@ impl PyRobot {
                 self.n()
             )))
         }
+    }
+
+    /// The model's n × n corner of a joint-space matrix.
+    fn joint_matrix<'py>(&self, py: Python<'py>, m: &JointMatrix) -> Out2<'py> {
+        let n = self.n();
+        PyArray2::from_owned_array(py, Array2::from_shape_fn((n, n), |(i, j)| m[(i, j)]))
     }
 
     fn surface(&self, k: usize) -> PyResult<Option<&LinkSurface>> {
@@ -302,6 +313,68 @@ impl PyRobot {
             }
         }
         Ok(PyArray2::from_owned_array(py, jac))
+    }
+
+    /// Inverse dynamics τ = M(q) a + C(q, v) v + g(q) (RNEA), (n,).
+    fn inverse_dynamics<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        v: Vector<'py>,
+        a: Vector<'py>,
+    ) -> PyResult<Out1<'py>> {
+        let (q, v, a) = (to_vec(&q), to_vec(&v), to_vec(&a));
+        let mut tau = vec![0.0; self.n()];
+        Dynamics::new(&self.model)
+            .inverse_dynamics(&self.model, &q, &v, &a, &mut tau)
+            .map_err(dynamics_error)?;
+        Ok(PyArray1::from_vec(py, tau))
+    }
+
+    /// Gravity torques g(q), (n,).
+    fn gravity<'py>(&self, py: Python<'py>, q: Vector<'py>) -> PyResult<Out1<'py>> {
+        let mut tau = vec![0.0; self.n()];
+        Dynamics::new(&self.model)
+            .gravity(&self.model, &to_vec(&q), &mut tau)
+            .map_err(dynamics_error)?;
+        Ok(PyArray1::from_vec(py, tau))
+    }
+
+    /// Joint-space mass matrix M(q) (CRBA), (n, n).
+    fn mass_matrix<'py>(&self, py: Python<'py>, q: Vector<'py>) -> PyResult<Out2<'py>> {
+        let m = Dynamics::new(&self.model)
+            .mass_matrix(&self.model, &to_vec(&q))
+            .map_err(dynamics_error)?;
+        Ok(self.joint_matrix(py, &m))
+    }
+
+    /// Coriolis matrix C(q, v) of the Christoffel symbols (C v: Coriolis and centrifugal torques;
+    /// Ṁ = C + Cᵀ), (n, n).
+    fn coriolis<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        v: Vector<'py>,
+    ) -> PyResult<Out2<'py>> {
+        let c = Dynamics::new(&self.model)
+            .coriolis_matrix(&self.model, &to_vec(&q), &to_vec(&v))
+            .map_err(dynamics_error)?;
+        Ok(self.joint_matrix(py, &c))
+    }
+
+    /// Forward dynamics a = M(q)⁻¹ (τ − C(q, v) v − g(q)), (n,).
+    fn forward_dynamics<'py>(
+        &self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        v: Vector<'py>,
+        tau: Vector<'py>,
+    ) -> PyResult<Out1<'py>> {
+        let mut a = vec![0.0; self.n()];
+        Dynamics::new(&self.model)
+            .forward_dynamics(&self.model, &to_vec(&q), &to_vec(&v), &to_vec(&tau), &mut a)
+            .map_err(dynamics_error)?;
+        Ok(PyArray1::from_vec(py, a))
     }
 
     /// Number of triangles of link k's surface (0 if the link has no mesh).

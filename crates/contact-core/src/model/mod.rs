@@ -1,11 +1,13 @@
 //! The immutable robot model: built once (it may allocate), then shared by every estimator.
 
 mod face_clusters;
+mod inertia;
 mod normal_bins;
 mod robot;
 pub mod surface;
 mod urdf;
 
+pub use inertia::{Inertia, InertiaError};
 pub use robot::{Joint, MAX_JOINTS, ModelOptions, RobotModel};
 pub use surface::{LineHit, LinkSurface, SurfaceError, SurfaceOptions};
 pub use urdf::MeshSource;
@@ -28,4 +30,6 @@ pub enum ModelError {
     TooManyJoints { found: usize, max: usize },
     #[error("surface of link '{link}': {source}")]
     Surface { link: String, source: SurfaceError },
+    #[error("inertia of link '{link}': {source}")]
+    Inertia { link: String, source: InertiaError },
 }

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Vector3};
 
 use super::ModelError;
+use super::inertia::Inertia;
 use super::surface::{LinkSurface, SurfaceOptions};
 use super::urdf::{self, ChainRequest, MeshSource};
 use crate::EstimateError;
@@ -48,6 +49,8 @@ pub struct RobotModel {
     joints: Vec<Joint>,
     link_names: Vec<String>,
     surfaces: Vec<Option<LinkSurface>>,
+    /// `inertias[k - 1]`: body k's inertia in its own frame (the frame of joint k).
+    inertias: Vec<Inertia>,
 }
 
 impl RobotModel {
@@ -117,6 +120,7 @@ impl RobotModel {
                 })
                 .collect(),
             surfaces,
+            inertias: chain.inertias,
         })
     }
 
@@ -153,6 +157,59 @@ impl RobotModel {
     /// Surface Ω_k of link k (1-based); `None` if k is out of range or the link has no mesh.
     pub fn surface(&self, k: usize) -> Option<&LinkSurface> {
         self.surfaces.get(k.checked_sub(1)?)?.as_ref()
+    }
+
+    /// Inertia of body k (1-based) in its own frame; `None` if k is out of range.
+    pub fn inertia(&self, k: usize) -> Option<&Inertia> {
+        self.inertias.get(k.checked_sub(1)?)
+    }
+
+    /// Replaces body k's inertia (URDF inertials are often rough; identified parameters go here).
+    pub fn set_inertia(&mut self, k: usize, inertia: Inertia) -> Result<(), ModelError> {
+        let n = self.inertias.len();
+        let link = self.link_names.get(k.wrapping_sub(1)).cloned();
+        let (Some(link), Some(slot)) = (link, self.inertias.get_mut(k.wrapping_sub(1))) else {
+            return Err(ModelError::Urdf(format!("no body {k}: the chain has {n}")));
+        };
+        inertia
+            .validate()
+            .map_err(|source| ModelError::Inertia { link, source })?;
+        *slot = inertia;
+        Ok(())
+    }
+
+    /// Replaces the inertias of the bodies named in `xml`, a URDF fragment whose `<link name="…">` elements
+    /// carry `<inertial>` only: each names a moving link of the chain and gives the whole body's inertia
+    /// (everything rigidly attached to it) in that link's frame. Unknown link names are an error; bodies
+    /// not named keep their inertia. On error the model is unchanged.
+    pub fn override_inertias(&mut self, xml: &str) -> Result<(), ModelError> {
+        let robot = urdf_rs::read_from_string(xml).map_err(|e| ModelError::Urdf(e.to_string()))?;
+        let mut updated = self.clone();
+        for link in &robot.links {
+            let k = self
+                .link_names
+                .iter()
+                .position(|name| *name == link.name)
+                .ok_or_else(|| {
+                    ModelError::Urdf(format!(
+                        "inertia override for '{}', which is not a moving link of the chain",
+                        link.name
+                    ))
+                })?;
+            let i = &link.inertial;
+            let entries = [
+                i.inertia.ixx,
+                i.inertia.ixy,
+                i.inertia.ixz,
+                i.inertia.iyy,
+                i.inertia.iyz,
+                i.inertia.izz,
+            ];
+            let frame = urdf::pose_to_isometry(&i.origin);
+            updated.set_inertia(k + 1, Inertia::from_urdf(i.mass.value, &frame, entries))?;
+        }
+        *self = updated;
+        Ok(())
     }
 
     /// Checks that q has n finite entries inside the joint limits widened by `limit_tolerance` \[rad\]

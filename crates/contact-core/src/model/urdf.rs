@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use super::ModelError;
+use super::inertia::Inertia;
 
 /// One moving joint of the chain, expressed relative to the previous moving body.
 #[derive(Clone, Debug)]
@@ -52,6 +53,8 @@ pub(crate) struct Chain {
     pub joints: Vec<ChainJoint>,
     /// `meshes[k]` belongs to moving body k+1.
     pub meshes: Vec<Vec<BodyMesh>>,
+    /// `inertias[k]`: the inertials of every link rigidly attached to moving body k+1, in its frame.
+    pub inertias: Vec<Inertia>,
 }
 
 pub(crate) struct ChainRequest<'a> {
@@ -134,6 +137,7 @@ pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelE
 
     let mut joints = Vec::new();
     let mut meshes: Vec<Vec<BodyMesh>> = Vec::new();
+    let mut inertias: Vec<Inertia> = Vec::new();
     let mut accumulated = Isometry3::identity();
     for j in &path {
         let placement = accumulated * pose_to_isometry(&j.origin);
@@ -168,6 +172,7 @@ pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelE
                     child_link: j.child.link.clone(),
                 });
                 meshes.push(Vec::new());
+                inertias.push(Inertia::ZERO);
                 accumulated = Isometry3::identity();
             }
             other => {
@@ -177,18 +182,16 @@ pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelE
                 )));
             }
         }
-        if !joints.is_empty() {
+        if let (Some(body), Some(inertia)) = (meshes.last_mut(), inertias.last_mut()) {
             // The child link of this joint sits at `accumulated` in the current moving body.
-            let body = meshes.last_mut().expect("pushed above");
-            collect_rigid_meshes(
-                &robot,
-                &links,
-                &j.child.link,
-                &accumulated,
-                &on_path,
+            let link = &j.child.link;
+            let parts = RigidParts {
+                robot: &robot,
+                links: &links,
+                on_path: &on_path,
                 req,
-                body,
-            )?;
+            };
+            parts.collect(link, &accumulated, body, inertia)?;
         }
     }
     if joints.is_empty() {
@@ -202,6 +205,7 @@ pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelE
         tip_link: tip.to_owned(),
         joints,
         meshes,
+        inertias,
     })
 }
 
@@ -241,55 +245,72 @@ fn unique_leaf<'a>(robot: &'a urdf_rs::Robot, base: &'a str) -> Result<&'a str, 
     }
 }
 
-/// Meshes of `link` and of every link hanging from it through fixed joints that are not on the chain path.
-fn collect_rigid_meshes(
-    robot: &urdf_rs::Robot,
-    links: &HashMap<&str, &urdf_rs::Link>,
-    link: &str,
-    link_in_body: &Isometry3<f64>,
-    on_path: &std::collections::HashSet<&str>,
-    req: &ChainRequest,
-    out: &mut Vec<BodyMesh>,
-) -> Result<(), ModelError> {
-    let l = links[link];
-    let geometries: Vec<(&urdf_rs::Pose, &urdf_rs::Geometry)> = match req.mesh_source {
-        MeshSource::Visual => l.visual.iter().map(|v| (&v.origin, &v.geometry)).collect(),
-        MeshSource::Collision => l
-            .collision
-            .iter()
-            .map(|c| (&c.origin, &c.geometry))
-            .collect(),
-    };
-    for (origin, geometry) in geometries {
-        if let urdf_rs::Geometry::Mesh { filename, scale } = geometry {
-            out.push(BodyMesh {
-                path: resolve_mesh_path(filename, req)?,
-                origin: link_in_body * pose_to_isometry(origin),
-                scale: scale
-                    .as_ref()
-                    .map_or(Vector3::repeat(1.0), |s| Vector3::from(s.0)),
-            });
+/// What rigidly belongs to a moving body: a link and every link hanging from it through fixed joints that
+/// are not on the chain path.
+struct RigidParts<'a> {
+    robot: &'a urdf_rs::Robot,
+    links: &'a HashMap<&'a str, &'a urdf_rs::Link>,
+    on_path: &'a std::collections::HashSet<&'a str>,
+    req: &'a ChainRequest<'a>,
+}
+
+impl RigidParts<'_> {
+    /// Adds the meshes of `link` and its fixed descendants to `meshes` and their inertials to `inertia`,
+    /// `link` having pose `link_in_body` in the body frame.
+    fn collect(
+        &self,
+        link: &str,
+        link_in_body: &Isometry3<f64>,
+        meshes: &mut Vec<BodyMesh>,
+        inertia: &mut Inertia,
+    ) -> Result<(), ModelError> {
+        let l = self.links[link];
+        let geometries: Vec<(&urdf_rs::Pose, &urdf_rs::Geometry)> = match self.req.mesh_source {
+            MeshSource::Visual => l.visual.iter().map(|v| (&v.origin, &v.geometry)).collect(),
+            MeshSource::Collision => l
+                .collision
+                .iter()
+                .map(|c| (&c.origin, &c.geometry))
+                .collect(),
+        };
+        for (origin, geometry) in geometries {
+            if let urdf_rs::Geometry::Mesh { filename, scale } = geometry {
+                meshes.push(BodyMesh {
+                    path: resolve_mesh_path(filename, self.req)?,
+                    origin: link_in_body * pose_to_isometry(origin),
+                    scale: scale
+                        .as_ref()
+                        .map_or(Vector3::repeat(1.0), |s| Vector3::from(s.0)),
+                });
+            }
+            // Primitive shapes (box, cylinder, sphere) are not link surfaces of the robots we model;
+            // they are skipped rather than triangulated.
         }
-        // Primitive shapes (box, cylinder, sphere) are not link surfaces of the robots we model;
-        // they are skipped rather than triangulated.
+        let i = &l.inertial;
+        let entries = [
+            i.inertia.ixx,
+            i.inertia.ixy,
+            i.inertia.ixz,
+            i.inertia.iyy,
+            i.inertia.iyz,
+            i.inertia.izz,
+        ];
+        let own = Inertia::from_urdf(i.mass.value, &pose_to_isometry(&i.origin), entries);
+        own.validate().map_err(|source| ModelError::Inertia {
+            link: link.to_string(),
+            source,
+        })?;
+        *inertia = inertia.combined(&own.transformed(link_in_body));
+        for j in self.robot.joints.iter().filter(|j| {
+            j.parent.link == link
+                && j.joint_type == urdf_rs::JointType::Fixed
+                && !self.on_path.contains(j.name.as_str())
+        }) {
+            let child_in_body = link_in_body * pose_to_isometry(&j.origin);
+            self.collect(&j.child.link, &child_in_body, meshes, inertia)?;
+        }
+        Ok(())
     }
-    for j in robot.joints.iter().filter(|j| {
-        j.parent.link == link
-            && j.joint_type == urdf_rs::JointType::Fixed
-            && !on_path.contains(j.name.as_str())
-    }) {
-        let child_in_body = link_in_body * pose_to_isometry(&j.origin);
-        collect_rigid_meshes(
-            robot,
-            links,
-            &j.child.link,
-            &child_in_body,
-            on_path,
-            req,
-            out,
-        )?;
-    }
-    Ok(())
 }
 
 /// `package://pkg/rest` → `<package_paths[pkg]>/rest`; `file://` and relative paths against the URDF folder.
