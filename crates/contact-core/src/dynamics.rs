@@ -316,6 +316,10 @@ impl Dynamics {
     ) -> Result<JointMatrix, DynamicsError> {
         self.check("q", q)?;
         self.place(model, q);
+        Ok(self.placed_mass_matrix())
+    }
+
+    fn placed_mass_matrix(&self) -> JointMatrix {
         let mut m = JointMatrix::zeros();
         let mut composite = WorldInertia::ZERO;
         for j in (0..self.n).rev() {
@@ -327,7 +331,7 @@ impl Dynamics {
                 m[(j, i)] = mij;
             }
         }
-        Ok(m)
+        m
     }
 
     /// The Coriolis matrix C(q, q̇) of the Christoffel symbols, C_ij = Σ_k Γ_ijk q̇_k, so that C q̇ is the
@@ -344,6 +348,10 @@ impl Dynamics {
         self.check("v", v)?;
         self.place(model, q);
         self.propagate_velocities(v);
+        Ok(self.placed_coriolis_matrix())
+    }
+
+    fn placed_coriolis_matrix(&self) -> JointMatrix {
         let mut c = JointMatrix::zeros();
         for k in 0..self.n {
             let inertia = &self.inertias[k];
@@ -363,7 +371,40 @@ impl Dynamics {
                 }
             }
         }
-        Ok(c)
+        c
+    }
+
+    /// What the momentum observer needs at (q, q̇), with one kinematics pass and no matrix: the generalized
+    /// momentum p = M(q) q̇ and β(q, q̇) = g(q) − Cᵀ(q, q̇) q̇ (De Luca & Mattone 2003: ṗ = τ − β + τ_ext).
+    /// With the composite momentum h_j = Σ_{k≥j} I_k V_k of bodies j…n, p_j = S_j · h_j and
+    /// (Cᵀ q̇)_j = Ṡ_j · h_j — the B_k terms of [`coriolis_matrix`](Self::coriolis_matrix) vanish against
+    /// V_k (B_kᵀ V_k = 0).
+    pub fn momentum_terms(
+        &mut self,
+        model: &RobotModel,
+        q: &[f64],
+        v: &[f64],
+        momentum: &mut [f64],
+        beta: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check("q", q)?;
+        self.check("v", v)?;
+        self.check_output(momentum)?;
+        self.check_output(beta)?;
+        self.place(model, q);
+        // g first, from zero velocities; then the velocities.
+        self.velocities = [Spatial::ZERO; MAX_JOINTS];
+        let zero = [0.0; MAX_JOINTS];
+        self.rnea(&zero[..self.n], None, true, beta);
+        self.propagate_velocities(v);
+        let mut composite = Spatial::ZERO;
+        for j in (0..self.n).rev() {
+            composite = composite.plus(self.inertias[j].times(self.velocities[j]));
+            let s = self.subspaces[j];
+            momentum[j] = composite.dot(s);
+            beta[j] -= composite.dot(self.velocities[j].cross_motion(s));
+        }
+        Ok(())
     }
 
     /// Forward dynamics q̈ = M⁻¹ (τ − C q̇ − g) by a Cholesky factorisation of M.

@@ -20,6 +20,7 @@
 //! allocation per call.
 
 mod approach1;
+pub mod arm_simulation;
 pub mod assets;
 mod batch;
 pub mod dynamics;
@@ -31,6 +32,7 @@ mod history;
 pub mod kinematics;
 mod linearised;
 pub mod model;
+pub mod observer;
 mod refine;
 pub mod sim;
 mod solution_set;
@@ -45,3 +47,6 @@ pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_S
 pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;
 pub use model::{Inertia, ModelError, ModelOptions, RobotModel};
+pub use observer::{
+    DirectEstimate, ExternalTorqueSource, JointFriction, MomentumObserver, ObserverError,
+};

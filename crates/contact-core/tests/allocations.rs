@@ -7,6 +7,7 @@ mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+use contact_core::ExternalTorqueSource;
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{Config, Estimator, Method};
 
@@ -102,7 +103,7 @@ fn estimate_never_allocates() {
 }
 
 #[test]
-fn dynamics_never_allocates() {
+fn dynamics_and_observers_never_allocate() {
     let model = common::iiwa_2k();
     let mut sim = Simulator::new(model, 12);
     let states: Vec<(Vec<f64>, Vec<f64>)> = (0..1000)
@@ -112,6 +113,8 @@ fn dynamics_never_allocates() {
             (q, v)
         })
         .collect();
+    let mut observer = contact_core::MomentumObserver::new(model, &[50.0; 7], 1e-3).unwrap();
+    let mut direct = contact_core::DirectEstimate::new(model, 1e-3).unwrap();
     let mut dynamics = contact_core::Dynamics::new(model);
     let (mut tau, mut a) = ([0.0; 7], [0.0; 7]);
     let mut checksum = 0.0;
@@ -126,6 +129,8 @@ fn dynamics_never_allocates() {
             .forward_dynamics(model, q, v, &tau, &mut a)
             .unwrap();
         checksum += a[0];
+        checksum += observer.update(q, v, &tau).unwrap()[3];
+        checksum += direct.update(q, v, &tau).unwrap()[3];
     }
     let allocated = allocations() - before;
     assert!(checksum.is_finite());

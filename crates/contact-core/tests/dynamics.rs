@@ -133,6 +133,17 @@ fn the_algorithms_agree_with_each_other_on_the_iiwa() {
                 );
             }
         }
+        // The observer's terms without matrices: p = M q̇, β = g − Cᵀ q̇.
+        let (mut p, mut beta) = (vec![0.0; n], vec![0.0; n]);
+        dynamics
+            .momentum_terms(model, &q, &v, &mut p, &mut beta)
+            .unwrap();
+        for j in 0..n {
+            let m_v: f64 = (0..n).map(|i| m[(j, i)] * v[i]).sum();
+            let ct_v: f64 = (0..n).map(|i| c[(i, j)] * v[i]).sum();
+            assert!((p[j] - m_v).abs() < 1e-10 * scale, "p = M q̇ at {j}");
+            assert!((beta[j] - (g[j] - ct_v)).abs() < 1e-10 * scale, "β at {j}");
+        }
         // Forward dynamics inverts inverse dynamics.
         let mut back = vec![0.0; n];
         dynamics
