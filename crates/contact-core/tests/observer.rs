@@ -111,6 +111,9 @@ fn with_noisy_torques_the_residual_stays_within_the_filter_noise_floor() {
     }
 }
 
+/// One sample of a run: the true τ_ext, the observer's residual and the direct estimate.
+type Traces = ([f64; 7], [f64; 7], [f64; 7]);
+
 /// A 4 s run of the closed-loop iiwa, moving along a slow sinusoid or holding its pose, a spring contact on
 /// link `link` pushing from 1 s to 3 s; returns per sample (true τ_ext, observer r, direct estimate).
 fn closed_loop(
@@ -119,7 +122,7 @@ fn closed_loop(
     moving: bool,
     friction: bool,
     noise: bool,
-) -> Vec<([f64; 7], [f64; 7], [f64; 7])> {
+) -> Vec<Traces> {
     let model = common::iiwa_2k();
     let mut sim = Simulator::new(model, 21);
     let q0 = sim.random_configuration(0.4);
@@ -222,7 +225,7 @@ fn on_the_moving_arm_the_residual_converges_to_the_contact_torques() {
 #[test]
 fn with_sensor_noise_the_observer_beats_the_direct_estimate() {
     let run = closed_loop(6, 5e3, true, false, true);
-    let rms = |pick: fn(&([f64; 7], [f64; 7], [f64; 7])) -> &[f64; 7]| {
+    let rms = |pick: fn(&Traces) -> &[f64; 7]| {
         let squares: f64 = run[1400..2800]
             .iter()
             .map(|s| (0..7).map(|i| (pick(s)[i] - s.0[i]).powi(2)).sum::<f64>())
