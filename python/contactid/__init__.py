@@ -11,6 +11,8 @@ The estimator runs in Rust (crate ``contact-core``); this package is its thin Py
         print(result.kind, result.link, result.point, result.force)
 
 ``contactid.sim`` simulates contacts and ``contactid.evaluate`` runs the thesis's accuracy protocol on them.
+``Robot.inverse_dynamics``, ``gravity``, ``mass_matrix`` and ``coriolis`` give the rigid-body dynamics and
+``contactid.MomentumObserver`` the external torques from raw joint measurements.
 """
 
 from contactid import sim
@@ -21,6 +23,7 @@ from contactid._core import (
     Candidate,
     Estimate,
     Estimator,
+    MomentumObserver,
     Robot,
     __version__,
     evaluate,
@@ -33,6 +36,7 @@ __all__ = [
     "Candidate",
     "Estimate",
     "Estimator",
+    "MomentumObserver",
     "Robot",
     "__version__",
     "evaluate",

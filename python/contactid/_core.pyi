@@ -347,6 +347,43 @@ class Simulator:
     def add_noise(self, tau: _Vector, sigma: _Vector) -> _F64:
         """A copy of ``tau`` with independent N(0, σ_i²) noise added to each entry (n values each)."""
 
+@final
+class MomentumObserver:
+    """The generalized-momentum observer (De Luca & Mattone 2003): with p = M(q) v and
+    β = g(q) − Cᵀ(q, v) v, r = K_O (p − p(0) − ∫(τ − τ_f − β + r) dt) follows the external torques through
+    each joint's first-order lag 1/(1 + s/K_O), in discrete time (explicit Euler, gain · dt < 1).
+
+    ``gain`` [1/s] and the optional friction (τ_f = viscous·v + coulomb·tanh(v/smoothing), subtracted from
+    the measured torque) are one number for every joint or n values. Thread-safe (calls are serialised)."""
+
+    def __new__(
+        cls,
+        robot: Robot,
+        gain: Union[float, _Vector],
+        dt: float,
+        *,
+        viscous_friction: Optional[Union[float, _Vector]] = None,
+        coulomb_friction: Optional[Union[float, _Vector]] = None,
+        friction_smoothing: float = 0.01,
+    ) -> MomentumObserver: ...
+    def update(self, q: _Vector, v: _Vector, tau_measured: _Vector) -> _F64:
+        """The residual r after this sample [N·m], (n,): τ_ext once converged. The first call starts the
+        observer at that state (r = 0). Raises ValueError for wrong lengths or non-finite values."""
+    def reset(self, q: _Vector, v: _Vector) -> None:
+        """Starts over at (q, v), assumed free of contact."""
+    @property
+    def residual(self) -> _F64:
+        """The residual of the last update, (n,)."""
+    @property
+    def gain(self) -> _F64:
+        """K_O [1/s], (n,)."""
+    @property
+    def dt(self) -> float:
+        """The sample period [s]."""
+    @property
+    def robot(self) -> Robot:
+        """The robot whose dynamics the observer uses."""
+
 def evaluate(
     robot: Robot,
     truth: Optional[Robot] = None,

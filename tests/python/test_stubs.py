@@ -8,7 +8,15 @@ from pathlib import Path
 import contactid._core as core
 
 STUBS = Path(core.__file__).parent / "_core.pyi"
-CLASSES = (core.Robot, core.Estimator, core.Estimate, core.Candidate, core.Simulator, core.SimulatedContact)
+CLASSES = (
+    core.Robot,
+    core.Estimator,
+    core.Estimate,
+    core.Candidate,
+    core.Simulator,
+    core.SimulatedContact,
+    core.MomentumObserver,
+)
 
 
 def stub_members() -> dict[str, set[str]]:
