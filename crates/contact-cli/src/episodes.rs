@@ -22,6 +22,8 @@ pub struct Outcome {
     pub true_link: Option<usize>,
     /// Distance from the selected point to the nearest true contact point [m].
     pub error: Option<f64>,
+    /// How long the true contact has lasted at this sample \[s\].
+    pub contact_age: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -138,6 +140,7 @@ mod tests {
             force: link.map(|_| force),
             true_link: link.map(|_| 6),
             error: link.map(|_| ms as f64 * 1e-3),
+            contact_age: None,
         }
     }
 

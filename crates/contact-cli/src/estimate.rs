@@ -22,7 +22,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 
-use contact_core::{Config, EstimateError, Estimator, Kind, RobotModel};
+use contact_core::{
+    Config, DirectEstimate, EstimateError, Estimator, ExternalTorqueSource, Kind, MomentumObserver,
+    RobotModel,
+};
 use indicatif::ProgressBar;
 use mcap::records::Record;
 use nalgebra::Point3;
@@ -42,6 +45,17 @@ const SCENE_TOPIC: &str = "/contact/scene";
 /// contact makes a longer piece).
 pub const PIECE_SAMPLES: usize = 2048;
 
+/// Where the external torques come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TorqueSource {
+    /// The torque topic (a robot that reports τ_ext, or `contactid simulate` without `--dynamics`).
+    Topic,
+    /// The momentum observer over the joint topic's position, velocity and effort (measured torque).
+    Observer,
+    /// The direct model-based estimate M q̈ + C q̇ + g − τ over the same (q̈ by differencing; noisy).
+    Direct,
+}
+
 /// Which `JointState` array of the torque topic holds τ_ext.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum TorqueField {
@@ -54,6 +68,9 @@ pub struct Options {
     pub joint_topic: String,
     pub torque_topic: String,
     pub torque_field: TorqueField,
+    pub torque_source: TorqueSource,
+    /// K_O of the momentum observer, every joint \[1/s\].
+    pub observer_gain: f64,
     pub truth_topic: String,
     /// Largest log-time difference of a joint-state and a torque sample that are paired [ns].
     pub tolerance: u64,
@@ -90,6 +107,10 @@ pub struct Report {
     pub point_errors: Vec<f64>,
     /// Samples with an active true contact where nothing was selected.
     pub missed: usize,
+    /// Selected-point errors [m] by true link, from `settle` seconds into each true contact on.
+    pub errors_by_link: BTreeMap<usize, Vec<f64>>,
+    /// How long into a contact `errors_by_link` starts \[s\]: five observer time constants, 0 for the topic.
+    pub settle: f64,
     pub episodes: Vec<Episode>,
     /// Detections shorter than [`Options::min_episode`], left out of `episodes`.
     pub brief_detections: usize,
@@ -117,8 +138,9 @@ impl Series {
         self.values.extend(other.values);
     }
 
-    fn values(&self, i: usize, n: usize) -> &[f64] {
-        &self.values[i * n..(i + 1) * n]
+    /// Sample i's values, `stride` of them.
+    fn values(&self, i: usize, stride: usize) -> &[f64] {
+        &self.values[i * stride..(i + 1) * stride]
     }
 
     /// Sorted by time (logs are almost always in order already).
@@ -192,6 +214,8 @@ impl<'a> JointOrder<'a> {
 struct Truths {
     times: Vec<u64>,
     contacts: Vec<Vec<(usize, Point3<f64>)>>,
+    /// When the contact at each time began (the first of the run of active records it belongs to).
+    starts: Vec<u64>,
 }
 
 impl Truths {
@@ -203,6 +227,23 @@ impl Truths {
         let mut both: Vec<_> = times.into_iter().zip(self.contacts.drain(..)).collect();
         both.sort_by_key(|(t, _)| *t);
         (self.times, self.contacts) = both.into_iter().unzip();
+    }
+
+    /// Fills `starts` (after sorting).
+    fn find_starts(&mut self) {
+        let mut start = 0;
+        self.starts = self
+            .times
+            .iter()
+            .zip(&self.contacts)
+            .enumerate()
+            .map(|(i, (&t, contacts))| {
+                if contacts.is_empty() || i == 0 || self.contacts[i - 1].is_empty() {
+                    start = t;
+                }
+                start
+            })
+            .collect();
     }
 }
 
@@ -329,6 +370,30 @@ fn read(
                                     decoded.truths.contacts.push(contacts);
                                 }
                                 None => {
+                                    skip(&mut decoded.skipped, format!("undecodable on {topic}"), 1)
+                                }
+                            }
+                            continue;
+                        }
+                        Sampled::State if options.torque_source != TorqueSource::Topic => {
+                            let series = &mut decoded.states;
+                            let start = series.values.len();
+                            let mut all: Result<bool, ros_messages::DecodeError> = Ok(true);
+                            for field in [JointField::Position, JointField::Velocity, JointField::Effort] {
+                                all = all.and_then(|ok| {
+                                    let order = &mut orders[0];
+                                    Ok(ok && decode_sample(encoding, data, field, order, &mut series.values)?)
+                                });
+                            }
+                            match all {
+                                Ok(true) => series.times.push(header.log_time),
+                                Ok(false) => {
+                                    series.values.truncate(start);
+                                    let why = format!("a model joint without position, velocity and effort on {topic}");
+                                    skip(&mut decoded.skipped, why, 1)
+                                }
+                                Err(_) => {
+                                    series.values.truncate(start);
                                     skip(&mut decoded.skipped, format!("undecodable on {topic}"), 1)
                                 }
                             }
@@ -470,13 +535,18 @@ pub fn run(
     drop(bytes);
     report.joint_states = data.states.times.len();
     report.torques = data.torques.times.len();
-    if let (Err(e), true) = (&read, report.joint_states == 0 || report.torques == 0) {
+    let needs_torques = options.torque_source == TorqueSource::Topic;
+    if let (Err(e), true) = (
+        &read,
+        report.joint_states == 0 || (needs_torques && report.torques == 0),
+    ) {
         return Err(format!(
             "{}: {e}; no joint states and torques before it",
             input.display()
         ));
     }
-    if report.joint_states == 0 || report.torques == 0 {
+    let raw = options.torque_source != TorqueSource::Topic;
+    if report.joint_states == 0 || (report.torques == 0 && !raw) {
         return Err(format!(
             "{}: no usable channels: {} joint states on {}, {} torque samples on {}",
             input.display(),
@@ -486,9 +556,20 @@ pub fn run(
             options.torque_topic
         ));
     }
-    data.states.sort(n);
-    data.torques.sort(n);
+    let state_stride = if raw { 3 * n } else { n };
+    data.states.sort(state_stride);
     data.truths.sort();
+    data.truths.find_starts();
+    if raw {
+        data.torques = external_torques(model, options, &data.states, &mut report)?;
+        report.torques = data.torques.times.len();
+        report.settle = if options.torque_source == TorqueSource::Observer {
+            5.0 / options.observer_gain
+        } else {
+            0.0
+        };
+    }
+    data.torques.sort(n);
 
     let pairs = pair(&data, options.tolerance, &mut report);
     report.paired = pairs.len();
@@ -498,7 +579,7 @@ pub fn run(
         .par_iter()
         .map(|p| {
             probe.ends_contact(
-                data.states.values(p.state, n),
+                &data.states.values(p.state, state_stride)[..n],
                 data.torques.values(p.torque, n),
             )
         })
@@ -524,6 +605,11 @@ pub fn run(
                     (None, Some(_)) => report.missed += 1,
                     _ => {}
                 }
+                if let (Some(e), Some(k), Some(age)) = (o.error, o.true_link, o.contact_age)
+                    && age >= report.settle
+                {
+                    report.errors_by_link.entry(k).or_default().push(e);
+                }
             }
             Err(why) => skip(&mut report.skipped, why.clone(), 1),
         }
@@ -545,6 +631,50 @@ pub fn run(
         ));
     }
     Ok(report)
+}
+
+/// τ_ext at every joint-state sample from its position, velocity and effort (`states` holds the three,
+/// n each): the momentum observer or the direct estimate, run in time order with the median sample period.
+fn external_torques(
+    model: &RobotModel,
+    options: &Options,
+    states: &Series,
+    report: &mut Report,
+) -> Result<Series, String> {
+    let n = model.n_joints();
+    let mut periods: Vec<u64> = states.times.windows(2).map(|w| w[1] - w[0]).collect();
+    periods.sort_unstable();
+    let Some(&median) = periods.get(periods.len() / 2).filter(|&&p| p > 0) else {
+        return Err("the observer needs two joint states or more, at distinct times".into());
+    };
+    let dt = median as f64 * 1e-9;
+    let mut source: Box<dyn ExternalTorqueSource> = match options.torque_source {
+        TorqueSource::Direct => {
+            Box::new(DirectEstimate::new(model, dt).map_err(|e| e.to_string())?)
+        }
+        _ => Box::new(
+            MomentumObserver::new(model, &vec![options.observer_gain; n], dt)
+                .map_err(|e| format!("--observer-gain {}: {e}", options.observer_gain))?,
+        ),
+    };
+    let mut torques = Series::default();
+    for (i, &time) in states.times.iter().enumerate() {
+        let values = states.values(i, 3 * n);
+        let (q, rest) = values.split_at(n);
+        let (v, effort) = rest.split_at(n);
+        match source.update(q, v, effort) {
+            Ok(tau) => {
+                torques.times.push(time);
+                torques.values.extend_from_slice(tau);
+            }
+            Err(e) => skip(
+                &mut report.skipped,
+                format!("rejected by the torque observer: {e}"),
+                1,
+            ),
+        }
+    }
+    Ok(torques)
 }
 
 /// Each torque sample paired with the joint state nearest in time, if within `tolerance`; the others are
@@ -710,7 +840,8 @@ fn estimate_row(
     frame: &str,
 ) -> Row {
     let n = estimator.model().n_joints();
-    let q = data.states.values(pair.state, n);
+    let stride = data.states.values.len() / data.states.times.len().max(1);
+    let q = &data.states.values(pair.state, stride)[..n];
     let tau = data.torques.values(pair.torque, n);
     if let Err(e) = estimator.estimate(q, tau) {
         return Row {
@@ -722,9 +853,12 @@ fn estimate_row(
         };
     }
     let estimate = estimator.last_estimate();
-    let truth = nearest(&data.truths.times, pair.time)
-        .filter(|&i| data.truths.times[i].abs_diff(pair.time) <= options.tolerance)
-        .map_or(&[][..], |i| &data.truths.contacts[i][..]);
+    let truth_index = nearest(&data.truths.times, pair.time)
+        .filter(|&i| data.truths.times[i].abs_diff(pair.time) <= options.tolerance);
+    let truth = truth_index.map_or(&[][..], |i| &data.truths.contacts[i][..]);
+    let contact_age = truth_index
+        .filter(|_| !truth.is_empty())
+        .map(|i| pair.time.saturating_sub(data.truths.starts[i]) as f64 * 1e-9);
     let selected = estimate.selected();
     let nearest_truth = selected.and_then(|c| {
         truth
@@ -741,6 +875,7 @@ fn estimate_row(
             .map(|c| c.force.norm()),
         true_link: nearest_truth.map(|(k, _)| k).or(truth.first().map(|t| t.0)),
         error: nearest_truth.map(|(_, e)| e),
+        contact_age,
     };
     let scene_due = options.scene_rate > 0.0
         && previous.is_none_or(|t| {
@@ -873,6 +1008,29 @@ pub fn describe(report: &Report) -> String {
             1e3 * e.iter().sum::<f64>() / e.len().max(1) as f64,
             report.missed
         );
+        let by_link: Vec<String> = report
+            .errors_by_link
+            .iter()
+            .map(|(k, errors)| {
+                let mut e = errors.clone();
+                e.sort_by(f64::total_cmp);
+                let at = |p: f64| 1e3 * e[((e.len() - 1) as f64 * p).round() as usize];
+                format!(
+                    "link {k}: median {:.1} mm, p90 {:.1} mm ({} samples)",
+                    at(0.5),
+                    at(0.9),
+                    e.len()
+                )
+            })
+            .collect();
+        if !by_link.is_empty() {
+            let _ = writeln!(
+                out,
+                "by true link, from {:.2} s into each contact: {}",
+                report.settle,
+                by_link.join("; ")
+            );
+        }
     }
     out
 }
@@ -889,6 +1047,8 @@ mod tests {
             joint_topic: "/joint_states".into(),
             torque_topic: "/external_torque".into(),
             torque_field: TorqueField::Effort,
+            torque_source: TorqueSource::Topic,
+            observer_gain: 50.0,
             truth_topic: "/contact/truth".into(),
             tolerance: 1_000_000,
             config: Config::default(),
@@ -908,6 +1068,8 @@ mod tests {
             duration,
             rate: 500.0,
             seed,
+            links: vec![3, 4, 5, 6, 7],
+            dynamics: false,
         };
         simulate::run(&iiwa_2k(), &sim, &log, &ProgressBar::hidden()).unwrap();
         log
@@ -1101,6 +1263,70 @@ mod tests {
         let report = run(&model, &copy, &out, &again, &ProgressBar::hidden()).unwrap();
         assert_eq!(report.copied, 3 * 3000);
         assert_eq!(all_messages(&again), written);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A closed-loop log with raw joint measurements only: the observer's τ_ext places the contacts as well
+    /// as the arm's own (noisy) τ_ext does, the direct estimate worse.
+    #[test]
+    fn raw_joint_measurements_are_estimated_through_the_observer() {
+        let model = iiwa_2k();
+        let dir = scratch("observer");
+        let log = dir.join("dynamics.mcap");
+        let sim = simulate::Options {
+            scenario: Scenario::Random,
+            duration: 20.0,
+            rate: 1000.0,
+            seed: 6,
+            links: vec![6, 7],
+            dynamics: true,
+        };
+        simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
+        let median = |report: &Report, k: usize| {
+            let mut e = report.errors_by_link.get(&k).cloned().unwrap_or_default();
+            e.sort_by(f64::total_cmp);
+            e.get(e.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let mut medians = BTreeMap::new();
+        for source in [
+            TorqueSource::Topic,
+            TorqueSource::Observer,
+            TorqueSource::Direct,
+        ] {
+            let options = Options {
+                torque_source: source,
+                ..options()
+            };
+            let out = dir.join(format!("{source:?}.mcap"));
+            let report = run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+            assert_eq!(
+                (report.joint_states, report.torques),
+                (20000, 20000),
+                "{source:?}"
+            );
+            assert!(
+                report.skipped.is_empty(),
+                "{source:?}: {:?}",
+                report.skipped
+            );
+            assert_eq!(
+                report.settle,
+                if source == TorqueSource::Observer {
+                    0.1
+                } else {
+                    0.0
+                }
+            );
+            medians.insert(
+                format!("{source:?}"),
+                [median(&report, 6), median(&report, 7)],
+            );
+        }
+        println!("median selected error by link 6, 7 [m]: {medians:?}");
+        for k in 0..2 {
+            assert!(medians["Observer"][k] < 0.015, "{medians:?}");
+            assert!(medians["Observer"][k] < medians["Direct"][k], "{medians:?}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -104,6 +104,15 @@ enum Command {
         robot: Option<PathBuf>,
         #[arg(long, value_enum, default_value_t = simulate::Scenario::Random)]
         scenario: simulate::Scenario,
+        /// Links the random and multi episodes touch, 1-based.
+        #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
+        links: Vec<usize>,
+        /// The arm in closed loop: joint impedance control tracking the trajectory, spring–damper
+        /// contacts (soft 1–10 kN/m or hard 100–300 kN/m), rigid-body dynamics; /joint_states holds the raw
+        /// measurements (position, velocity, measured motor torque in effort) for --torque-source observer,
+        /// /external_torque the true τ_ext with Table 4.8 noise, as a torque-sensing arm reports it.
+        #[arg(long)]
+        dynamics: bool,
         /// Log length [s].
         #[arg(long, default_value_t = 60.0)]
         duration: f64,
@@ -149,6 +158,14 @@ enum Command {
         /// The JointState array of the torque topic that holds the external torques.
         #[arg(long, value_enum, default_value_t = estimate::TorqueField::Effort)]
         torque_field: estimate::TorqueField,
+        /// Where τ_ext comes from: the torque topic, or computed from the joint topic's position, velocity
+        /// and effort (the measured motor torque) by the momentum observer or the direct model estimate
+        /// (rigid-body dynamics from the URDF inertials).
+        #[arg(long, value_enum, default_value_t = estimate::TorqueSource::Topic)]
+        torque_source: estimate::TorqueSource,
+        /// Gain K_O of the momentum observer, every joint [1/s] (time constant 1/K_O).
+        #[arg(long, default_value_t = 50.0)]
+        observer_gain: f64,
         /// Largest log-time difference of a paired joint-state and torque sample [ms].
         #[arg(long, default_value_t = 1.0)]
         tolerance_ms: f64,
@@ -235,6 +252,8 @@ fn main() -> ExitCode {
             torque_topic,
             truth_topic,
             torque_field,
+            torque_source,
+            observer_gain,
             tolerance_ms,
             method,
             multiple_contacts,
@@ -250,6 +269,8 @@ fn main() -> ExitCode {
                 joint_topic,
                 torque_topic,
                 torque_field,
+                torque_source,
+                observer_gain,
                 truth_topic,
                 tolerance: milliseconds(tolerance_ms),
                 config: contact_core::Config {
@@ -277,6 +298,8 @@ fn main() -> ExitCode {
         Command::Simulate {
             robot,
             scenario,
+            links,
+            dynamics,
             duration,
             rate,
             seed,
@@ -288,6 +311,8 @@ fn main() -> ExitCode {
                 duration,
                 rate,
                 seed,
+                links,
+                dynamics,
             };
             inspect::load_robot(robot.as_deref())
                 .and_then(|model| {

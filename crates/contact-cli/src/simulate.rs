@@ -10,15 +10,21 @@
 //! case history must carry through); `multi` — the episodes of `random`, each joined a third of the way in
 //! by a second contact on another link that lasts to its end (§4.5.2: contacts appear one after another).
 //!
+//! With `dynamics` the arm runs in closed loop instead ([`ArmSimulator`]): a joint impedance controller tracks
+//! the trajectory, the episodes are spring–damper contacts (soft or hard) and the rigid-body dynamics move
+//! the arm; `/joint_states` then carries what the robot measures — noisy positions, velocities and the motor
+//! torque in `effort` — for the momentum observer.
+//!
 //! Channels: `/joint_states` and `/external_torque` as `sensor_msgs/msg/JointState` in CDR (positions and
-//! velocities; τ_ext in `effort`), `/contact/truth` as JSON (time, active, contacts: link, point, force)
-//! with a JSON schema. The file is written next to its destination and renamed when complete
-//! ([`McapOutput`]).
+//! velocities; τ_ext with Table 4.8 noise in `effort`), `/contact/truth` as JSON (time, active, contacts:
+//! link, point, force) with a JSON schema. The file is written next to its destination and renamed when
+//! complete ([`McapOutput`]).
 
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 use std::path::Path;
 
+use contact_core::arm_simulation::{ArmSimulator, Impedance, MeasurementNoise, SpringContact};
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
 use indicatif::ProgressBar;
@@ -40,12 +46,18 @@ pub struct Options {
     pub duration: f64,
     pub rate: f64,
     pub seed: u64,
+    /// Links the `random` and `multi` episodes touch.
+    pub links: Vec<usize>,
+    /// The arm in closed loop (impedance control, spring–damper contacts, [`ArmSimulator`]) logging raw
+    /// joint measurements, instead of the kinematic trajectory with external torques.
+    pub dynamics: bool,
 }
 
 /// The JSON schema of `/contact/truth` messages.
 const TRUTH_SCHEMA: &str = r#"{"type":"object","title":"contactid.Truth","properties":{"time":{"type":"number","description":"s"},"active":{"type":"boolean"},"contacts":{"type":"array","items":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"type":"array","items":{"type":"number"},"description":"base frame, m"},"force":{"type":"array","items":{"type":"number"},"description":"base frame, N"}},"required":["link","point","force"]}}},"required":["time","active","contacts"]}"#;
 
-/// One contact episode: a point and force direction fixed on link k, active over [start, end) seconds.
+/// One contact episode: a point and force direction fixed on link k, active over [start, end) seconds; as
+/// a spring–damper contact of `stiffness` \[N/m\] under `--dynamics`.
 struct Episode {
     link: usize,
     point_local: Point3<f64>,
@@ -53,12 +65,30 @@ struct Episode {
     peak: f64,
     start: f64,
     end: f64,
+    stiffness: f64,
+}
+
+impl Episode {
+    /// The spring–damper contact that gives about `peak` newtons: the indentation a rigid arm would need,
+    /// plus the centimetre the compliant arm gives way; damping ratio ~0.3 against 1 kg.
+    fn spring(&self) -> SpringContact {
+        SpringContact {
+            link: self.link,
+            point_local: self.point_local,
+            direction_local: self.direction_local,
+            stiffness: self.stiffness,
+            damping: 0.6 * self.stiffness.sqrt(),
+            start: self.start,
+            end: self.end,
+            depth: self.peak / self.stiffness + 0.01,
+            ramp: RAMP,
+        }
+    }
 }
 
 impl Episode {
     /// The force magnitude at t: 0 outside the episode, ramped over `RAMP` seconds at both ends.
     fn magnitude(&self, t: f64) -> f64 {
-        const RAMP: f64 = 0.1;
         if t < self.start || t >= self.end {
             return 0.0;
         }
@@ -66,6 +96,16 @@ impl Episode {
         self.peak * (0.5 - 0.5 * (std::f64::consts::PI * edge).cos())
     }
 }
+
+/// Rise and fall time of a contact \[s\].
+const RAMP: f64 = 0.1;
+
+/// Sensor noise of the closed-loop arm: encoder positions, velocities, and Table 4.8 on the torques.
+const POSITION_NOISE: f64 = 1e-6;
+const VELOCITY_NOISE: f64 = 1e-3;
+
+/// Integration substeps per control period of the closed-loop arm (stiff contacts need them).
+const SUBSTEPS: usize = 10;
 
 /// Progress is reported in steps of this many samples.
 const PROGRESS_STEP: usize = 1000;
@@ -85,9 +125,15 @@ pub fn run(
     if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
         return Err("simulate uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into());
     }
+    let n = model.n_joints();
+    if options.links.is_empty() || options.links.iter().any(|&k| !(1..=n).contains(&k)) {
+        return Err(format!("--links must name links among 1..={n}"));
+    }
+    if options.scenario == Scenario::Multi && options.links.len() < 2 {
+        return Err("the multi scenario needs two links or more (--links)".into());
+    }
     let mut sim = Simulator::new(model, options.seed);
     let mut kin = Kinematics::new(model);
-    let n = model.n_joints();
     let (q0, amplitude, frequency, phase) = trajectory(model, options, &mut sim);
     let episodes = episodes(model, options, &mut sim, &mut kin, &q0);
     let names: Vec<String> = model.joints().iter().map(|j| j.name.clone()).collect();
@@ -105,56 +151,106 @@ pub fn run(
     let states = log.channel(state_schema, "/joint_states", "cdr", &none)?;
     let torques = log.channel(state_schema, "/external_torque", "cdr", &none)?;
     let truth = log.channel(truth_schema, "/contact/truth", "json", &none)?;
+    let mut arm = options.dynamics.then(|| {
+        let sensors = MeasurementNoise {
+            position: POSITION_NOISE,
+            velocity: VELOCITY_NOISE,
+            torque: IIWA_TORQUE_SIGMA.to_vec(),
+        };
+        let period = 1.0 / options.rate;
+        let mut arm = ArmSimulator::new(model, Impedance::iiwa(), &q0, period, SUBSTEPS)
+            .with_noise(sensors, options.seed ^ 0x5eed);
+        for episode in &episodes {
+            arm.add_contact(episode.spring());
+        }
+        arm
+    });
 
     let (mut tau, mut one) = (vec![0.0; n], vec![0.0; n]);
+    let desired = |t: f64| -> (Vec<f64>, Vec<f64>) {
+        (0..n)
+            .map(|j| {
+                let w = TAU * frequency[j];
+                let phase = w * t + phase[j];
+                (
+                    q0[j] + amplitude[j] * phase.sin(),
+                    amplitude[j] * w * phase.cos(),
+                )
+            })
+            .unzip()
+    };
     for i in 0..samples {
         let t = i as f64 / options.rate;
-        let nanos = (t * 1e9).round() as u64;
-        let q: Vec<f64> = (0..n)
-            .map(|j| q0[j] + amplitude[j] * (TAU * frequency[j] * t + phase[j]).sin())
-            .collect();
-        let v: Vec<f64> = (0..n)
-            .map(|j| amplitude[j] * TAU * frequency[j] * (TAU * frequency[j] * t + phase[j]).cos())
-            .collect();
-        kin.update(model, &q);
-        let contacts: Vec<TrueContact> = episodes
-            .iter()
-            .filter(|e| e.magnitude(t) > 0.0)
-            .map(|e| {
-                let pose = kin.link_pose(e.link);
-                let force = pose.rotation * e.direction_local * e.magnitude(t);
-                (e.link, pose * e.point_local, force)
-            })
-            .collect();
-        tau.iter_mut().for_each(|x| *x = 0.0);
-        for (k, point, force) in &contacts {
-            kin.joint_torques(*k, point, force, &mut one);
-            tau.iter_mut().zip(&one).for_each(|(t, o)| *t += o);
-        }
-        sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
-        let header = Header {
-            stamp: Time::from_nanos(nanos),
+        let (q, v) = desired(t);
+        let header = |t: f64| Header {
+            stamp: Time::from_nanos((t * 1e9).round() as u64),
             frame_id: String::new(),
         };
-        let joint_states = JointState {
-            header: header.clone(),
-            name: names.clone(),
-            position: q,
-            velocity: v,
-            effort: Vec::new(),
+        // (time of the sample, joint state, external torques, true contacts)
+        let (time, joint_states, external, contacts) = match arm.as_mut() {
+            None => {
+                kin.update(model, &q);
+                let contacts: Vec<TrueContact> = episodes
+                    .iter()
+                    .filter(|e| e.magnitude(t) > 0.0)
+                    .map(|e| {
+                        let pose = kin.link_pose(e.link);
+                        let force = pose.rotation * e.direction_local * e.magnitude(t);
+                        (e.link, pose * e.point_local, force)
+                    })
+                    .collect();
+                tau.iter_mut().for_each(|x| *x = 0.0);
+                for (k, point, force) in &contacts {
+                    kin.joint_torques(*k, point, force, &mut one);
+                    tau.iter_mut().zip(&one).for_each(|(t, o)| *t += o);
+                }
+                sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
+                let joint_states = JointState {
+                    header: header(t),
+                    name: names.clone(),
+                    position: q,
+                    velocity: v,
+                    effort: Vec::new(),
+                };
+                let external = JointState {
+                    header: header(t),
+                    name: names.clone(),
+                    position: Vec::new(),
+                    velocity: Vec::new(),
+                    effort: tau.clone(),
+                };
+                (t, joint_states, external, contacts)
+            }
+            Some(arm) => {
+                // The state at the end of the control period that starts at t.
+                let sample = arm
+                    .step(&q, &v)
+                    .map_err(|e| format!("the arm simulation: {e}"))?;
+                let joint_states = JointState {
+                    header: header(sample.time),
+                    name: names.clone(),
+                    position: sample.q_measured,
+                    velocity: sample.v_measured,
+                    effort: sample.tau_measured,
+                };
+                // What a torque-sensing arm would report besides: the true τ_ext with Table 4.8 noise.
+                let mut tau_ext = sample.tau_external;
+                sim.add_noise(&mut tau_ext, &IIWA_TORQUE_SIGMA);
+                let external = JointState {
+                    header: header(sample.time),
+                    name: names.clone(),
+                    position: Vec::new(),
+                    velocity: Vec::new(),
+                    effort: tau_ext,
+                };
+                (sample.time, joint_states, external, sample.contacts)
+            }
         };
-        let external = JointState {
-            header,
-            name: names.clone(),
-            position: Vec::new(),
-            velocity: Vec::new(),
-            effort: tau.clone(),
-        };
-        let record = truth_json(t, &contacts);
+        let nanos = (time * 1e9).round() as u64;
         for (channel, data) in [
             (states, ros_messages::encode_cdr(&joint_states)),
             (torques, ros_messages::encode_cdr(&external)),
-            (truth, record.into_bytes()),
+            (truth, truth_json(time, &contacts).into_bytes()),
         ] {
             log.write(channel, i as u32, nanos, &data)?;
         }
@@ -201,6 +297,15 @@ fn episodes(
     let draw = |sim: &mut Simulator<'_>, link: usize, peak: f64, start: f64, end: f64| {
         let contact = sim.contact(q0, link, 1.0, ForceDirection::FrictionCone { mu: 0.6 })?;
         let pose = kin.link_pose(link);
+        // Soft (human-like, 1–10 kN/m) and hard (100–300 kN/m) contacts alike; drawn only for the
+        // closed-loop arm, so that kinematic logs stay what they were for a seed.
+        let stiffness = if !options.dynamics {
+            0.0
+        } else if sim.uniform() < 0.5 {
+            1e3 + 9e3 * sim.uniform()
+        } else {
+            1e5 + 2e5 * sim.uniform()
+        };
         Some(Episode {
             link,
             point_local: contact.point_local,
@@ -208,6 +313,7 @@ fn episodes(
             peak,
             start,
             end,
+            stiffness,
         })
     };
     match options.scenario {
@@ -216,14 +322,18 @@ fn episodes(
         Scenario::Random | Scenario::Multi => {
             let mut out = Vec::new();
             let mut t = 0.5 + sim.uniform();
-            let link = |sim: &mut Simulator<'_>| 3 + (sim.uniform() * 5.0) as usize % 5;
+            let links = &options.links;
+            let pick = |sim: &mut Simulator<'_>, count: usize| {
+                (sim.uniform() * count as f64) as usize % count
+            };
             while t < options.duration {
                 let length = 0.5 + 2.5 * sim.uniform();
-                let first = link(sim);
+                let first = pick(sim, links.len());
                 let peak = 20.0 + 100.0 * sim.uniform();
-                out.extend(draw(sim, first, peak, t, t + length));
+                out.extend(draw(sim, links[first], peak, t, t + length));
                 if options.scenario == Scenario::Multi {
-                    let second = 3 + (first - 3 + 1 + (sim.uniform() * 4.0) as usize % 4) % 5;
+                    // Any other link of the list.
+                    let second = links[(first + 1 + pick(sim, links.len() - 1)) % links.len()];
                     let peak = 20.0 + 100.0 * sim.uniform();
                     out.extend(draw(sim, second, peak, t + length / 3.0, t + length));
                 }
@@ -271,6 +381,8 @@ mod tests {
             duration: 4.0,
             rate: 100.0,
             seed: 2,
+            links: vec![3, 4, 5, 6, 7],
+            dynamics: false,
         };
         run(&model, &options, &out, &ProgressBar::hidden()).unwrap();
         let all = messages(&std::fs::read(&out).unwrap());
@@ -308,13 +420,20 @@ mod tests {
     fn the_log_holds_the_torques_of_its_truth() {
         let model = iiwa_2k();
         let dir = scratch("sim");
-        for (scenario, most) in [(Scenario::Random, 1), (Scenario::Multi, 2)] {
+        // The closed-loop arm too: its /external_torque is the true τ_ext of the contacts that push on it.
+        for (scenario, most, dynamics) in [
+            (Scenario::Random, 1, false),
+            (Scenario::Multi, 2, false),
+            (Scenario::Random, 1, true),
+        ] {
             let out = dir.join("sim.mcap");
             let options = Options {
                 scenario,
                 duration: 6.0,
                 rate: 200.0,
                 seed: 5,
+                links: vec![3, 4, 5, 6, 7],
+                dynamics,
             };
             let progress = ProgressBar::hidden();
             assert_eq!(run(&model, &options, &out, &progress).unwrap(), 1200);
@@ -327,7 +446,9 @@ mod tests {
             let all = messages(&bytes);
             let mut kin = Kinematics::new(&model);
             let (mut active, mut simultaneous) = (0, 0);
-            // The last contact point seen on each link, in the link frame.
+            // The last contact point seen on each link, in the link frame (seen through the encoder
+            // noise of the closed-loop arm's positions, 1e-6 rad, it wanders by micrometres).
+            let still = if dynamics { 1e-4 } else { 1e-9 };
             let mut local_points: BTreeMap<usize, Point3<f64>> = BTreeMap::new();
             let samples = all["/joint_states"]
                 .iter()
@@ -339,6 +460,9 @@ mod tests {
                 let truth: serde_json::Value = serde_json::from_slice(truth).unwrap();
                 assert_eq!(state.header, torque.header);
                 assert_eq!(state.name.len(), 7);
+                // Raw measurements under --dynamics: velocities and the motor torques (gravity at least).
+                assert_eq!(state.effort.len(), if dynamics { 7 } else { 0 });
+                assert!(!dynamics || state.effort.iter().any(|t| t.abs() > 1.0));
                 kin.update(&model, &state.position);
                 let contacts = truth["contacts"].as_array().unwrap();
                 assert_eq!(truth["active"].as_bool().unwrap(), !contacts.is_empty());
@@ -369,7 +493,7 @@ mod tests {
                     if let Some(last) = local_points.insert(k, local) {
                         let moved = (last - local).norm();
                         assert!(
-                            !(1e-9..=1e-3).contains(&moved),
+                            !(still..=1e-3).contains(&moved),
                             "a point that drifts on link {k}"
                         );
                     }

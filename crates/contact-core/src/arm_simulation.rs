@@ -3,11 +3,11 @@
 //! while spring–damper contacts push on points of the link surfaces, and the rigid-body dynamics
 //! M q̈ + C q̇ + g = τ_c + Σ J_kᵀ F are integrated by semi-implicit Euler in substeps.
 //!
-//! A contact is an environment surface — a hand, an obstacle — that indents the link along a world
-//! direction u (into the link) by a depth d(t) ramped up and down around the episode. Its point on the link
-//! is where the link was when the episode began; the force is F = u · max(0, k δ + c δ̇) with the
-//! indentation δ = d(t) − u·(p − p₀): soft contacts (human tissue, ~1–10 kN/m) yield to the robot's motion,
-//! hard ones (≥ 100 kN/m) barely.
+//! A contact is an environment surface — a hand, an obstacle — that indents the link by a depth d(t),
+//! ramped up and down around the episode, along a direction u into the link: the direction given in the link
+//! frame as it was when the episode began, fixed in the world from then on, like the point p₀ where the link
+//! point was. The force is F = u · max(0, k δ + c δ̇) with the indentation δ = d(t) − u·(p − p₀): soft
+//! contacts (human tissue, ~1–10 kN/m) yield to the robot's motion, hard ones (≥ 100 kN/m) barely.
 
 use nalgebra::{Point3, Vector3};
 
@@ -41,8 +41,8 @@ impl Impedance {
 pub struct SpringContact {
     pub link: usize,
     pub point_local: Point3<f64>,
-    /// Unit world direction u along which the environment pushes, into the link.
-    pub direction: Vector3<f64>,
+    /// Unit direction u along which the environment pushes, into the link, in the link frame at the start.
+    pub direction_local: Vector3<f64>,
     /// k \[N/m\] and c \[N·s/m\].
     pub stiffness: f64,
     pub damping: f64,
@@ -110,8 +110,8 @@ pub struct ArmSimulator<'m> {
     kin: Kinematics,
     impedance: Impedance,
     contacts: Vec<SpringContact>,
-    /// Where each contact's link point was when its episode began.
-    anchors: Vec<Option<Point3<f64>>>,
+    /// Where each contact's link point was when its episode began, and its push direction in the world.
+    anchors: Vec<Option<(Point3<f64>, Vector3<f64>)>>,
     noise: Option<(MeasurementNoise, Simulator<'m>)>,
     friction: Option<JointFriction>,
     q: Vec<f64>,
@@ -185,13 +185,14 @@ impl<'m> ArmSimulator<'m> {
                 *anchor = None;
                 continue;
             }
-            let point = self.kin.link_pose(contact.link) * contact.point_local;
-            let start = *anchor.get_or_insert(point);
+            let pose = self.kin.link_pose(contact.link);
+            let point = pose * contact.point_local;
+            let (start, u) =
+                *anchor.get_or_insert_with(|| (point, pose.rotation * contact.direction_local));
             let mut velocity = Vector3::zeros();
             for i in 1..=contact.link {
                 velocity += self.kin.point_jacobian_column(i, &point) * self.v[i - 1];
             }
-            let u = contact.direction;
             let indentation = depth - u.dot(&(point - start));
             let rate = depth_rate - u.dot(&velocity);
             let magnitude = (contact.stiffness * indentation + contact.damping * rate).max(0.0);

@@ -134,7 +134,7 @@ fn closed_loop(
     arm.add_contact(SpringContact {
         link,
         point_local: local,
-        direction: contact.force.normalize(),
+        direction_local: kin.link_pose(link).rotation.inverse() * contact.force.normalize(),
         stiffness,
         damping: 0.02 * stiffness.sqrt() * 10.0,
         start: 1.0,
