@@ -104,6 +104,14 @@ class Robot:
 
         Column i is e_i × (p − p_i) for i ≤ k and zero for i > k, so that τ = J_kᵀ F (1.11).
         """
+    def with_inertias(self, xml: str) -> Robot:
+        """A copy of this robot whose body inertias are those of ``xml``: a URDF fragment of ``<link>`` elements
+        with ``<inertial>`` only, each naming a moving link and giving its whole body's inertia in its frame
+        (identified parameters; URDF inertials are often rough). Raises ValueError for an unknown link or
+        unphysical values."""
+    def body_inertia(self, k: int) -> Tuple[float, _F64, _F64]:
+        """Body k's inertia in its own frame: mass [kg], centre of mass (3,) [m], rotational inertia about the
+        centre of mass (3, 3) [kg·m²] (every URDF link rigidly attached to the body, combined)."""
     def inverse_dynamics(self, q: _Vector, v: _Vector, a: _Vector) -> _F64:
         """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) (RNEA) from the URDF inertials, (n,)."""
     def gravity(self, q: _Vector) -> _F64:

@@ -57,3 +57,20 @@ def test_bad_observer_arguments_raise(iiwa):
         observer.update(np.zeros(7), np.zeros(7), [0, 0, np.nan, 0, 0, 0, 0])
     with pytest.raises(ValueError, match="6 entries"):
         observer.update(np.zeros(7), np.zeros(6), np.zeros(7))
+
+
+def test_identified_inertias_replace_the_urdf_ones(iiwa):
+    mass, com, rotational = iiwa.body_inertia(7)
+    assert mass == 0.3 and com.shape == (3,) and rotational.shape == (3, 3)
+    heavier = iiwa.with_inertias(
+        '<robot name="identified"><link name="iiwa_link_7"><inertial><origin xyz="0 0 0.05"/>'
+        '<mass value="1.3"/><inertia ixx="0.002" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.001"/>'
+        "</inertial></link></robot>"
+    )
+    assert heavier.body_inertia(7)[0] == 1.3 and iiwa.body_inertia(7)[0] == 0.3
+    q = np.array([0.0, 0.8, 0.0, -0.6, 0.0, 0.5, 0.0])
+    # One more kilogram on the flange: joint 2 holds it up over the horizontal reach of link 7's centre.
+    extra = heavier.gravity(q) - iiwa.gravity(q)
+    assert abs(extra[1]) > 1.0
+    with pytest.raises(ValueError, match="not a moving link"):
+        iiwa.with_inertias('<robot name="x"><link name="nowhere"/></robot>')

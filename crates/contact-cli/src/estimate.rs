@@ -23,8 +23,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 
 use contact_core::{
-    Config, DirectEstimate, EstimateError, Estimator, ExternalTorqueSource, Kind, MomentumObserver,
-    RobotModel,
+    Config, DirectEstimate, EstimateError, Estimator, ExternalTorqueSource, JointFriction, Kind,
+    MomentumObserver, RobotModel,
 };
 use indicatif::ProgressBar;
 use mcap::records::Record;
@@ -71,6 +71,8 @@ pub struct Options {
     pub torque_source: TorqueSource,
     /// K_O of the momentum observer, every joint \[1/s\].
     pub observer_gain: f64,
+    /// Viscous \[N·m·s/rad\] and Coulomb \[N·m\] joint friction the observer subtracts, every joint.
+    pub friction: (f64, f64),
     pub truth_topic: String,
     /// Largest log-time difference of a joint-state and a torque sample that are paired [ns].
     pub tolerance: u64,
@@ -652,10 +654,24 @@ fn external_torques(
         TorqueSource::Direct => {
             Box::new(DirectEstimate::new(model, dt).map_err(|e| e.to_string())?)
         }
-        _ => Box::new(
-            MomentumObserver::new(model, &vec![options.observer_gain; n], dt)
-                .map_err(|e| format!("--observer-gain {}: {e}", options.observer_gain))?,
-        ),
+        _ => {
+            let observer = MomentumObserver::new(model, &vec![options.observer_gain; n], dt)
+                .map_err(|e| format!("--observer-gain {}: {e}", options.observer_gain))?;
+            let (viscous, coulomb) = options.friction;
+            let observer = if viscous == 0.0 && coulomb == 0.0 {
+                observer
+            } else {
+                let friction = JointFriction {
+                    viscous: vec![viscous; n],
+                    coulomb: vec![coulomb; n],
+                    smoothing: 0.01,
+                };
+                observer
+                    .with_friction(friction)
+                    .map_err(|e| format!("--viscous-friction, --coulomb-friction: {e}"))?
+            };
+            Box::new(observer)
+        }
     };
     let mut torques = Series::default();
     for (i, &time) in states.times.iter().enumerate() {
@@ -1049,6 +1065,7 @@ mod tests {
             torque_field: TorqueField::Effort,
             torque_source: TorqueSource::Topic,
             observer_gain: 50.0,
+            friction: (0.0, 0.0),
             truth_topic: "/contact/truth".into(),
             tolerance: 1_000_000,
             config: Config::default(),

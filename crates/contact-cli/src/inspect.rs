@@ -96,6 +96,17 @@ pub fn load_robot(target: Option<&Path>) -> Result<RobotModel, String> {
         .map_err(|e| format!("{}: {e}", urdf.display()))
 }
 
+/// `model` with the body inertias of the URDF fragment at `path` (see [`RobotModel::override_inertias`]).
+pub fn with_inertias(mut model: RobotModel, path: Option<&Path>) -> Result<RobotModel, String> {
+    if let Some(path) = path {
+        let xml = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        model
+            .override_inertias(&xml)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(model)
+}
+
 /// The report of a robot: `target` is a URDF, or a folder holding exactly one.
 pub fn robot(target: &Path) -> Result<String, String> {
     let urdf = urdf_in(target)?;
@@ -154,5 +165,38 @@ fn urdf_in(target: &Path) -> Result<PathBuf, String> {
                 .collect::<Vec<_>>()
                 .join(", ")
         )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{iiwa_2k, scratch};
+
+    #[test]
+    fn inertias_come_from_a_urdf_fragment_file() {
+        let dir = scratch("inertias");
+        let file = dir.join("identified.urdf");
+        std::fs::write(
+            &file,
+            r#"<robot name="identified"><link name="iiwa_link_6"><inertial><mass value="2.5"/>
+            <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link></robot>"#,
+        )
+        .unwrap();
+        let model = with_inertias(iiwa_2k(), Some(&file)).unwrap();
+        assert_eq!(model.inertia(6).unwrap().mass, 2.5);
+        assert_eq!(
+            with_inertias(iiwa_2k(), None)
+                .unwrap()
+                .inertia(6)
+                .unwrap()
+                .mass,
+            1.8
+        );
+        let missing = with_inertias(iiwa_2k(), Some(&dir.join("none.urdf"))).unwrap_err();
+        assert!(missing.contains("none.urdf"), "{missing}");
+        std::fs::write(&file, "<robot").unwrap();
+        assert!(with_inertias(iiwa_2k(), Some(&file)).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -113,6 +113,9 @@ enum Command {
         /// /external_torque the true τ_ext with Table 4.8 noise, as a torque-sensing arm reports it.
         #[arg(long)]
         dynamics: bool,
+        /// Body inertias for --dynamics replacing the URDF's (a URDF fragment, as for estimate).
+        #[arg(long)]
+        inertias: Option<PathBuf>,
         /// Log length [s].
         #[arg(long, default_value_t = 60.0)]
         duration: f64,
@@ -166,6 +169,16 @@ enum Command {
         /// Gain K_O of the momentum observer, every joint [1/s] (time constant 1/K_O).
         #[arg(long, default_value_t = 50.0)]
         observer_gain: f64,
+        /// Joint friction the observer subtracts from the measured torque: viscous [N·m·s/rad] and Coulomb
+        /// [N·m], every joint.
+        #[arg(long, default_value_t = 0.0)]
+        viscous_friction: f64,
+        #[arg(long, default_value_t = 0.0)]
+        coulomb_friction: f64,
+        /// Body inertias replacing the URDF's (often rough) ones: a URDF fragment whose <link> elements carry
+        /// <inertial> only, each naming a moving link and giving its whole body's inertia in its frame.
+        #[arg(long)]
+        inertias: Option<PathBuf>,
         /// Largest log-time difference of a paired joint-state and torque sample [ms].
         #[arg(long, default_value_t = 1.0)]
         tolerance_ms: f64,
@@ -254,6 +267,9 @@ fn main() -> ExitCode {
             torque_field,
             torque_source,
             observer_gain,
+            viscous_friction,
+            coulomb_friction,
+            inertias,
             tolerance_ms,
             method,
             multiple_contacts,
@@ -271,6 +287,7 @@ fn main() -> ExitCode {
                 torque_field,
                 torque_source,
                 observer_gain,
+                friction: (viscous_friction, coulomb_friction),
                 truth_topic,
                 tolerance: milliseconds(tolerance_ms),
                 config: contact_core::Config {
@@ -286,7 +303,9 @@ fn main() -> ExitCode {
                 piece_samples: estimate::PIECE_SAMPLES,
             };
             let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
-            inspect::load_robot(Some(&robot)).and_then(|model| {
+            let model = inspect::load_robot(Some(&robot))
+                .and_then(|model| inspect::with_inertias(model, inertias.as_deref()));
+            model.and_then(|model| {
                 let outputs = output_paths(&inputs, &output)?;
                 let progress = progress_bar(quiet, "samples estimated");
                 let results = estimate::run_all(&model, &options, &inputs, &outputs, &progress);
@@ -300,6 +319,7 @@ fn main() -> ExitCode {
             scenario,
             links,
             dynamics,
+            inertias,
             duration,
             rate,
             seed,
@@ -315,6 +335,7 @@ fn main() -> ExitCode {
                 dynamics,
             };
             inspect::load_robot(robot.as_deref())
+                .and_then(|model| inspect::with_inertias(model, inertias.as_deref()))
                 .and_then(|model| {
                     let progress = progress_bar(quiet, "samples simulated");
                     let samples = simulate::run(&model, &options, &output, &progress);

@@ -316,6 +316,37 @@ impl PyRobot {
         Ok(PyArray2::from_owned_array(py, jac))
     }
 
+    /// A copy of this robot whose body inertias are those of `xml`, a URDF fragment of `<link>` elements
+    /// with `<inertial>` only (each a moving link, its whole body's inertia in its frame).
+    fn with_inertias(&self, py: Python<'_>, xml: &str) -> PyResult<Self> {
+        let mut model = (*self.model).clone();
+        py.detach(|| model.override_inertias(xml))
+            .map_err(model_error)?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
+
+    /// Body k's inertia in its own frame: (mass [kg], centre of mass (3,) [m], rotational inertia about the
+    /// centre of mass (3, 3) [kg·m²]).
+    fn body_inertia<'py>(
+        &self,
+        py: Python<'py>,
+        k: usize,
+    ) -> PyResult<(f64, Out1<'py>, Out2<'py>)> {
+        let k = self.link_index(k)?;
+        let inertia = self
+            .model
+            .inertia(k)
+            .copied()
+            .unwrap_or(contact_core::Inertia::ZERO);
+        Ok((
+            inertia.mass,
+            vector3(py, &inertia.com),
+            matrix(py, &inertia.rotational),
+        ))
+    }
+
     /// Inverse dynamics τ = M(q) a + C(q, v) v + g(q) (RNEA), (n,).
     fn inverse_dynamics<'py>(
         &self,
