@@ -14,16 +14,14 @@ use contact_core::{
 const DT: f64 = 1e-3;
 const GAINS: [f64; 7] = [20.0, 30.0, 40.0, 50.0, 60.0, 80.0, 100.0];
 
-/// A resting arm held by its motors against gravity and a contact that appears at t = 0.1 s: the motors
-/// give g(q) − τ_ext (static equilibrium), the observer must find τ_ext.
+/// A resting arm held by its motors against gravity and external torques that appear at t = 0.1 s: the
+/// motors give g(q) − τ_ext (static equilibrium), the observer must find τ_ext. The torques load every
+/// joint (a contact on one link leaves the joints beyond it unloaded; the observer is linear in τ_ext).
 fn step_response(noise_sigma: f64, seed: u64) -> (Vec<[f64; 7]>, [f64; 7]) {
     let model = common::iiwa_2k();
     let mut sim = Simulator::new(model, seed);
     let q = sim.random_configuration(0.3);
-    let contact = sim
-        .contact(&q, 6, 50.0, ForceDirection::FrictionCone { mu: 0.5 })
-        .unwrap();
-    let tau_ext: [f64; 7] = sim.torques(&q, &contact).try_into().unwrap();
+    let tau_ext = [6.0, -5.0, 4.0, -3.0, 2.0, -1.5, 1.0];
     let mut gravity = [0.0; 7];
     Dynamics::new(model)
         .gravity(model, &q, &mut gravity)
@@ -55,9 +53,6 @@ fn a_step_is_followed_with_the_time_constant_of_each_gain() {
     // that ends there, so the step is at the start of that interval, sample 99.
     let (start, step) = (100, 99);
     for i in 0..7 {
-        if tau_ext[i].abs() < 0.5 {
-            continue;
-        }
         // First sample past 1 − e⁻¹ of the step: the time constant, to the sample.
         let crossing = (start..residuals.len())
             .find(|&k| residuals[k][i] / tau_ext[i] >= 1.0 - (-1.0f64).exp())
