@@ -134,13 +134,13 @@ enum Command {
     /// Contact estimates over MCAP logs: joint states and external torques (sensor_msgs/msg/JointState,
     /// CDR or JSON) paired by log time and joint name, estimated with history (reset whenever no contact
     /// is felt), in parallel across files and across the contact episodes of a file. Written: /contact/estimate
-    /// (JSON: kind, selection, the whole candidate set), /contact/wrench (geometry_msgs/msg/WrenchStamped,
+    /// (JSON: kind, selection, candidate points, the sizes of segment and face sets), /contact/wrench (geometry_msgs/msg/WrenchStamped,
     /// CDR: F and p × F in the base frame) and /contact/scene (foxglove.SceneUpdate JSON: force arrow,
     /// candidates), with the input channels if asked. Reports what was read, paired, estimated and skipped,
     /// the contact episodes, and the accuracy against /contact/truth when the log has it. A damaged input
     /// keeps what was read before the damage and exits non-zero.
     #[command(
-        after_help = "Examples:\n  contactid estimate sim.mcap -o estimates.mcap\n  contactid estimate day/*.mcap -o estimates/ --summary episodes.csv\n  contactid estimate robot.mcap -o out.mcap --robot my_arm/ --joint-topic /arm/joint_states \\\n      --torque-topic /arm/external_torque --copy-inputs"
+        after_help = "Examples:\n  contactid estimate sim.mcap -o estimates.mcap\n  contactid estimate day/*.mcap -o estimates/ --summary episodes.csv\n  contactid estimate robot.mcap -o out.mcap --robot my_arm/ --joint-topic /arm/joint_states \\\n      --torque-topic /arm/external_torque --copy-inputs\n  contactid estimate raw.mcap -o out.mcap --torque-source observer --observer-gain 50"
     )]
     Estimate {
         #[arg(required = true)]

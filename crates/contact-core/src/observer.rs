@@ -66,6 +66,29 @@ pub trait ExternalTorqueSource {
     fn reset(&mut self, q: &[f64], v: &[f64]) -> Result<(), DynamicsError>;
 }
 
+/// The measured torques: n finite values.
+fn check_measured(n: usize, tau_measured: &[f64]) -> Result<(), DynamicsError> {
+    if tau_measured.len() != n {
+        return Err(DynamicsError::Length {
+            what: "tau_measured",
+            expected: n,
+            got: tau_measured.len(),
+        });
+    }
+    match tau_measured
+        .iter()
+        .enumerate()
+        .find(|(_, t)| !t.is_finite())
+    {
+        Some((index, &value)) => Err(DynamicsError::NotFinite {
+            what: "tau_measured",
+            index,
+            value,
+        }),
+        None => Ok(()),
+    }
+}
+
 /// The generalized-momentum observer, one residual per joint.
 #[derive(Clone, Debug)]
 pub struct MomentumObserver<'m> {
@@ -150,24 +173,7 @@ impl ExternalTorqueSource for MomentumObserver<'_> {
         tau_measured: &[f64],
     ) -> Result<&[f64], DynamicsError> {
         let n = self.model.n_joints();
-        if tau_measured.len() != n {
-            return Err(DynamicsError::Length {
-                what: "tau_measured",
-                expected: n,
-                got: tau_measured.len(),
-            });
-        }
-        if let Some((index, &value)) = tau_measured
-            .iter()
-            .enumerate()
-            .find(|(_, t)| !t.is_finite())
-        {
-            return Err(DynamicsError::NotFinite {
-                what: "tau_measured",
-                index,
-                value,
-            });
-        }
+        check_measured(n, tau_measured)?;
         if !self.started {
             self.reset(q, v)?;
             return Ok(self.residual());
@@ -237,13 +243,7 @@ impl ExternalTorqueSource for DirectEstimate<'_> {
         tau_measured: &[f64],
     ) -> Result<&[f64], DynamicsError> {
         let n = self.model.n_joints();
-        if tau_measured.len() != n {
-            return Err(DynamicsError::Length {
-                what: "tau_measured",
-                expected: n,
-                got: tau_measured.len(),
-            });
-        }
+        check_measured(n, tau_measured)?;
         let Some(previous) = self.previous_velocity else {
             self.reset(q, v)?;
             return Ok(&self.estimate[..n]);

@@ -196,17 +196,7 @@ impl RobotModel {
                         link.name
                     ))
                 })?;
-            let i = &link.inertial;
-            let entries = [
-                i.inertia.ixx,
-                i.inertia.ixy,
-                i.inertia.ixz,
-                i.inertia.iyy,
-                i.inertia.iyz,
-                i.inertia.izz,
-            ];
-            let frame = urdf::pose_to_isometry(&i.origin);
-            updated.set_inertia(k + 1, Inertia::from_urdf(i.mass.value, &frame, entries))?;
+            updated.set_inertia(k + 1, urdf::inertial(&link.inertial))?;
         }
         *self = updated;
         Ok(())

@@ -75,6 +75,19 @@ pub(crate) fn pose_to_isometry(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
+/// A link's `<inertial>` in the link frame.
+pub(crate) fn inertial(i: &urdf_rs::Inertial) -> Inertia {
+    let entries = [
+        i.inertia.ixx,
+        i.inertia.ixy,
+        i.inertia.ixz,
+        i.inertia.iyy,
+        i.inertia.iyz,
+        i.inertia.izz,
+    ];
+    Inertia::from_urdf(i.mass.value, &pose_to_isometry(&i.origin), entries)
+}
+
 pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelError> {
     let robot = urdf_rs::read_from_string(xml).map_err(|e| ModelError::Urdf(e.to_string()))?;
     let links: HashMap<&str, &urdf_rs::Link> =
@@ -286,16 +299,7 @@ impl RigidParts<'_> {
             // Primitive shapes (box, cylinder, sphere) are not link surfaces of the robots we model;
             // they are skipped rather than triangulated.
         }
-        let i = &l.inertial;
-        let entries = [
-            i.inertia.ixx,
-            i.inertia.ixy,
-            i.inertia.ixz,
-            i.inertia.iyy,
-            i.inertia.iyz,
-            i.inertia.izz,
-        ];
-        let own = Inertia::from_urdf(i.mass.value, &pose_to_isometry(&i.origin), entries);
+        let own = inertial(&l.inertial);
         own.validate().map_err(|source| ModelError::Inertia {
             link: link.to_string(),
             source,
