@@ -28,6 +28,7 @@ mod estimate;
 mod estimator;
 pub mod evaluation;
 pub mod friction;
+pub mod handling;
 mod history;
 pub mod kinematics;
 mod linearised;

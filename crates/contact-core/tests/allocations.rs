@@ -1,6 +1,7 @@
 //! The real-time path allocates nothing: a counting global allocator watches 10⁴ calls of `estimate` on a
 //! mix of unique, multiple, no-contact, singular (every 7th in the stretched pose), noisy and invalid
-//! inputs, and two-contact calls with `multiple_contacts`.
+//! inputs, and two-contact calls with `multiple_contacts`, each estimate handed to the interaction handler;
+//! and the dynamics and torque observers.
 
 mod common;
 
@@ -86,11 +87,24 @@ fn estimate_never_allocates() {
             },
         )
         .unwrap();
+        let mut handler = contact_core::handling::Handler::new(
+            contact_core::handling::StateMachine::thesis(),
+            contact_core::handling::HandlerConfig::iiwa(),
+        );
+        let mut context = contact_core::handling::Context {
+            time: 0.0,
+            intent: contact_core::handling::Intent::Accidental,
+            nature: Some(contact_core::handling::Nature::Soft),
+            operator_clear: false,
+            contact_operation: false,
+        };
         let before = allocations();
         let mut answered = 0usize;
         for (q, tau) in &cases {
             if let Ok(e) = estimator.estimate(q, tau) {
                 answered += e.candidates().len();
+                context.time += 1e-3;
+                handler.step(e, &context);
             }
         }
         let allocated = allocations() - before;

@@ -1,0 +1,29 @@
+//! The interaction classes of thesis Fig. 5.2: duration, nature, location and intent.
+
+/// Short or Long: the contact's duration against a threshold (§5.2.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Duration {
+    Short,
+    Long,
+}
+
+/// Soft (a person, by assumption of §5.2.3) or Hard (the environment).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Nature {
+    Soft,
+    Hard,
+}
+
+/// Tool (the end-effector) or an intermediate Link, from the estimated contact point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Location {
+    Tool,
+    Link,
+}
+
+/// Intentional or Accidental: set by the robot program for the segment it runs (§5.2.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Intent {
+    Intentional,
+    Accidental,
+}

@@ -1,0 +1,277 @@
+//! Interaction handling (thesis chapter 5): each control step, the contact estimate and what the program
+//! knows are turned into the interaction's classes (Fig. 5.2), the behaviour state machine (Fig. 5.1,
+//! [`StateMachine`]) takes at most one transition, and the state's [`Reaction`] tells the controller what to
+//! do. Deterministic and allocation-free per step.
+//!
+//! Classes: Short/Long by the contact's duration against [`HandlerConfig::long_after`]; Tool/Link by the
+//! selected contact's link ([`HandlerConfig::tool_link`] and beyond are the tool); Intentional/Accidental
+//! from the program segment ([`Context::intent`]); Soft/Hard from [`Context::nature`] — a classifier's
+//! verdict on the window of joint torques, supplied by the caller.
+
+pub mod classes;
+pub mod machine;
+
+use nalgebra::Point3;
+
+pub use classes::{Duration, Intent, Location, Nature};
+pub use machine::{Classes, Conditions, MachineError, Mode, StateMachine, Transition, Trigger};
+
+use crate::estimate::{Estimate, Kind};
+
+/// Thresholds of the handler.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandlerConfig {
+    /// A contact lasting this long is Long \[s\]; one that ends sooner is Short.
+    pub long_after: f64,
+    /// A soft contact pushing or pulling harder than this is guiding the robot \[N\] (§5.4.2: the robot
+    /// turned compliant "when the force exceeded some predefined threshold").
+    pub guiding_force: f64,
+    /// Above this contact force the robot stops for an operator \[N\].
+    pub force_limit: f64,
+    /// The first link that counts as the tool (1-based); the links before it are intermediate links.
+    pub tool_link: usize,
+}
+
+impl HandlerConfig {
+    /// Thresholds for a 7-joint arm whose link 7 carries the tool: 0.5 s, 30 N, 150 N (below the ISO/TS
+    /// 15066 transient limits for the hands and arms).
+    pub fn iiwa() -> Self {
+        Self {
+            long_after: 0.5,
+            guiding_force: 30.0,
+            force_limit: 150.0,
+            tool_link: 7,
+        }
+    }
+}
+
+/// What the program and the sensors other than the estimate say at this step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Context {
+    /// Time of the step \[s\].
+    pub time: f64,
+    /// The intent the running program segment declares for contacts.
+    pub intent: Intent,
+    /// Soft/Hard, once a classifier has decided for the current contact.
+    pub nature: Option<Nature>,
+    /// The operator's acknowledgement (clears an emergency stop).
+    pub operator_clear: bool,
+    /// The program runs a contact operation (its tool works on a workpiece).
+    pub contact_operation: bool,
+}
+
+/// What the controller should do in the current state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reaction {
+    /// Index of the machine state ([`StateMachine::name`]) and its mode.
+    pub state: usize,
+    pub mode: Mode,
+    /// Hold position: no trajectory progress.
+    pub stop: bool,
+    /// Keep following the desired trajectory (possibly through the redundancy or a new path).
+    pub follow_trajectory: bool,
+    /// Factor on the joint stiffness: 1 nominal, small for high compliance.
+    pub stiffness_scale: f64,
+    /// Use the kinematic redundancy to keep the end-effector path while yielding at the contact.
+    pub use_redundancy: bool,
+    /// Where the obstacle is, from the contact point (obstacle avoidance).
+    pub obstacle: Option<Point3<f64>>,
+    /// Only an operator can leave this state.
+    pub requires_operator: bool,
+}
+
+impl Reaction {
+    fn of(state: usize, mode: Mode, obstacle: Option<Point3<f64>>) -> Self {
+        let (stop, follow, stiffness, redundancy) = match mode {
+            Mode::NonContact | Mode::Contact => (false, true, 1.0, false),
+            Mode::Pause | Mode::EmergencyStop => (true, false, 1.0, false),
+            Mode::Compliant => (false, false, 0.05, false),
+            Mode::Redundant => (false, true, 0.3, true),
+            Mode::ObstacleAvoidance => (false, true, 1.0, false),
+        };
+        Self {
+            state,
+            mode,
+            stop,
+            follow_trajectory: follow,
+            stiffness_scale: stiffness,
+            use_redundancy: redundancy,
+            obstacle: obstacle.filter(|_| mode == Mode::ObstacleAvoidance),
+            requires_operator: mode == Mode::EmergencyStop,
+        }
+    }
+}
+
+/// The contact being handled.
+#[derive(Clone, Copy, Debug)]
+struct Episode {
+    start: f64,
+    long: bool,
+    nature: Option<Nature>,
+    location: Option<Location>,
+    guiding: bool,
+    point: Option<Point3<f64>>,
+}
+
+/// What the handler reads of an estimate: whether a contact is felt and the selected candidate's link,
+/// point and force magnitude.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sensed {
+    pub detected: bool,
+    pub link: Option<usize>,
+    pub point: Option<Point3<f64>>,
+    /// |F| \[N\] (0 without a selection).
+    pub force: f64,
+}
+
+impl From<&Estimate> for Sensed {
+    fn from(estimate: &Estimate) -> Self {
+        let selected = estimate.selected();
+        Self {
+            detected: estimate.kind() != Kind::NoContact,
+            link: selected.map(|c| c.link),
+            point: selected.map(|c| c.point),
+            force: selected.map_or(0.0, |c| c.force.norm()),
+        }
+    }
+}
+
+/// What the last step did: the triggers that fired, the classes it saw and the transition it took.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    pub from: usize,
+    pub fired: [bool; 9],
+    pub classes: Classes,
+    /// Index into [`StateMachine::transitions`].
+    pub transition: Option<usize>,
+}
+
+/// The interaction handler: a state machine and the contact it follows.
+#[derive(Clone, Debug)]
+pub struct Handler {
+    machine: StateMachine,
+    config: HandlerConfig,
+    state: usize,
+    episode: Option<Episode>,
+    contact_operation: bool,
+    last_step: Option<Step>,
+}
+
+impl Handler {
+    pub fn new(machine: StateMachine, config: HandlerConfig) -> Self {
+        Self {
+            state: machine.initial(),
+            machine,
+            config,
+            episode: None,
+            contact_operation: false,
+            last_step: None,
+        }
+    }
+
+    pub fn machine(&self) -> &StateMachine {
+        &self.machine
+    }
+    pub fn state(&self) -> usize {
+        self.state
+    }
+    pub fn last_step(&self) -> Option<&Step> {
+        self.last_step.as_ref()
+    }
+
+    /// One control step: classes from `estimate` and `context`, at most one transition, the reaction.
+    pub fn step(&mut self, estimate: &Estimate, context: &Context) -> Reaction {
+        self.step_sensed(&Sensed::from(estimate), context)
+    }
+
+    /// [`step`](Self::step) on what was read of the estimate.
+    pub fn step_sensed(&mut self, sensed: &Sensed, context: &Context) -> Reaction {
+        let mut fired = [false; 9];
+        let (detected, force) = (sensed.detected, sensed.force);
+        let location = sensed.link.map(|link| {
+            if link >= self.config.tool_link {
+                Location::Tool
+            } else {
+                Location::Link
+            }
+        });
+        let mut ended = None;
+        match (&mut self.episode, detected) {
+            (None, true) => {
+                fired[Trigger::Began as usize] = true;
+                self.episode = Some(Episode {
+                    start: context.time,
+                    long: false,
+                    nature: None,
+                    location,
+                    guiding: false,
+                    point: sensed.point,
+                });
+            }
+            (Some(episode), true) => {
+                if location.is_some() {
+                    episode.location = location;
+                    episode.point = sensed.point;
+                }
+                if !episode.long && context.time - episode.start >= self.config.long_after {
+                    episode.long = true;
+                    fired[Trigger::BecameLong as usize] = true;
+                }
+            }
+            (Some(_), false) => {
+                fired[Trigger::Ended as usize] = true;
+                ended = self.episode.take();
+            }
+            (None, false) => {}
+        }
+        if let Some(episode) = &mut self.episode {
+            if episode.nature.is_none() && context.nature.is_some() {
+                episode.nature = context.nature;
+                fired[Trigger::Classified as usize] = true;
+            }
+            if !episode.guiding
+                && force >= self.config.guiding_force
+                && episode.nature == Some(Nature::Soft)
+            {
+                episode.guiding = true;
+                fired[Trigger::Guiding as usize] = true;
+            }
+        }
+        let over_limit = force > self.config.force_limit;
+        fired[Trigger::OverLimit as usize] = over_limit;
+        // An acknowledgement counts only once the force is back under the limit.
+        fired[Trigger::OperatorClear as usize] = context.operator_clear && !over_limit;
+        fired[Trigger::ProgramContact as usize] =
+            context.contact_operation && !self.contact_operation;
+        fired[Trigger::ProgramFree as usize] = !context.contact_operation && self.contact_operation;
+        self.contact_operation = context.contact_operation;
+
+        let episode = self.episode.or(ended);
+        let classes = Classes {
+            duration: episode.and_then(|e| match (e.long, ended.is_some()) {
+                (true, _) => Some(Duration::Long),
+                (false, true) => Some(Duration::Short),
+                (false, false) => None,
+            }),
+            nature: episode.and_then(|e| e.nature),
+            location: episode.and_then(|e| e.location),
+            intent: Some(context.intent),
+        };
+        let from = self.state;
+        let transition = self.machine.next(self.state, &fired, &classes);
+        if let Some(t) = transition {
+            self.state = self.machine.transitions()[t].to;
+        }
+        self.last_step = Some(Step {
+            from,
+            fired,
+            classes,
+            transition,
+        });
+        Reaction::of(
+            self.state,
+            self.machine.mode(self.state),
+            episode.and_then(|e| e.point),
+        )
+    }
+}
