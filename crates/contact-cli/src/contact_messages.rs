@@ -1,8 +1,10 @@
 //! The messages `contactid estimate` writes per sample: `/contact/estimate` (JSON, the whole estimate),
-//! `/contact/wrench` (`geometry_msgs/msg/WrenchStamped`, CDR) and `/contact/scene` (`foxglove.SceneUpdate`,
+//! `/contact/wrench` (`geometry_msgs/msg/WrenchStamped`, CDR), `/contact/scene` (`foxglove.SceneUpdate`,
 //! JSON: the force arrow and the candidate set drawn in the robot's base frame, so the result opens in
-//! Foxglove next to the robot).
+//! Foxglove next to the robot) and, with `--handle`, `/contact/mode` (JSON: the handler's state and
+//! reaction).
 
+use contact_core::handling::{Classes, Duration, Intent, Location, Nature, Reaction};
 use contact_core::{Candidate, Estimate, Kinematics, RobotModel};
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -401,6 +403,65 @@ pub fn scene_json(
         }],
     };
     serde_json::to_vec(&update).unwrap_or_default()
+}
+
+/// The JSON schema of `/contact/mode`.
+pub const MODE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Mode","description":"The interaction handler's state and reaction (thesis ch. 5)","properties":{"time":{"type":"number","description":"log time [s]"},"state":{"type":"string"},"mode":{"type":"string","enum":["non_contact","contact","pause","compliant","redundant","obstacle_avoidance","emergency_stop"]},"stop":{"type":"boolean"},"follow_trajectory":{"type":"boolean"},"stiffness_scale":{"type":"number"},"use_redundancy":{"type":"boolean"},"requires_operator":{"type":"boolean"},"obstacle":{"type":["array","null"],"items":{"type":"number"}},"classes":{"type":"object","properties":{"duration":{"type":["string","null"]},"nature":{"type":["string","null"]},"location":{"type":["string","null"]},"intent":{"type":["string","null"]}}}},"required":["time","state","mode"]}"##;
+
+#[derive(Serialize)]
+struct ClassesMessage {
+    duration: Option<&'static str>,
+    nature: Option<&'static str>,
+    location: Option<&'static str>,
+    intent: Option<&'static str>,
+}
+
+#[derive(Serialize)]
+struct ModeMessage<'a> {
+    time: f64,
+    state: &'a str,
+    mode: &'static str,
+    stop: bool,
+    follow_trajectory: bool,
+    stiffness_scale: f64,
+    use_redundancy: bool,
+    requires_operator: bool,
+    obstacle: Option<[f64; 3]>,
+    classes: ClassesMessage,
+}
+
+/// `/contact/mode`: the handler's state after this sample, its reaction and the classes it saw.
+pub fn mode_json(time: u64, state: &str, reaction: &Reaction, classes: Classes) -> Vec<u8> {
+    let message = ModeMessage {
+        time: seconds(time),
+        state,
+        mode: reaction.mode.as_str(),
+        stop: reaction.stop,
+        follow_trajectory: reaction.follow_trajectory,
+        stiffness_scale: reaction.stiffness_scale,
+        use_redundancy: reaction.use_redundancy,
+        requires_operator: reaction.requires_operator,
+        obstacle: reaction.obstacle.map(|p| p.coords.into()),
+        classes: ClassesMessage {
+            duration: classes.duration.map(|d| match d {
+                Duration::Short => "short",
+                Duration::Long => "long",
+            }),
+            nature: classes.nature.map(|n| match n {
+                Nature::Soft => "soft",
+                Nature::Hard => "hard",
+            }),
+            location: classes.location.map(|l| match l {
+                Location::Tool => "tool",
+                Location::Link => "link",
+            }),
+            intent: classes.intent.map(|i| match i {
+                Intent::Intentional => "intentional",
+                Intent::Accidental => "accidental",
+            }),
+        },
+    };
+    serde_json::to_vec(&message).unwrap_or_default()
 }
 
 fn seconds(time: u64) -> f64 {

@@ -35,11 +35,15 @@ use crate::contact_messages;
 use crate::episodes::{self, Episode, Outcome};
 use crate::mcap_file::{McapOutput, for_each_batch};
 use crate::ros_messages::{self, JointField, JointStateView};
+use contact_core::handling::{
+    Context, Handler, HandlerConfig, Intent, Nature, Sensed, StateMachine,
+};
 
 /// Topics this command writes; input channels on them are not copied through.
 const ESTIMATE_TOPIC: &str = "/contact/estimate";
 const WRENCH_TOPIC: &str = "/contact/wrench";
 const SCENE_TOPIC: &str = "/contact/scene";
+const MODE_TOPIC: &str = "/contact/mode";
 
 /// Samples per piece of a log estimated on one thread (pieces start where no contact is felt, so a long
 /// contact makes a longer piece).
@@ -91,6 +95,19 @@ pub struct Options {
     pub min_episode: u64,
     /// Samples per piece estimated on one thread ([`PIECE_SAMPLES`]; `usize::MAX`: one pass).
     pub piece_samples: usize,
+    /// Run the interaction handler over the estimates and write `/contact/mode`.
+    pub handling: Option<Handling>,
+}
+
+/// How `--handle` runs the interaction handler (thesis ch. 5) over a log.
+#[derive(Clone, Debug)]
+pub struct Handling {
+    pub machine: StateMachine,
+    pub config: HandlerConfig,
+    /// What the program declares for every contact of the log.
+    pub intent: Intent,
+    /// Soft/Hard for every contact, when the caller knows it (no classifier runs here yet).
+    pub nature: Option<Nature>,
 }
 
 /// What a run did, for the report.
@@ -272,7 +289,8 @@ impl Copier<'_> {
                 Ok(())
             }
             Record::Channel(c) if !self.channels.contains_key(&c.id) => {
-                let ours = [ESTIMATE_TOPIC, WRENCH_TOPIC, SCENE_TOPIC].contains(&c.topic.as_str());
+                let ours = [ESTIMATE_TOPIC, WRENCH_TOPIC, SCENE_TOPIC, MODE_TOPIC]
+                    .contains(&c.topic.as_str());
                 let copy = (!ours).then(|| {
                     let schema = match self.schemas.get(&c.schema_id) {
                         Some((name, encoding, data)) => self.out.schema(name, encoding, data)?,
@@ -496,6 +514,8 @@ struct Pair {
 struct Row {
     time: u64,
     outcome: Result<Outcome, String>,
+    /// What the interaction handler reads of the estimate.
+    sensed: Option<Sensed>,
     estimate: Option<Vec<u8>>,
     wrench: Option<Vec<u8>>,
     scene: Option<Vec<u8>>,
@@ -727,7 +747,11 @@ fn estimate_pieces(
     progress: &ProgressBar,
 ) -> Result<Vec<Result<Outcome, String>>, String> {
     let frame = model.base_link();
-    let ids = OutputChannels::add(out)?;
+    let ids = OutputChannels::add(out, options.handling.is_some())?;
+    let mut handler = options
+        .handling
+        .as_ref()
+        .map(|h| (Handler::new(h.machine.clone(), h.config.clone()), h));
     // Workers take the pieces in order from a shared counter, so the pieces finish nearly in order and this
     // thread, writing them in order, holds back few; no worker waits for another.
     let workers = rayon::current_num_threads().max(1);
@@ -758,14 +782,34 @@ fn estimate_pieces(
             });
         }
         drop(finished);
-        let mut sequence = [0u32; 3];
+        let mut sequence = [0u32; 4];
         let mut outcomes = Vec::with_capacity(pairs.len());
         let mut waiting = BTreeMap::new();
         for (start, rows) in received {
             waiting.insert(start, rows);
             while let Some(rows) = waiting.remove(&outcomes.len()) {
                 for row in rows {
-                    ids.write(out, &mut sequence, &row)?;
+                    let mode = match (&mut handler, &row.sensed) {
+                        (Some((handler, handling)), Some(sensed)) => {
+                            let context = Context {
+                                time: row.time as f64 * 1e-9,
+                                intent: handling.intent,
+                                nature: handling.nature.filter(|_| sensed.detected),
+                                operator_clear: false,
+                                contact_operation: false,
+                            };
+                            let reaction = handler.step_sensed(sensed, &context);
+                            let classes = handler.last_step().map(|s| s.classes);
+                            Some(contact_messages::mode_json(
+                                row.time,
+                                handler.machine().name(reaction.state),
+                                &reaction,
+                                classes.unwrap_or_default(),
+                            ))
+                        }
+                        _ => None,
+                    };
+                    ids.write(out, &mut sequence, &row, mode)?;
                     outcomes.push(row.outcome);
                 }
             }
@@ -795,10 +839,12 @@ struct OutputChannels {
     estimate: u16,
     wrench: u16,
     scene: u16,
+    /// `/contact/mode`, with `--handle`.
+    mode: Option<u16>,
 }
 
 impl OutputChannels {
-    fn add(out: &mut McapOutput) -> Result<Self, String> {
+    fn add(out: &mut McapOutput, handling: bool) -> Result<Self, String> {
         let none = BTreeMap::new();
         let schema = out.schema(
             "contactid.Estimate",
@@ -818,23 +864,36 @@ impl OutputChannels {
             contact_messages::SCENE_SCHEMA.as_bytes(),
         )?;
         let scene = out.channel(schema, SCENE_TOPIC, "json", &none)?;
+        let mode = if handling {
+            let schema = out.schema(
+                "contactid.Mode",
+                "jsonschema",
+                contact_messages::MODE_SCHEMA.as_bytes(),
+            )?;
+            Some(out.channel(schema, MODE_TOPIC, "json", &none)?)
+        } else {
+            None
+        };
         Ok(Self {
             estimate,
             wrench,
             scene,
+            mode,
         })
     }
 
     fn write(
         &self,
         out: &mut McapOutput,
-        sequence: &mut [u32; 3],
+        sequence: &mut [u32; 4],
         row: &Row,
+        mode: Option<Vec<u8>>,
     ) -> Result<(), String> {
         let messages = [
             (self.estimate, row.estimate.as_ref()),
             (self.wrench, row.wrench.as_ref()),
             (self.scene, row.scene.as_ref()),
+            (self.mode.unwrap_or(0), mode.as_ref()),
         ];
         for (i, (channel, data)) in messages.into_iter().enumerate() {
             if let Some(data) = data {
@@ -863,6 +922,7 @@ fn estimate_row(
         return Row {
             time: pair.time,
             outcome: Err(rejection(&e)),
+            sensed: None,
             estimate: None,
             wrench: None,
             scene: None,
@@ -911,6 +971,7 @@ fn estimate_row(
     Row {
         time: pair.time,
         outcome: Ok(outcome),
+        sensed: Some(Sensed::from(estimate)),
         estimate: Some(contact_messages::estimate_json(
             pair.time,
             estimate,
@@ -1075,19 +1136,24 @@ mod tests {
             episode_gap: 50_000_000,
             min_episode: 5_000_000,
             piece_samples: PIECE_SAMPLES,
+            handling: None,
         }
     }
 
-    fn simulated(dir: &Path, scenario: Scenario, duration: f64, seed: u64) -> PathBuf {
-        let log = dir.join(format!("{scenario:?}-{seed}.mcap"));
-        let sim = simulate::Options {
+    fn simulate_options(scenario: Scenario, duration: f64, seed: u64) -> simulate::Options {
+        simulate::Options {
             scenario,
             duration,
             rate: 500.0,
             seed,
             links: vec![3, 4, 5, 6, 7],
             dynamics: false,
-        };
+        }
+    }
+
+    fn simulated(dir: &Path, scenario: Scenario, duration: f64, seed: u64) -> PathBuf {
+        let log = dir.join(format!("{scenario:?}-{seed}.mcap"));
+        let sim = simulate_options(scenario, duration, seed);
         simulate::run(&iiwa_2k(), &sim, &log, &ProgressBar::hidden()).unwrap();
         log
     }
@@ -1344,6 +1410,67 @@ mod tests {
             assert!(medians["Observer"][k] < 0.015, "{medians:?}");
             assert!(medians["Observer"][k] < medians["Direct"][k], "{medians:?}");
         }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `--handle`: accidental contacts on the tool pause the robot until they are released; a mode per
+    /// sample, and the output can be estimated again without copying its own topics.
+    #[test]
+    fn the_handler_pauses_for_accidental_contacts_until_they_end() {
+        let model = iiwa_2k();
+        let dir = scratch("handle");
+        let log = dir.join("tool.mcap");
+        let sim = simulate::Options {
+            links: vec![7],
+            ..simulate_options(Scenario::Random, 12.0, 9)
+        };
+        simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
+        let options = Options {
+            handling: Some(Handling {
+                machine: StateMachine::thesis(),
+                config: HandlerConfig::iiwa(),
+                intent: Intent::Accidental,
+                nature: Some(Nature::Soft),
+            }),
+            copy_inputs: true,
+            ..options()
+        };
+        let out = dir.join("handled.mcap");
+        run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+        let written = all_messages(&out);
+        let modes: Vec<serde_json::Value> = written[MODE_TOPIC]
+            .iter()
+            .map(|m| serde_json::from_slice(m).unwrap())
+            .collect();
+        let truths: Vec<serde_json::Value> = written["/contact/truth"]
+            .iter()
+            .map(|m| serde_json::from_slice(m).unwrap())
+            .collect();
+        assert_eq!(modes.len(), truths.len());
+        // Compare where the truth has been steady for 0.2 s (the handler waits 10 ms to begin and 50 ms to
+        // end; the torques ramp over 0.1 s).
+        let (mut paused, mut free, mut tool) = (0, 0, 0);
+        for i in 200..truths.len() {
+            let active = |j: usize| truths[j]["active"].as_bool().unwrap();
+            if (i - 200..=i).any(|j| active(j) != active(i)) {
+                continue;
+            }
+            let mode = modes[i]["mode"].as_str().unwrap();
+            if active(i) {
+                assert_eq!(mode, "pause", "sample {i}");
+                paused += 1;
+                tool += usize::from(modes[i]["classes"]["location"] == "tool");
+            } else {
+                assert_eq!(mode, "non_contact", "sample {i}");
+                free += 1;
+            }
+        }
+        assert!(paused > 1000 && free > 1000, "{paused} paused, {free} free");
+        // Mostly placed on the tool (link 7); noise moves some estimates to link 6.
+        assert!(tool > paused / 2, "{tool} of {paused} on the tool");
+        let again = dir.join("again.mcap");
+        run(&model, &options, &out, &again, &ProgressBar::hidden()).unwrap();
+        assert_eq!(all_messages(&again)[MODE_TOPIC], written[MODE_TOPIC]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

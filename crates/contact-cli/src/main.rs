@@ -16,6 +16,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 #[derive(Parser)]
@@ -45,6 +46,18 @@ impl From<MethodArg> for contact_core::Method {
             MethodArg::Approach1 => contact_core::Method::Approach1,
         }
     }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum IntentArg {
+    Accidental,
+    Intentional,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum NatureArg {
+    Soft,
+    Hard,
 }
 
 #[derive(Subcommand)]
@@ -206,6 +219,33 @@ enum Command {
         /// Write the contact episodes (start, end, link, peak force, kind) of every file as CSV.
         #[arg(long)]
         summary: Option<PathBuf>,
+        /// Run the interaction handler (thesis ch. 5) over the estimates and write /contact/mode: the
+        /// behaviour state, the reaction and the interaction classes at every sample.
+        #[arg(long)]
+        handle: bool,
+        /// The handler's state machine in the text form of contact_core::handling::machine (default: the
+        /// thesis's, Fig. 5.1).
+        #[arg(long)]
+        machine: Option<PathBuf>,
+        /// What the program declares for the contacts of the log.
+        #[arg(long, value_enum, default_value_t = IntentArg::Accidental)]
+        intent: IntentArg,
+        /// Soft or hard for every contact, if known (no Soft/Hard classifier runs yet: without it, the
+        /// transitions that need one do not fire).
+        #[arg(long, value_enum)]
+        nature: Option<NatureArg>,
+        /// A contact lasting this long is Long [ms].
+        #[arg(long, default_value_t = 500.0)]
+        long_after_ms: f64,
+        /// Force of a soft contact that guides the robot [N].
+        #[arg(long, default_value_t = 30.0)]
+        guiding_force: f64,
+        /// Force above which the robot stops for an operator [N].
+        #[arg(long, default_value_t = 150.0)]
+        force_limit: f64,
+        /// First link that counts as the tool (default: the last link).
+        #[arg(long)]
+        tool_link: Option<usize>,
         /// No progress bar and no report on standard output (errors still go to standard error).
         #[arg(short, long)]
         quiet: bool,
@@ -279,6 +319,14 @@ fn main() -> ExitCode {
             episode_gap_ms,
             min_episode_ms,
             summary,
+            handle,
+            machine,
+            intent,
+            nature,
+            long_after_ms,
+            guiding_force,
+            force_limit,
+            tool_link,
             quiet,
         } => {
             let options = estimate::Options {
@@ -301,11 +349,48 @@ fn main() -> ExitCode {
                 episode_gap: milliseconds(episode_gap_ms),
                 min_episode: milliseconds(min_episode_ms),
                 piece_samples: estimate::PIECE_SAMPLES,
+                handling: None,
             };
             let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
             let model = inspect::load_robot(Some(&robot))
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()));
+            let handling = |model: &contact_core::RobotModel| -> Result<_, String> {
+                if !handle {
+                    return Ok(None);
+                }
+                let machine = match &machine {
+                    Some(path) => {
+                        let text = std::fs::read_to_string(path)
+                            .map_err(|e| format!("{}: {e}", path.display()))?;
+                        StateMachine::parse(&text)
+                            .map_err(|e| format!("{}: {e}", path.display()))?
+                    }
+                    None => StateMachine::thesis(),
+                };
+                Ok(Some(estimate::Handling {
+                    machine,
+                    config: HandlerConfig {
+                        long_after: long_after_ms.max(0.0) * 1e-3,
+                        guiding_force,
+                        force_limit,
+                        tool_link: tool_link.unwrap_or(model.n_joints()),
+                        ..HandlerConfig::iiwa()
+                    },
+                    intent: match intent {
+                        IntentArg::Accidental => Intent::Accidental,
+                        IntentArg::Intentional => Intent::Intentional,
+                    },
+                    nature: nature.map(|n| match n {
+                        NatureArg::Soft => Nature::Soft,
+                        NatureArg::Hard => Nature::Hard,
+                    }),
+                }))
+            };
             model.and_then(|model| {
+                let options = estimate::Options {
+                    handling: handling(&model)?,
+                    ..options
+                };
                 let outputs = output_paths(&inputs, &output)?;
                 let progress = progress_bar(quiet, "samples estimated");
                 let results = estimate::run_all(&model, &options, &inputs, &outputs, &progress);

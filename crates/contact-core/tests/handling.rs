@@ -110,6 +110,32 @@ fn stage_1_accidental_touches_of_the_tool() {
             "non_contact"
         ]
     );
+    // A noise blip of 3 ms while paused is no second touch, nor is a 30 ms dip in a touch its end.
+    let (visited, reaction) = run(
+        &[
+            free(0.5),
+            touch(0.2, 7, 20.0, Nature::Soft),
+            free(0.5),
+            touch(0.003, 7, 5.0, Nature::Soft),
+            free(0.5),
+        ],
+        Intent::Accidental,
+    );
+    assert_eq!(
+        visited,
+        ["non_contact", "pause_until_release", "pause_until_touch"]
+    );
+    assert!(reaction.stop);
+    let (visited, _) = run(
+        &[
+            free(0.2),
+            touch(0.3, 7, 20.0, Nature::Soft),
+            free(0.03),
+            touch(0.3, 7, 20.0, Nature::Soft),
+        ],
+        Intent::Accidental,
+    );
+    assert_eq!(visited, ["non_contact", "pause_until_release"]);
     // Soft/Long/Accd/Tool, held: paused until released.
     let (visited, _) = run(
         &[free(0.2), touch(2.0, 7, 20.0, Nature::Soft), free(0.2)],
@@ -287,12 +313,22 @@ fn user_machines_load_and_bad_ones_name_their_line() {
         point: None,
         force: 5.0,
     };
-    assert_eq!(handler.step_sensed(&felt, &context(0.0)).mode, Mode::Pause);
-    // A short contact does not satisfy `long`: still stopped after it ends.
+    // Felt for less than 10 ms: noise, not yet a touch; from 10 ms on it is one.
+    for step in 0..10 {
+        let mode = handler.step_sensed(&felt, &context(step as f64 * DT)).mode;
+        assert_eq!(mode, Mode::NonContact, "step {step}");
+    }
     assert_eq!(
-        handler.step_sensed(&Sensed::default(), &context(0.1)).mode,
+        handler.step_sensed(&felt, &context(0.010)).mode,
         Mode::Pause
     );
+    // A short contact does not satisfy `long`: still stopped once it has ended (50 ms unfelt).
+    for step in 11..200 {
+        let mode = handler
+            .step_sensed(&Sensed::default(), &context(step as f64 * DT))
+            .mode;
+        assert_eq!(mode, Mode::Pause, "step {step}");
+    }
     for (text, line) in [
         ("state a pause\ninitial b\n", 2),
         ("state a flying\n", 1),

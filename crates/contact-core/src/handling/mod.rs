@@ -3,7 +3,9 @@
 //! [`StateMachine`]) takes at most one transition, and the state's [`Reaction`] tells the controller what to
 //! do. Deterministic and allocation-free per step.
 //!
-//! Classes: Short/Long by the contact's duration against [`HandlerConfig::long_after`]; Tool/Link by the
+//! A contact begins after [`HandlerConfig::min_contact`] of detection and ends after
+//! [`HandlerConfig::release_after`] without. Classes: Short/Long by the contact's duration against
+//! [`HandlerConfig::long_after`]; Tool/Link by the
 //! selected contact's link ([`HandlerConfig::tool_link`] and beyond are the tool); Intentional/Accidental
 //! from the program segment ([`Context::intent`]); Soft/Hard from [`Context::nature`] — a classifier's
 //! verdict on the window of joint torques, supplied by the caller.
@@ -30,6 +32,12 @@ pub struct HandlerConfig {
     pub force_limit: f64,
     /// The first link that counts as the tool (1-based); the links before it are intermediate links.
     pub tool_link: usize,
+    /// A contact begins once felt this long without a break \[s\]: shorter detections are noise (at 4σ
+    /// per joint the noise alone is felt about once per 2000 samples) and must not count as touches.
+    pub min_contact: f64,
+    /// A contact ends once not felt for this long \[s\]: a force dipping under the detection threshold
+    /// for a moment does not end it.
+    pub release_after: f64,
 }
 
 impl HandlerConfig {
@@ -41,6 +49,8 @@ impl HandlerConfig {
             guiding_force: 30.0,
             force_limit: 150.0,
             tool_link: 7,
+            min_contact: 0.01,
+            release_after: 0.05,
         }
     }
 }
@@ -153,6 +163,9 @@ pub struct Handler {
     config: HandlerConfig,
     state: usize,
     episode: Option<Episode>,
+    /// Since when a contact is felt that has not begun yet, and since when the current one is not felt.
+    felt_since: Option<f64>,
+    missed_since: Option<f64>,
     contact_operation: bool,
     last_step: Option<Step>,
 }
@@ -164,6 +177,8 @@ impl Handler {
             machine,
             config,
             episode: None,
+            felt_since: None,
+            missed_since: None,
             contact_operation: false,
             last_step: None,
         }
@@ -196,33 +211,46 @@ impl Handler {
             }
         });
         let mut ended = None;
+        let now = context.time;
         match (&mut self.episode, detected) {
             (None, true) => {
-                fired[Trigger::Began as usize] = true;
-                self.episode = Some(Episode {
-                    start: context.time,
-                    long: false,
-                    nature: None,
-                    location,
-                    guiding: false,
-                    point: sensed.point,
-                });
+                let since = *self.felt_since.get_or_insert(now);
+                if now - since >= self.config.min_contact {
+                    fired[Trigger::Began as usize] = true;
+                    self.felt_since = None;
+                    self.episode = Some(Episode {
+                        start: since,
+                        long: false,
+                        nature: None,
+                        location,
+                        guiding: false,
+                        point: sensed.point,
+                    });
+                }
             }
             (Some(episode), true) => {
+                self.missed_since = None;
                 if location.is_some() {
                     episode.location = location;
                     episode.point = sensed.point;
                 }
-                if !episode.long && context.time - episode.start >= self.config.long_after {
-                    episode.long = true;
-                    fired[Trigger::BecameLong as usize] = true;
-                }
             }
             (Some(_), false) => {
-                fired[Trigger::Ended as usize] = true;
-                ended = self.episode.take();
+                let since = *self.missed_since.get_or_insert(now);
+                if now - since >= self.config.release_after {
+                    fired[Trigger::Ended as usize] = true;
+                    self.missed_since = None;
+                    ended = self.episode.take();
+                }
             }
-            (None, false) => {}
+            (None, false) => self.felt_since = None,
+        }
+        if let Some(episode) = &mut self.episode
+            && !episode.long
+            && now - episode.start >= self.config.long_after
+        {
+            episode.long = true;
+            fired[Trigger::BecameLong as usize] = true;
         }
         if let Some(episode) = &mut self.episode {
             if episode.nature.is_none() && context.nature.is_some() {
