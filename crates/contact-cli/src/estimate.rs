@@ -1447,19 +1447,19 @@ mod tests {
             .map(|m| serde_json::from_slice(m).unwrap())
             .collect();
         assert_eq!(modes.len(), truths.len());
-        // Compare where the truth has been steady for 0.2 s (the handler waits 10 ms to begin and 50 ms to
-        // end; the torques ramp over 0.1 s).
+        // Compare where the truth has been steady for 200 samples, 0.4 s (the handler waits 10 ms to begin
+        // and 50 ms to end; the torques ramp over 0.1 s).
+        let active = |j: usize| truths[j]["active"].as_bool().unwrap();
         let (mut paused, mut free, mut tool) = (0, 0, 0);
-        for i in 200..truths.len() {
-            let active = |j: usize| truths[j]["active"].as_bool().unwrap();
+        for (i, message) in modes.iter().enumerate().skip(200) {
             if (i - 200..=i).any(|j| active(j) != active(i)) {
                 continue;
             }
-            let mode = modes[i]["mode"].as_str().unwrap();
+            let mode = message["mode"].as_str().unwrap();
             if active(i) {
                 assert_eq!(mode, "pause", "sample {i}");
                 paused += 1;
-                tool += usize::from(modes[i]["classes"]["location"] == "tool");
+                tool += usize::from(message["classes"]["location"] == "tool");
             } else {
                 assert_eq!(mode, "non_contact", "sample {i}");
                 free += 1;
