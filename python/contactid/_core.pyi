@@ -392,6 +392,48 @@ class MomentumObserver:
     def robot(self) -> Robot:
         """The robot whose dynamics the observer uses."""
 
+@final
+class Handler:
+    """The interaction handler (thesis ch. 5): each step turns an estimate and what the program declares into
+    the interaction classes of Fig. 5.2 (Short/Long by duration, Tool/Link by the selected link, the intent
+    given, Soft/Hard as given by a classifier) and takes at most one transition of the behaviour state
+    machine of Fig. 5.1 — the thesis's unless ``machine`` gives another in the text form of
+    ``contact_core::handling::machine``. A contact begins after ``min_contact`` s of detection and ends after
+    ``release_after`` s without; above ``force_limit`` N the robot stops until an operator clears it.
+    Thread-safe (calls are serialised)."""
+
+    def __new__(
+        cls,
+        machine: Optional[str] = None,
+        *,
+        long_after: float = 0.5,
+        guiding_force: float = 30.0,
+        force_limit: float = 150.0,
+        tool_link: int = 7,
+        min_contact: float = 0.01,
+        release_after: float = 0.05,
+    ) -> Handler: ...
+    def step(
+        self,
+        estimate: Estimate,
+        time: float,
+        *,
+        intent: Literal["accidental", "intentional"] = "accidental",
+        nature: Optional[Literal["soft", "hard"]] = None,
+        operator_clear: bool = False,
+        contact_operation: bool = False,
+    ) -> dict[str, Any]:
+        """One control step at ``time`` [s]: the reaction as a dict — state, mode, stop, follow_trajectory,
+        stiffness_scale, use_redundancy, obstacle ((3,) or None), requires_operator — with the classes seen
+        (duration, nature, location, intent; None while unknown)."""
+    @property
+    def state(self) -> str:
+        """The current state's name."""
+    @property
+    def mode(self) -> str:
+        """The current state's behaviour mode: non_contact, contact, pause, compliant, redundant,
+        obstacle_avoidance or emergency_stop."""
+
 def evaluate(
     robot: Robot,
     truth: Optional[Robot] = None,

@@ -16,6 +16,7 @@ CLASSES = (
     core.Simulator,
     core.SimulatedContact,
     core.MomentumObserver,
+    core.Handler,
 )
 
 

@@ -13,6 +13,9 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex, PoisonError};
 
 use contact_core::evaluation::Protocol;
+use contact_core::handling::{
+    Context, Duration, Handler, HandlerConfig, Intent, Location, Nature, Sensed, StateMachine,
+};
 use contact_core::model::{LinkSurface, MeshSource, SurfaceError};
 use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{
@@ -1197,6 +1200,162 @@ impl PyMomentumObserver {
 }
 
 // ---------------------------------------------------------------------------------------------------------
+// Interaction handling
+
+/// The interaction handler of thesis ch. 5: the behaviour state machine (Fig. 5.1) over the estimates.
+/// Thread-safe (calls are serialised).
+#[pyclass(frozen, module = "contactid._core", name = "Handler")]
+pub struct PyHandler {
+    cell: Mutex<Handler>,
+}
+
+fn intent_arg(intent: &str) -> PyResult<Intent> {
+    match intent {
+        "accidental" => Ok(Intent::Accidental),
+        "intentional" => Ok(Intent::Intentional),
+        other => Err(PyValueError::new_err(format!(
+            "intent '{other}': expected 'accidental' or 'intentional'"
+        ))),
+    }
+}
+
+fn nature_arg(nature: Option<&str>) -> PyResult<Option<Nature>> {
+    match nature {
+        None => Ok(None),
+        Some("soft") => Ok(Some(Nature::Soft)),
+        Some("hard") => Ok(Some(Nature::Hard)),
+        Some(other) => Err(PyValueError::new_err(format!(
+            "nature '{other}': expected 'soft', 'hard' or None"
+        ))),
+    }
+}
+
+#[pymethods]
+impl PyHandler {
+    #[new]
+    #[pyo3(signature = (machine=None, *, long_after=0.5, guiding_force=30.0, force_limit=150.0, tool_link=7, min_contact=0.01, release_after=0.05))]
+    fn new(
+        machine: Option<&str>,
+        long_after: f64,
+        guiding_force: f64,
+        force_limit: f64,
+        tool_link: usize,
+        min_contact: f64,
+        release_after: f64,
+    ) -> PyResult<Self> {
+        let machine = match machine {
+            Some(text) => {
+                StateMachine::parse(text).map_err(|e| PyValueError::new_err(e.to_string()))?
+            }
+            None => StateMachine::thesis(),
+        };
+        let config = HandlerConfig {
+            long_after,
+            guiding_force,
+            force_limit,
+            tool_link,
+            min_contact,
+            release_after,
+        };
+        Ok(Self {
+            cell: Mutex::new(Handler::new(machine, config)),
+        })
+    }
+
+    /// One control step on `estimate` at `time` [s]: returns the reaction as a dict (state, mode, stop,
+    /// follow_trajectory, stiffness_scale, use_redundancy, obstacle, requires_operator, and the classes
+    /// duration, nature, location, intent seen at this step).
+    #[pyo3(signature = (estimate, time, *, intent="accidental", nature=None, operator_clear=false, contact_operation=false))]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        estimate: &PyEstimate,
+        time: f64,
+        intent: &str,
+        nature: Option<&str>,
+        operator_clear: bool,
+        contact_operation: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let context = Context {
+            time,
+            intent: intent_arg(intent)?,
+            nature: nature_arg(nature)?,
+            operator_clear,
+            contact_operation,
+        };
+        let sensed = Sensed {
+            detected: estimate.kind != Kind::NoContact,
+            link: estimate.selected.map(|c| c.link),
+            point: estimate.selected.map(|c| c.point),
+            force: estimate.selected.map_or(0.0, |c| c.force.norm()),
+        };
+        let mut handler = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        let reaction = handler.step_sensed(&sensed, &context);
+        let classes = handler.last_step().map(|s| s.classes).unwrap_or_default();
+        let out = PyDict::new(py);
+        out.set_item("state", handler.machine().name(reaction.state))?;
+        out.set_item("mode", reaction.mode.as_str())?;
+        out.set_item("stop", reaction.stop)?;
+        out.set_item("follow_trajectory", reaction.follow_trajectory)?;
+        out.set_item("stiffness_scale", reaction.stiffness_scale)?;
+        out.set_item("use_redundancy", reaction.use_redundancy)?;
+        out.set_item("obstacle", reaction.obstacle.map(|p| point3(py, &p)))?;
+        out.set_item("requires_operator", reaction.requires_operator)?;
+        out.set_item(
+            "duration",
+            classes.duration.map(|d| match d {
+                Duration::Short => "short",
+                Duration::Long => "long",
+            }),
+        )?;
+        out.set_item(
+            "nature",
+            classes.nature.map(|n| match n {
+                Nature::Soft => "soft",
+                Nature::Hard => "hard",
+            }),
+        )?;
+        out.set_item(
+            "location",
+            classes.location.map(|l| match l {
+                Location::Tool => "tool",
+                Location::Link => "link",
+            }),
+        )?;
+        out.set_item(
+            "intent",
+            classes.intent.map(|i| match i {
+                Intent::Intentional => "intentional",
+                Intent::Accidental => "accidental",
+            }),
+        )?;
+        Ok(out)
+    }
+
+    /// The current state's name.
+    #[getter]
+    fn state(&self) -> String {
+        let handler = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        handler.machine().name(handler.state()).to_string()
+    }
+
+    /// The current state's behaviour mode.
+    #[getter]
+    fn mode(&self) -> &'static str {
+        let handler = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        handler.machine().mode(handler.state()).as_str()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Handler(state=\"{}\", mode=\"{}\")",
+            self.state(),
+            self.mode()
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
 // Simulation and evaluation
 
 self_cell::self_cell!(
@@ -1453,6 +1612,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyCandidate>()?;
     m.add_class::<PySimulator>()?;
     m.add_class::<PyMomentumObserver>()?;
+    m.add_class::<PyHandler>()?;
     m.add_class::<PySimulatedContact>()?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add(
