@@ -1266,6 +1266,7 @@ impl PyHandler {
     /// follow_trajectory, stiffness_scale, use_redundancy, obstacle, requires_operator, and the classes
     /// duration, nature, location, intent seen at this step).
     #[pyo3(signature = (estimate, time, *, intent="accidental", nature=None, operator_clear=false, contact_operation=false))]
+    #[allow(clippy::too_many_arguments)] // the Python keyword arguments of one call
     fn step<'py>(
         &self,
         py: Python<'py>,
