@@ -323,7 +323,9 @@ impl Copier<'_> {
 /// What was read from one file.
 #[derive(Default)]
 struct Input {
+    /// Joint states: q, or q, q̇ and the measured torque for an observer (`state_stride` values each).
     states: Series,
+    state_stride: usize,
     torques: Series,
     truths: Truths,
 }
@@ -557,18 +559,16 @@ pub fn run(
     drop(bytes);
     report.joint_states = data.states.times.len();
     report.torques = data.torques.times.len();
-    let needs_torques = options.torque_source == TorqueSource::Topic;
-    if let (Err(e), true) = (
-        &read,
-        report.joint_states == 0 || (needs_torques && report.torques == 0),
-    ) {
+    // Raw joint measurements: τ_ext comes from the observer, not from a torque topic.
+    let raw = options.torque_source != TorqueSource::Topic;
+    let unusable = report.joint_states == 0 || (report.torques == 0 && !raw);
+    if let (Err(e), true) = (&read, unusable) {
         return Err(format!(
             "{}: {e}; no joint states and torques before it",
             input.display()
         ));
     }
-    let raw = options.torque_source != TorqueSource::Topic;
-    if report.joint_states == 0 || (report.torques == 0 && !raw) {
+    if unusable {
         return Err(format!(
             "{}: no usable channels: {} joint states on {}, {} torque samples on {}",
             input.display(),
@@ -579,6 +579,7 @@ pub fn run(
         ));
     }
     let state_stride = if raw { 3 * n } else { n };
+    data.state_stride = state_stride;
     data.states.sort(state_stride);
     data.truths.sort();
     data.truths.find_starts();
@@ -915,8 +916,7 @@ fn estimate_row(
     frame: &str,
 ) -> Row {
     let n = estimator.model().n_joints();
-    let stride = data.states.values.len() / data.states.times.len().max(1);
-    let q = &data.states.values(pair.state, stride)[..n];
+    let q = &data.states.values(pair.state, data.state_stride)[..n];
     let tau = data.torques.values(pair.torque, n);
     if let Err(e) = estimator.estimate(q, tau) {
         return Row {
