@@ -5,10 +5,10 @@
 //!
 //! A contact begins after [`HandlerConfig::min_contact`] of detection and ends after
 //! [`HandlerConfig::release_after`] without. Classes: Short/Long by the contact's duration against
-//! [`HandlerConfig::long_after`]; Tool/Link by the
-//! selected contact's link ([`HandlerConfig::tool_link`] and beyond are the tool); Intentional/Accidental
-//! from the program segment ([`Context::intent`]); Soft/Hard from [`Context::nature`] — a classifier's
-//! verdict on the window of joint torques, supplied by the caller.
+//! [`HandlerConfig::long_after`]; Tool/Link by the selected contact's link ([`HandlerConfig::tool_link`]
+//! and beyond are the tool); Intentional/Accidental from the program segment ([`Context::intent`]);
+//! Soft/Hard from [`Context::nature`] — a classifier's verdict on the window of joint torques, supplied by
+//! the caller.
 
 pub mod classes;
 pub mod machine;
