@@ -54,7 +54,7 @@ pub struct Options {
 }
 
 /// The JSON schema of `/contact/truth` messages.
-const TRUTH_SCHEMA: &str = r#"{"type":"object","title":"contactid.Truth","properties":{"time":{"type":"number","description":"s"},"active":{"type":"boolean"},"contacts":{"type":"array","items":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"type":"array","items":{"type":"number"},"description":"base frame, m"},"force":{"type":"array","items":{"type":"number"},"description":"base frame, N"}},"required":["link","point","force"]}}},"required":["time","active","contacts"]}"#;
+const TRUTH_SCHEMA: &str = r#"{"type":"object","title":"contactid.Truth","properties":{"time":{"type":"number","description":"s"},"active":{"type":"boolean"},"contacts":{"type":"array","items":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"type":"array","items":{"type":"number"},"description":"base frame, m"},"force":{"type":"array","items":{"type":"number"},"description":"base frame, N"},"stiffness":{"type":"number","description":"N/m, closed-loop logs only"}},"required":["link","point","force"]}}},"required":["time","active","contacts"]}"#;
 
 /// One contact episode: a point and force direction fixed on link k, active over [start, end) seconds; as
 /// a spring–damper contact of `stiffness` \[N/m\] under `--dynamics`.
@@ -246,11 +246,22 @@ pub fn run(
                 (sample.time, joint_states, external, sample.contacts)
             }
         };
+        // Under --dynamics each contact is the episode of its link active now.
+        let stiffness: Vec<Option<f64>> = contacts
+            .iter()
+            .map(|(k, ..)| {
+                let active = |e: &&Episode| e.link == *k && e.start <= time && time < e.end;
+                options
+                    .dynamics
+                    .then(|| episodes.iter().find(active).map(|e| e.stiffness))
+                    .flatten()
+            })
+            .collect();
         let nanos = (time * 1e9).round() as u64;
         for (channel, data) in [
             (states, ros_messages::encode_cdr(&joint_states)),
             (torques, ros_messages::encode_cdr(&external)),
-            (truth, truth_json(time, &contacts).into_bytes()),
+            (truth, truth_json(time, &contacts, &stiffness).into_bytes()),
         ] {
             log.write(channel, i as u32, nanos, &data)?;
         }
@@ -347,13 +358,16 @@ fn episodes(
 /// A contact active at one sample: link, point and force in the base frame.
 type TrueContact = (usize, Point3<f64>, Vector3<f64>);
 
-/// The `/contact/truth` record at t.
-fn truth_json(t: f64, contacts: &[TrueContact]) -> String {
+/// The `/contact/truth` record at t, with each contact's stiffness where the arm ran in closed loop (the
+/// label a Soft/Hard classifier learns from).
+fn truth_json(t: f64, contacts: &[TrueContact], stiffness: &[Option<f64>]) -> String {
     let listed: Vec<String> = contacts
         .iter()
-        .map(|(k, p, f)| {
+        .zip(stiffness.iter().chain(std::iter::repeat(&None)))
+        .map(|((k, p, f), stiffness)| {
+            let stiffness = stiffness.map_or(String::new(), |s| format!(r#","stiffness":{s}"#));
             format!(
-                r#"{{"link":{k},"point":[{},{},{}],"force":[{},{},{}]}}"#,
+                r#"{{"link":{k},"point":[{},{},{}],"force":[{},{},{}]{stiffness}}}"#,
                 p.x, p.y, p.z, f.x, f.y, f.z
             )
         })
@@ -484,6 +498,14 @@ mod tests {
                         )
                     };
                     let k = contact["link"].as_u64().unwrap() as usize;
+                    // The closed-loop log labels each contact soft (1–10 kN/m) or hard (100–300 kN/m).
+                    match (dynamics, contact["stiffness"].as_f64()) {
+                        (true, Some(s)) => {
+                            assert!((1e3..=1e4).contains(&s) || (1e5..=3e5).contains(&s), "{s}")
+                        }
+                        (false, None) => {}
+                        other => panic!("stiffness {other:?}"),
+                    }
                     let point = Point3::from(v("point"));
                     kin.joint_torques(k, &point, &v("force"), &mut one);
                     expected.iter_mut().zip(&one).for_each(|(e, o)| *e += o);
