@@ -1148,6 +1148,7 @@ mod tests {
             seed,
             links: vec![3, 4, 5, 6, 7],
             dynamics: false,
+            obstacles: false,
         }
     }
 
@@ -1363,6 +1364,7 @@ mod tests {
             seed: 6,
             links: vec![6, 7],
             dynamics: true,
+            obstacles: false,
         };
         simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
         let median = |report: &Report, k: usize| {

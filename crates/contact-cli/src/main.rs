@@ -129,6 +129,10 @@ enum Command {
         /// Body inertias for --dynamics replacing the URDF's (a URDF fragment, as for estimate).
         #[arg(long)]
         inertias: Option<PathBuf>,
+        /// With --dynamics: hard contacts are obstacles the moving arm runs into (a wall tangent to the
+        /// link surface at a point the arm drives into it), not imposed indentations.
+        #[arg(long)]
+        obstacles: bool,
         /// Log length [s].
         #[arg(long, default_value_t = 60.0)]
         duration: f64,
@@ -405,6 +409,7 @@ fn main() -> ExitCode {
             links,
             dynamics,
             inertias,
+            obstacles,
             duration,
             rate,
             seed,
@@ -418,6 +423,7 @@ fn main() -> ExitCode {
                 seed,
                 links,
                 dynamics,
+                obstacles,
             };
             inspect::load_robot(robot.as_deref())
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()))

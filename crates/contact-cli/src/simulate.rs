@@ -51,6 +51,8 @@ pub struct Options {
     /// The arm in closed loop (impedance control, spring–damper contacts, [`ArmSimulator`]) logging raw
     /// joint measurements, instead of the kinematic trajectory with external torques.
     pub dynamics: bool,
+    /// Under `dynamics`, hard contacts are obstacles the arm runs into rather than imposed indentations.
+    pub obstacles: bool,
 }
 
 /// The JSON schema of `/contact/truth` messages.
@@ -66,6 +68,8 @@ struct Episode {
     start: f64,
     end: f64,
     stiffness: f64,
+    /// Under `--dynamics --obstacles`, a hard contact is an obstacle in the path of the link point.
+    obstacle: bool,
 }
 
 impl Episode {
@@ -82,6 +86,7 @@ impl Episode {
             end: self.end,
             depth: self.peak / self.stiffness + 0.01,
             ramp: RAMP,
+            obstacle: self.obstacle,
         }
     }
 }
@@ -96,6 +101,9 @@ impl Episode {
         self.peak * (0.5 - 0.5 * (std::f64::consts::PI * edge).cos())
     }
 }
+
+/// Stiffness from which a contact is hard \[N/m\].
+const HARD: f64 = 1e5;
 
 /// Rise and fall time of a contact \[s\].
 const RAMP: f64 = 0.1;
@@ -135,7 +143,14 @@ pub fn run(
     let mut sim = Simulator::new(model, options.seed);
     let mut kin = Kinematics::new(model);
     let (q0, amplitude, frequency, phase) = trajectory(model, options, &mut sim);
-    let episodes = episodes(model, options, &mut sim, &mut kin, &q0);
+    let mut episodes = episodes(model, options, &mut sim, &mut kin, &q0);
+    let desired = |t: f64| desired_at(t, &q0, &amplitude, &frequency, &phase);
+    if options.dynamics && options.obstacles {
+        for episode in episodes.iter_mut().filter(|e| e.stiffness >= HARD) {
+            let (q, v) = desired(episode.start);
+            place_obstacle(&mut sim, &mut kin, model, episode, &q, &v);
+        }
+    }
     let names: Vec<String> = model.joints().iter().map(|j| j.name.clone()).collect();
     let samples = (options.duration * options.rate).round() as usize;
     progress.inc_length(samples as u64);
@@ -167,18 +182,6 @@ pub fn run(
     });
 
     let (mut tau, mut one) = (vec![0.0; n], vec![0.0; n]);
-    let desired = |t: f64| -> (Vec<f64>, Vec<f64>) {
-        (0..n)
-            .map(|j| {
-                let w = TAU * frequency[j];
-                let phase = w * t + phase[j];
-                (
-                    q0[j] + amplitude[j] * phase.sin(),
-                    amplitude[j] * w * phase.cos(),
-                )
-            })
-            .unzip()
-    };
     for i in 0..samples {
         let t = i as f64 / options.rate;
         let (q, v) = desired(t);
@@ -275,6 +278,61 @@ pub fn run(
 
 type Trajectory = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
+/// The trajectory's (q, q̇) at t: q₀ + a ⊙ sin(2π f t + φ).
+fn desired_at(
+    t: f64,
+    q0: &[f64],
+    amplitude: &[f64],
+    frequency: &[f64],
+    phase: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    (0..q0.len())
+        .map(|j| {
+            let w = TAU * frequency[j];
+            let angle = w * t + phase[j];
+            (
+                q0[j] + amplitude[j] * angle.sin(),
+                amplitude[j] * w * angle.cos(),
+            )
+        })
+        .unzip()
+}
+
+/// Moves a hard episode to a point of its link that the arm, at (q, q̇) when the episode begins, drives
+/// into its surface (the inward normal against the point's velocity, within 60°, best of 64 draws), and
+/// makes it an obstacle there: the wall the arm runs into, pushing along that normal.
+fn place_obstacle(
+    sim: &mut Simulator<'_>,
+    kin: &mut Kinematics,
+    model: &RobotModel,
+    episode: &mut Episode,
+    q: &[f64],
+    v: &[f64],
+) {
+    kin.update(model, q);
+    let mut best: Option<(f64, Point3<f64>, Vector3<f64>)> = None;
+    for _ in 0..64 {
+        let Some(contact) = sim.contact(q, episode.link, 1.0, ForceDirection::Normal) else {
+            return;
+        };
+        let velocity: Vector3<f64> = (1..=episode.link)
+            .map(|i| kin.point_jacobian_column(i, &contact.point) * v[i - 1])
+            .sum();
+        let facing = -velocity.normalize().dot(&contact.inward_normal);
+        if best.is_none_or(|(score, ..)| facing > score) {
+            best = Some((facing, contact.point_local, contact.inward_normal));
+        }
+        if facing >= 0.5 {
+            break;
+        }
+    }
+    if let Some((_, point_local, normal)) = best {
+        episode.point_local = point_local;
+        episode.direction_local = kin.link_pose(episode.link).rotation.inverse() * normal;
+        episode.obstacle = true;
+    }
+}
+
 /// Centre, amplitude, frequency and phase per joint, the swing kept inside the limits.
 fn trajectory(model: &RobotModel, options: &Options, sim: &mut Simulator<'_>) -> Trajectory {
     let mut q0 = sim.random_configuration(0.3);
@@ -315,7 +373,7 @@ fn episodes(
         } else if sim.uniform() < 0.5 {
             1e3 + 9e3 * sim.uniform()
         } else {
-            1e5 + 2e5 * sim.uniform()
+            HARD + 2e5 * sim.uniform()
         };
         Some(Episode {
             link,
@@ -325,6 +383,7 @@ fn episodes(
             start,
             end,
             stiffness,
+            obstacle: false,
         })
     };
     match options.scenario {
@@ -397,6 +456,7 @@ mod tests {
             seed: 2,
             links: vec![3, 4, 5, 6, 7],
             dynamics: false,
+            obstacles: false,
         };
         run(&model, &options, &out, &ProgressBar::hidden()).unwrap();
         let all = messages(&std::fs::read(&out).unwrap());
@@ -435,10 +495,11 @@ mod tests {
         let model = iiwa_2k();
         let dir = scratch("sim");
         // The closed-loop arm too: its /external_torque is the true τ_ext of the contacts that push on it.
-        for (scenario, most, dynamics) in [
-            (Scenario::Random, 1, false),
-            (Scenario::Multi, 2, false),
-            (Scenario::Random, 1, true),
+        for (scenario, most, dynamics, obstacles) in [
+            (Scenario::Random, 1, false, false),
+            (Scenario::Multi, 2, false, false),
+            (Scenario::Random, 1, true, false),
+            (Scenario::Random, 1, true, true),
         ] {
             let out = dir.join("sim.mcap");
             let options = Options {
@@ -448,6 +509,7 @@ mod tests {
                 seed: 5,
                 links: vec![3, 4, 5, 6, 7],
                 dynamics,
+                obstacles,
             };
             let progress = ProgressBar::hidden();
             assert_eq!(run(&model, &options, &out, &progress).unwrap(), 1200);

@@ -7,7 +7,9 @@
 //! ramped up and down around the episode, along a direction u into the link: the direction given in the link
 //! frame as it was when the episode began, fixed in the world from then on, like the point p₀ where the link
 //! point was. The force is F = u · max(0, k δ + c δ̇) with the indentation δ = d(t) − u·(p − p₀): soft
-//! contacts (human tissue, ~1–10 kN/m) yield to the robot's motion, hard ones (≥ 100 kN/m) barely.
+//! contacts (human tissue, ~1–10 kN/m) yield to the robot's motion, hard ones (≥ 100 kN/m) barely. An
+//! obstacle imposes no indentation (d = 0): it is a wall tangent to the link surface at p₀, pushing along u
+//! (the surface normal) only while the arm drives the point into it.
 
 use nalgebra::{Point3, Vector3};
 
@@ -52,6 +54,8 @@ pub struct SpringContact {
     pub end: f64,
     pub depth: f64,
     pub ramp: f64,
+    /// A fixed obstacle the arm runs into instead of an imposed indentation (`depth`, `ramp` unused).
+    pub obstacle: bool,
 }
 
 impl SpringContact {
@@ -180,7 +184,11 @@ impl<'m> ArmSimulator<'m> {
         let mut one = [0.0; MAX_JOINTS];
         let n = self.model.n_joints();
         for (contact, anchor) in self.contacts.iter().zip(&mut self.anchors) {
-            let (depth, depth_rate) = contact.indentation(t);
+            let (depth, depth_rate) = if contact.obstacle {
+                (0.0, 0.0)
+            } else {
+                contact.indentation(t)
+            };
             if t < contact.start || t >= contact.end {
                 *anchor = None;
                 continue;

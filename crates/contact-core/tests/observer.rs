@@ -137,6 +137,7 @@ fn closed_loop(
         // 40 N were the arm rigid, plus the 1 cm the compliant arm gives way.
         depth: 40.0 / stiffness + 0.01,
         ramp: 0.2,
+        obstacle: false,
     });
     let joint_friction = JointFriction {
         viscous: vec![2.0, 2.0, 1.5, 1.5, 0.8, 0.5, 0.3],
