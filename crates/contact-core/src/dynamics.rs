@@ -136,6 +136,25 @@ pub enum DynamicsError {
     SingularMassMatrix,
 }
 
+/// Checks that `x`, named `what` in the error, holds n finite values.
+pub(crate) fn check_joint_values(
+    what: &'static str,
+    n: usize,
+    x: &[f64],
+) -> Result<(), DynamicsError> {
+    if x.len() != n {
+        return Err(DynamicsError::Length {
+            what,
+            expected: n,
+            got: x.len(),
+        });
+    }
+    match x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((index, &value)) => Err(DynamicsError::NotFinite { what, index, value }),
+        None => Ok(()),
+    }
+}
+
 /// The joint-space n × n matrices, in the top-left corner of a fixed-size matrix.
 pub type JointMatrix = SMatrix<f64, MAX_JOINTS, MAX_JOINTS>;
 
@@ -147,11 +166,9 @@ pub struct Dynamics {
     kin: Kinematics,
     /// Body inertias in the world frame at the last configuration.
     inertias: [WorldInertia; MAX_JOINTS],
-    /// Motion subspaces Sᵢ, body velocities Vᵢ and accelerations Aᵢ, body forces.
+    /// Motion subspaces Sᵢ and body velocities Vᵢ.
     subspaces: [Spatial; MAX_JOINTS],
     velocities: [Spatial; MAX_JOINTS],
-    accelerations: [Spatial; MAX_JOINTS],
-    forces: [Spatial; MAX_JOINTS],
 }
 
 impl Dynamics {
@@ -163,8 +180,6 @@ impl Dynamics {
             inertias: [WorldInertia::ZERO; MAX_JOINTS],
             subspaces: [Spatial::ZERO; MAX_JOINTS],
             velocities: [Spatial::ZERO; MAX_JOINTS],
-            accelerations: [Spatial::ZERO; MAX_JOINTS],
-            forces: [Spatial::ZERO; MAX_JOINTS],
         }
     }
 
@@ -174,17 +189,7 @@ impl Dynamics {
     }
 
     fn check(&self, what: &'static str, x: &[f64]) -> Result<(), DynamicsError> {
-        if x.len() != self.n {
-            return Err(DynamicsError::Length {
-                what,
-                expected: self.n,
-                got: x.len(),
-            });
-        }
-        match x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            Some((index, &value)) => Err(DynamicsError::NotFinite { what, index, value }),
-            None => Ok(()),
-        }
+        check_joint_values(what, self.n, x)
     }
 
     /// Kinematics, motion subspaces and world inertias at q.
@@ -223,6 +228,7 @@ impl Dynamics {
             angular: Vector3::zeros(),
             linear: base,
         };
+        let mut forces = [Spatial::ZERO; MAX_JOINTS];
         for i in 0..self.n {
             let s = self.subspaces[i];
             let velocity = self.velocities[i];
@@ -230,15 +236,14 @@ impl Dynamics {
             acceleration = acceleration
                 .plus(s.scaled(joint_acceleration))
                 .plus(velocity.cross_motion(s.scaled(v[i])));
-            self.accelerations[i] = acceleration;
             let inertia = &self.inertias[i];
-            self.forces[i] = inertia
+            forces[i] = inertia
                 .times(acceleration)
                 .plus(velocity.cross_force(inertia.times(velocity)));
         }
         let mut transmitted = Spatial::ZERO;
         for i in (0..self.n).rev() {
-            transmitted = transmitted.plus(self.forces[i]);
+            transmitted = transmitted.plus(forces[i]);
             tau[i] = transmitted.dot(self.subspaces[i]);
         }
     }
@@ -416,17 +421,16 @@ impl Dynamics {
         tau: &[f64],
         a: &mut [f64],
     ) -> Result<(), DynamicsError> {
+        self.check("q", q)?;
+        self.check("v", v)?;
         self.check("tau", tau)?;
         self.check_output(a)?;
+        // One kinematics pass for both the bias C q̇ + g and M.
+        self.place(model, q);
+        self.propagate_velocities(v);
         let mut bias = [0.0; MAX_JOINTS];
-        self.inverse_dynamics(
-            model,
-            q,
-            v,
-            &[0.0; MAX_JOINTS][..self.n],
-            &mut bias[..self.n],
-        )?;
-        let mut m = self.mass_matrix(model, q)?;
+        self.rnea(v, None, true, &mut bias[..self.n]);
+        let mut m = self.placed_mass_matrix();
         // The unused corner as identity, so the fixed-size factorisation sees a positive-definite matrix.
         for i in self.n..MAX_JOINTS {
             m[(i, i)] = 1.0;

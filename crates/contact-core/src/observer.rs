@@ -10,7 +10,7 @@
 //! with the previous residual, so a step settles with (1 − K_O dt)^k, the continuous time constant 1/K_O
 //! to first order in K_O dt.
 
-use crate::dynamics::{Dynamics, DynamicsError};
+use crate::dynamics::{Dynamics, DynamicsError, check_joint_values};
 use crate::model::{MAX_JOINTS, RobotModel};
 
 /// Joint friction τ_f = F_v q̇ + F_c tanh(q̇ / ε): viscous plus Coulomb, smoothed over |q̇| ≲ ε so that it is
@@ -64,29 +64,6 @@ pub trait ExternalTorqueSource {
 
     /// Starts over at (q, q̇), assumed free of contact.
     fn reset(&mut self, q: &[f64], v: &[f64]) -> Result<(), DynamicsError>;
-}
-
-/// The measured torques: n finite values.
-fn check_measured(n: usize, tau_measured: &[f64]) -> Result<(), DynamicsError> {
-    if tau_measured.len() != n {
-        return Err(DynamicsError::Length {
-            what: "tau_measured",
-            expected: n,
-            got: tau_measured.len(),
-        });
-    }
-    match tau_measured
-        .iter()
-        .enumerate()
-        .find(|(_, t)| !t.is_finite())
-    {
-        Some((index, &value)) => Err(DynamicsError::NotFinite {
-            what: "tau_measured",
-            index,
-            value,
-        }),
-        None => Ok(()),
-    }
 }
 
 /// The generalized-momentum observer, one residual per joint.
@@ -173,7 +150,7 @@ impl ExternalTorqueSource for MomentumObserver<'_> {
         tau_measured: &[f64],
     ) -> Result<&[f64], DynamicsError> {
         let n = self.model.n_joints();
-        check_measured(n, tau_measured)?;
+        check_joint_values("tau_measured", n, tau_measured)?;
         if !self.started {
             self.reset(q, v)?;
             return Ok(self.residual());
@@ -243,7 +220,7 @@ impl ExternalTorqueSource for DirectEstimate<'_> {
         tau_measured: &[f64],
     ) -> Result<&[f64], DynamicsError> {
         let n = self.model.n_joints();
-        check_measured(n, tau_measured)?;
+        check_joint_values("tau_measured", n, tau_measured)?;
         let Some(previous) = self.previous_velocity else {
             self.reset(q, v)?;
             return Ok(&self.estimate[..n]);

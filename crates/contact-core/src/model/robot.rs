@@ -184,7 +184,8 @@ impl RobotModel {
     /// not named keep their inertia. On error the model is unchanged.
     pub fn override_inertias(&mut self, xml: &str) -> Result<(), ModelError> {
         let robot = urdf_rs::read_from_string(xml).map_err(|e| ModelError::Urdf(e.to_string()))?;
-        let mut updated = self.clone();
+        // All checked before any is set, so that an error leaves the model as it was.
+        let mut updates = Vec::with_capacity(robot.links.len());
         for link in &robot.links {
             let k = self
                 .link_names
@@ -196,9 +197,16 @@ impl RobotModel {
                         link.name
                     ))
                 })?;
-            updated.set_inertia(k + 1, urdf::inertial(&link.inertial))?;
+            let inertia = urdf::inertial(&link.inertial);
+            inertia.validate().map_err(|source| ModelError::Inertia {
+                link: link.name.clone(),
+                source,
+            })?;
+            updates.push((k, inertia));
         }
-        *self = updated;
+        for (k, inertia) in updates {
+            self.inertias[k] = inertia;
+        }
         Ok(())
     }
 
