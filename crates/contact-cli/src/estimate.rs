@@ -1046,6 +1046,21 @@ fn truth_contacts(data: &[u8]) -> Option<Vec<(usize, Point3<f64>)>> {
     Some(active.map(|c| (c.link, Point3::from(c.point))).collect())
 }
 
+fn sorted(values: &[f64]) -> Vec<f64> {
+    let mut out = values.to_vec();
+    out.sort_by(f64::total_cmp);
+    out
+}
+
+/// The `p` quantile of `sorted` (nearest rank; NaN when empty).
+fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let last = sorted.len().saturating_sub(1);
+    sorted
+        .get((last as f64 * p).round() as usize)
+        .copied()
+        .unwrap_or(f64::NAN)
+}
+
 /// The report as text: counts, skips with their reasons, episodes, and the accuracy against the truth if
 /// any.
 pub fn describe(report: &Report) -> String {
@@ -1069,13 +1084,8 @@ pub fn describe(report: &Report) -> String {
         report.brief_detections
     );
     if !report.point_errors.is_empty() || report.missed > 0 {
-        let mut e = report.point_errors.clone();
-        e.sort_by(f64::total_cmp);
-        let at = |p: f64| {
-            e.get(((e.len().max(1) - 1) as f64 * p).round() as usize)
-                .copied()
-                .unwrap_or(f64::NAN)
-        };
+        let e = sorted(&report.point_errors);
+        let at = |p: f64| quantile(&e, p);
         let _ = writeln!(
             out,
             "against the truth: {} samples in contact, selected point error median {:.1} mm, p90 {:.1} mm, mean {:.1} mm; nothing selected in {}",
@@ -1089,13 +1099,11 @@ pub fn describe(report: &Report) -> String {
             .errors_by_link
             .iter()
             .map(|(k, errors)| {
-                let mut e = errors.clone();
-                e.sort_by(f64::total_cmp);
-                let at = |p: f64| 1e3 * e[((e.len() - 1) as f64 * p).round() as usize];
+                let e = sorted(errors);
                 format!(
                     "link {k}: median {:.1} mm, p90 {:.1} mm ({} samples)",
-                    at(0.5),
-                    at(0.9),
+                    1e3 * quantile(&e, 0.5),
+                    1e3 * quantile(&e, 0.9),
                     e.len()
                 )
             })

@@ -168,10 +168,6 @@ impl<'m> ArmSimulator<'m> {
         self
     }
 
-    pub fn time(&self) -> f64 {
-        self.time
-    }
-
     /// The contact forces and their joint torques at the current state and time t.
     fn contact_forces(
         &mut self,

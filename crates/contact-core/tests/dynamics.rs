@@ -213,6 +213,22 @@ fn inertias_come_from_the_urdf_and_can_be_overridden() {
 }
 
 #[test]
+fn gravity_follows_the_mounting() {
+    // An arm hanging from the ceiling: gravity along +z of its base reverses every gravity torque.
+    let model = common::iiwa_2k();
+    let mut dynamics = Dynamics::new(model);
+    let q = [0.3, 0.9, -0.2, -0.5, 0.4, 0.4, 0.1];
+    let (mut upright, mut hanging) = ([0.0; 7], [0.0; 7]);
+    dynamics.gravity(model, &q, &mut upright).unwrap();
+    dynamics.set_gravity(-contact_core::dynamics::GRAVITY);
+    dynamics.gravity(model, &q, &mut hanging).unwrap();
+    assert!(upright[1].abs() > 1.0);
+    for i in 0..7 {
+        assert!((upright[i] + hanging[i]).abs() < 1e-12, "joint {i}");
+    }
+}
+
+#[test]
 fn bad_input_is_an_error() {
     let model = common::iiwa_2k();
     let mut dynamics = Dynamics::new(model);

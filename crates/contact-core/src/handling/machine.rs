@@ -98,7 +98,8 @@ impl Trigger {
     }
 }
 
-/// The interaction classes known at a step (Fig. 5.2); `None` while not yet known.
+/// Interaction classes (Fig. 5.2): those known at a step, or those a transition requires; `None`: not yet
+/// known, or any.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Classes {
     pub duration: Option<Duration>,
@@ -107,25 +108,16 @@ pub struct Classes {
     pub intent: Option<Intent>,
 }
 
-/// Required classes of a transition; `None`: any.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Conditions {
-    pub duration: Option<Duration>,
-    pub nature: Option<Nature>,
-    pub location: Option<Location>,
-    pub intent: Option<Intent>,
-}
-
-impl Conditions {
-    /// Every required class is known and equal.
-    pub fn hold(&self, classes: &Classes) -> bool {
+impl Classes {
+    /// As required classes: each is known in `seen` and equal.
+    pub fn hold(&self, seen: &Classes) -> bool {
         fn ok<T: PartialEq>(want: Option<T>, have: Option<T>) -> bool {
             want.is_none() || (have.is_some() && want == have)
         }
-        ok(self.duration, classes.duration)
-            && ok(self.nature, classes.nature)
-            && ok(self.location, classes.location)
-            && ok(self.intent, classes.intent)
+        ok(self.duration, seen.duration)
+            && ok(self.nature, seen.nature)
+            && ok(self.location, seen.location)
+            && ok(self.intent, seen.intent)
     }
 }
 
@@ -134,7 +126,8 @@ impl Conditions {
 pub struct Transition {
     pub from: Option<usize>,
     pub trigger: Trigger,
-    pub conditions: Conditions,
+    /// The classes it requires.
+    pub conditions: Classes,
     pub to: usize,
 }
 
@@ -271,7 +264,7 @@ impl StateMachine {
                 return Err(fail("expected one state after '->'".into()));
             };
             let to = index(line, to)?;
-            let mut conditions = Conditions::default();
+            let mut conditions = Classes::default();
             for word in &rest[..arrow] {
                 match *word {
                     "short" => conditions.duration = Some(Duration::Short),
@@ -308,9 +301,6 @@ impl StateMachine {
     }
     pub fn mode(&self, state: usize) -> Mode {
         self.modes[state]
-    }
-    pub fn state_count(&self) -> usize {
-        self.names.len()
     }
     pub fn transitions(&self) -> &[Transition] {
         &self.transitions

@@ -16,7 +16,7 @@ pub mod machine;
 use nalgebra::Point3;
 
 pub use classes::{Duration, Intent, Location, Nature};
-pub use machine::{Classes, Conditions, MachineError, Mode, StateMachine, Transition, Trigger};
+pub use machine::{Classes, MachineError, Mode, StateMachine, Transition, Trigger};
 
 use crate::estimate::{Estimate, Kind};
 
