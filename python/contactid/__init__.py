@@ -12,7 +12,9 @@ The estimator runs in Rust (crate ``contact-core``); this package is its thin Py
 
 ``contactid.sim`` simulates contacts and ``contactid.evaluate`` runs the thesis's accuracy protocol on them.
 ``Robot.inverse_dynamics``, ``gravity``, ``mass_matrix`` and ``coriolis`` give the rigid-body dynamics and
-``contactid.MomentumObserver`` the external torques from raw joint measurements.
+``contactid.MomentumObserver`` the external torques from raw joint measurements. ``contactid.Handler`` runs
+the interaction handling of thesis ch. 5 and ``contactid.NatureClassifier`` tells soft contacts from hard
+ones.
 """
 
 from contactid import sim
@@ -25,9 +27,12 @@ from contactid._core import (
     Estimator,
     Handler,
     MomentumObserver,
+    NatureClassifier,
     Robot,
     __version__,
     evaluate,
+    nature_input,
+    simulate_nature_episodes,
 )
 
 __all__ = [
@@ -39,8 +44,11 @@ __all__ = [
     "Estimator",
     "Handler",
     "MomentumObserver",
+    "NatureClassifier",
     "Robot",
     "__version__",
     "evaluate",
+    "nature_input",
     "sim",
+    "simulate_nature_episodes",
 ]

@@ -18,6 +18,7 @@ import numpy.typing as npt
 _Vector = Union[npt.NDArray[np.floating], Sequence[float]]
 _Path = Union[str, "PathLike[str]"]
 _F64 = npt.NDArray[np.float64]
+_Matrix = Union[npt.NDArray[np.floating], Sequence[Sequence[float]]]
 
 __all__ = [
     "IIWA_TORQUE_SIGMA",
@@ -26,11 +27,16 @@ __all__ = [
     "Candidate",
     "Estimate",
     "Estimator",
+    "Handler",
+    "MomentumObserver",
+    "NatureClassifier",
     "Robot",
     "SimulatedContact",
     "Simulator",
     "__version__",
     "evaluate",
+    "nature_input",
+    "simulate_nature_episodes",
 ]
 
 __version__: str
@@ -396,7 +402,7 @@ class MomentumObserver:
 class Handler:
     """The interaction handler (thesis ch. 5): each step turns an estimate and what the program declares into
     the interaction classes of Fig. 5.2 (Short/Long by duration, Tool/Link by the selected link, the intent
-    given, Soft/Hard as given by a classifier) and takes at most one transition of the behaviour state
+    given, Soft/Hard as given — e.g. ``NatureClassifier.update``'s verdict) and takes at most one transition of the behaviour state
     machine of Fig. 5.1 — the thesis's unless ``machine`` gives another in the text form of
     ``contact_core::handling::machine``. A contact begins after ``min_contact`` s of detection and ends after
     ``release_after`` s without; above ``force_limit`` N the robot stops until an operator clears it.
@@ -433,6 +439,67 @@ class Handler:
     def mode(self) -> str:
         """The current state's behaviour mode: non_contact, contact, pause, compliant, redundant,
         obstacle_avoidance or emergency_stop."""
+
+class NatureClassifier:
+    """The Soft/Hard network on each contact (thesis §5.2.3, Fig. 5.3): it collects the window of external
+    torques from the first sample a torque reaches its detection threshold (``detection_sigmas`` ·
+    ``torque_sigma``, default 4σ of Table 4.8) and classifies it, holding the verdict until the torques have
+    stayed under their thresholds for ``release`` samples. ``path`` is a network in the text form of
+    ``contact_core::handling::nature``; raises FileNotFoundError or ValueError (with the line) for a missing
+    or bad file. Thread-safe (calls are serialised)."""
+
+    def __new__(
+        cls,
+        path: _Path,
+        *,
+        torque_sigma: Optional[_Vector] = None,
+        detection_sigmas: float = 4.0,
+        release: int = 50,
+    ) -> NatureClassifier: ...
+    @staticmethod
+    def iiwa14(*, release: int = 50) -> NatureClassifier:
+        """The bundled network for the iiwa 14 at 1 kHz, trained on simulated contacts (not recorded ones)
+        as joint torque sensors report them (``scripts/train_soft_hard.py``)."""
+    def update(self, tau_ext: _Vector) -> Optional[Literal["soft", "hard"]]:
+        """One sample of external torques (n,): the current contact's nature once its window is complete,
+        else None. Raises ValueError for a wrong length or a non-finite torque."""
+    def probability_hard(self, window: _Matrix) -> float:
+        """P(hard) of a (window, n) array of torques taken from a contact's onset."""
+    def reset(self) -> None:
+        """Forgets the current contact."""
+    @property
+    def nature(self) -> Optional[Literal["soft", "hard"]]:
+        """The current contact's nature, once classified."""
+    @property
+    def p_hard(self) -> Optional[float]:
+        """P(hard) of the current contact, once classified."""
+    @property
+    def window(self) -> int:
+        """Samples per window."""
+    @property
+    def period(self) -> float:
+        """The sample period the network was trained at [s]."""
+
+def nature_input(window: _Matrix) -> _F64:
+    """The network's input for a (window, n) array of torques: (n + 1, window), τ_i(t)/S and ‖τ(t)‖/S with S
+    the window's largest torque norm — the normalisation training shares with the Rust inference."""
+
+def simulate_nature_episodes(
+    robot: Robot,
+    start: int,
+    count: int,
+    *,
+    window: int = 64,
+    observer_gain: Optional[float] = None,
+    links: Optional[Sequence[int]] = None,
+) -> dict[str, Any]:
+    """Simulated (not recorded) Soft/Hard episodes, seeds ``start .. start + count``, of the closed-loop
+    7-joint arm (``contact_core::interaction_episodes``; on all cores, GIL released): soft (1–10 kN/m) or
+    hard (100–500 kN/m) contacts pressing the arm or in its way. A dict of ``torques`` (N, window, n) —
+    τ_ext from the contact's onset as the joint torque sensors report it or, given ``observer_gain``, the
+    momentum observer's — ``hard`` (N,) bools, ``approach`` ("pressing"/"collision"), ``link``,
+    ``stiffness`` [N/m], ``delay`` [s] from the contact's start to the window's, ``peak_force`` [N], and
+    ``undetected`` (episodes never felt within a second)."""
 
 def evaluate(
     robot: Robot,

@@ -17,6 +17,7 @@ CLASSES = (
     core.SimulatedContact,
     core.MomentumObserver,
     core.Handler,
+    core.NatureClassifier,
 )
 
 

@@ -406,7 +406,7 @@ pub fn scene_json(
 }
 
 /// The JSON schema of `/contact/mode`.
-pub const MODE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Mode","description":"The interaction handler's state and reaction (thesis ch. 5)","properties":{"time":{"type":"number","description":"log time [s]"},"state":{"type":"string"},"mode":{"type":"string","enum":["non_contact","contact","pause","compliant","redundant","obstacle_avoidance","emergency_stop"]},"stop":{"type":"boolean"},"follow_trajectory":{"type":"boolean"},"stiffness_scale":{"type":"number"},"use_redundancy":{"type":"boolean"},"requires_operator":{"type":"boolean"},"obstacle":{"type":["array","null"],"items":{"type":"number"}},"classes":{"type":"object","properties":{"duration":{"type":["string","null"]},"nature":{"type":["string","null"]},"location":{"type":["string","null"]},"intent":{"type":["string","null"]}}}},"required":["time","state","mode"]}"##;
+pub const MODE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Mode","description":"The interaction handler's state and reaction (thesis ch. 5)","properties":{"time":{"type":"number","description":"log time [s]"},"state":{"type":"string"},"mode":{"type":"string","enum":["non_contact","contact","pause","compliant","redundant","obstacle_avoidance","emergency_stop"]},"stop":{"type":"boolean"},"follow_trajectory":{"type":"boolean"},"stiffness_scale":{"type":"number"},"use_redundancy":{"type":"boolean"},"requires_operator":{"type":"boolean"},"obstacle":{"type":["array","null"],"items":{"type":"number"}},"probability_hard":{"type":["number","null"],"description":"the Soft/Hard network's P(hard) for the current contact"},"classes":{"type":"object","properties":{"duration":{"type":["string","null"]},"nature":{"type":["string","null"]},"location":{"type":["string","null"]},"intent":{"type":["string","null"]}}}},"required":["time","state","mode"]}"##;
 
 #[derive(Serialize)]
 struct ClassesMessage {
@@ -419,6 +419,7 @@ struct ClassesMessage {
 #[derive(Serialize)]
 struct ModeMessage<'a> {
     time: f64,
+    probability_hard: Option<f64>,
     state: &'a str,
     mode: &'static str,
     stop: bool,
@@ -431,8 +432,15 @@ struct ModeMessage<'a> {
 }
 
 /// `/contact/mode`: the handler's state after this sample, its reaction and the classes it saw.
-pub fn mode_json(time: u64, state: &str, reaction: &Reaction, classes: Classes) -> Vec<u8> {
+pub fn mode_json(
+    time: u64,
+    state: &str,
+    reaction: &Reaction,
+    classes: Classes,
+    probability_hard: Option<f64>,
+) -> Vec<u8> {
     let message = ModeMessage {
+        probability_hard,
         time: seconds(time),
         state,
         mode: reaction.mode.as_str(),
@@ -443,22 +451,10 @@ pub fn mode_json(time: u64, state: &str, reaction: &Reaction, classes: Classes) 
         requires_operator: reaction.requires_operator,
         obstacle: reaction.obstacle.map(|p| p.coords.into()),
         classes: ClassesMessage {
-            duration: classes.duration.map(|d| match d {
-                Duration::Short => "short",
-                Duration::Long => "long",
-            }),
-            nature: classes.nature.map(|n| match n {
-                Nature::Soft => "soft",
-                Nature::Hard => "hard",
-            }),
-            location: classes.location.map(|l| match l {
-                Location::Tool => "tool",
-                Location::Link => "link",
-            }),
-            intent: classes.intent.map(|i| match i {
-                Intent::Intentional => "intentional",
-                Intent::Accidental => "accidental",
-            }),
+            duration: classes.duration.map(Duration::as_str),
+            nature: classes.nature.map(Nature::as_str),
+            location: classes.location.map(Location::as_str),
+            intent: classes.intent.map(Intent::as_str),
         },
     };
     serde_json::to_vec(&message).unwrap_or_default()

@@ -36,7 +36,8 @@ use crate::episodes::{self, Episode, Outcome};
 use crate::mcap_file::{McapOutput, for_each_batch};
 use crate::ros_messages::{self, JointField, JointStateView};
 use contact_core::handling::{
-    Context, Handler, HandlerConfig, Intent, Nature, Sensed, StateMachine,
+    Context, Handler, HandlerConfig, Intent, Nature, NatureClassifier, NatureNetwork, Sensed,
+    StateMachine,
 };
 
 /// Topics this command writes; input channels on them are not copied through.
@@ -106,8 +107,29 @@ pub struct Handling {
     pub config: HandlerConfig,
     /// What the program declares for every contact of the log.
     pub intent: Intent,
-    /// Soft/Hard for every contact, when the caller knows it (no classifier runs here yet).
+    /// Soft/Hard for every contact, when the caller knows it; else the classifier's verdict.
     pub nature: Option<Nature>,
+    /// The Soft/Hard network on the external torques of each contact.
+    pub classifier: Option<NatureClassifier>,
+}
+
+/// The Soft/Hard classifier of `--handle`: the network in `path` (default: the bundled iiwa one), starting
+/// windows at the estimator's detection thresholds, releasing a verdict `release_after` seconds after the
+/// torques last reached them.
+pub fn nature_classifier(
+    path: Option<&Path>,
+    config: &contact_core::Config,
+    release_after: f64,
+) -> Result<NatureClassifier, String> {
+    let path = path.map_or_else(
+        contact_core::assets::iiwa14_nature_network,
+        Path::to_path_buf,
+    );
+    let network =
+        NatureNetwork::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let release = (release_after / network.period()).round() as usize;
+    NatureClassifier::new(network, &config.detection_thresholds(), release)
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// What a run did, for the report.
@@ -607,6 +629,22 @@ pub fn run(
             )
         })
         .collect();
+    if let Some(network) = options
+        .handling
+        .as_ref()
+        .and_then(|h| h.classifier.as_ref())
+        .map(|c| c.network())
+    {
+        let times: Vec<u64> = pairs.iter().map(|p| p.time).collect();
+        let period = median_period(&times).unwrap_or(network.period());
+        if (period / network.period() - 1.0).abs() > 0.05 {
+            return Err(format!(
+                "{}: the Soft/Hard network reads windows sampled every {} s, this log's samples are {period:.6} s apart — give --nature, or a network trained at this rate (--soft-hard-network)",
+                input.display(),
+                network.period()
+            ));
+        }
+    }
     let pieces = pieces(&ends_contact, options.piece_samples);
     report.pieces = pieces.len();
 
@@ -656,6 +694,14 @@ pub fn run(
     Ok(report)
 }
 
+/// The median time between consecutive samples \[s\], if positive.
+fn median_period(times: &[u64]) -> Option<f64> {
+    let mut periods: Vec<u64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    periods.sort_unstable();
+    let median = *periods.get(periods.len() / 2)?;
+    (median > 0).then_some(median as f64 * 1e-9)
+}
+
 /// τ_ext at every joint-state sample from its position, velocity and effort (`states` holds the three,
 /// n each): the momentum observer or the direct estimate, run in time order with the median sample period.
 fn external_torques(
@@ -665,12 +711,9 @@ fn external_torques(
     report: &mut Report,
 ) -> Result<Series, String> {
     let n = model.n_joints();
-    let mut periods: Vec<u64> = states.times.windows(2).map(|w| w[1] - w[0]).collect();
-    periods.sort_unstable();
-    let Some(&median) = periods.get(periods.len() / 2).filter(|&&p| p > 0) else {
+    let Some(dt) = median_period(&states.times) else {
         return Err("the observer needs two joint states or more, at distinct times".into());
     };
-    let dt = median as f64 * 1e-9;
     let mut source: Box<dyn ExternalTorqueSource> = match options.torque_source {
         TorqueSource::Direct => {
             Box::new(DirectEstimate::new(model, dt).map_err(|e| e.to_string())?)
@@ -749,10 +792,11 @@ fn estimate_pieces(
 ) -> Result<Vec<Result<Outcome, String>>, String> {
     let frame = model.base_link();
     let ids = OutputChannels::add(out, options.handling.is_some())?;
-    let mut handler = options
-        .handling
-        .as_ref()
-        .map(|h| (Handler::new(h.machine.clone(), h.config.clone()), h));
+    let mut handler = options.handling.as_ref().map(|h| {
+        let handler = Handler::new(h.machine.clone(), h.config.clone());
+        (handler, h, h.classifier.clone())
+    });
+    let n = model.n_joints();
     // Workers take the pieces in order from a shared counter, so the pieces finish nearly in order and this
     // thread, writing them in order, holds back few; no worker waits for another.
     let workers = rayon::current_num_threads().max(1);
@@ -791,11 +835,19 @@ fn estimate_pieces(
             while let Some(rows) = waiting.remove(&outcomes.len()) {
                 for row in rows {
                     let mode = match (&mut handler, &row.sensed) {
-                        (Some((handler, handling)), Some(sensed)) => {
+                        (Some((handler, handling, classifier)), Some(sensed)) => {
+                            let nature = match classifier {
+                                // The torques passed the estimator's checks: the classifier takes them.
+                                Some(classifier) => classifier
+                                    .update(data.torques.values(pairs[outcomes.len()].torque, n))
+                                    .ok()
+                                    .flatten(),
+                                None => handling.nature.filter(|_| sensed.detected),
+                            };
                             let context = Context {
                                 time: row.time as f64 * 1e-9,
                                 intent: handling.intent,
-                                nature: handling.nature.filter(|_| sensed.detected),
+                                nature,
                                 operator_clear: false,
                                 contact_operation: false,
                             };
@@ -806,6 +858,7 @@ fn estimate_pieces(
                                 handler.machine().name(reaction.state),
                                 &reaction,
                                 classes.unwrap_or_default(),
+                                classifier.as_ref().and_then(|c| c.probability_hard()),
                             ))
                         }
                         _ => None,
@@ -1423,6 +1476,92 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// `--handle` without `--nature`: the bundled network classifies each contact of a closed-loop log from
+    /// its torques, and its verdicts mostly match the simulated stiffness; a log at another rate than the
+    /// network's is refused.
+    #[test]
+    fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
+        let model = iiwa_2k();
+        let dir = scratch("classify");
+        let log = dir.join("closed-loop.mcap");
+        let sim = simulate::Options {
+            rate: 1000.0,
+            dynamics: true,
+            obstacles: true,
+            ..simulate_options(Scenario::Random, 60.0, 4)
+        };
+        simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
+        let config = options().config;
+        let classifier = nature_classifier(None, &config, HandlerConfig::iiwa().release_after);
+        let options = Options {
+            handling: Some(Handling {
+                machine: StateMachine::thesis(),
+                config: HandlerConfig::iiwa(),
+                intent: Intent::Accidental,
+                nature: None,
+                classifier: Some(classifier.unwrap()),
+            }),
+            copy_inputs: true,
+            ..options()
+        };
+        let out = dir.join("classified.mcap");
+        run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+        let written = all_messages(&out);
+        let json = |topic: &str| -> Vec<serde_json::Value> {
+            written[topic]
+                .iter()
+                .map(|m| serde_json::from_slice(m).unwrap())
+                .collect()
+        };
+        let (modes, truths) = (json(MODE_TOPIC), json("/contact/truth"));
+        assert_eq!(modes.len(), truths.len());
+        // Each true episode: its label, and the first verdict from its start to 0.1 s past its end.
+        let (mut episodes, mut agree, mut classified) = (0, 0, 0);
+        let mut i = 0;
+        while i < truths.len() {
+            if !truths[i]["active"].as_bool().unwrap() {
+                i += 1;
+                continue;
+            }
+            let hard = truths[i]["contacts"][0]["stiffness"].as_f64().unwrap() >= 1e5;
+            let end = (i..truths.len())
+                .find(|&j| !truths[j]["active"].as_bool().unwrap())
+                .unwrap_or(truths.len());
+            let verdict = modes[i..(end + 100).min(modes.len())]
+                .iter()
+                .find_map(|m| m["classes"]["nature"].as_str());
+            episodes += 1;
+            if let Some(verdict) = verdict {
+                classified += 1;
+                agree += usize::from((verdict == "hard") == hard);
+            }
+            i = end;
+        }
+        println!("{episodes} episodes, {classified} classified, {agree} agree with the stiffness");
+        assert!(
+            episodes >= 15 && classified * 10 >= episodes * 8,
+            "{classified} of {episodes}"
+        );
+        assert!(agree * 10 >= classified * 7, "{agree} of {classified}");
+        assert!(modes.iter().any(|m| m["probability_hard"].is_number()));
+
+        let slow = dir.join("slow.mcap");
+        let sim = simulate::Options {
+            duration: 2.0,
+            ..simulate_options(Scenario::Random, 2.0, 4)
+        };
+        simulate::run(&model, &sim, &slow, &ProgressBar::hidden()).unwrap();
+        let refused = run(
+            &model,
+            &options,
+            &slow,
+            &dir.join("no.mcap"),
+            &ProgressBar::hidden(),
+        );
+        assert!(refused.unwrap_err().contains("Soft/Hard network"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     /// `--handle`: accidental contacts on the tool pause the robot until they are released; a mode per
     /// sample, and the output can be estimated again without copying its own topics.
     #[test]
@@ -1441,6 +1580,7 @@ mod tests {
                 config: HandlerConfig::iiwa(),
                 intent: Intent::Accidental,
                 nature: Some(Nature::Soft),
+                classifier: None,
             }),
             copy_inputs: true,
             ..options()

@@ -8,6 +8,7 @@ mod inspect;
 mod mcap_file;
 mod ros_messages;
 mod simulate;
+mod soft_hard;
 #[cfg(test)]
 mod test_support;
 
@@ -93,6 +94,23 @@ enum Command {
         /// Write the table as CSV (one row per method and link) to this file as well.
         #[arg(long)]
         csv: Option<PathBuf>,
+    },
+    /// The Soft/Hard network's accuracy and confusion matrix on held-out simulated contacts: the iiwa 14
+    /// in closed loop, soft (1–10 kN/m) and hard (100–500 kN/m) contacts pressing the arm or in its way.
+    ///
+    /// Example: contactid eval-soft-hard --episodes 4000
+    EvalSoftHard {
+        /// The network (default: the bundled iiwa network, assets/iiwa/soft_hard_network.txt).
+        #[arg(long)]
+        network: Option<PathBuf>,
+        #[arg(long, default_value_t = 4000)]
+        episodes: u64,
+        /// Seed of the first episode (training used seeds below 1 000 000).
+        #[arg(long, default_value_t = 1_000_000)]
+        first_seed: u64,
+        /// Windows from the momentum observer of this gain [1/s] instead of the joint torque sensors.
+        #[arg(long)]
+        observer_gain: Option<f64>,
     },
     /// What MCAP files hold: channels, schemas, message counts, time range. A damaged file is reported up to
     /// the byte where it breaks, and the command exits non-zero.
@@ -234,10 +252,15 @@ enum Command {
         /// What the program declares for the contacts of the log.
         #[arg(long, value_enum, default_value_t = IntentArg::Accidental)]
         intent: IntentArg,
-        /// Soft or hard for every contact, if known (no Soft/Hard classifier runs yet: without it, the
-        /// transitions that need one do not fire).
+        /// Soft or hard for every contact, if known; without it the Soft/Hard network classifies each
+        /// contact from the first 64 ms of its external torques.
         #[arg(long, value_enum)]
         nature: Option<NatureArg>,
+        /// The Soft/Hard network (default: the bundled one, trained on simulated iiwa contacts at 1 kHz
+        /// as joint torque sensors report them; on the momentum observer's torques it is less accurate —
+        /// `contactid eval-soft-hard --observer-gain 50`).
+        #[arg(long)]
+        soft_hard_network: Option<PathBuf>,
         /// A contact lasting this long is Long [ms].
         #[arg(long, default_value_t = 500.0)]
         long_after_ms: f64,
@@ -287,6 +310,18 @@ fn main() -> ExitCode {
             markdown,
             csv,
         }),
+        Command::EvalSoftHard {
+            network,
+            episodes,
+            first_seed,
+            observer_gain,
+        } => soft_hard::run(&soft_hard::Options {
+            network,
+            episodes,
+            first_seed,
+            observer_gain,
+        })
+        .map(|report| print!("{report}")),
         Command::Inspect { files } => {
             let mut failed = Vec::new();
             for file in &files {
@@ -327,6 +362,7 @@ fn main() -> ExitCode {
             machine,
             intent,
             nature,
+            soft_hard_network,
             long_after_ms,
             guiding_force,
             force_limit,
@@ -358,6 +394,7 @@ fn main() -> ExitCode {
             let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
             let model = inspect::load_robot(Some(&robot))
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()));
+            let config = options.config.clone();
             let handling = |model: &contact_core::RobotModel| -> Result<_, String> {
                 if !handle {
                     return Ok(None);
@@ -370,6 +407,14 @@ fn main() -> ExitCode {
                             .map_err(|e| format!("{}: {e}", path.display()))?
                     }
                     None => StateMachine::thesis(),
+                };
+                let classifier = match (nature, &soft_hard_network) {
+                    (Some(_), _) => None,
+                    (None, path) => Some(estimate::nature_classifier(
+                        path.as_deref(),
+                        &config,
+                        HandlerConfig::iiwa().release_after,
+                    )?),
                 };
                 Ok(Some(estimate::Handling {
                     machine,
@@ -388,6 +433,7 @@ fn main() -> ExitCode {
                         NatureArg::Soft => Nature::Soft,
                         NatureArg::Hard => Nature::Hard,
                     }),
+                    classifier,
                 }))
             };
             model.and_then(|model| {

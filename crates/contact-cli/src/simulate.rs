@@ -21,10 +21,11 @@
 //! complete ([`McapOutput`]).
 
 use std::collections::BTreeMap;
-use std::f64::consts::TAU;
 use std::path::Path;
 
-use contact_core::arm_simulation::{ArmSimulator, Impedance, MeasurementNoise, SpringContact};
+use contact_core::arm_simulation::{
+    ArmSimulator, Impedance, MeasurementNoise, SineTrajectory, SpringContact, obstacle_in_path,
+};
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
 use indicatif::ProgressBar;
@@ -73,25 +74,25 @@ struct Episode {
 }
 
 impl Episode {
-    /// The spring–damper contact that gives about `peak` newtons: the indentation a rigid arm would need,
-    /// plus the centimetre the compliant arm gives way; damping ratio ~0.3 against 1 kg.
     fn spring(&self) -> SpringContact {
-        SpringContact {
-            link: self.link,
-            point_local: self.point_local,
-            direction_local: self.direction_local,
-            stiffness: self.stiffness,
-            damping: 0.6 * self.stiffness.sqrt(),
-            start: self.start,
-            end: self.end,
-            depth: self.peak / self.stiffness + 0.01,
-            ramp: RAMP,
-            obstacle: self.obstacle,
+        let active = (self.start, self.end);
+        if self.obstacle {
+            let (link, point, normal) = (self.link, self.point_local, self.direction_local);
+            SpringContact::obstacle(link, point, normal, self.stiffness, active)
+        } else {
+            let (point, direction) = (self.point_local, self.direction_local);
+            SpringContact::pressing(
+                self.link,
+                point,
+                direction,
+                self.stiffness,
+                self.peak,
+                active,
+                RAMP,
+            )
         }
     }
-}
 
-impl Episode {
     /// The force magnitude at t: 0 outside the episode, ramped over `RAMP` seconds at both ends.
     fn magnitude(&self, t: f64) -> f64 {
         if t < self.start || t >= self.end {
@@ -142,13 +143,20 @@ pub fn run(
     }
     let mut sim = Simulator::new(model, options.seed);
     let mut kin = Kinematics::new(model);
-    let (q0, amplitude, frequency, phase) = trajectory(model, options, &mut sim);
-    let mut episodes = episodes(model, options, &mut sim, &mut kin, &q0);
-    let desired = |t: f64| desired_at(t, &q0, &amplitude, &frequency, &phase);
+    let trajectory = trajectory(model, options, &mut sim);
+    let q0 = &trajectory.center;
+    let mut episodes = episodes(model, options, &mut sim, &mut kin, q0);
+    let desired = |t: f64| trajectory.at(t);
     if options.dynamics && options.obstacles {
         for episode in episodes.iter_mut().filter(|e| e.stiffness >= HARD) {
             let (q, v) = desired(episode.start);
-            place_obstacle(&mut sim, &mut kin, model, episode, &q, &v);
+            if let Some((point, normal)) =
+                obstacle_in_path(&mut sim, &mut kin, model, episode.link, &q, &v)
+            {
+                episode.point_local = point;
+                episode.direction_local = normal;
+                episode.obstacle = true;
+            }
         }
     }
     let names: Vec<String> = model.joints().iter().map(|j| j.name.clone()).collect();
@@ -173,7 +181,7 @@ pub fn run(
             torque: IIWA_TORQUE_SIGMA.to_vec(),
         };
         let period = 1.0 / options.rate;
-        let mut arm = ArmSimulator::new(model, Impedance::iiwa(), &q0, period, SUBSTEPS)
+        let mut arm = ArmSimulator::new(model, Impedance::iiwa(), q0, period, SUBSTEPS)
             .with_noise(sensors, options.seed ^ 0x5eed);
         for episode in &episodes {
             arm.add_contact(episode.spring());
@@ -276,82 +284,27 @@ pub fn run(
     Ok(samples)
 }
 
-type Trajectory = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
-
-/// The trajectory's (q, q̇) at t: q₀ + a ⊙ sin(2π f t + φ).
-fn desired_at(
-    t: f64,
-    q0: &[f64],
-    amplitude: &[f64],
-    frequency: &[f64],
-    phase: &[f64],
-) -> (Vec<f64>, Vec<f64>) {
-    (0..q0.len())
-        .map(|j| {
-            let w = TAU * frequency[j];
-            let angle = w * t + phase[j];
-            (
-                q0[j] + amplitude[j] * angle.sin(),
-                amplitude[j] * w * angle.cos(),
-            )
-        })
-        .unzip()
-}
-
-/// Moves a hard episode to a point of its link that the arm, at (q, q̇) when the episode begins, drives
-/// into its surface (the inward normal against the point's velocity, within 60°, best of 64 draws), and
-/// makes it an obstacle there: the wall the arm runs into, pushing along that normal.
-fn place_obstacle(
-    sim: &mut Simulator<'_>,
-    kin: &mut Kinematics,
-    model: &RobotModel,
-    episode: &mut Episode,
-    q: &[f64],
-    v: &[f64],
-) {
-    kin.update(model, q);
-    let mut best: Option<(f64, Point3<f64>, Vector3<f64>)> = None;
-    for _ in 0..64 {
-        let Some(contact) = sim.contact(q, episode.link, 1.0, ForceDirection::Normal) else {
-            return;
-        };
-        let velocity: Vector3<f64> = (1..=episode.link)
-            .map(|i| kin.point_jacobian_column(i, &contact.point) * v[i - 1])
-            .sum();
-        let facing = -velocity.normalize().dot(&contact.inward_normal);
-        if best.is_none_or(|(score, ..)| facing > score) {
-            best = Some((facing, contact.point_local, contact.inward_normal));
-        }
-        if facing >= 0.5 {
-            break;
-        }
+/// The arm's trajectory: its swing inside the limits, or for `singular-crossing` q4 alone.
+fn trajectory(model: &RobotModel, options: &Options, sim: &mut Simulator<'_>) -> SineTrajectory {
+    if options.scenario != Scenario::SingularCrossing {
+        return SineTrajectory::random(sim, 0.25, (0.05, 0.2));
     }
-    if let Some((_, point_local, normal)) = best {
-        episode.point_local = point_local;
-        episode.direction_local = kin.link_pose(episode.link).rotation.inverse() * normal;
-        episode.obstacle = true;
-    }
-}
-
-/// Centre, amplitude, frequency and phase per joint, the swing kept inside the limits.
-fn trajectory(model: &RobotModel, options: &Options, sim: &mut Simulator<'_>) -> Trajectory {
-    let mut q0 = sim.random_configuration(0.3);
+    let mut center = sim.random_configuration(0.3);
     let n = model.n_joints();
-    if options.scenario == Scenario::SingularCrossing {
-        q0[3] = 0.0;
-        let mut amplitude = vec![0.0; n];
-        amplitude[3] = 0.4;
-        let mut frequency = vec![0.0; n];
-        frequency[3] = 1.0 / options.duration;
-        // Starting at q4 = 0.4 rad: the contact is identified before the first crossing.
-        let mut phase = vec![0.0; n];
-        phase[3] = std::f64::consts::FRAC_PI_2;
-        return (q0, amplitude, frequency, phase);
+    center[3] = 0.0;
+    let mut amplitude = vec![0.0; n];
+    amplitude[3] = 0.4;
+    let mut frequency = vec![0.0; n];
+    frequency[3] = 1.0 / options.duration;
+    // Starting at q4 = 0.4 rad: the contact is identified before the first crossing.
+    let mut phase = vec![0.0; n];
+    phase[3] = std::f64::consts::FRAC_PI_2;
+    SineTrajectory {
+        center,
+        amplitude,
+        frequency,
+        phase,
     }
-    let amplitude = (0..n).map(|_| 0.25 * sim.uniform()).collect();
-    let frequency = (0..n).map(|_| 0.05 + 0.15 * sim.uniform()).collect();
-    let phase = (0..n).map(|_| TAU * sim.uniform()).collect();
-    (q0, amplitude, frequency, phase)
 }
 
 /// The contact episodes of the scenario, each on a surface point drawn at the pose q₀.

@@ -17,7 +17,81 @@ use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::Kinematics;
 use crate::model::{MAX_JOINTS, RobotModel};
 use crate::observer::JointFriction;
-use crate::sim::Simulator;
+use crate::sim::{ForceDirection, Simulator};
+
+/// A joint trajectory q(t) = q₀ + a ⊙ sin(2π f t + φ).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SineTrajectory {
+    pub center: Vec<f64>,
+    pub amplitude: Vec<f64>,
+    pub frequency: Vec<f64>,
+    pub phase: Vec<f64>,
+}
+
+impl SineTrajectory {
+    /// A centre inside the joint limits by 0.3 rad and per joint an amplitude up to `max_amplitude` \[rad\],
+    /// a frequency in `frequencies` \[Hz\] and a phase, drawn in that order.
+    pub fn random(sim: &mut Simulator<'_>, max_amplitude: f64, frequencies: (f64, f64)) -> Self {
+        let center = sim.random_configuration(0.3);
+        let n = center.len();
+        let amplitude = (0..n).map(|_| max_amplitude * sim.uniform()).collect();
+        let (low, high) = frequencies;
+        let frequency = (0..n).map(|_| low + (high - low) * sim.uniform()).collect();
+        let phase = (0..n)
+            .map(|_| std::f64::consts::TAU * sim.uniform())
+            .collect();
+        Self {
+            center,
+            amplitude,
+            frequency,
+            phase,
+        }
+    }
+
+    /// (q, q̇) at t.
+    pub fn at(&self, t: f64) -> (Vec<f64>, Vec<f64>) {
+        (0..self.center.len())
+            .map(|j| {
+                let w = std::f64::consts::TAU * self.frequency[j];
+                let angle = w * t + self.phase[j];
+                (
+                    self.center[j] + self.amplitude[j] * angle.sin(),
+                    self.amplitude[j] * w * angle.cos(),
+                )
+            })
+            .unzip()
+    }
+}
+
+/// A point of link k that the arm at (q, q̇) drives into its surface — the inward normal against the
+/// point's velocity within 60°, else the best of 64 draws — and that normal, both in the link frame: where
+/// an obstacle the arm runs into stands ([`SpringContact::obstacle`]). `None` if link k has no surface.
+pub fn obstacle_in_path(
+    sim: &mut Simulator<'_>,
+    kin: &mut Kinematics,
+    model: &RobotModel,
+    link: usize,
+    q: &[f64],
+    v: &[f64],
+) -> Option<(Point3<f64>, Vector3<f64>)> {
+    kin.update(model, q);
+    let mut best: Option<(f64, Point3<f64>, Vector3<f64>)> = None;
+    for _ in 0..64 {
+        let contact = sim.contact(q, link, 1.0, ForceDirection::Normal)?;
+        let velocity: Vector3<f64> = (1..=link)
+            .map(|i| kin.point_jacobian_column(i, &contact.point) * v[i - 1])
+            .sum();
+        let facing = -velocity.normalize().dot(&contact.inward_normal);
+        if best.is_none_or(|(score, ..)| facing > score) {
+            best = Some((facing, contact.point_local, contact.inward_normal));
+        }
+        if facing >= 0.5 {
+            break;
+        }
+    }
+    let (_, point_local, normal) = best?;
+    Some((point_local, kin.link_pose(link).rotation.inverse() * normal))
+}
 
 /// Joint impedance gains: stiffness \[N·m/rad\] and damping \[N·m·s/rad\] per joint.
 #[derive(Clone, Debug, PartialEq)]
@@ -59,6 +133,51 @@ pub struct SpringContact {
 }
 
 impl SpringContact {
+    /// The environment pressing the point `point_local` of link k along `direction_local` (link frame) over
+    /// `active` = [start, end) with about `peak` newtons: the indentation a rigid arm would need plus the
+    /// centimetre the compliant arm gives way, ramped over `ramp` \[s\]; damping 0.6 √k (ratio ~0.3 against
+    /// 1 kg).
+    pub fn pressing(
+        link: usize,
+        point_local: Point3<f64>,
+        direction_local: Vector3<f64>,
+        stiffness: f64,
+        peak: f64,
+        active: (f64, f64),
+        ramp: f64,
+    ) -> Self {
+        Self {
+            link,
+            point_local,
+            direction_local,
+            stiffness,
+            damping: 0.6 * stiffness.sqrt(),
+            start: active.0,
+            end: active.1,
+            depth: peak / stiffness + 0.01,
+            ramp,
+            obstacle: false,
+        }
+    }
+
+    /// A wall tangent to link k's surface at `point_local`, pushing along its inward normal
+    /// `normal_local` (link frame, as where [`obstacle_in_path`] puts it) while the arm drives into it over
+    /// `active`; damping as [`pressing`](Self::pressing).
+    pub fn obstacle(
+        link: usize,
+        point_local: Point3<f64>,
+        normal_local: Vector3<f64>,
+        stiffness: f64,
+        active: (f64, f64),
+    ) -> Self {
+        Self {
+            obstacle: true,
+            depth: 0.0,
+            ramp: 0.0,
+            ..Self::pressing(link, point_local, normal_local, stiffness, 0.0, active, 0.0)
+        }
+    }
+
     /// The imposed indentation d(t) and its rate.
     fn indentation(&self, t: f64) -> (f64, f64) {
         if t < self.start || t >= self.end {

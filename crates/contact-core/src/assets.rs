@@ -12,6 +12,13 @@ pub fn iiwa14_urdf() -> PathBuf {
     dir().join("iiwa/iiwa14.urdf")
 }
 
+/// File name, in the iiwa folder, of the Soft/Hard network trained for the iiwa 14 at 1 kHz.
+pub const IIWA14_NATURE_NETWORK: &str = "soft_hard_network.txt";
+
+pub fn iiwa14_nature_network() -> PathBuf {
+    dir().join("iiwa").join(IIWA14_NATURE_NETWORK)
+}
+
 pub fn iiwa14_2k_urdf() -> PathBuf {
     dir().join("iiwa/iiwa14_2k.urdf")
 }

@@ -147,6 +147,16 @@ impl Default for Config {
     }
 }
 
+impl Config {
+    /// δ_τ,i = `detection_sigmas` · σ_i of (1.12), one per joint.
+    pub fn detection_thresholds(&self) -> Vec<f64> {
+        self.torque_sigma
+            .iter()
+            .map(|s| self.detection_sigmas * s)
+            .collect()
+    }
+}
+
 /// Why a configuration cannot drive an estimator.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {

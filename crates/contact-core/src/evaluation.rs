@@ -27,7 +27,7 @@ pub struct Protocol {
     pub links: Vec<usize>,
     /// Per-joint torque noise σ_i [N·m], or `None` for exact torques.
     pub noise: Option<Vec<f64>>,
-    /// |F| [N].
+    /// |F| \[N\].
     pub force: f64,
     /// Friction coefficient of the cone the true force is drawn from.
     pub mu: f64,

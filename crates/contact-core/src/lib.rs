@@ -30,6 +30,7 @@ pub mod evaluation;
 pub mod friction;
 pub mod handling;
 mod history;
+pub mod interaction_episodes;
 pub mod kinematics;
 mod linearised;
 pub mod model;

@@ -153,3 +153,36 @@ fn dynamics_and_observers_never_allocate() {
         "{allocated} allocations in 6000 dynamics calls"
     );
 }
+
+#[test]
+fn the_soft_hard_classifier_never_allocates() {
+    use contact_core::handling::{NatureClassifier, NatureNetwork};
+    use contact_core::interaction_episodes::{EpisodeOptions, simulate_episode};
+    let model = common::iiwa_2k();
+    let network = NatureNetwork::from_file(&contact_core::assets::iiwa14_nature_network()).unwrap();
+    let options = EpisodeOptions::iiwa(network.window());
+    let windows: Vec<Vec<f64>> = (0..8)
+        .filter_map(|seed| simulate_episode(model, &options, seed).unwrap())
+        .map(|w| w.torques)
+        .collect();
+    let thresholds = Config::default().detection_thresholds();
+    let mut classifier = NatureClassifier::new(network, &thresholds, 50).unwrap();
+    let (quiet, invalid) = ([0.0; 7], [f64::NAN; 7]);
+    let mut verdicts = 0;
+    let before = allocations();
+    for window in &windows {
+        // The contact's window, a rejected sample, then quiet until the verdict is released.
+        for sample in window.chunks(7) {
+            classifier.update(sample).unwrap();
+        }
+        verdicts += classifier.nature().is_some() as usize;
+        assert!(classifier.update(&invalid).is_err());
+        for _ in 0..60 {
+            classifier.update(&quiet).unwrap();
+        }
+    }
+    let allocated = allocations() - before;
+    assert_eq!(verdicts, windows.len());
+    assert_eq!(classifier.nature(), None);
+    assert_eq!(allocated, 0, "{allocated} allocations in the classifier");
+}

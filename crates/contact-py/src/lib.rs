@@ -13,16 +13,21 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex, PoisonError};
 
 use contact_core::evaluation::Protocol;
+use contact_core::handling::nature::NatureWorkspace;
 use contact_core::handling::{
-    Context, Duration, Handler, HandlerConfig, Intent, Location, Nature, Sensed, StateMachine,
+    Context, Duration, Handler, HandlerConfig, Intent, Location, Nature, NatureClassifier,
+    NatureError, NatureNetwork, Sensed, StateMachine,
+};
+use contact_core::interaction_episodes::{
+    EpisodeOptions, LabeledWindow, TorqueSensing, simulate_episodes,
 };
 use contact_core::model::{LinkSurface, MeshSource, SurfaceError};
 use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{
     BatchError, Config, ConfigError, Dynamics, DynamicsError, EstimateError, Estimator,
-    ExternalTorqueSource, FaceMember, JointFriction, JointMatrix, Kind, Kinematics, Method,
-    ModelError, ModelOptions, MomentumObserver, ObserverError, RobotModel, Segment,
-    estimate_batch_map,
+    ExternalTorqueSource, FaceMember, IIWA_TORQUE_SIGMA, JointFriction, JointMatrix, Kind,
+    Kinematics, Method, ModelError, ModelOptions, MomentumObserver, ObserverError, RobotModel,
+    Segment, estimate_batch_map,
 };
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::{Array2, Array3};
@@ -154,12 +159,7 @@ impl PyRobot {
     /// A bundled iiwa URDF: from the installed package's `data/iiwa` (the wheel carries the model), else from
     /// the checkout's `assets/iiwa` this extension was built in.
     fn bundled(py: Python<'_>, urdf: &str) -> PyResult<Self> {
-        let package: PathBuf = py.import("contactid")?.getattr("__file__")?.extract()?;
-        let path = package
-            .parent()
-            .map(|dir| dir.join("data").join("iiwa").join(urdf))
-            .filter(|p| p.is_file())
-            .unwrap_or_else(|| contact_core::assets::dir().join("iiwa").join(urdf));
+        let path = bundled_iiwa_file(py, urdf)?;
         let model = py
             .detach(|| RobotModel::from_urdf(&path, &ModelOptions::default()))
             .map_err(model_error)?;
@@ -167,6 +167,16 @@ impl PyRobot {
             model: Arc::new(model),
         })
     }
+}
+
+/// A file of the iiwa data shipped in the package (the checkout's `assets/iiwa` when run from source).
+fn bundled_iiwa_file(py: Python<'_>, name: &str) -> PyResult<PathBuf> {
+    let package: PathBuf = py.import("contactid")?.getattr("__file__")?.extract()?;
+    Ok(package
+        .parent()
+        .map(|dir| dir.join("data").join("iiwa").join(name))
+        .filter(|p| p.is_file())
+        .unwrap_or_else(|| contact_core::assets::dir().join("iiwa").join(name)))
 }
 
 fn finite3(name: &str, a: &Vector<'_>) -> PyResult<[f64; 3]> {
@@ -1302,34 +1312,10 @@ impl PyHandler {
         out.set_item("use_redundancy", reaction.use_redundancy)?;
         out.set_item("obstacle", reaction.obstacle.map(|p| point3(py, &p)))?;
         out.set_item("requires_operator", reaction.requires_operator)?;
-        out.set_item(
-            "duration",
-            classes.duration.map(|d| match d {
-                Duration::Short => "short",
-                Duration::Long => "long",
-            }),
-        )?;
-        out.set_item(
-            "nature",
-            classes.nature.map(|n| match n {
-                Nature::Soft => "soft",
-                Nature::Hard => "hard",
-            }),
-        )?;
-        out.set_item(
-            "location",
-            classes.location.map(|l| match l {
-                Location::Tool => "tool",
-                Location::Link => "link",
-            }),
-        )?;
-        out.set_item(
-            "intent",
-            classes.intent.map(|i| match i {
-                Intent::Intentional => "intentional",
-                Intent::Accidental => "accidental",
-            }),
-        )?;
+        out.set_item("duration", classes.duration.map(Duration::as_str))?;
+        out.set_item("nature", classes.nature.map(Nature::as_str))?;
+        out.set_item("location", classes.location.map(Location::as_str))?;
+        out.set_item("intent", classes.intent.map(Intent::as_str))?;
         Ok(out)
     }
 
@@ -1604,6 +1590,233 @@ fn evaluate<'py>(
 }
 
 // ---------------------------------------------------------------------------------------------------------
+// Soft/Hard classification
+
+fn nature_error(e: NatureError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// A (W, n) window of torques as the time-major slice the core reads.
+fn window_arg(window: &Matrix<'_>) -> Vec<f64> {
+    window.as_array().iter().copied().collect()
+}
+
+/// The Soft/Hard network on each contact (thesis §5.2.3): it collects the window of external torques from
+/// the first sample a torque reaches its detection threshold and classifies it, holding the verdict until
+/// the torques have stayed under their thresholds for `release` samples. Thread-safe (calls are
+/// serialised).
+#[pyclass(frozen, module = "contactid._core", name = "NatureClassifier")]
+pub struct PyNatureClassifier {
+    cell: Mutex<NatureClassifier>,
+}
+
+#[pymethods]
+impl PyNatureClassifier {
+    /// The network in `path` (the text form of `contact_core::handling::nature`), detecting at
+    /// `detection_sigmas` · `torque_sigma` (default Table 4.8, 4σ).
+    #[new]
+    #[pyo3(signature = (path, *, torque_sigma=None, detection_sigmas=4.0, release=50))]
+    fn new(
+        path: PathBuf,
+        torque_sigma: Option<Vector<'_>>,
+        detection_sigmas: f64,
+        release: usize,
+    ) -> PyResult<Self> {
+        let network = NatureNetwork::from_file(&path).map_err(|e| match e {
+            NatureError::Io(what) if !path.is_file() => PyFileNotFoundError::new_err(what),
+            e => nature_error(e),
+        })?;
+        let config = Config {
+            torque_sigma: torque_sigma.map_or_else(|| IIWA_TORQUE_SIGMA.to_vec(), |s| to_vec(&s)),
+            detection_sigmas,
+            ..Config::default()
+        };
+        let classifier = NatureClassifier::new(network, &config.detection_thresholds(), release)
+            .map_err(nature_error)?;
+        Ok(Self {
+            cell: Mutex::new(classifier),
+        })
+    }
+
+    /// The network trained for the bundled iiwa 14 at 1 kHz on simulated contacts.
+    #[staticmethod]
+    #[pyo3(signature = (*, release=50))]
+    fn iiwa14(py: Python<'_>, release: usize) -> PyResult<Self> {
+        let path = bundled_iiwa_file(py, contact_core::assets::IIWA14_NATURE_NETWORK)?;
+        Self::new(path, None, 4.0, release)
+    }
+
+    /// One sample of external torques (n,): "soft" or "hard" once the current contact's window is
+    /// complete, else None.
+    fn update(&self, tau_ext: Vector<'_>) -> PyResult<Option<&'static str>> {
+        let tau = to_vec(&tau_ext);
+        let mut classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        let nature = classifier.update(&tau).map_err(nature_error)?;
+        Ok(nature.map(Nature::as_str))
+    }
+
+    /// P(hard) of a (window, n) array of torques taken from a contact's onset.
+    fn probability_hard(&self, window: Matrix<'_>) -> PyResult<f64> {
+        let samples = window_arg(&window);
+        let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        let network = classifier.network();
+        if window.as_array().ncols() != network.joints() {
+            return Err(nature_error(NatureError::Joints {
+                got: window.as_array().ncols(),
+                expected: network.joints(),
+            }));
+        }
+        network
+            .probability_hard(&samples, &mut NatureWorkspace::default())
+            .map_err(nature_error)
+    }
+
+    /// Forgets the current contact.
+    fn reset(&self) {
+        self.cell
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .reset();
+    }
+
+    /// The current contact's nature, once classified.
+    #[getter]
+    fn nature(&self) -> Option<&'static str> {
+        let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        classifier.nature().map(Nature::as_str)
+    }
+
+    /// P(hard) of the current contact, once classified.
+    #[getter]
+    fn p_hard(&self) -> Option<f64> {
+        let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        classifier.probability_hard()
+    }
+
+    /// Samples per window.
+    #[getter]
+    fn window(&self) -> usize {
+        let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        classifier.network().window()
+    }
+
+    /// The sample period the network was trained at [s].
+    #[getter]
+    fn period(&self) -> f64 {
+        let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        classifier.network().period()
+    }
+
+    fn __repr__(&self) -> String {
+        let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
+        let network = classifier.network();
+        format!(
+            "NatureClassifier(joints={}, window={}, period={})",
+            network.joints(),
+            network.window(),
+            network.period()
+        )
+    }
+}
+
+/// The network's input for a (window, n) array of torques: (n + 1, window), τ_i(t)/S and ‖τ(t)‖/S with
+/// S the window's largest torque norm — the normalisation training must share.
+#[pyfunction]
+fn nature_input<'py>(py: Python<'py>, window: Matrix<'py>) -> PyResult<Out2<'py>> {
+    let (w, n) = window.as_array().dim();
+    if n == 0 || w == 0 {
+        return Err(PyValueError::new_err(
+            "the window must have samples and joints",
+        ));
+    }
+    let samples = window_arg(&window);
+    let mut input = vec![0.0; (n + 1) * w];
+    contact_core::handling::nature::network_input(&samples, n, &mut input);
+    let array = Array2::from_shape_vec((n + 1, w), input)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(PyArray2::from_owned_array(py, array))
+}
+
+/// Simulated Soft/Hard episodes `start .. start + count` (seeds) of the closed-loop arm
+/// (`contact_core::interaction_episodes`): a dict of `torques` (N, window, n) — τ_ext from the contact's
+/// onset, as the joint torque sensors report it or, given `observer_gain`, the momentum observer's — `hard` (N,) bool, `approach` (N,) str ("pressing"/"collision"),
+/// `link`, `stiffness` [N/m], `delay` [s], `peak_force` [N], and `undetected` (episodes never felt).
+#[pyfunction]
+#[pyo3(signature = (robot, start, count, *, window=64, observer_gain=None, links=None))]
+fn simulate_nature_episodes<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    start: u64,
+    count: u64,
+    window: usize,
+    observer_gain: Option<f64>,
+    links: Option<Vec<usize>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let model = &robot.model;
+    if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
+        return Err(PyValueError::new_err(
+            "the episodes use the iiwa's noise and gains and need a 7-joint arm",
+        ));
+    }
+    let mut options = EpisodeOptions::iiwa(window);
+    if let Some(gain) = observer_gain {
+        options.sensing = TorqueSensing::Observer { gain };
+    }
+    if let Some(links) = links {
+        options.links = links;
+    }
+    let end = start
+        .checked_add(count)
+        .ok_or_else(|| PyValueError::new_err("start + count overflows"))?;
+    let results = py.detach(|| simulate_episodes(model, &options, start..end));
+    let mut windows = Vec::new();
+    let mut undetected = 0;
+    for result in results {
+        match result.map_err(|e| PyValueError::new_err(e.to_string()))? {
+            Some(w) => windows.push(w),
+            None => undetected += 1,
+        }
+    }
+    let n = model.n_joints();
+    let flat: Vec<f64> = windows
+        .iter()
+        .flat_map(|w| w.torques.iter().copied())
+        .collect();
+    let torques = Array3::from_shape_vec((windows.len(), window, n), flat)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let out = PyDict::new(py);
+    out.set_item("torques", PyArray3::from_owned_array(py, torques))?;
+    let column =
+        |f: &dyn Fn(&LabeledWindow) -> f64| -> Vec<f64> { windows.iter().map(f).collect() };
+    out.set_item(
+        "hard",
+        windows
+            .iter()
+            .map(|w| w.nature == Nature::Hard)
+            .collect::<Vec<bool>>(),
+    )?;
+    out.set_item(
+        "approach",
+        windows
+            .iter()
+            .map(|w| w.approach.as_str())
+            .collect::<Vec<_>>(),
+    )?;
+    out.set_item("link", windows.iter().map(|w| w.link).collect::<Vec<_>>())?;
+    out.set_item(
+        "stiffness",
+        PyArray1::from_vec(py, column(&|w| w.stiffness)),
+    )?;
+    out.set_item("delay", PyArray1::from_vec(py, column(&|w| w.delay)))?;
+    out.set_item(
+        "peak_force",
+        PyArray1::from_vec(py, column(&|w| w.peak_force)),
+    )?;
+    out.set_item("undetected", undetected)?;
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------------------------------------
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -1615,7 +1828,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMomentumObserver>()?;
     m.add_class::<PyHandler>()?;
     m.add_class::<PySimulatedContact>()?;
+    m.add_class::<PyNatureClassifier>()?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(nature_input, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_nature_episodes, m)?)?;
     m.add(
         "IIWA_TORQUE_SIGMA",
         contact_core::IIWA_TORQUE_SIGMA.to_vec(),

@@ -7,11 +7,29 @@ pub enum Duration {
     Long,
 }
 
+impl Duration {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Duration::Short => "short",
+            Duration::Long => "long",
+        }
+    }
+}
+
 /// Soft (a person, by assumption of §5.2.3) or Hard (the environment).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Nature {
     Soft,
     Hard,
+}
+
+impl Nature {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Nature::Soft => "soft",
+            Nature::Hard => "hard",
+        }
+    }
 }
 
 /// Tool (the end-effector) or an intermediate Link, from the estimated contact point.
@@ -21,9 +39,27 @@ pub enum Location {
     Link,
 }
 
+impl Location {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Location::Tool => "tool",
+            Location::Link => "link",
+        }
+    }
+}
+
 /// Intentional or Accidental: set by the robot program for the segment it runs (§5.2.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Intent {
     Intentional,
     Accidental,
+}
+
+impl Intent {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Intent::Intentional => "intentional",
+            Intent::Accidental => "accidental",
+        }
+    }
 }

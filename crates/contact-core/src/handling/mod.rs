@@ -7,16 +7,18 @@
 //! [`HandlerConfig::release_after`] without. Classes: Short/Long by the contact's duration against
 //! [`HandlerConfig::long_after`]; Tool/Link by the selected contact's link ([`HandlerConfig::tool_link`]
 //! and beyond are the tool); Intentional/Accidental from the program segment ([`Context::intent`]);
-//! Soft/Hard from [`Context::nature`] — a classifier's verdict on the window of joint torques, supplied by
-//! the caller.
+//! Soft/Hard from [`Context::nature`] — the verdict of [`NatureClassifier`] (the network of
+//! [`nature`] on the first W samples of the contact's joint torques) or of whatever else the caller trusts.
 
 pub mod classes;
 pub mod machine;
+pub mod nature;
 
 use nalgebra::Point3;
 
 pub use classes::{Duration, Intent, Location, Nature};
 pub use machine::{Classes, MachineError, Mode, StateMachine, Transition, Trigger};
+pub use nature::{NatureClassifier, NatureError, NatureNetwork, OnsetWindow};
 
 use crate::estimate::{Estimate, Kind};
 
@@ -62,7 +64,7 @@ pub struct Context {
     pub time: f64,
     /// The intent the running program segment declares for contacts.
     pub intent: Intent,
-    /// Soft/Hard, once a classifier has decided for the current contact.
+    /// Soft/Hard, once a classifier has decided for the current contact ([`NatureClassifier::update`]).
     pub nature: Option<Nature>,
     /// The operator's acknowledgement (clears an emergency stop).
     pub operator_clear: bool,
