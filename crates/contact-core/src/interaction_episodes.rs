@@ -119,9 +119,15 @@ pub enum EpisodeError {
     NoSurface(usize),
     #[error("the options name no links")]
     NoLinks,
+    #[error("link {0}: the links are 1 to {1}")]
+    Link(usize, usize),
+    #[error("period {0} s: must be finite, positive and at most 0.1 s")]
+    Period(f64),
+    #[error("the thresholds, torque noise and impedance gains need one entry per joint ({0})")]
+    PerJoint(usize),
 }
 
-/// Samples simulated before the contact may start and the longest wait for its detection \[s\].
+/// Time before the contact may start and the longest wait for its detection \[s\].
 const EARLIEST_START: f64 = 0.3;
 const LONGEST_WAIT: f64 = 1.0;
 /// Integration substeps per control period (stiff contacts need them).
@@ -133,8 +139,24 @@ pub fn simulate_episode(
     options: &EpisodeOptions,
     seed: u64,
 ) -> Result<Option<LabeledWindow>, EpisodeError> {
+    let n = model.n_joints();
     if options.links.is_empty() {
         return Err(EpisodeError::NoLinks);
+    }
+    if let Some(&k) = options.links.iter().find(|&&k| !(1..=n).contains(&k)) {
+        return Err(EpisodeError::Link(k, n));
+    }
+    if !(options.period > 0.0 && options.period <= 0.1) {
+        return Err(EpisodeError::Period(options.period));
+    }
+    let per_joint = [
+        options.thresholds.len(),
+        options.noise.torque.len(),
+        options.impedance.stiffness.len(),
+        options.impedance.damping.len(),
+    ];
+    if per_joint.iter().any(|&len| len != n) {
+        return Err(EpisodeError::PerJoint(n));
     }
     let mut sim = Simulator::new(model, seed);
     let mut kin = Kinematics::new(model);
@@ -182,7 +204,6 @@ pub fn simulate_episode(
             SpringContact::obstacle(link, point, normal, stiffness, active)
         }
     };
-    let n = model.n_joints();
     let mut arm = ArmSimulator::new(
         model,
         options.impedance.clone(),

@@ -54,7 +54,10 @@ fn the_input_is_the_window_over_its_largest_norm() {
     // Two joints, three samples; norms 5, 10, 0.
     let window = [3.0, 4.0, -6.0, 8.0, 0.0, 0.0];
     let mut input = [0.0; 9];
-    network_input(&window, 2, &mut input);
+    network_input(&window, 2, &mut input).unwrap();
+    assert!(network_input(&window, 4, &mut input).is_err());
+    assert!(network_input(&window, 0, &mut input).is_err());
+    assert!(network_input(&window, 2, &mut input[..8]).is_err());
     let expected = [0.3, -0.6, 0.0, 0.4, 0.8, 0.0, 0.5, 1.0, 0.0];
     for (got, want) in input.iter().zip(expected) {
         assert!((got - want).abs() < 1e-15, "{input:?}");
@@ -225,4 +228,31 @@ fn the_bundled_network_tells_soft_from_hard_on_held_out_simulated_contacts() {
     let evaluation = evaluate_soft_hard(model, &network, &observed, 3_000_000..3_000_200).unwrap();
     let c = evaluation.confusion(|_| true);
     assert!(accuracy(&c) >= 0.7, "observer: {c:?}");
+}
+
+#[test]
+fn bad_episode_options_are_refused() {
+    use contact_core::interaction_episodes::EpisodeError;
+    let model = common::iiwa_2k();
+    let good = EpisodeOptions::iiwa(64);
+    let with = |change: &dyn Fn(&mut EpisodeOptions)| {
+        let mut options = good.clone();
+        change(&mut options);
+        simulate_episode(model, &options, 1).unwrap_err()
+    };
+    assert_eq!(with(&|o| o.links.clear()), EpisodeError::NoLinks);
+    assert_eq!(with(&|o| o.links = vec![0]), EpisodeError::Link(0, 7));
+    assert_eq!(with(&|o| o.links = vec![3, 8]), EpisodeError::Link(8, 7));
+    assert_eq!(
+        with(&|o| o.period = f64::NAN).to_string(),
+        "period NaN s: must be finite, positive and at most 0.1 s"
+    );
+    assert_eq!(
+        with(&|o| o.thresholds.pop().map_or((), drop)),
+        EpisodeError::PerJoint(7)
+    );
+    assert!(matches!(
+        with(&|o| o.window = 0),
+        EpisodeError::Window(NatureError::WindowLength(0))
+    ));
 }

@@ -1731,7 +1731,7 @@ fn nature_input<'py>(py: Python<'py>, window: Matrix<'py>) -> PyResult<Out2<'py>
     }
     let samples = window_arg(&window);
     let mut input = vec![0.0; (n + 1) * w];
-    contact_core::handling::nature::network_input(&samples, n, &mut input);
+    contact_core::handling::nature::network_input(&samples, n, &mut input).map_err(nature_error)?;
     let array = Array2::from_shape_vec((n + 1, w), input)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(PyArray2::from_owned_array(py, array))

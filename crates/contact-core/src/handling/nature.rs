@@ -55,6 +55,18 @@ pub enum NatureError {
     Window { got: usize, expected: usize },
     #[error("threshold {index} = {value}: each threshold must be finite and > 0")]
     Threshold { index: usize, value: f64 },
+    #[error(
+        "{window} torques of {joints} joints into an input of {input}: the window must be whole samples, the input (n + 1)·W"
+    )]
+    InputShape {
+        window: usize,
+        joints: usize,
+        input: usize,
+    },
+    #[error("{0} thresholds: one per joint, 1 to {MAX_JOINTS}")]
+    Thresholds(usize),
+    #[error("a window of {0} samples: must be 1 to {MAX_WINDOW}")]
+    WindowLength(usize),
 }
 
 /// A convolution: `kernel × inputs × outputs` weights (tap-major, see [`convolve`]), `outputs` biases.
@@ -203,7 +215,7 @@ impl NatureNetwork {
             });
         }
         let NatureWorkspace { input, output } = workspace;
-        network_input(window, n, &mut output[..(n + 1) * w]);
+        network_input(window, n, &mut output[..(n + 1) * w])?;
         for c in 0..=n {
             for t in 0..w {
                 input[t * (n + 1) + c] = output[c * w + t];
@@ -312,9 +324,17 @@ impl<'a> Tokens<'a> {
     }
 }
 
-/// The network's input (channel-major, `(n + 1) × W`): τ_i(t)/S and ‖τ(t)‖/S with S = maxₜ ‖τ(t)‖.
-pub fn network_input(window: &[f64], joints: usize, input: &mut [f64]) {
-    let length = window.len() / joints;
+/// The network's input (channel-major, `(n + 1) × W`) for a time-major window of W samples of n torques:
+/// τ_i(t)/S and ‖τ(t)‖/S with S = maxₜ ‖τ(t)‖ (all zero when the window is).
+pub fn network_input(window: &[f64], joints: usize, input: &mut [f64]) -> Result<(), NatureError> {
+    let length = window.len().checked_div(joints).unwrap_or(0);
+    if length == 0 || length * joints != window.len() || input.len() != (joints + 1) * length {
+        return Err(NatureError::InputShape {
+            window: window.len(),
+            joints,
+            input: input.len(),
+        });
+    }
     let norm = |t: usize| {
         window[t * joints..(t + 1) * joints]
             .iter()
@@ -330,6 +350,7 @@ pub fn network_input(window: &[f64], joints: usize, input: &mut [f64]) {
         }
         input[joints * length + t] = norm(t) * inverse;
     }
+    Ok(())
 }
 
 /// One convolution with ReLU over `length` samples, activations time-major (`x[t·width + c]`); returns the
@@ -390,17 +411,11 @@ pub struct OnsetWindow {
 impl OnsetWindow {
     /// A window of `window` samples for torques detected at `thresholds` (δ_τ,i of (1.12), one per joint).
     pub fn new(thresholds: &[f64], window: usize) -> Result<Self, NatureError> {
-        if thresholds.len() > MAX_JOINTS || thresholds.is_empty() {
-            return Err(NatureError::Joints {
-                got: thresholds.len(),
-                expected: thresholds.len().clamp(1, MAX_JOINTS),
-            });
+        if !(1..=MAX_JOINTS).contains(&thresholds.len()) {
+            return Err(NatureError::Thresholds(thresholds.len()));
         }
         if !(1..=MAX_WINDOW).contains(&window) {
-            return Err(NatureError::Window {
-                got: window,
-                expected: window.clamp(1, MAX_WINDOW),
-            });
+            return Err(NatureError::WindowLength(window));
         }
         let mut fixed = [0.0; MAX_JOINTS];
         for (index, (&value, slot)) in thresholds.iter().zip(&mut fixed).enumerate() {
