@@ -3,10 +3,12 @@
 
     pip install torch numpy && pip install .      # once
     python scripts/train_soft_hard.py             # writes python/contactid/data/iiwa/soft_hard_network.txt
+    python scripts/train_soft_hard.py --observer-gain 50   # … soft_hard_network_observer.txt
 
 The episodes are simulated, not recorded: the bundled iiwa 14 in closed loop under joint impedance control
 with sensor noise, soft (1-10 kN/m) and hard (100-500 kN/m) contacts either pressing the arm or standing in
-its way, as the joint torque sensors report τ_ext (``contactid.simulate_nature_episodes``; the physics is in
+its way, as the joint torque sensors report τ_ext or, with ``--observer-gain``, as the momentum observer
+estimates it from the noisy joint measurements (``contactid.simulate_nature_episodes``; the physics is in
 ``contact_core::interaction_episodes``). Seeds 0..TRAIN train the network, TRAIN..TRAIN+VALIDATION pick the
 epoch; the held-out figure comes from other seeds, run in Rust by ``contactid eval-soft-hard``.
 
@@ -25,7 +27,7 @@ import torch
 import contactid
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-OUT = REPO / "python" / "contactid" / "data" / "iiwa" / "soft_hard_network.txt"
+DATA = REPO / "python" / "contactid" / "data" / "iiwa"
 
 WINDOW = 64
 # (outputs, kernel, stride) of each convolution
@@ -49,9 +51,9 @@ class Network(torch.nn.Module):
         return self.dense(self.features(x).mean(dim=2)).squeeze(1)
 
 
-def episodes(robot, start, count):
+def episodes(robot, start, count, observer_gain):
     t = time.time()
-    data = contactid.simulate_nature_episodes(robot, start, count, window=WINDOW)
+    data = contactid.simulate_nature_episodes(robot, start, count, window=WINDOW, observer_gain=observer_gain)
     x = np.stack([contactid.nature_input(w) for w in data["torques"]])
     y = np.asarray(data["hard"], dtype=np.float64)
     print(
@@ -67,12 +69,13 @@ def accuracy(model, x, y):
     return float(np.mean((logits.numpy() >= 0) == (y >= 0.5)))
 
 
-def text_form(model, joints, period):
+def text_form(model, joints, period, observer_gain):
     numbers = lambda t: " ".join(repr(float(v)) for v in t.detach().double().flatten())  # noqa: E731
+    torques = "joint torque sensors" if observer_gain is None else f"the momentum observer, K_O = {observer_gain}/s"
     lines = [
         "contactid-nature 1",
-        "# Soft/Hard network for the iiwa 14 at 1 kHz, trained on simulated contacts by",
-        "# scripts/train_soft_hard.py (not on recorded data).",
+        "# Soft/Hard network for the iiwa 14 at 1 kHz, trained on simulated contacts (not on recorded data)",
+        f"# as {torques} report them, by scripts/train_soft_hard.py.",
         f"joints {joints}",
         f"window {WINDOW}",
         f"period {period}",
@@ -95,14 +98,26 @@ def main():
     parser.add_argument("--validation", type=int, default=4000, help="episodes that pick the epoch")
     parser.add_argument("--epochs", type=int, default=40)
     parser.add_argument("--seed", type=int, default=1, help="torch's seed (initial weights, batches)")
-    parser.add_argument("-o", "--output", type=pathlib.Path, default=OUT)
+    parser.add_argument(
+        "--observer-gain",
+        type=float,
+        help="train on the momentum observer's torques of this gain [1/s] instead of the joint torque sensors'",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=pathlib.Path,
+        help="default: soft_hard_network.txt, or soft_hard_network_observer.txt with --observer-gain, in " + str(DATA),
+    )
     args = parser.parse_args()
+    name = "soft_hard_network.txt" if args.observer_gain is None else "soft_hard_network_observer.txt"
+    output = args.output or DATA / name
 
     torch.manual_seed(args.seed)
     robot = contactid.Robot.iiwa14_2k()
     joints = len(robot.joint_names)
-    x_train, y_train, _ = episodes(robot, 0, args.train)
-    x_val, y_val, _ = episodes(robot, args.train, args.validation)
+    x_train, y_train, _ = episodes(robot, 0, args.train, args.observer_gain)
+    x_val, y_val, _ = episodes(robot, args.train, args.validation, args.observer_gain)
 
     model = Network(joints)
     optimiser = torch.optim.Adam(model.parameters(), lr=3e-3)
@@ -127,18 +142,18 @@ def main():
     model.load_state_dict(best[1])
     print(f"kept the epoch with validation accuracy {best[0]:.4f}")
 
-    text = text_form(model, joints, 1e-3)
-    args.output.write_text(text)
+    text = text_form(model, joints, 1e-3, args.observer_gain)
+    output.write_text(text)
     # The Rust inference of the written file must be torch's (in float64).
-    check = contactid.NatureClassifier(args.output)
-    _, _, data = episodes(robot, args.train, 200)
+    check = contactid.NatureClassifier(output)
+    _, _, data = episodes(robot, args.train, 200, args.observer_gain)
     model = model.double()
     with torch.no_grad():
         x = torch.as_tensor(np.stack([contactid.nature_input(w) for w in data["torques"]]))
         torch_p = torch.sigmoid(model(x)).numpy()
     rust_p = np.array([check.probability_hard(w) for w in data["torques"]])
     gap = float(np.max(np.abs(rust_p - torch_p)))
-    print(f"wrote {args.output} ({len(text)} bytes); Rust vs torch probabilities differ by {gap:.1e} at most")
+    print(f"wrote {output} ({len(text)} bytes); Rust vs torch probabilities differ by {gap:.1e} at most")
     assert gap < 1e-9, gap
 
 

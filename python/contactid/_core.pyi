@@ -457,9 +457,10 @@ class NatureClassifier:
         release: int = 50,
     ) -> NatureClassifier: ...
     @staticmethod
-    def iiwa14(*, release: int = 50) -> NatureClassifier:
+    def iiwa14(*, torques: Literal["sensors", "observer"] = "sensors", release: int = 50) -> NatureClassifier:
         """The bundled network for the iiwa 14 at 1 kHz, trained on simulated contacts (not recorded ones)
-        as joint torque sensors report them (``scripts/train_soft_hard.py``)."""
+        as ``torques`` report them — the joint torque sensors, or the momentum observer at K_O = 50/s
+        (``scripts/train_soft_hard.py``). Raises ValueError for another ``torques``."""
     def update(self, tau_ext: _Vector) -> Optional[Literal["soft", "hard"]]:
         """One sample of external torques (n,): the current contact's nature once its window is complete,
         else None. Raises ValueError for a wrong length or a non-finite torque."""

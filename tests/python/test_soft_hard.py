@@ -58,9 +58,11 @@ def episodes():
     return contactid.simulate_nature_episodes(robot, 5_000_000, 60)
 
 
-def test_the_rust_inference_is_the_networks_arithmetic(episodes):
-    network = read_network(NETWORK)
-    classifier = contactid.NatureClassifier.iiwa14()
+@pytest.mark.parametrize("torques", ["sensors", "observer"])
+def test_the_rust_inference_is_the_networks_arithmetic(episodes, torques):
+    file = NETWORK if torques == "sensors" else NETWORK.with_name("soft_hard_network_observer.txt")
+    network = read_network(file)
+    classifier = contactid.NatureClassifier.iiwa14(torques=torques)
     assert classifier.window == network[0] == episodes["torques"].shape[1]
     for window in episodes["torques"]:
         assert classifier.probability_hard(window) == pytest.approx(forward(network, window), abs=1e-12)
@@ -127,6 +129,8 @@ def test_bad_input_is_refused(tmp_path):
         classifier.probability_hard(np.zeros((10, 7)))
     with pytest.raises(FileNotFoundError):
         contactid.NatureClassifier(tmp_path / "missing.txt")
+    with pytest.raises(ValueError, match="torques"):
+        contactid.NatureClassifier.iiwa14(torques="guess")
     broken = tmp_path / "broken.txt"
     broken.write_text(NETWORK.read_text()[:5000])
     with pytest.raises(ValueError, match="line"):

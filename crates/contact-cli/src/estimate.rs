@@ -113,20 +113,14 @@ pub struct Handling {
     pub classifier: Option<NatureClassifier>,
 }
 
-/// The Soft/Hard classifier of `--handle`: the network in `path` (default: the bundled iiwa one), starting
-/// windows at the estimator's detection thresholds, releasing a verdict `release_after` seconds after the
-/// torques last reached them.
+/// The Soft/Hard classifier of `--handle`: the network in `path`, starting windows at the estimator's
+/// detection thresholds, releasing a verdict `release_after` seconds after the torques last reached them.
 pub fn nature_classifier(
-    path: Option<&Path>,
+    path: &Path,
     config: &contact_core::Config,
     release_after: f64,
 ) -> Result<NatureClassifier, String> {
-    let path = path.map_or_else(
-        contact_core::assets::iiwa14_nature_network,
-        Path::to_path_buf,
-    );
-    let network =
-        NatureNetwork::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let network = NatureNetwork::from_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let release = (release_after / network.period()).round() as usize;
     NatureClassifier::new(network, &config.detection_thresholds(), release)
         .map_err(|e| format!("{}: {e}", path.display()))
@@ -1492,7 +1486,8 @@ mod tests {
         };
         simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
         let config = options().config;
-        let classifier = nature_classifier(None, &config, HandlerConfig::iiwa().release_after);
+        let network = contact_core::assets::iiwa14_nature_network();
+        let classifier = nature_classifier(&network, &config, HandlerConfig::iiwa().release_after);
         let options = Options {
             handling: Some(Handling {
                 machine: StateMachine::thesis(),

@@ -100,7 +100,8 @@ enum Command {
     ///
     /// Example: contactid eval-soft-hard --episodes 4000
     EvalSoftHard {
-        /// The network (default: the bundled iiwa network, assets/iiwa/soft_hard_network.txt).
+        /// The network (default: the bundled iiwa network for the torques evaluated,
+        /// assets/iiwa/soft_hard_network.txt or, with --observer-gain, soft_hard_network_observer.txt).
         #[arg(long)]
         network: Option<PathBuf>,
         #[arg(long, default_value_t = 4000)]
@@ -256,9 +257,9 @@ enum Command {
         /// contact from the first 64 ms of its external torques.
         #[arg(long, value_enum)]
         nature: Option<NatureArg>,
-        /// The Soft/Hard network (default: the bundled one, trained on simulated iiwa contacts at 1 kHz
-        /// as joint torque sensors report them; on the momentum observer's torques it is less accurate —
-        /// `contactid eval-soft-hard --observer-gain 50`).
+        /// The Soft/Hard network (default: the bundled one trained on simulated iiwa contacts at 1 kHz as
+        /// the torque source reports them — joint torque sensors for the topic and the direct estimate,
+        /// the momentum observer at K_O = 50/s for the observer).
         #[arg(long)]
         soft_hard_network: Option<PathBuf>,
         /// A contact lasting this long is Long [ms].
@@ -408,13 +409,20 @@ fn main() -> ExitCode {
                     }
                     None => StateMachine::thesis(),
                 };
-                let classifier = match (nature, &soft_hard_network) {
-                    (Some(_), _) => None,
-                    (None, path) => Some(estimate::nature_classifier(
-                        path.as_deref(),
-                        &config,
-                        HandlerConfig::iiwa().release_after,
-                    )?),
+                let classifier = match nature {
+                    Some(_) => None,
+                    None => {
+                        // The bundled network trained on the torques this run estimates from.
+                        let bundled = match torque_source {
+                            estimate::TorqueSource::Observer => {
+                                contact_core::assets::iiwa14_nature_network_observer()
+                            }
+                            _ => contact_core::assets::iiwa14_nature_network(),
+                        };
+                        let path = soft_hard_network.clone().unwrap_or(bundled);
+                        let release_after = HandlerConfig::iiwa().release_after;
+                        Some(estimate::nature_classifier(&path, &config, release_after)?)
+                    }
                 };
                 Ok(Some(estimate::Handling {
                     machine,

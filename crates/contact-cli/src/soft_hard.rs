@@ -10,7 +10,7 @@ use contact_core::interaction_episodes::{
 };
 
 pub struct Options {
-    /// The network file (default: the bundled iiwa network).
+    /// The network file (default: the bundled iiwa network for the torques evaluated).
     pub network: Option<PathBuf>,
     pub episodes: u64,
     pub first_seed: u64,
@@ -19,10 +19,12 @@ pub struct Options {
 }
 
 pub fn run(options: &Options) -> Result<String, String> {
-    let path = options
-        .network
-        .clone()
-        .unwrap_or_else(contact_core::assets::iiwa14_nature_network);
+    let bundled = match options.observer_gain {
+        Some(_) => contact_core::assets::iiwa14_nature_network_observer(),
+        None => contact_core::assets::iiwa14_nature_network(),
+    };
+    let path = options.network.clone().unwrap_or(bundled);
+    let path = path.canonicalize().unwrap_or(path);
     let network =
         NatureNetwork::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let model = contact_core::RobotModel::iiwa14_2k().map_err(|e| e.to_string())?;
@@ -46,13 +48,14 @@ pub fn run(options: &Options) -> Result<String, String> {
             .ok_or("--first-seed + --episodes overflows")?;
     let evaluation = evaluate_soft_hard(&model, &network, &episode_options, seeds.clone())
         .map_err(|e| e.to_string())?;
-    Ok(report(&evaluation, options, &seeds, &network))
+    Ok(report(&evaluation, options, &seeds, &path, &network))
 }
 
 fn report(
     evaluation: &SoftHardEvaluation,
     options: &Options,
     seeds: &std::ops::Range<u64>,
+    path: &std::path::Path,
     network: &NatureNetwork,
 ) -> String {
     let mut out = String::new();
@@ -62,7 +65,8 @@ fn report(
     };
     let _ = writeln!(
         out,
-        "Soft/Hard on SIMULATED episodes (seeds {}..{}), iiwa 14 in closed loop, {sensing}, window {} samples at {} s",
+        "Soft/Hard network {} on SIMULATED episodes (seeds {}..{}), iiwa 14 in closed loop, {sensing}, window {} samples at {} s",
+        path.display(),
         seeds.start,
         seeds.end,
         network.window(),

@@ -12,11 +12,17 @@ pub fn iiwa14_urdf() -> PathBuf {
     dir().join("iiwa/iiwa14.urdf")
 }
 
-/// File name, in the iiwa folder, of the Soft/Hard network trained for the iiwa 14 at 1 kHz.
+/// File names, in the iiwa folder, of the Soft/Hard networks trained for the iiwa 14 at 1 kHz: on the torques
+/// its joint torque sensors report, and on the momentum observer's (K_O = 50/s).
 pub const IIWA14_NATURE_NETWORK: &str = "soft_hard_network.txt";
+pub const IIWA14_NATURE_NETWORK_OBSERVER: &str = "soft_hard_network_observer.txt";
 
 pub fn iiwa14_nature_network() -> PathBuf {
     dir().join("iiwa").join(IIWA14_NATURE_NETWORK)
+}
+
+pub fn iiwa14_nature_network_observer() -> PathBuf {
+    dir().join("iiwa").join(IIWA14_NATURE_NETWORK_OBSERVER)
 }
 
 pub fn iiwa14_2k_urdf() -> PathBuf {

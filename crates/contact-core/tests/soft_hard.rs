@@ -196,7 +196,8 @@ fn episodes_are_labelled_by_their_stiffness_and_felt_after_they_begin() {
     );
 }
 
-/// Held-out seeds (training used seeds below 1 000 000): accuracy and each class's recall.
+/// Held-out seeds (training used seeds below 1 000 000): accuracy and each class's recall, on the torques
+/// of the joint torque sensors and of the momentum observer, each with its bundled network.
 #[test]
 fn the_bundled_network_tells_soft_from_hard_on_held_out_simulated_contacts() {
     let model = common::iiwa_2k();
@@ -220,14 +221,17 @@ fn the_bundled_network_tells_soft_from_hard_on_held_out_simulated_contacts() {
         let c = evaluation.confusion(|v| v.approach == approach);
         assert!(accuracy(&c) >= 0.8, "{approach:?}: {c:?}");
     }
-    // Through the momentum observer (lagging the torques by 1/K_O) it still beats chance clearly.
+    // Through the momentum observer (lagging the torques by 1/K_O): the network trained on its torques.
+    let path = contact_core::assets::iiwa14_nature_network_observer();
+    let network = NatureNetwork::from_file(&path).unwrap();
     let observed = EpisodeOptions {
         sensing: TorqueSensing::Observer { gain: 50.0 },
         ..options
     };
     let evaluation = evaluate_soft_hard(model, &network, &observed, 3_000_000..3_000_200).unwrap();
     let c = evaluation.confusion(|_| true);
-    assert!(accuracy(&c) >= 0.7, "observer: {c:?}");
+    println!("observer: confusion {c:?}, accuracy {:.3}", accuracy(&c));
+    assert!(accuracy(&c) >= 0.8, "observer: {c:?}");
 }
 
 #[test]

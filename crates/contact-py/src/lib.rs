@@ -1638,12 +1638,21 @@ impl PyNatureClassifier {
         })
     }
 
-    /// The network trained for the bundled iiwa 14 at 1 kHz on simulated contacts.
+    /// The network trained for the bundled iiwa 14 at 1 kHz on simulated contacts, as `torques`
+    /// ("sensors": joint torque sensors; "observer": the momentum observer at K_O = 50/s) report them.
     #[staticmethod]
-    #[pyo3(signature = (*, release=50))]
-    fn iiwa14(py: Python<'_>, release: usize) -> PyResult<Self> {
-        let path = bundled_iiwa_file(py, contact_core::assets::IIWA14_NATURE_NETWORK)?;
-        Self::new(path, None, 4.0, release)
+    #[pyo3(signature = (*, torques="sensors", release=50))]
+    fn iiwa14(py: Python<'_>, torques: &str, release: usize) -> PyResult<Self> {
+        let file = match torques {
+            "sensors" => contact_core::assets::IIWA14_NATURE_NETWORK,
+            "observer" => contact_core::assets::IIWA14_NATURE_NETWORK_OBSERVER,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "torques '{other}': expected 'sensors' or 'observer'"
+                )));
+            }
+        };
+        Self::new(bundled_iiwa_file(py, file)?, None, 4.0, release)
     }
 
     /// One sample of external torques (n,): "soft" or "hard" once the current contact's window is
