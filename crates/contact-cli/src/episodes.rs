@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use contact_core::Kind;
+use contact_core::handling::Nature;
 
 /// What one estimated sample contributes to the summary.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,6 +25,10 @@ pub struct Outcome {
     pub error: Option<f64>,
     /// How long the true contact has lasted at this sample \[s\].
     pub contact_age: Option<f64>,
+    /// Soft/Hard by the true contact's stiffness, when the truth gives one.
+    pub true_nature: Option<Nature>,
+    /// Soft/Hard as the interaction handler sees the contact at this sample (`--handle`).
+    pub nature: Option<Nature>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -43,6 +48,10 @@ pub struct Episode {
     pub true_link: Option<usize>,
     /// Median selected-point error [m], when the log has a truth.
     pub median_error: Option<f64>,
+    /// The handler's Soft/Hard verdict, the first of the episode (`--handle`).
+    pub nature: Option<Nature>,
+    /// The most frequent Soft/Hard of the truth's stiffness.
+    pub true_nature: Option<Nature>,
 }
 
 /// The episodes of `outcomes` (in time order): samples with a detected contact, runs closer than `gap` [ns]
@@ -88,20 +97,22 @@ fn summarize(run: &[&Outcome]) -> Episode {
         kind: most_frequent(run.iter().map(|o| o.kind.as_str())).unwrap_or("no_contact"),
         true_link: most_frequent(run.iter().filter_map(|o| o.true_link)),
         median_error: errors.get(errors.len() / 2).copied(),
+        nature: run.iter().find_map(|o| o.nature),
+        true_nature: most_frequent(run.iter().filter_map(|o| o.true_nature)),
     }
 }
 
 /// The summary table as CSV: one row per episode of each file.
 pub fn csv(files: &[(String, Vec<Episode>)]) -> String {
     let mut out = String::from(
-        "file,episode,start_s,end_s,samples,link,peak_force_n,kind,true_link,median_error_mm\n",
+        "file,episode,start_s,end_s,samples,link,peak_force_n,kind,true_link,median_error_mm,nature,true_nature\n",
     );
     let optional = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
     for (file, episodes) in files {
         for (i, e) in episodes.iter().enumerate() {
             let _ = writeln!(
                 out,
-                "{},{},{:.3},{:.3},{},{},{},{},{},{}",
+                "{},{},{:.3},{:.3},{},{},{},{},{},{},{},{}",
                 csv_field(file),
                 i + 1,
                 e.start as f64 * 1e-9,
@@ -113,6 +124,8 @@ pub fn csv(files: &[(String, Vec<Episode>)]) -> String {
                 optional(e.true_link),
                 e.median_error
                     .map_or(String::new(), |m| format!("{:.1}", 1e3 * m)),
+                e.nature.map_or("", Nature::as_str),
+                e.true_nature.map_or("", Nature::as_str),
             );
         }
     }
@@ -141,6 +154,8 @@ mod tests {
             true_link: link.map(|_| 6),
             error: link.map(|_| ms as f64 * 1e-3),
             contact_age: None,
+            true_nature: link.map(|_| Nature::Hard),
+            nature: (ms == 2).then_some(Nature::Soft),
         }
     }
 
@@ -185,7 +200,10 @@ mod tests {
         let table = csv(&[("a,b.mcap".into(), found)]);
         let lines: Vec<&str> = table.lines().collect();
         assert_eq!(lines.len(), 3);
-        assert_eq!(lines[1], "\"a,b.mcap\",1,0.001,0.005,4,6,30.0,unique,6,4.0");
-        assert_eq!(lines[2], "\"a,b.mcap\",2,0.300,0.300,1,,,plane_pencil,,");
+        assert_eq!(
+            lines[1],
+            "\"a,b.mcap\",1,0.001,0.005,4,6,30.0,unique,6,4.0,soft,hard"
+        );
+        assert_eq!(lines[2], "\"a,b.mcap\",2,0.300,0.300,1,,,plane_pencil,,,,");
     }
 }

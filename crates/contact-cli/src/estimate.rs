@@ -39,6 +39,7 @@ use contact_core::handling::{
     Context, Handler, HandlerConfig, Intent, Nature, NatureClassifier, NatureNetwork, Sensed,
     StateMachine,
 };
+use contact_core::interaction_episodes::HARD_STIFFNESS;
 
 /// Topics this command writes; input channels on them are not copied through.
 const ESTIMATE_TOPIC: &str = "/contact/estimate";
@@ -248,7 +249,8 @@ impl<'a> JointOrder<'a> {
 #[derive(Default)]
 struct Truths {
     times: Vec<u64>,
-    contacts: Vec<Vec<(usize, Point3<f64>)>>,
+    /// Link, point and (closed-loop logs) stiffness of each active true contact.
+    contacts: Vec<Vec<TrueContact>>,
     /// When the contact at each time began (the first of the run of active records it belongs to).
     starts: Vec<u64>,
 }
@@ -688,6 +690,15 @@ pub fn run(
     Ok(report)
 }
 
+/// The class a simulated contact's stiffness puts it in (hard from 100 kN/m).
+fn nature_of_stiffness(stiffness: f64) -> Nature {
+    if stiffness >= HARD_STIFFNESS {
+        Nature::Hard
+    } else {
+        Nature::Soft
+    }
+}
+
 /// The median time between consecutive samples \[s\], if positive.
 fn median_period(times: &[u64]) -> Option<f64> {
     let mut periods: Vec<u64> = times.windows(2).map(|w| w[1] - w[0]).collect();
@@ -827,7 +838,7 @@ fn estimate_pieces(
         for (start, rows) in received {
             waiting.insert(start, rows);
             while let Some(rows) = waiting.remove(&outcomes.len()) {
-                for row in rows {
+                for mut row in rows {
                     let mode = match (&mut handler, &row.sensed) {
                         (Some((handler, handling, classifier)), Some(sensed)) => {
                             let nature = match classifier {
@@ -847,6 +858,9 @@ fn estimate_pieces(
                             };
                             let reaction = handler.step_sensed(sensed, &context);
                             let classes = handler.last_step().map(|s| s.classes);
+                            if let Ok(outcome) = &mut row.outcome {
+                                outcome.nature = classes.and_then(|c| c.nature);
+                            }
                             Some(contact_messages::mode_json(
                                 row.time,
                                 handler.machine().name(reaction.state),
@@ -986,7 +1000,7 @@ fn estimate_row(
     let nearest_truth = selected.and_then(|c| {
         truth
             .iter()
-            .map(|(k, p)| (*k, (c.point - p).norm()))
+            .map(|(k, p, _)| (*k, (c.point - p).norm()))
             .min_by(|a, b| a.1.total_cmp(&b.1))
     });
     let outcome = Outcome {
@@ -998,6 +1012,8 @@ fn estimate_row(
             .map(|c| c.force.norm()),
         true_link: nearest_truth.map(|(k, _)| k).or(truth.first().map(|t| t.0)),
         error: nearest_truth.map(|(_, e)| e),
+        true_nature: truth.iter().find_map(|t| t.2).map(nature_of_stiffness),
+        nature: None,
         contact_age,
     };
     let scene_due = options.scene_rate > 0.0
@@ -1084,13 +1100,20 @@ struct TruthRecord {
 struct TruthContact {
     link: usize,
     point: [f64; 3],
+    stiffness: Option<f64>,
 }
 
+type TrueContact = (usize, Point3<f64>, Option<f64>);
+
 /// The active true contacts of a `/contact/truth` record (empty when none is), `None` if it is not one.
-fn truth_contacts(data: &[u8]) -> Option<Vec<(usize, Point3<f64>)>> {
+fn truth_contacts(data: &[u8]) -> Option<Vec<TrueContact>> {
     let record: TruthRecord = serde_json::from_slice(data).ok()?;
     let active = record.contacts.iter().filter(|_| record.active);
-    Some(active.map(|c| (c.link, Point3::from(c.point))).collect())
+    Some(
+        active
+            .map(|c| (c.link, Point3::from(c.point), c.stiffness))
+            .collect(),
+    )
 }
 
 fn sorted(values: &[f64]) -> Vec<f64> {
@@ -1130,6 +1153,39 @@ pub fn describe(report: &Report) -> String {
         report.episodes.len(),
         report.brief_detections
     );
+    let classified: Vec<&Episode> = report
+        .episodes
+        .iter()
+        .filter(|e| e.nature.is_some())
+        .collect();
+    if !classified.is_empty() {
+        let hard = classified
+            .iter()
+            .filter(|e| e.nature == Some(Nature::Hard))
+            .count();
+        let _ = write!(
+            out,
+            "Soft/Hard: {} soft, {hard} hard, {} unclassified",
+            classified.len() - hard,
+            report.episodes.len() - classified.len()
+        );
+        let labelled: Vec<&&Episode> = classified
+            .iter()
+            .filter(|e| e.true_nature.is_some())
+            .collect();
+        let agree = labelled
+            .iter()
+            .filter(|e| e.nature == e.true_nature)
+            .count();
+        if !labelled.is_empty() {
+            let _ = write!(
+                out,
+                "; {agree} of {} as the truth's stiffness says",
+                labelled.len()
+            );
+        }
+        let _ = writeln!(out);
+    }
     if !report.point_errors.is_empty() || report.missed > 0 {
         let e = sorted(&report.point_errors);
         let at = |p: f64| quantile(&e, p);
@@ -1500,7 +1556,19 @@ mod tests {
             ..options()
         };
         let out = dir.join("classified.mcap");
-        run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+        let report = run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+        // The summary's episodes carry the verdict and the truth's class.
+        let labelled: Vec<&Episode> = report
+            .episodes
+            .iter()
+            .filter(|e| e.nature.is_some() && e.true_nature.is_some())
+            .collect();
+        let agreeing = labelled
+            .iter()
+            .filter(|e| e.nature == e.true_nature)
+            .count();
+        assert!(labelled.len() >= 15 && agreeing * 10 >= labelled.len() * 7);
+        assert!(describe(&report).contains("as the truth's stiffness says"));
         let written = all_messages(&out);
         let json = |topic: &str| -> Vec<serde_json::Value> {
             written[topic]

@@ -26,6 +26,7 @@ use std::path::Path;
 use contact_core::arm_simulation::{
     ArmSimulator, Impedance, MeasurementNoise, SineTrajectory, SpringContact, obstacle_in_path,
 };
+use contact_core::interaction_episodes::HARD_STIFFNESS;
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
 use indicatif::ProgressBar;
@@ -103,9 +104,6 @@ impl Episode {
     }
 }
 
-/// Stiffness from which a contact is hard \[N/m\].
-const HARD: f64 = 1e5;
-
 /// Rise and fall time of a contact \[s\].
 const RAMP: f64 = 0.1;
 
@@ -148,7 +146,10 @@ pub fn run(
     let mut episodes = episodes(model, options, &mut sim, &mut kin, q0);
     let desired = |t: f64| trajectory.at(t);
     if options.dynamics && options.obstacles {
-        for episode in episodes.iter_mut().filter(|e| e.stiffness >= HARD) {
+        for episode in episodes
+            .iter_mut()
+            .filter(|e| e.stiffness >= HARD_STIFFNESS)
+        {
             let (q, v) = desired(episode.start);
             if let Some((point, normal)) =
                 obstacle_in_path(&mut sim, &mut kin, model, episode.link, &q, &v)
@@ -326,7 +327,7 @@ fn episodes(
         } else if sim.uniform() < 0.5 {
             1e3 + 9e3 * sim.uniform()
         } else {
-            HARD + 2e5 * sim.uniform()
+            HARD_STIFFNESS + 2e5 * sim.uniform()
         };
         Some(Episode {
             link,

@@ -250,6 +250,21 @@ impl Estimate {
     pub fn held(&self) -> Option<&Candidate> {
         self.held.as_ref()
     }
+    /// The smallest |F| \[N\] among the reported hypotheses — candidates, the end forces of set segments,
+    /// the forces of region faces; `None` with none. Where the torques fix the force (one candidate) it is
+    /// that force; where they leave it open along a set, members far from the contact carry large forces
+    /// (up to the 10 kN cap) and this is the level the torques demand at least (up to the variation
+    /// inside a segment): what a safety limit compares against without alarms from far members.
+    pub fn least_force(&self) -> Option<f64> {
+        let points = self.candidates().iter().map(|c| c.force.norm());
+        let segments = self
+            .segments()
+            .iter()
+            .flat_map(|s| [s.force_a.norm(), s.force_b.norm()]);
+        let faces = self.faces().iter().map(|f| f.force.norm());
+        points.chain(segments).chain(faces).reduce(f64::min)
+    }
+
     /// The candidate nearest to `p` (the thesis's accuracy metric measures this one).
     pub fn nearest_to(&self, p: &Point3<f64>) -> Option<&Candidate> {
         self.candidates()

@@ -26,6 +26,10 @@ use crate::model::RobotModel;
 use crate::observer::{ExternalTorqueSource, MomentumObserver, ObserverError};
 use crate::sim::{ForceDirection, Simulator};
 
+/// Stiffness from which a contact is hard \[N/m\]: the soft ones are 1–10 kN/m (human tissue), the hard
+/// ones 100–500 kN/m.
+pub const HARD_STIFFNESS: f64 = 1e5;
+
 /// How the contact comes about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Approach {
@@ -169,7 +173,7 @@ pub fn simulate_episode(
     };
     let stiffness = match nature {
         Nature::Soft => 1e3 * 10f64.powf(sim.uniform()),
-        Nature::Hard => 1e5 * 5f64.powf(sim.uniform()),
+        Nature::Hard => HARD_STIFFNESS * 5f64.powf(sim.uniform()),
     };
     let approach = if sim.uniform() < 0.5 {
         Approach::Pressing

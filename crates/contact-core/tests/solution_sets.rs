@@ -88,6 +88,15 @@ fn the_truth_is_in_the_reported_set() {
             continue;
         }
         checked += 1;
+        // The truth is a member: the least force of the set is at most its 100 N, up to how the force
+        // varies inside a segment between the end forces the set reports.
+        let least = estimate.least_force();
+        if least.is_none_or(|f| f > 110.0) {
+            failures.push(format!(
+                "{case:?} link {link}: {:?} least force {least:?} N",
+                estimate.kind()
+            ));
+        }
         let d = distance_to_set(estimate, &contact);
         if d > 1e-6 {
             failures.push(format!(

@@ -948,6 +948,8 @@ pub struct PyEstimate {
     k_range: Option<(usize, usize)>,
     rank_deficiency: Option<usize>,
     dropped: usize,
+    /// What the interaction handler compares with its force limits.
+    least_force: Option<f64>,
 }
 
 impl PyEstimate {
@@ -966,6 +968,7 @@ impl PyEstimate {
             members: points.chain(segments).chain(faces).collect(),
             k_range: e.k_range(),
             rank_deficiency: e.rank_deficiency(),
+            least_force: e.least_force(),
             dropped: e.dropped(),
         }
     }
@@ -1298,7 +1301,7 @@ impl PyHandler {
             detected: estimate.kind != Kind::NoContact,
             link: estimate.selected.map(|c| c.link),
             point: estimate.selected.map(|c| c.point),
-            force: estimate.selected.map_or(0.0, |c| c.force.norm()),
+            force: estimate.least_force.unwrap_or(0.0),
         };
         let mut handler = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         let reaction = handler.step_sensed(&sensed, &context);

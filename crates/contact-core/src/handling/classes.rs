@@ -17,7 +17,7 @@ impl Duration {
 }
 
 /// Soft (a person, by assumption of §5.2.3) or Hard (the environment).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Nature {
     Soft,
     Hard,

@@ -125,14 +125,15 @@ struct Episode {
     point: Option<Point3<f64>>,
 }
 
-/// What the handler reads of an estimate: whether a contact is felt and the selected candidate's link,
-/// point and force magnitude.
+/// What the handler reads of an estimate: whether a contact is felt, the selected candidate's link and point,
+/// and the force level ([`Estimate::least_force`]: a solution set's far members, with their large forces,
+/// must not trip the force limit).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sensed {
     pub detected: bool,
     pub link: Option<usize>,
     pub point: Option<Point3<f64>>,
-    /// |F| \[N\] (0 without a selection).
+    /// |F| \[N\]: the least force among the hypotheses (0 without any).
     pub force: f64,
 }
 
@@ -143,7 +144,7 @@ impl From<&Estimate> for Sensed {
             detected: estimate.kind() != Kind::NoContact,
             link: selected.map(|c| c.link),
             point: selected.map(|c| c.point),
-            force: selected.map_or(0.0, |c| c.force.norm()),
+            force: estimate.least_force().unwrap_or(0.0),
         }
     }
 }
