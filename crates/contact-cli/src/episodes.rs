@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use contact_core::Kind;
-use contact_core::handling::Nature;
+use contact_core::handling::{Mode, Nature};
 
 /// What one estimated sample contributes to the summary.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,8 +27,11 @@ pub struct Outcome {
     pub contact_age: Option<f64>,
     /// Soft/Hard by the true contact's stiffness, when the truth gives one.
     pub true_nature: Option<Nature>,
-    /// Soft/Hard as the interaction handler sees the contact at this sample (`--handle`).
+    /// Largest |F| of the true contacts at this sample \[N\].
+    pub true_force: Option<f64>,
+    /// Soft/Hard as the interaction handler sees the contact at this sample, and its mode (`--handle`).
     pub nature: Option<Nature>,
+    pub mode: Option<Mode>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -155,7 +158,9 @@ mod tests {
             error: link.map(|_| ms as f64 * 1e-3),
             contact_age: None,
             true_nature: link.map(|_| Nature::Hard),
+            true_force: None,
             nature: (ms == 2).then_some(Nature::Soft),
+            mode: None,
         }
     }
 

@@ -36,7 +36,7 @@ use crate::episodes::{self, Episode, Outcome};
 use crate::mcap_file::{McapOutput, for_each_batch};
 use crate::ros_messages::{self, JointField, JointStateView};
 use contact_core::handling::{
-    Context, Handler, HandlerConfig, Intent, Nature, NatureClassifier, NatureNetwork, Sensed,
+    Context, Handler, HandlerConfig, Intent, Mode, Nature, NatureClassifier, NatureNetwork, Sensed,
     StateMachine,
 };
 use contact_core::interaction_episodes::HARD_STIFFNESS;
@@ -112,7 +112,13 @@ pub struct Handling {
     pub nature: Option<Nature>,
     /// The Soft/Hard network on the external torques of each contact.
     pub classifier: Option<NatureClassifier>,
+    /// Acknowledge every emergency stop once the force has stayed under the limit for
+    /// [`OPERATOR_WAITS`], as an operator standing by would: the log's later contacts are then handled too.
+    pub operator_clears: bool,
 }
+
+/// How long `--operator-clears` waits with the force under the limit before acknowledging a stop \[s\].
+pub const OPERATOR_WAITS: f64 = 0.5;
 
 /// The Soft/Hard classifier of `--handle`: the network in `path`, starting windows at the estimator's
 /// detection thresholds, releasing a verdict `release_after` seconds after the torques last reached them.
@@ -150,6 +156,9 @@ pub struct Report {
     pub episodes: Vec<Episode>,
     /// Detections shorter than [`Options::min_episode`], left out of `episodes`.
     pub brief_detections: usize,
+    /// `--handle`: entries into the emergency stop, and those where the truth's force was over the limit.
+    pub emergency_stops: usize,
+    pub emergency_stops_past_limit: usize,
     /// Pieces the log was cut into for parallel estimation.
     pub pieces: usize,
     /// Where the input broke off: what was read before it was estimated and written.
@@ -672,6 +681,17 @@ pub fn run(
         }
     }
     let estimated: Vec<Outcome> = outcomes.into_iter().flatten().collect();
+    if let Some(handling) = &options.handling {
+        let stop = Some(Mode::EmergencyStop);
+        for pair in estimated
+            .windows(2)
+            .filter(|w| w[1].mode == stop && w[0].mode != stop)
+        {
+            report.emergency_stops += 1;
+            let limit = handling.config.force_limit;
+            report.emergency_stops_past_limit += usize::from(pair[1].true_force > Some(limit));
+        }
+    }
     let (kept, brief): (Vec<Episode>, Vec<Episode>) =
         episodes::episodes(&estimated, options.episode_gap)
             .into_iter()
@@ -801,6 +821,8 @@ fn estimate_pieces(
         let handler = Handler::new(h.machine.clone(), h.config.clone());
         (handler, h, h.classifier.clone())
     });
+    // When the force was last over the handler's limit [s].
+    let mut last_over_limit = f64::NEG_INFINITY;
     let n = model.n_joints();
     // Workers take the pieces in order from a shared counter, so the pieces finish nearly in order and this
     // thread, writing them in order, holds back few; no worker waits for another.
@@ -849,17 +871,23 @@ fn estimate_pieces(
                                     .flatten(),
                                 None => handling.nature.filter(|_| sensed.detected),
                             };
+                            let time = row.time as f64 * 1e-9;
+                            if sensed.force > handling.config.force_limit {
+                                last_over_limit = time;
+                            }
                             let context = Context {
-                                time: row.time as f64 * 1e-9,
+                                time,
                                 intent: handling.intent,
                                 nature,
-                                operator_clear: false,
+                                operator_clear: handling.operator_clears
+                                    && time - last_over_limit >= OPERATOR_WAITS,
                                 contact_operation: false,
                             };
                             let reaction = handler.step_sensed(sensed, &context);
                             let classes = handler.last_step().map(|s| s.classes);
                             if let Ok(outcome) = &mut row.outcome {
                                 outcome.nature = classes.and_then(|c| c.nature);
+                                outcome.mode = Some(reaction.mode);
                             }
                             Some(contact_messages::mode_json(
                                 row.time,
@@ -1000,7 +1028,7 @@ fn estimate_row(
     let nearest_truth = selected.and_then(|c| {
         truth
             .iter()
-            .map(|(k, p, _)| (*k, (c.point - p).norm()))
+            .map(|(k, p, ..)| (*k, (c.point - p).norm()))
             .min_by(|a, b| a.1.total_cmp(&b.1))
     });
     let outcome = Outcome {
@@ -1013,7 +1041,9 @@ fn estimate_row(
         true_link: nearest_truth.map(|(k, _)| k).or(truth.first().map(|t| t.0)),
         error: nearest_truth.map(|(_, e)| e),
         true_nature: truth.iter().find_map(|t| t.2).map(nature_of_stiffness),
+        true_force: truth.iter().map(|t| t.3).reduce(f64::max),
         nature: None,
+        mode: None,
         contact_age,
     };
     let scene_due = options.scene_rate > 0.0
@@ -1100,10 +1130,13 @@ struct TruthRecord {
 struct TruthContact {
     link: usize,
     point: [f64; 3],
+    #[serde(default)]
+    force: [f64; 3],
     stiffness: Option<f64>,
 }
 
-type TrueContact = (usize, Point3<f64>, Option<f64>);
+/// Link, point, stiffness and |F| \[N\] of a true contact.
+type TrueContact = (usize, Point3<f64>, Option<f64>, f64);
 
 /// The active true contacts of a `/contact/truth` record (empty when none is), `None` if it is not one.
 fn truth_contacts(data: &[u8]) -> Option<Vec<TrueContact>> {
@@ -1111,7 +1144,10 @@ fn truth_contacts(data: &[u8]) -> Option<Vec<TrueContact>> {
     let active = record.contacts.iter().filter(|_| record.active);
     Some(
         active
-            .map(|c| (c.link, Point3::from(c.point), c.stiffness))
+            .map(|c| {
+                let force = nalgebra::Vector3::from(c.force).norm();
+                (c.link, Point3::from(c.point), c.stiffness, force)
+            })
             .collect(),
     )
 }
@@ -1185,6 +1221,13 @@ pub fn describe(report: &Report) -> String {
             );
         }
         let _ = writeln!(out);
+    }
+    if report.emergency_stops > 0 {
+        let _ = writeln!(
+            out,
+            "emergency stops: {}, {} of them with the truth's force over the limit",
+            report.emergency_stops, report.emergency_stops_past_limit
+        );
     }
     if !report.point_errors.is_empty() || report.missed > 0 {
         let e = sorted(&report.point_errors);
@@ -1551,6 +1594,7 @@ mod tests {
                 intent: Intent::Accidental,
                 nature: None,
                 classifier: Some(classifier.unwrap()),
+                operator_clears: true,
             }),
             copy_inputs: true,
             ..options()
@@ -1607,6 +1651,15 @@ mod tests {
         );
         assert!(agree * 10 >= classified * 7, "{agree} of {classified}");
         assert!(modes.iter().any(|m| m["probability_hard"].is_number()));
+        // With the operator standing by, emergency stops end once the force is back under the limit.
+        let stopped = |m: &serde_json::Value| m["mode"] == "emergency_stop";
+        let first_stop = modes
+            .iter()
+            .position(stopped)
+            .expect("a collision past 150 N");
+        assert!(modes[first_stop..].iter().any(|m| !stopped(m)));
+        assert!(report.emergency_stops >= 1);
+        assert!(report.emergency_stops_past_limit <= report.emergency_stops);
 
         let slow = dir.join("slow.mcap");
         let sim = simulate::Options {
@@ -1644,6 +1697,7 @@ mod tests {
                 intent: Intent::Accidental,
                 nature: Some(Nature::Soft),
                 classifier: None,
+                operator_clears: false,
             }),
             copy_inputs: true,
             ..options()

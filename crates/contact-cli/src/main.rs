@@ -262,6 +262,10 @@ enum Command {
         /// the momentum observer at K_O = 50/s for the observer).
         #[arg(long)]
         soft_hard_network: Option<PathBuf>,
+        /// Act as an operator who acknowledges every emergency stop once the force has stayed under the
+        /// limit for 0.5 s (without it the first stop lasts to the end of the log).
+        #[arg(long)]
+        operator_clears: bool,
         /// A contact lasting this long is Long [ms].
         #[arg(long, default_value_t = 500.0)]
         long_after_ms: f64,
@@ -364,6 +368,7 @@ fn main() -> ExitCode {
             intent,
             nature,
             soft_hard_network,
+            operator_clears,
             long_after_ms,
             guiding_force,
             force_limit,
@@ -442,6 +447,7 @@ fn main() -> ExitCode {
                         NatureArg::Hard => Nature::Hard,
                     }),
                     classifier,
+                    operator_clears,
                 }))
             };
             model.and_then(|model| {
