@@ -266,6 +266,11 @@ class Estimate:
     @property
     def dropped(self) -> int:
         """Points, segments and faces that did not fit in the core's fixed capacity."""
+    @property
+    def least_force(self) -> Optional[float]:
+        """The smallest |F| [N] among the reported hypotheses — the force where the torques fix it, the level
+        they demand at least along a solution set — which the Handler's force limits compare against; None
+        without any."""
     def nearest_to(self, p: _Vector) -> Optional[Candidate]:
         """The point candidate nearest to world point p, or None if there is none."""
     def __len__(self) -> int:

@@ -39,7 +39,7 @@ use contact_core::handling::{
     Context, Handler, HandlerConfig, Intent, Mode, Nature, NatureClassifier, NatureNetwork, Sensed,
     StateMachine,
 };
-use contact_core::interaction_episodes::HARD_STIFFNESS;
+use contact_core::interaction_episodes::nature_of_stiffness;
 
 /// Topics this command writes; input channels on them are not copied through.
 const ESTIMATE_TOPIC: &str = "/contact/estimate";
@@ -258,7 +258,7 @@ impl<'a> JointOrder<'a> {
 #[derive(Default)]
 struct Truths {
     times: Vec<u64>,
-    /// Link, point and (closed-loop logs) stiffness of each active true contact.
+    /// Link, point, stiffness (closed-loop logs) and force of each active true contact.
     contacts: Vec<Vec<TrueContact>>,
     /// When the contact at each time began (the first of the run of active records it belongs to).
     starts: Vec<u64>,
@@ -708,15 +708,6 @@ pub fn run(
         ));
     }
     Ok(report)
-}
-
-/// The class a simulated contact's stiffness puts it in (hard from 100 kN/m).
-fn nature_of_stiffness(stiffness: f64) -> Nature {
-    if stiffness >= HARD_STIFFNESS {
-        Nature::Hard
-    } else {
-        Nature::Soft
-    }
 }
 
 /// The median time between consecutive samples \[s\], if positive.

@@ -30,6 +30,15 @@ use crate::sim::{ForceDirection, Simulator};
 /// ones 100–500 kN/m.
 pub const HARD_STIFFNESS: f64 = 1e5;
 
+/// The class a simulated contact's stiffness puts it in.
+pub fn nature_of_stiffness(stiffness: f64) -> Nature {
+    if stiffness >= HARD_STIFFNESS {
+        Nature::Hard
+    } else {
+        Nature::Soft
+    }
+}
+
 /// How the contact comes about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Approach {

@@ -1041,6 +1041,12 @@ impl PyEstimate {
     fn dropped(&self) -> usize {
         self.dropped
     }
+    /// The smallest |F| [N] among the reported hypotheses (what the Handler's force limits compare
+    /// against); None without any.
+    #[getter]
+    fn least_force(&self) -> Option<f64> {
+        self.least_force
+    }
     /// The point candidate nearest to world point p, or None if there is none.
     fn nearest_to(&self, p: Vector<'_>) -> PyResult<Option<PyCandidate>> {
         let p = Point3::from(finite3("p", &p)?);
