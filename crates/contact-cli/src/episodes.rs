@@ -16,8 +16,8 @@ pub struct Outcome {
     pub kind: Kind,
     /// Link of the selected candidate.
     pub link: Option<usize>,
-    /// |F| of the selected candidate [N], where the torques determine it at the selected point (not for
-    /// [`Kind::AmbiguousForce`], whose force at a point ranges over its cone).
+    /// |F| of the selected candidate [N] where the torques determine the contact (not for a solution set,
+    /// whose members' forces range up to the 10 kN cap far from the contact).
     pub force: Option<f64>,
     /// Link of the (nearest) true contact, when the log has a truth that is active at this sample.
     pub true_link: Option<usize>,

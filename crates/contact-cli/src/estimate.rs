@@ -1027,7 +1027,12 @@ fn estimate_row(
         kind: estimate.kind(),
         link: selected.map(|c| c.link),
         force: selected
-            .filter(|_| estimate.kind() != Kind::AmbiguousForce)
+            .filter(|_| {
+                matches!(
+                    estimate.kind(),
+                    Kind::Unique | Kind::Multiple | Kind::NoIntersection
+                )
+            })
             .map(|c| c.force.norm()),
         true_link: nearest_truth.map(|(k, _)| k).or(truth.first().map(|t| t.0)),
         error: nearest_truth.map(|(_, e)| e),
