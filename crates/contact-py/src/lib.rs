@@ -948,8 +948,9 @@ pub struct PyEstimate {
     k_range: Option<(usize, usize)>,
     rank_deficiency: Option<usize>,
     dropped: usize,
-    /// What the interaction handler compares with its force limits.
     least_force: Option<f64>,
+    /// What the interaction handler reads of the estimate (the core's reading, taken with the snapshot).
+    sensed: Sensed,
 }
 
 impl PyEstimate {
@@ -969,6 +970,7 @@ impl PyEstimate {
             k_range: e.k_range(),
             rank_deficiency: e.rank_deficiency(),
             least_force: e.least_force(),
+            sensed: Sensed::from(e),
             dropped: e.dropped(),
         }
     }
@@ -1303,14 +1305,8 @@ impl PyHandler {
             operator_clear,
             contact_operation,
         };
-        let sensed = Sensed {
-            detected: estimate.kind != Kind::NoContact,
-            link: estimate.selected.map(|c| c.link),
-            point: estimate.selected.map(|c| c.point),
-            force: estimate.least_force.unwrap_or(0.0),
-        };
         let mut handler = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
-        let reaction = handler.step_sensed(&sensed, &context);
+        let reaction = handler.step_sensed(&estimate.sensed, &context);
         let classes = handler.last_step().map(|s| s.classes).unwrap_or_default();
         let out = PyDict::new(py);
         out.set_item("state", handler.machine().name(reaction.state))?;
