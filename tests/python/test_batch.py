@@ -151,8 +151,9 @@ def test_overhead_script_measures_both_sides():
     spec = importlib.util.spec_from_file_location("python_overhead", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    m = module.measure(40)
-    assert m["cases"] == 40
+    # 200 cases: with 40 a busy second core once flipped the comparison below.
+    m = module.measure(200)
+    assert m["cases"] == 200
     # The Python call contains the Rust one.
     assert m["python_us"] > 0.8 * m["rust_us"] > 0.0
     assert m["serial_rows_per_s"] > 0.0 and m["batch_rows_per_s"] > 0.0
