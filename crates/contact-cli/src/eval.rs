@@ -1,53 +1,148 @@
-//! `contactid eval`: the thesis's accuracy protocol ([`contact_core::evaluation`]) printed as a Markdown
-//! table (and optionally saved as Markdown and CSV), one row per method and link.
+//! `contactid eval`: the accuracy protocol ([`contact_core::evaluation`]) printed as a Markdown table (and
+//! optionally saved as Markdown and CSV), one row per method and link and one of all links, the
+//! reliability of each method's probabilities, and optionally the reliability diagram as a PNG.
 //!
 //! The truth is sampled on one model (full-resolution mesh) and estimated with another (the 2k mesh), as the
 //! thesis's estimator works with its model mesh while the real surface is finer. Both models must share the
-//! kinematics.
+//! kinematics. Approach 1 (Algorithm 14) fits every face centre of the k-range and keeps the least residual
+//! inside the cone: it is the brute force the other methods are measured against.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use contact_core::evaluation::{LinkSummary, Protocol, evaluate};
+use contact_core::evaluation::{
+    COVERAGE_RADIUS, Evaluation, Family, LinkSummary, Protocol, evaluate,
+};
 use contact_core::{Config, IIWA_TORQUE_SIGMA, Method, assets};
 
 use crate::MethodArg;
 use crate::inspect::load_robot;
+use crate::reliability_plot;
 
 pub struct Options {
     pub robot: Option<PathBuf>,
     pub truth: Option<PathBuf>,
     pub cases: usize,
     pub links: Vec<usize>,
+    pub families: Vec<Family>,
     pub methods: Vec<MethodArg>,
     pub noise_free: bool,
+    pub friction: f64,
     pub seed: u64,
     pub markdown: Option<PathBuf>,
     pub csv: Option<PathBuf>,
+    pub reliability: Option<PathBuf>,
 }
 
-const CSV_HEADER: &str = "method,link,cases,df_nearest_mean_n,df_nearest_std_n,df_nearest_max_n,\
-dp_nearest_mean_mm,dp_nearest_std_mm,dp_nearest_max_mm,dp_selected_mean_mm,df_selected_mean_n,\
-wrong_link_pct,fail_pct,undetected_pct,tc_mean_us";
+const CSV_HEADER: &str = "method,link,cases,right_link_pct,dp_selected_median_mm,dp_selected_mean_mm,\
+dp_nearest_mean_mm,df_selected_median_n,df_selected_p99_n,df_nearest_mean_n,covered_pct,set_members,\
+set_extent_mm,fail_pct,undetected_pct,truncated_pct,t_p50_us,t_p99_us,t_max_us";
 
-/// A row's figures in table order: nearest |ΔF| mean/std/max [N], nearest |Δp| mean/std/max [mm], selected
-/// |Δp| [mm] and |ΔF| [N], wrong-link, fail and undetected [%], mean T_c [µs].
-fn figures(r: &LinkSummary) -> [f64; 12] {
-    let (f, p) = (r.force_nearest, r.point_nearest);
+/// A row's figures in table order (see [`CSV_HEADER`] from the fourth column on).
+fn figures(r: &LinkSummary) -> [f64; 16] {
     [
-        f.mean,
-        f.std,
-        f.max,
-        1e3 * p.mean,
-        1e3 * p.std,
-        1e3 * p.max,
-        1e3 * r.point_selected,
-        r.force_selected,
-        100.0 * r.wrong_link,
+        100.0 * (1.0 - r.wrong_link - r.failed - r.undetected),
+        1e3 * r.point_selected.median,
+        1e3 * r.point_selected.mean,
+        1e3 * r.point_nearest.mean,
+        r.force_selected.median,
+        r.force_selected.p99,
+        r.force_nearest.mean,
+        100.0 * r.covered,
+        r.set_members,
+        1e3 * r.set_extent,
         100.0 * r.failed,
         100.0 * r.undetected,
-        1e6 * r.mean_time,
+        100.0 * r.truncated,
+        1e6 * r.time.median,
+        1e6 * r.time.p99,
+        1e6 * r.time.max,
     ]
+}
+
+/// The report's text: the protocol, the table and the reliability of each method.
+fn report(options: &Options, evaluation: &Evaluation) -> String {
+    let families: Vec<&str> = options.families.iter().map(|f| f.as_str()).collect();
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{} contacts on links {:?}, families {}, |F| = 100 N in the μ = {} cone, noise: {}, seed {}; \
+         estimator μ = 0.6; approach1 is the brute force (every face centre of the k-range)",
+        options.cases,
+        options.links,
+        families.join(", "),
+        options.friction,
+        if options.noise_free {
+            "none"
+        } else {
+            "Table 4.8"
+        },
+        options.seed
+    );
+    let _ = writeln!(
+        out,
+        "\n| method | link | cases | right link % | selected |Δp| median / mean [mm] | nearest |Δp| mean [mm] \
+         | selected |ΔF| median / p99 [N] | nearest |ΔF| mean [N] | truth within {:.0} mm of the set % \
+         | set members / extent [mm] | fail % | undetected % | truncated % | T_c p50 / p99 / max [µs] |",
+        1e3 * COVERAGE_RADIUS
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &evaluation.rows {
+        let v = figures(r);
+        let link = if r.link == 0 {
+            "all".to_string()
+        } else {
+            r.link.to_string()
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {link} | {} | {:.1} | {:.2} / {:.2} | {:.2} | {:.2} / {:.1} | {:.2} | {:.1} | {:.0} / {:.0} \
+             | {:.1} | {:.1} | {:.1} | {:.1} / {:.1} / {:.1} |",
+            r.method.as_str(),
+            r.cases,
+            v[0],
+            v[1],
+            v[2],
+            v[3],
+            v[4],
+            v[5],
+            v[6],
+            v[7],
+            v[8],
+            v[9],
+            v[10],
+            v[11],
+            v[12],
+            v[13],
+            v[14],
+            v[15],
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nReliability (candidates binned by probability; hit = within 1 cm of the truth on its link):"
+    );
+    for r in &evaluation.reliability {
+        let bins: Vec<String> = r
+            .bins
+            .iter()
+            .filter(|b| b.count > 0)
+            .map(|b| {
+                format!(
+                    "{:.2}→{:.2} ({})",
+                    b.mean_probability, b.hit_rate, b.count
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "- {}: expected calibration error {:.3}; {}",
+            r.method.as_str(),
+            r.expected_calibration_error,
+            bins.join(", ")
+        );
+    }
+    out
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
@@ -62,55 +157,19 @@ pub fn run(options: &Options) -> Result<(), String> {
     let protocol = Protocol {
         cases: options.cases,
         links: options.links.clone(),
+        families: options.families.clone(),
         noise: (!options.noise_free).then(|| IIWA_TORQUE_SIGMA.to_vec()),
         force: 100.0,
-        mu: 0.6,
+        mu: options.friction,
         seed: options.seed,
     };
     let methods: Vec<Method> = options.methods.iter().map(|&m| m.into()).collect();
-    let rows = evaluate(&model, &truth, &Config::default(), &methods, &protocol)
+    let evaluation = evaluate(&model, &truth, &Config::default(), &methods, &protocol)
         .map_err(|e| e.to_string())?;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "{} contacts on links {:?}, |F| = 100 N in the μ = 0.6 cone, noise: {}, seed {}",
-        options.cases,
-        options.links,
-        if options.noise_free {
-            "none"
-        } else {
-            "Table 4.8"
-        },
-        options.seed
-    );
-    let _ = writeln!(
-        out,
-        "\n| method | link | cases | mean/std/max nearest |ΔF| [N] | mean/std/max nearest |Δp| [mm] | mean selected |Δp| [mm] | mean selected |ΔF| [N] | wrong link % | fail % | undetected % | mean T_c [µs] |"
-    );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let out = report(options, &evaluation);
     let mut csv = format!("{CSV_HEADER}\n");
-    for r in &rows {
-        let v = figures(r);
-        let _ = writeln!(
-            out,
-            "| {:?} | {} | {} | {:.2} / {:.2} / {:.1} | {:.2} / {:.2} / {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} |",
-            r.method,
-            r.link,
-            r.cases,
-            v[0],
-            v[1],
-            v[2],
-            v[3],
-            v[4],
-            v[5],
-            v[6],
-            v[7],
-            v[8],
-            v[9],
-            v[10],
-            v[11],
-        );
-        let values: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
+    for r in &evaluation.rows {
+        let values: Vec<String> = figures(r).iter().map(|x| format!("{x:.6}")).collect();
         let _ = writeln!(
             csv,
             "{},{},{},{}",
@@ -126,6 +185,9 @@ pub fn run(options: &Options) -> Result<(), String> {
             std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
         }
     }
+    if let Some(path) = &options.reliability {
+        reliability_plot::write(path, &evaluation.reliability)?;
+    }
     Ok(())
 }
 
@@ -135,19 +197,22 @@ mod tests {
     use crate::test_support::scratch;
 
     #[test]
-    fn the_csv_has_a_row_per_method_and_link_under_its_header() {
+    fn the_csv_has_a_row_per_method_and_link_under_its_header_and_the_plot_is_a_png() {
         let dir = scratch("eval");
-        let csv = dir.join("eval.csv");
+        let (csv, png) = (dir.join("eval.csv"), dir.join("reliability.png"));
         run(&Options {
             robot: None,
             truth: Some(assets::iiwa14_2k_urdf()),
-            cases: 6,
+            cases: 8,
             links: vec![6, 7],
+            families: vec![Family::Random, Family::Stretched],
             methods: vec![MethodArg::Conventional, MethodArg::Enhanced],
             noise_free: true,
+            friction: 0.5,
             seed: 3,
             markdown: None,
             csv: Some(csv.clone()),
+            reliability: Some(png.clone()),
         })
         .unwrap();
         let text = std::fs::read_to_string(&csv).unwrap();
@@ -165,9 +230,14 @@ mod tests {
             .collect();
         let want: Vec<(String, String)> = ["conventional", "enhanced"]
             .iter()
-            .flat_map(|m| ["6", "7"].map(|k| (m.to_string(), k.to_string())))
+            .flat_map(|m| ["6", "7", "0"].map(|k| (m.to_string(), k.to_string())))
             .collect();
         assert_eq!(keys, want);
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+        let reader = decoder.read_info().unwrap();
+        assert_eq!(reader.info().width, 480);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

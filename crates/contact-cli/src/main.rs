@@ -6,6 +6,7 @@ mod estimate;
 mod eval;
 mod inspect;
 mod mcap_file;
+mod reliability_plot;
 mod ros_messages;
 mod simulate;
 mod soft_hard;
@@ -17,6 +18,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use contact_core::evaluation::Family;
 use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -37,6 +39,11 @@ pub enum MethodArg {
     Conventional,
     Enhanced,
     Approach1,
+}
+
+/// `--families` values, by the core's names.
+fn parse_family(s: &str) -> Result<Family, String> {
+    s.parse()
 }
 
 impl From<MethodArg> for contact_core::Method {
@@ -80,14 +87,24 @@ enum Command {
         /// Links to touch, 1-based.
         #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
         links: Vec<usize>,
-        /// Methods to compare (Approach 1 enumerates every face: ~10–50× slower).
-        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MethodArg::Conventional, MethodArg::Enhanced])]
+        /// Families of cases, in turn: random (F in the cone), normal (F along the normal), through-axis (F
+        /// aimed at the touched link's axis), stretched (q2 = q4 = q6 = 0).
+        #[arg(long, value_delimiter = ',', value_parser = parse_family, default_values = ["random", "normal", "through-axis", "stretched"])]
+        families: Vec<Family>,
+        /// Methods to compare; approach1 is the brute force (every face centre of the k-range, ~10–50× slower).
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MethodArg::Conventional, MethodArg::Enhanced, MethodArg::Approach1])]
         methods: Vec<MethodArg>,
         /// Turn off the torque noise.
         #[arg(long)]
         noise_free: bool,
+        /// Friction coefficient of the cone the true forces are drawn from (the estimator keeps its μ = 0.6).
+        #[arg(long, default_value_t = 0.5)]
+        friction: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Write the reliability diagram of the candidates' probabilities to this PNG file.
+        #[arg(long)]
+        reliability: Option<PathBuf>,
         /// Write the table as Markdown to this file as well.
         #[arg(long)]
         markdown: Option<PathBuf>,
@@ -299,9 +316,12 @@ fn main() -> ExitCode {
             truth,
             cases,
             links,
+            families,
             methods,
             noise_free,
+            friction,
             seed,
+            reliability,
             markdown,
             csv,
         } => eval::run(&eval::Options {
@@ -309,11 +329,14 @@ fn main() -> ExitCode {
             truth,
             cases,
             links,
+            families,
             methods,
             noise_free,
+            friction,
             seed,
             markdown,
             csv,
+            reliability,
         }),
         Command::EvalSoftHard {
             network,

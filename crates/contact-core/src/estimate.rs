@@ -4,7 +4,7 @@
 use nalgebra::{Matrix6, Point3, Vector3};
 
 /// Most candidates one estimate holds; further ones are counted in [`Estimate::dropped`].
-pub const MAX_CANDIDATES: usize = 16;
+pub const MAX_CANDIDATES: usize = 24;
 /// Most solution-set segments one estimate holds; further ones are counted in [`Estimate::dropped`].
 pub const MAX_SEGMENTS: usize = 512;
 /// Most faces of surface-region sets one estimate holds; further ones are counted in [`Estimate::dropped`].
@@ -70,6 +70,9 @@ pub enum Origin {
     /// The member of a solution set chosen by Hypotheses 6–7: the segment centre whose force is closest to
     /// the surface normal.
     SolutionSet,
+    /// The constrained fit on the link surface (Algorithm 13 walked across faces, with the force prior where
+    /// the torques leave the force free) from a face of the thick set that no other hypothesis explains.
+    SurfaceFit,
 }
 
 impl Origin {
@@ -80,6 +83,7 @@ impl Origin {
             Origin::History => "history",
             Origin::SolutionSet => "solution_set",
             Origin::Approach1 => "approach1",
+            Origin::SurfaceFit => "surface_fit",
         }
     }
 }
@@ -103,6 +107,10 @@ pub struct Candidate {
     pub origin: Origin,
     /// The action line met no feasible surface point; this is the feasible point nearest to it (Fig. 4.12c).
     pub approximate: bool,
+    /// Posterior probability that the contact lies within about 1 cm of this point (on this link), given the
+    /// torques and, with history, the calls before: the candidates of one estimate sum to at most 1 (less
+    /// when hypotheses beyond [`MAX_CANDIDATES`] were dropped).
+    pub probability: f64,
 }
 
 /// A piece of a solution set on one face: the points a → b, with the force at each end (pencil, d = 2:
@@ -120,15 +128,18 @@ pub struct Segment {
     pub rank_deficiency: usize,
 }
 
-/// A face of a surface-region set ([`Kind::SurfaceRegion`]): it holds a point whose least-squares force
-/// explains the torques within the noise and lies in the friction cone; `force` is that force at the first
-/// such sample point (centroid first), `residual` its Σ_τ⁻²-weighted residual.
+/// A face of the reported set: it holds a point whose best force inside the friction cone explains the
+/// torques within the noise (the χ² test at 99.9 %); `force` is that force, `residual` its
+/// Σ_τ⁻²-weighted residual. The enhanced method reports every such face of the k-range (the χ²-thick set)
+/// with its `probability`, the posterior mass of the face; the published methods report the faces of a
+/// surface-region set ([`Kind::SurfaceRegion`]) with probability 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FaceMember {
     pub link: usize,
     pub face: usize,
     pub force: Vector3<f64>,
     pub residual: f64,
+    pub probability: f64,
 }
 
 const EMPTY_FACE: FaceMember = FaceMember {
@@ -136,6 +147,7 @@ const EMPTY_FACE: FaceMember = FaceMember {
     face: 0,
     force: Vector3::new(0.0, 0.0, 0.0),
     residual: 0.0,
+    probability: 0.0,
 };
 
 const EMPTY_SEGMENT: Segment = Segment {
@@ -161,6 +173,7 @@ pub struct Estimate {
     pub(crate) faces: [FaceMember; MAX_FACES],
     pub(crate) n_faces: usize,
     pub(crate) dropped: usize,
+    pub(crate) truncated: bool,
     pub(crate) selected: Option<usize>,
     pub(crate) held: Option<Candidate>,
 }
@@ -174,6 +187,7 @@ const EMPTY: Candidate = Candidate {
     covariance: None,
     origin: Origin::Conventional,
     approximate: false,
+    probability: 0.0,
 };
 
 impl Default for Estimate {
@@ -189,6 +203,7 @@ impl Default for Estimate {
             faces: [EMPTY_FACE; MAX_FACES],
             n_faces: 0,
             dropped: 0,
+            truncated: false,
             selected: None,
             held: None,
         }
@@ -206,6 +221,7 @@ impl std::fmt::Debug for Estimate {
             .field("segments", &self.segments())
             .field("faces", &self.faces())
             .field("dropped", &self.dropped)
+            .field("truncated", &self.truncated)
             .field("held", &self.held)
             .finish()
     }
@@ -233,13 +249,18 @@ impl Estimate {
     pub fn segments(&self) -> &[Segment] {
         &self.segments[..self.n_segments]
     }
-    /// The surface-region set when the torques leave one (kind `SurfaceRegion`); empty otherwise.
+    /// The faces of the reported set (see [`FaceMember`]).
     pub fn faces(&self) -> &[FaceMember] {
         &self.faces[..self.n_faces]
     }
     /// Candidates, segments and faces that did not fit in the fixed capacity.
     pub fn dropped(&self) -> usize {
         self.dropped
+    }
+    /// Whether the work budget of the call cut the thick set short: the set holds the faces nearest its
+    /// best points, the probabilities are those of what was examined.
+    pub fn truncated(&self) -> bool {
+        self.truncated
     }
     pub fn selected(&self) -> Option<&Candidate> {
         self.selected.map(|i| &self.candidates[i])
@@ -280,6 +301,7 @@ impl Estimate {
         self.n_segments = 0;
         self.n_faces = 0;
         self.dropped = 0;
+        self.truncated = false;
         self.selected = None;
         self.held = None;
     }

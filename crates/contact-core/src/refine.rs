@@ -163,7 +163,7 @@ impl Linearised {
 }
 
 /// Whether `local` (link frame, on or near the face plane) lies inside the triangle, with a small margin.
-fn on_face(surface: &LinkSurface, face: usize, local: &Point3<f64>) -> bool {
+pub(crate) fn on_face(surface: &LinkSurface, face: usize, local: &Point3<f64>) -> bool {
     let [a, b, c] = surface.vertices(face);
     let n = (b - a).cross(&(c - a));
     let n2 = n.norm_squared();

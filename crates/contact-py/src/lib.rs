@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, PoisonError};
 
-use contact_core::evaluation::Protocol;
+use contact_core::evaluation::{Family, Protocol};
 use contact_core::handling::nature::NatureWorkspace;
 use contact_core::handling::{
     Context, Duration, Handler, HandlerConfig, Intent, Location, Nature, NatureClassifier,
@@ -1511,7 +1511,7 @@ impl PySimulatedContact {
 
 /// The thesis's accuracy protocol (Tables 4.12–4.15) on simulated contacts: see the stub.
 #[pyfunction]
-#[pyo3(signature = (robot, truth=None, *, cases=1000, links=vec![3, 4, 5, 6, 7], methods=vec!["conventional".to_string(), "enhanced".to_string()], noise=true, torque_sigma=None, force=100.0, friction=0.6, seed=1))]
+#[pyo3(signature = (robot, truth=None, *, cases=1000, links=vec![3, 4, 5, 6, 7], families=vec!["random".to_string(), "normal".to_string(), "through-axis".to_string(), "stretched".to_string()], methods=vec!["conventional".to_string(), "enhanced".to_string()], noise=true, torque_sigma=None, force=100.0, friction=0.6, seed=1))]
 #[expect(
     clippy::too_many_arguments,
     reason = "keyword arguments of one Python function"
@@ -1522,6 +1522,7 @@ fn evaluate<'py>(
     truth: Option<&PyRobot>,
     cases: usize,
     links: Vec<usize>,
+    families: Vec<String>,
     methods: Vec<String>,
     noise: bool,
     torque_sigma: Option<Vector<'py>>,
@@ -1553,9 +1554,15 @@ fn evaluate<'py>(
             "links must not be empty and force must be finite and > 0",
         ));
     }
+    let families = families
+        .iter()
+        .map(|f| f.parse::<Family>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(PyValueError::new_err)?;
     let protocol = Protocol {
         cases,
         links,
+        families,
         noise: noise.then(|| sigma.clone()),
         force,
         mu: friction,
@@ -1566,10 +1573,12 @@ fn evaluate<'py>(
         friction,
         ..Config::default()
     };
-    let rows = py
+    let evaluation = py
         .detach(|| contact_core::evaluation::evaluate(model, truth, &config, &methods, &protocol))
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    rows.iter()
+    evaluation
+        .rows
+        .iter()
         .map(|r| {
             let d = PyDict::new(py);
             d.set_item("method", r.method.as_str())?;
@@ -1578,17 +1587,24 @@ fn evaluate<'py>(
             for (name, stats) in [
                 ("force_nearest", r.force_nearest),
                 ("point_nearest", r.point_nearest),
+                ("point_selected", r.point_selected),
+                ("force_selected", r.force_selected),
             ] {
                 d.set_item(format!("{name}_mean"), stats.mean)?;
                 d.set_item(format!("{name}_std"), stats.std)?;
+                d.set_item(format!("{name}_median"), stats.median)?;
+                d.set_item(format!("{name}_p99"), stats.p99)?;
                 d.set_item(format!("{name}_max"), stats.max)?;
             }
-            d.set_item("point_selected_mean", r.point_selected)?;
-            d.set_item("force_selected_mean", r.force_selected)?;
             d.set_item("wrong_link", r.wrong_link)?;
             d.set_item("failed", r.failed)?;
             d.set_item("undetected", r.undetected)?;
-            d.set_item("mean_time", r.mean_time)?;
+            d.set_item("covered", r.covered)?;
+            d.set_item("set_members", r.set_members)?;
+            d.set_item("set_extent", r.set_extent)?;
+            d.set_item("truncated", r.truncated)?;
+            d.set_item("mean_time", r.time.mean)?;
+            d.set_item("median_time", r.time.median)?;
             Ok(d)
         })
         .collect()

@@ -1,14 +1,17 @@
 //! The immutable robot model: built once (it may allocate), then shared by every estimator.
 
+mod face_adjacency;
 mod face_clusters;
 mod inertia;
 mod normal_bins;
 mod robot;
+mod seed_faces;
 pub mod surface;
 mod urdf;
 
 pub use inertia::{Inertia, InertiaError};
 pub use robot::{Joint, MAX_JOINTS, ModelOptions, RobotModel};
+pub(crate) use seed_faces::SEED_FACES;
 pub use surface::{LineHit, LinkSurface, SurfaceError, SurfaceOptions};
 pub use urdf::MeshSource;
 

@@ -25,8 +25,10 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
+use super::face_adjacency::FaceAdjacency;
 use super::face_clusters::FaceClusters;
 use super::normal_bins::NormalBins;
+use super::seed_faces::seed_faces;
 use crate::friction::in_friction_cone;
 use parry3d_f64::math::Vector as GVec;
 use parry3d_f64::partitioning::{BvhLeafCost, BvhNode, TraversalAction};
@@ -208,6 +210,9 @@ pub struct LinkSurface {
     box_pad: f64,
     normal_bins: NormalBins,
     clusters: FaceClusters,
+    adjacency: FaceAdjacency,
+    /// Faces spread evenly over the surface (see `seed_faces`).
+    seeds: Vec<u32>,
 }
 
 impl fmt::Debug for LinkSurface {
@@ -356,9 +361,14 @@ impl LinkSurface {
         let box_pad = BOX_PAD_REL * (aabb.maxs - aabb.mins).length();
         let normal_bins = NormalBins::build(&mesh, &normals);
         let clusters = FaceClusters::build(&mesh);
+        let adjacency = FaceAdjacency::build(mesh.indices());
+        let centroids: Vec<GVec> = mesh.triangles().map(|t| (t.a + t.b + t.c) / 3.0).collect();
+        let seeds = seed_faces(&centroids);
         Self {
             normal_bins,
             clusters,
+            adjacency,
+            seeds,
             bounds: (to_point(aabb.mins), to_point(aabb.maxs)),
             mesh,
             normals,
@@ -424,6 +434,17 @@ impl LinkSurface {
     pub fn centroid(&self, face: usize) -> Point3<f64> {
         let tri = self.triangle(face);
         to_point((tri.a + tri.b + tri.c) / 3.0)
+    }
+
+    /// The faces sharing an edge with `face` (none for an index out of range).
+    pub fn neighbours(&self, face: usize) -> &[u32] {
+        self.adjacency.neighbours(face)
+    }
+
+    /// A fixed number of faces spread evenly over the surface, whatever its face count: starting points of
+    /// a global search for the best contact point.
+    pub fn seed_faces(&self) -> &[u32] {
+        &self.seeds
     }
 
     /// Axis-aligned bounds `(min, max)` of the touchable faces.
@@ -634,6 +655,49 @@ impl LinkSurface {
             Some((k, (distance, proj))) => (k as usize, to_point(proj.point), distance),
             None => (0, self.centroid(0), f64::NAN),
         }
+    }
+
+    /// The surface point nearest to `p` found by walking from `face` over faces that share an edge: each
+    /// hop moves to the neighbour nearest to `p` while that is nearer than the current face. This is what a
+    /// point that an iteration pushed just off its face needs — its new face is a neighbour or two away —
+    /// at the cost of a few triangle projections instead of a descent of the BVH. After `WALK_HOPS` hops
+    /// (a point far from where it started) it falls back to [`closest_point`](Self::closest_point).
+    /// Returns `(face, point)`.
+    ///
+    /// # Panics
+    /// If `face >= self.face_count()`.
+    pub fn walk_to_nearest(&self, face: usize, p: &Point3<f64>) -> (usize, Point3<f64>) {
+        const WALK_HOPS: usize = 8;
+        let q = to_glam(p);
+        let distance = |f: usize| {
+            let projection = self.triangle(f).project_local_point(q, false);
+            (projection.point.distance_squared(q), projection.point)
+        };
+        let (mut current, (mut best, mut nearest)) = (face, distance(face));
+        for _ in 0..WALK_HOPS {
+            let step = self
+                .neighbours(current)
+                .iter()
+                .map(|&f| (f as usize, distance(f as usize)))
+                .min_by(|a, b| a.1.0.total_cmp(&b.1.0));
+            match step {
+                Some((next, (d, point))) if d < best => {
+                    (current, best, nearest) = (next, d, point);
+                }
+                _ => return (current, to_point(nearest)),
+            }
+        }
+        let (face, point, _) = self.closest_point(p);
+        (face, point)
+    }
+
+    /// The point of `face` nearest to `p` (both in the link frame).
+    ///
+    /// # Panics
+    /// If `face >= self.face_count()`.
+    pub fn closest_point_on_face(&self, face: usize, p: &Point3<f64>) -> Point3<f64> {
+        let projection = self.triangle(face).project_local_point(to_glam(p), false);
+        to_point(projection.point)
     }
 
     /// The parry mesh of the touchable faces (triangle `k` is face `k`), for other queries.

@@ -18,78 +18,20 @@ use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::refine::{FaceContact, Prior, RefineSettings, refine};
 use crate::solution_set::{ForceSet, ShoulderSet, cone_pieces};
 use crate::wrench::{ActionLine, ExtendedSystem, Solved, chi2_bound, k_range};
+use evidence::{ForceModel, LinkEvidence};
+use modes::Modes;
+use posterior::PosteriorWorkspace;
+use surface_fit::FitContext;
+use thick_set::{SetContext, Start, ThickSetWorkspace};
 
-/// Which point-estimation method runs after the wrench solve.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Method {
-    /// Algorithm 9 as published: the plain pseudoinverse of (4.4), then action line ∩ mesh with the
-    /// friction-cone filter. Its covariance is the sandwich (4.31)–(4.32).
-    Conventional,
-    /// The Σ_τ⁻²-weighted solve of (4.4), action line ∩ mesh, then the face-constrained weighted Gauss–Newton
-    /// of Algorithm 13.
-    #[default]
-    Enhanced,
-    /// Enhanced Approach 1 (Algorithm 14): every face centre of the links in the k-range, the weighted
-    /// least-squares force there (the friction-pyramid NNLS (2.6)–(2.8) for k ≤ 3), the lowest residuals
-    /// kept as candidates. Slow (all faces) but needs no action line.
-    Approach1,
-}
+mod config;
+mod evidence;
+mod modes;
+mod posterior;
+mod surface_fit;
+mod thick_set;
 
-impl Method {
-    pub const ALL: [Method; 3] = [Method::Conventional, Method::Enhanced, Method::Approach1];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Method::Conventional => "conventional",
-            Method::Enhanced => "enhanced",
-            Method::Approach1 => "approach1",
-        }
-    }
-}
-
-/// "approach2" names the enhanced pipeline too: the thesis's enhanced Approach 2 (Algorithm 15) is its
-/// line and solution-set part, which Algorithm 13 then refines.
-impl std::str::FromStr for Method {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        if s == "approach2" {
-            return Ok(Method::Enhanced);
-        }
-        Method::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown method '{s}': expected one of conventional, enhanced (alias approach2), approach1"
-                )
-            })
-    }
-}
-
-/// Estimator settings. Defaults are the thesis's iiwa values.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Config {
-    /// Per-joint torque noise σ_i [N·m]; default Table 4.8 (iiwa): [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1].
-    pub torque_sigma: Vec<f64>,
-    /// Coulomb friction coefficient μ of (1.17); default 0.6 (§5.3.1).
-    pub friction: f64,
-    /// Detection threshold δ_τ,i = `detection_sigmas` · σ_i of (1.12).
-    pub detection_sigmas: f64,
-    pub method: Method,
-    /// Iteration bound of Algorithm 13.
-    pub max_refine_iterations: usize,
-    /// Convergence tolerance ε_p of Algorithm 13 \[m\].
-    pub refine_tolerance: f64,
-    /// Slack on the joint limits before q is rejected \[rad\].
-    pub joint_limit_tolerance: f64,
-    /// Selected contacts remembered for Hypothesis 8 (at most [`MAX_HISTORY`]); 0 treats every call as
-    /// independent. History is cleared when no contact is detected and by [`Estimator::reset`].
-    pub history_length: usize,
-    /// Algorithm 16: identify a second contact when one does not explain the torques and the previous call
-    /// held a contact (needs history). Off by default: with one-axis torque sensors it is reliable only in
-    /// a few cases (§4.5.2), and a noisy single contact could otherwise be split in two.
-    pub multiple_contacts: bool,
-}
+pub use config::{Config, ConfigError, EstimateError, IIWA_TORQUE_SIGMA, Method};
 
 /// Spread of the history prior (Hypothesis 8) when the previous estimate has no covariance (a solution-set
 /// member): loose enough that any point the torques determine overrides it, tight enough to pick one member
@@ -124,75 +66,12 @@ const GRID_ISOTROPY: f64 = 1e-3;
 /// within one face.
 const GRID_CONE_MARGIN: f64 = 0.3;
 
+/// Cells without a mode whose most probable face is refined by the surface fit.
+const REFITTED_CELLS: usize = 3;
+
 /// Wrench standard deviation, relative to the largest torque over a 1 m lever, beyond which the extended
 /// system's weakest direction counts as free.
 const FREE_WRENCH: f64 = 0.3;
-
-/// Table 4.8: torque sensor noise of the iiwa [N·m].
-pub const IIWA_TORQUE_SIGMA: [f64; 7] = [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1];
-
-impl Default for Config {
-    fn default() -> Self {
-        Self {
-            torque_sigma: IIWA_TORQUE_SIGMA.to_vec(),
-            friction: 0.6,
-            detection_sigmas: 4.0,
-            method: Method::Enhanced,
-            max_refine_iterations: 10,
-            refine_tolerance: 1e-9,
-            joint_limit_tolerance: 1e-6,
-            history_length: 8,
-            multiple_contacts: false,
-        }
-    }
-}
-
-impl Config {
-    /// δ_τ,i = `detection_sigmas` · σ_i of (1.12), one per joint.
-    pub fn detection_thresholds(&self) -> Vec<f64> {
-        self.torque_sigma
-            .iter()
-            .map(|s| self.detection_sigmas * s)
-            .collect()
-    }
-}
-
-/// Why a configuration cannot drive an estimator.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ConfigError {
-    #[error("torque_sigma has {got} entries, the robot has {expected} joints")]
-    SigmaLength { expected: usize, got: usize },
-    #[error("torque_sigma[{index}] = {value}: each σ must be finite and > 0")]
-    SigmaValue { index: usize, value: f64 },
-    #[error("friction = {0}: μ must be ≥ 0 (use f64::INFINITY for a 180° cone)")]
-    Friction(f64),
-    #[error("detection_sigmas = {0}: must be finite and ≥ 0")]
-    Detection(f64),
-    #[error("refine_tolerance = {0}: must be finite and > 0")]
-    Tolerance(f64),
-    #[error("history_length = {0}: at most {MAX_HISTORY}")]
-    History(usize),
-}
-
-/// Why one call could not produce an estimate. The estimator's state is unchanged by a failed call.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum EstimateError {
-    #[error("q has {got} entries, the robot has {expected} joints")]
-    QLength { expected: usize, got: usize },
-    #[error("tau_ext has {got} entries, the robot has {expected} joints")]
-    TauLength { expected: usize, got: usize },
-    #[error("q[{index}] = {value} is not finite")]
-    QNotFinite { index: usize, value: f64 },
-    #[error("tau_ext[{index}] = {value} is not finite")]
-    TauNotFinite { index: usize, value: f64 },
-    #[error("q[{index}] = {value} is outside the joint limits [{lower}, {upper}]")]
-    JointLimit {
-        index: usize,
-        value: f64,
-        lower: f64,
-        upper: f64,
-    },
-}
 
 /// Link k's surface and pose, and an action line's point and direction in the link frame.
 type LineOnLink<'m> = (&'m LinkSurface, Isometry3<f64>, Point3<f64>, Vector3<f64>);
@@ -231,9 +110,44 @@ pub struct Estimator<'m> {
     /// normal) is kept in `empty_set_planes[k]`.
     empty_set_links: u32,
     empty_set_planes: [(Point3<f64>, Vector3<f64>); MAX_JOINTS + 1],
+    /// Bit k set: link k's torques leave an exactly singular family with no line or plane of solutions (the
+    /// stretched arm): a surface region.
+    region_links: u32,
     /// Approach 1's running best faces.
     best_faces: BestFits<MAX_CANDIDATES>,
+    force_model: ForceModel,
+    /// The evidence of each link of the current call's k-range, at index k.
+    evidence: [Option<LinkEvidence>; MAX_JOINTS + 1],
+    modes: Modes,
+    thick_set: ThickSetWorkspace,
+    posterior: PosteriorWorkspace,
     estimate: Estimate,
+}
+
+/// What the stages of one call read: the model, the configuration's kinematics, the torques and the
+/// evidence of the k-range's links.
+pub(crate) struct Stage<'a> {
+    pub model: &'a RobotModel,
+    pub kin: &'a Kinematics,
+    pub tau: &'a [f64],
+    pub weights: &'a [f64],
+    pub config: &'a Config,
+    pub evidence: &'a [Option<LinkEvidence>; MAX_JOINTS + 1],
+}
+
+impl Stage<'_> {
+    /// The surface fit on link k, if k is in the k-range and has a surface.
+    pub fn fit_context(&self, k: usize) -> Option<FitContext<'_>> {
+        Some(FitContext {
+            kin: self.kin,
+            surface: self.model.surface(k)?,
+            evidence: self.evidence.get(k)?.as_ref()?,
+            tau: self.tau,
+            weights: self.weights,
+            max_iterations: self.config.max_refine_iterations,
+            tolerance: self.config.refine_tolerance,
+        })
+    }
 }
 
 impl<'m> Estimator<'m> {
@@ -269,12 +183,21 @@ impl<'m> Estimator<'m> {
         if config.history_length > MAX_HISTORY {
             return Err(ConfigError::History(config.history_length));
         }
+        if !(config.force_prior_sigma.is_finite() && config.force_prior_sigma > 0.0) {
+            return Err(ConfigError::ForcePrior(config.force_prior_sigma));
+        }
         Ok(Self {
             model,
             history: History::new(config.history_length),
             ambiguous_links: 0,
             empty_set_links: 0,
             empty_set_planes: [(Point3::origin(), Vector3::zeros()); MAX_JOINTS + 1],
+            region_links: 0,
+            force_model: ForceModel::new(config.force_prior_sigma, config.friction),
+            evidence: [None; MAX_JOINTS + 1],
+            modes: Modes::new(),
+            thick_set: ThickSetWorkspace::new(model),
+            posterior: PosteriorWorkspace::new(),
             config,
             weights,
             variances,
@@ -359,6 +282,7 @@ impl<'m> Estimator<'m> {
                     covariance: None,
                     origin: Origin::History,
                     approximate: false,
+                    probability: 1.0,
                 });
                 // The history keeps following the first contact, which is assumed not to move.
                 return Ok(&self.estimate);
@@ -376,6 +300,7 @@ impl<'m> Estimator<'m> {
         self.estimate.clear();
         self.ambiguous_links = 0;
         self.empty_set_links = 0;
+        self.region_links = 0;
         let (weights, variances) = (self.weights, self.variances);
         let (weights, variances) = (&weights[..n], &variances[..n]);
         // Algorithm 9 solves (4.4) with the plain pseudoinverse; the enhanced pipeline weights by Σ_τ⁻².
@@ -399,7 +324,8 @@ impl<'m> Estimator<'m> {
             let prediction = with_history
                 .then(|| self.predict(k_min, k_max, tau_ext))
                 .flatten();
-            self.finish(false, k_max, prediction.as_ref());
+            self.classify(false, k_max);
+            self.select(k_min, k_max, tau_ext, prediction.as_ref());
             return true;
         }
         let mut n_lines = 0;
@@ -454,7 +380,12 @@ impl<'m> Estimator<'m> {
             // arm, or k = 4 on an arm without a shoulder point): no plane holds the set, so the faces are
             // tested one by one.
             if count == 0 && k >= 4 && family.is_some_and(|f| f.null_dim >= 2) {
-                self.surface_set(k, tau_ext);
+                self.region_links |= 1 << k;
+                // The enhanced method's thick set covers the region (grown from the seed faces); the
+                // published methods scan every face of the link.
+                if self.config.method != Method::Enhanced {
+                    self.surface_set(k, tau_ext);
+                }
                 best_d = best_d.min(link_d);
                 continue;
             }
@@ -545,8 +476,198 @@ impl<'m> Estimator<'m> {
             .then(|| self.predict(k_min, k_max, tau_ext))
             .flatten();
         self.estimate.rank_deficiency = Some(best_d.min(if k_max <= 2 { 4 } else { usize::MAX }));
-        self.finish(n_lines > 0, k_max, prediction.as_ref());
+        self.classify(n_lines > 0, k_max);
+        if self.config.method == Method::Enhanced {
+            self.decide_by_evidence(k_min, k_max, tau_ext, prediction.as_ref());
+        } else {
+            self.select(k_min, k_max, tau_ext, prediction.as_ref());
+        }
         true
+    }
+
+    /// The enhanced method's decision (`modes`, `thick_set`, `posterior`): the surface fit on every link of
+    /// the k-range from the geometric candidates and the seed faces, the χ²-thick set grown from those modes,
+    /// its posterior cut into cells — the candidates, most probable first — and the selection of the most
+    /// probable. The history's prediction, when there is one, is a prior on the contact point.
+    fn decide_by_evidence(
+        &mut self,
+        k_min: usize,
+        k_max: usize,
+        tau: &[f64],
+        prediction: Option<&Prediction>,
+    ) {
+        let n = self.model.n_joints();
+        self.load_evidence(k_min, k_max, tau);
+        let bound = chi2_bound(n.saturating_sub(3));
+        let stage = Stage {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..n],
+            config: &self.config,
+            evidence: &self.evidence,
+        };
+        modes::collect(&stage, self.estimate.candidates(), bound, &mut self.modes);
+        let set = SetContext {
+            stage: &stage,
+            modes: self.modes.as_slice(),
+            bound,
+        };
+        let mode_starts = self.modes.as_slice().iter().map(|m| Start {
+            link: m.link,
+            face: m.face,
+            forced: true,
+        });
+        let seed_starts = self.modes.seed_starts[..self.modes.n_seed_starts]
+            .iter()
+            .map(|&(link, face)| Start {
+                link,
+                face,
+                forced: false,
+            });
+        let truncated = thick_set::grow(
+            &set,
+            mode_starts.chain(seed_starts),
+            &mut self.thick_set,
+            &mut self.estimate,
+        );
+        let history_information = prediction.map(|p| {
+            let information = prior_information(p.covariance.as_ref());
+            (p.point, information.fixed_view::<3, 3>(3, 3).into_owned())
+        });
+        let log_prior = |_: usize, x: &Point3<f64>| {
+            history_information.map_or(0.0, |(p, information)| {
+                let d = x - p;
+                -0.5 * d.dot(&(information * d))
+            })
+        };
+        let len = self.modes.len;
+        posterior::rank(
+            self.model,
+            &self.kin,
+            &mut self.modes.modes[..len],
+            bound,
+            &self.thick_set.log_mass,
+            log_prior,
+            &mut self.posterior,
+            &mut self.estimate,
+        );
+        self.estimate.truncated = truncated;
+        self.candidates_from_cells(tau);
+    }
+
+    /// The evidence of each link of the k-range that has a surface.
+    fn load_evidence(&mut self, k_min: usize, k_max: usize, tau: &[f64]) {
+        let n = self.model.n_joints();
+        self.evidence = [None; MAX_JOINTS + 1];
+        for k in k_min.max(1)..=k_max.min(n) {
+            if self.model.surface(k).is_some() {
+                self.evidence[k] = Some(LinkEvidence::new(
+                    &self.kin,
+                    tau,
+                    &self.weights[..n],
+                    k,
+                    self.force_model,
+                ));
+            }
+        }
+    }
+
+    /// The candidates: one per cell, most probable first — the cell's mode, or the surface fit from its most
+    /// probable face (kept only while it stays in the cell) — and the selection of the first.
+    fn candidates_from_cells(&mut self, tau: &[f64]) {
+        let n = self.model.n_joints();
+        let stage = Stage {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..n],
+            config: &self.config,
+            evidence: &self.evidence,
+        };
+        let cells = self.posterior.cells();
+        let shown = cells.len().min(MAX_CANDIDATES);
+        self.estimate.dropped += cells.len() - shown;
+        self.estimate.len = 0;
+        let mut refits = 0;
+        for cell in &cells[..shown] {
+            let candidate = match (cell.mode, cell.best_member) {
+                (Some(i), _) => {
+                    let m = &self.modes.modes[i];
+                    Some(Candidate {
+                        link: m.link,
+                        point: m.point,
+                        force: m.force,
+                        face: m.face,
+                        residual: m.residual,
+                        covariance: m.covariance,
+                        origin: m.origin,
+                        approximate: m.approximate,
+                        probability: cell.probability,
+                    })
+                }
+                (None, Some(member)) => {
+                    let member = self.estimate.faces[member];
+                    let pose = self.kin.link_pose(member.link);
+                    let centroid = self
+                        .model
+                        .surface(member.link)
+                        .map(|s| pose * s.centroid(member.face));
+                    let start = centroid.map(|point| FaceContact {
+                        point,
+                        force: member.force,
+                        face: member.face,
+                    });
+                    // The surface fit refines the most probable cells only: it costs a Gauss–Newton
+                    // run, and the others' centroids are within a cell radius of their best point anyway.
+                    let fitted = start
+                        .filter(|_| refits < REFITTED_CELLS)
+                        .and_then(|start| {
+                            refits += 1;
+                            stage.fit_context(member.link)?.fit(start)
+                        })
+                        // It stands where it stays in the cell and explains the torques better than the face
+                        // (its walk ignores the friction cone, which may leave it a worse feasible force).
+                        .filter(|m| {
+                            (m.point - cell.centre).norm() <= posterior::CELL_RADIUS
+                                && m.residual <= member.residual
+                        });
+                    Some(match (fitted, start) {
+                        (Some(m), _) => Candidate {
+                            link: m.link,
+                            point: m.point,
+                            force: m.force,
+                            face: m.face,
+                            residual: m.residual,
+                            covariance: m.covariance,
+                            origin: Origin::SurfaceFit,
+                            approximate: false,
+                            probability: cell.probability,
+                        },
+                        (None, Some(start)) => Candidate {
+                            link: member.link,
+                            point: start.point,
+                            force: member.force,
+                            face: member.face,
+                            residual: member.residual,
+                            covariance: stage
+                                .fit_context(member.link)
+                                .and_then(|ctx| ctx.covariance_at(&start)),
+                            origin: Origin::SurfaceFit,
+                            approximate: false,
+                            probability: cell.probability,
+                        },
+                        (None, None) => continue,
+                    })
+                }
+                (None, None) => None,
+            };
+            if let Some(c) = candidate {
+                self.estimate.candidates[self.estimate.len] = c;
+                self.estimate.len += 1;
+            }
+        }
+        self.estimate.selected = (self.estimate.len > 0).then_some(0);
     }
 
     /// Approach 1 on the faces within `EMPTY_SET_WEDGE` of the plane Π of each emptied shoulder-point set, seen
@@ -609,6 +730,7 @@ impl<'m> Estimator<'m> {
                 covariance: None,
                 origin: Origin::Approach1,
                 approximate,
+                probability: 0.0,
             });
         }
     }
@@ -919,6 +1041,7 @@ impl<'m> Estimator<'m> {
                 face,
                 force,
                 residual,
+                probability: 0.0,
             });
             let angle = force.angle(&inward);
             if best.as_ref().is_none_or(|(b, _)| angle < *b) {
@@ -1180,6 +1303,7 @@ impl<'m> Estimator<'m> {
             covariance,
             origin,
             approximate,
+            probability: 0.0,
         });
     }
 
@@ -1198,18 +1322,11 @@ impl<'m> Estimator<'m> {
             .sum()
     }
 
-    /// Kind and selection (Approach 1 without history: the smallest residual). Candidates whose residual
-    /// passes the χ² test ([`passes_chi2`]) come before the others. With a prediction from history
-    /// (Hypothesis 8) the nearest to it is selected. Without (Hypotheses 5–7): exact intersections before
-    /// approximate (fallback) points, then the largest link index k (the farthest link that explains the
-    /// torques), then the smallest residual.
-    fn finish(&mut self, any_line: bool, k_max: usize, prediction: Option<&Prediction>) {
-        let n = self.model.n_joints();
-        let fails = |c: &Candidate| !passes_chi2(c, n);
-        // Approach 1 ranks face centres by residual alone (Algorithm 14, line 21): their discretisation
-        // error is what the residual measures.
-        let by_residual = self.config.method == Method::Approach1;
+    /// The kind of answer (§4.3.1 "Resume of singular cases"), from the geometric candidates and sets:
+    /// exact intersections count as unique or multiple, else the smallest rank deficiency of a set decides.
+    fn classify(&mut self, any_line: bool, k_max: usize) {
         let ambiguous = self.ambiguous_links;
+        let region = self.region_links != 0;
         let e = &mut self.estimate;
         let exact = e
             .candidates()
@@ -1234,11 +1351,26 @@ impl<'m> Estimator<'m> {
             (2.., _) => Kind::Multiple,
             (0, Some(2)) => Kind::PlanePencil,
             (0, Some(_)) => Kind::AmbiguousForce,
-            (0, None) if e.n_faces > 0 => Kind::SurfaceRegion,
+            (0, None) if e.n_faces > 0 || region => Kind::SurfaceRegion,
             (0, None) if any_line => Kind::NoIntersection,
             (0, None) if k_max <= 2 || e.len == 0 => Kind::Unidentifiable,
             (0, None) => Kind::NoIntersection,
         };
+    }
+
+    /// The published methods' selection (Approach 1 without history: the smallest residual). Candidates
+    /// whose residual passes the χ² test ([`passes_chi2`]) come before the others. With a prediction from
+    /// history (Hypothesis 8) the nearest to it is selected. Without (Hypotheses 5–7): exact intersections
+    /// before approximate (fallback) points, then the largest link index k (the farthest link that explains
+    /// the torques), then the smallest residual. Each candidate's probability is its point's likelihood
+    /// times its face's area, normalised over the candidates.
+    fn select(&mut self, k_min: usize, k_max: usize, tau: &[f64], prediction: Option<&Prediction>) {
+        let n = self.model.n_joints();
+        let fails = |c: &Candidate| !passes_chi2(c, n);
+        // Approach 1 ranks face centres by residual alone (Algorithm 14, line 21): their discretisation
+        // error is what the residual measures.
+        let by_residual = self.config.method == Method::Approach1;
+        let e = &mut self.estimate;
         e.selected = (0..e.len).min_by(|&a, &b| {
             let (ca, cb) = (&e.candidates[a], &e.candidates[b]);
             let (fa, fb) = (fails(ca), fails(cb));
@@ -1256,7 +1388,27 @@ impl<'m> Estimator<'m> {
                     .then(ca.residual.total_cmp(&cb.residual)),
             }
         });
+        self.load_evidence(k_min, k_max, tau);
+        let mut total = f64::NEG_INFINITY;
+        for c in &mut self.estimate.candidates[..self.estimate.len] {
+            let mass = self.evidence[c.link].zip(self.model.surface(c.link)).and_then(|(evidence, surface)| {
+                let pose = self.kin.link_pose(c.link);
+                let fit = evidence.fit(&pose.inverse_transform_point(&c.point), &-surface.normal(c.face))?;
+                Some(fit.log_likelihood + surface.area(c.face).ln())
+            });
+            c.probability = mass.unwrap_or(f64::NEG_INFINITY);
+            total = total.max(c.probability);
+        }
+        let sum: f64 = self.estimate.candidates().iter().map(|c| (c.probability - total).exp()).sum();
+        for c in &mut self.estimate.candidates[..self.estimate.len] {
+            c.probability = if sum > 0.0 && total.is_finite() {
+                (c.probability - total).exp() / sum
+            } else {
+                0.0
+            };
+        }
     }
+
 }
 
 /// Whether a candidate's residual over n joints passes the χ² test at 99.9 %: n − 5 degrees of freedom for

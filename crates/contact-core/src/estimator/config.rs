@@ -1,0 +1,150 @@
+//! Estimator settings and the errors of a bad configuration or a bad call.
+
+use crate::history::MAX_HISTORY;
+
+/// Which point-estimation method runs after the wrench solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Method {
+    /// Algorithm 9 as published: the plain pseudoinverse of (4.4), then action line ∩ mesh with the
+    /// friction-cone filter. Its covariance is the sandwich (4.31)–(4.32).
+    Conventional,
+    /// The Σ_τ⁻²-weighted solve of (4.4), action line ∩ mesh, then the face-constrained weighted Gauss–Newton
+    /// of Algorithm 13.
+    #[default]
+    Enhanced,
+    /// Enhanced Approach 1 (Algorithm 14): every face centre of the links in the k-range, the weighted
+    /// least-squares force there (the friction-pyramid NNLS (2.6)–(2.8) for k ≤ 3), the lowest residuals
+    /// kept as candidates. Slow (all faces) but needs no action line.
+    Approach1,
+}
+
+impl Method {
+    pub const ALL: [Method; 3] = [Method::Conventional, Method::Enhanced, Method::Approach1];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Conventional => "conventional",
+            Method::Enhanced => "enhanced",
+            Method::Approach1 => "approach1",
+        }
+    }
+}
+
+/// "approach2" names the enhanced pipeline too: the thesis's enhanced Approach 2 (Algorithm 15) is its
+/// line and solution-set part, which Algorithm 13 then refines.
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "approach2" {
+            return Ok(Method::Enhanced);
+        }
+        Method::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown method '{s}': expected one of conventional, enhanced (alias approach2), approach1"
+                )
+            })
+    }
+}
+
+/// Estimator settings. Defaults are the thesis's iiwa values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// Per-joint torque noise σ_i [N·m]; default Table 4.8 (iiwa): [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1].
+    pub torque_sigma: Vec<f64>,
+    /// Coulomb friction coefficient μ of (1.17); default 0.6 (§5.3.1).
+    pub friction: f64,
+    /// Detection threshold δ_τ,i = `detection_sigmas` · σ_i of (1.12).
+    pub detection_sigmas: f64,
+    pub method: Method,
+    /// Iteration bound of Algorithm 13.
+    pub max_refine_iterations: usize,
+    /// Convergence tolerance ε_p of Algorithm 13 \[m\].
+    pub refine_tolerance: f64,
+    /// Slack on the joint limits before q is rejected \[rad\].
+    pub joint_limit_tolerance: f64,
+    /// Selected contacts remembered for Hypothesis 8 (at most [`MAX_HISTORY`]); 0 treats every call as
+    /// independent. History is cleared when no contact is detected and by [`Estimator::reset`].
+    pub history_length: usize,
+    /// Algorithm 16: identify a second contact when one does not explain the torques and the previous call
+    /// held a contact (needs history). Off by default: with one-axis torque sensors it is reliable only in
+    /// a few cases (§4.5.2), and a noisy single contact could otherwise be split in two.
+    pub multiple_contacts: bool,
+    /// σ_F \[N\] of the force prior N(0, σ_F² I) under which candidates are compared (see `evidence`): the
+    /// scale of the forces people exert on a cobot. Default 100 N — ISO/TS 15066 allows 65–210 N of
+    /// quasi-static contact on the body regions a cobot meets; a touch explained only by kilonewtons is
+    /// improbable, not impossible.
+    pub force_prior_sigma: f64,
+}
+
+/// Table 4.8: torque sensor noise of the iiwa [N·m].
+pub const IIWA_TORQUE_SIGMA: [f64; 7] = [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1];
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            torque_sigma: IIWA_TORQUE_SIGMA.to_vec(),
+            friction: 0.6,
+            detection_sigmas: 4.0,
+            method: Method::Enhanced,
+            max_refine_iterations: 10,
+            refine_tolerance: 1e-9,
+            joint_limit_tolerance: 1e-6,
+            history_length: 8,
+            multiple_contacts: false,
+            force_prior_sigma: 100.0,
+        }
+    }
+}
+
+impl Config {
+    /// δ_τ,i = `detection_sigmas` · σ_i of (1.12), one per joint.
+    pub fn detection_thresholds(&self) -> Vec<f64> {
+        self.torque_sigma
+            .iter()
+            .map(|s| self.detection_sigmas * s)
+            .collect()
+    }
+}
+
+/// Why a configuration cannot drive an estimator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("torque_sigma has {got} entries, the robot has {expected} joints")]
+    SigmaLength { expected: usize, got: usize },
+    #[error("torque_sigma[{index}] = {value}: each σ must be finite and > 0")]
+    SigmaValue { index: usize, value: f64 },
+    #[error("friction = {0}: μ must be ≥ 0 (use f64::INFINITY for a 180° cone)")]
+    Friction(f64),
+    #[error("detection_sigmas = {0}: must be finite and ≥ 0")]
+    Detection(f64),
+    #[error("refine_tolerance = {0}: must be finite and > 0")]
+    Tolerance(f64),
+    #[error("history_length = {0}: at most {MAX_HISTORY}")]
+    History(usize),
+    #[error("force_prior_sigma = {0}: must be finite and > 0 (in N)")]
+    ForcePrior(f64),
+}
+
+/// Why one call could not produce an estimate. The estimator's state is unchanged by a failed call.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum EstimateError {
+    #[error("q has {got} entries, the robot has {expected} joints")]
+    QLength { expected: usize, got: usize },
+    #[error("tau_ext has {got} entries, the robot has {expected} joints")]
+    TauLength { expected: usize, got: usize },
+    #[error("q[{index}] = {value} is not finite")]
+    QNotFinite { index: usize, value: f64 },
+    #[error("tau_ext[{index}] = {value} is not finite")]
+    TauNotFinite { index: usize, value: f64 },
+    #[error("q[{index}] = {value} is outside the joint limits [{lower}, {upper}]")]
+    JointLimit {
+        index: usize,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
+}
+

@@ -1,0 +1,489 @@
+//! What the torques say about a contact at one point of one link: the best force there, its residual and the
+//! likelihood of the point — the quantity every candidate and every member of a solution set is ranked by.
+//!
+//! **Model.** A single contact on link k with force F at p gives τ = J_k(p)ᵀF + ε (1.11), ε ~ N(0, Σ_τ)
+//! (Table 4.8), with the joints past k feeling nothing. About the link frame's origin the wrench of the
+//! contact is W = B(p)F, B(p) = [I; [p]×] (so M = p × F), and τ_i = c_iᵀW with c_i = [o_i × e_i; e_i], the
+//! columns of the extended Jacobian (4.3) about that origin. With G = Σ_{i≤k} c_i c_iᵀ/σ_i²,
+//! h = Σ_{i≤k} c_i τ_i/σ_i² and t = Σ_{i≤n} τ_i²/σ_i², the weighted residual at (p, F) is
+//!
+//! ```text
+//! r(p, F) = t − 2 b(p)ᵀF + Fᵀ N(p) F,   N(p) = B(p)ᵀ G B(p),   b(p) = B(p)ᵀ h,
+//! ```
+//!
+//! so one 6×6 matrix per link and call serves every point: a point costs a 3×3 solve.
+//!
+//! **Likelihood.** The force is unknown; it is integrated out under a prior F ~ N(0, σ_F² I) (the scale of
+//! the forces people exert on a cobot, [`Config::force_prior_sigma`](super::Config::force_prior_sigma)). That
+//! Gaussian integral is exact:
+//!
+//! ```text
+//! ln p(τ | k, p) = −½ [t − bᵀ(N + λI)⁻¹b] − ½ ln det(I + σ_F² N) + const,   λ = 1/σ_F².
+//! ```
+//!
+//! The second term is the Occam factor: a point whose torques fix F tightly (large N) must also explain them
+//! tightly. Without it a link near the base, whose points leave F free along the line through the shoulder,
+//! would explain any torques with some kilonewton force. The friction cone (1.17) truncates the prior: when
+//! the unconstrained force leaves the cone, the force is the best one inside it (on its boundary, found by a
+//! one-dimensional search over the boundary's azimuth) and the quadratic is evaluated there.
+
+use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3, Vector6};
+
+use crate::kinematics::Kinematics;
+
+/// Azimuths sampled on the cone boundary before the best one is refined.
+const BOUNDARY_SAMPLES: usize = 16;
+/// Newton steps on the boundary from the best sampled azimuth (each step quadratically convergent, so few).
+const BOUNDARY_STEPS: usize = 6;
+
+/// The force prior and the friction cone a [`LinkEvidence`] applies.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ForceModel {
+    /// λ = 1/σ_F².
+    pub prior_information: f64,
+    /// ln σ_F.
+    pub ln_prior_sigma: f64,
+    /// (cos, sin) of the cone's half-angle atan μ.
+    pub cone: (f64, f64),
+}
+
+impl ForceModel {
+    pub fn new(prior_sigma: f64, mu: f64) -> Self {
+        let half_angle = mu.atan();
+        Self {
+            prior_information: prior_sigma.powi(-2),
+            ln_prior_sigma: prior_sigma.ln(),
+            cone: (half_angle.cos(), half_angle.sin()),
+        }
+    }
+}
+
+/// The torque evidence for contacts on one link, in that link's frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LinkEvidence {
+    pub k: usize,
+    /// G (see the module docs), in the link frame.
+    information: Matrix6<f64>,
+    /// h.
+    rhs: Vector6<f64>,
+    /// t: the weighted squared torques of all n joints.
+    total: f64,
+    model: ForceModel,
+}
+
+/// The best force at one point and what it says about the point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PointFit {
+    /// The force (link frame) that maximises the posterior at the point, inside the cone.
+    pub force: Vector3<f64>,
+    /// Σ_i (τ_i − [J_kᵀF]_i)²/σ_i² over all n joints at that force.
+    pub residual: f64,
+    /// The residual plus the prior's (|F|/σ_F)²: what the χ² test of a set member reads, so that a point
+    /// explained only by a force far beyond σ_F is no member.
+    pub penalised: f64,
+    /// ln p(τ | k, p) up to a constant shared by every point of every link.
+    pub log_likelihood: f64,
+}
+
+impl LinkEvidence {
+    /// The evidence for link k (1 ≤ k ≤ n) at the configuration `kin` holds. `tau` and `weights` (1/σ_i²)
+    /// have one entry per joint.
+    pub fn new(
+        kin: &Kinematics,
+        tau: &[f64],
+        weights: &[f64],
+        k: usize,
+        model: ForceModel,
+    ) -> Self {
+        let pose = kin.link_pose(k);
+        let (mut information, mut rhs) = (Matrix6::zeros(), Vector6::zeros());
+        for i in 1..=k {
+            let axis = pose.inverse_transform_vector(&kin.joint_axis(i));
+            let origin = pose.inverse_transform_point(&kin.joint_origin(i));
+            let linear = origin.coords.cross(&axis);
+            let c = Vector6::new(linear.x, linear.y, linear.z, axis.x, axis.y, axis.z);
+            let w = weights[i - 1];
+            information.ger(w, &c, &c, 1.0);
+            rhs.axpy(w * tau[i - 1], &c, 1.0);
+        }
+        let total = tau.iter().zip(weights).map(|(t, w)| w * t * t).sum();
+        Self {
+            k,
+            information,
+            rhs,
+            total,
+            model,
+        }
+    }
+
+    /// N(p) and b(p) at a point of the link frame.
+    fn normal_equations(&self, p: &Point3<f64>) -> (Matrix3<f64>, Vector3<f64>) {
+        let g = &self.information;
+        let a = g.fixed_view::<3, 3>(0, 0);
+        let coupling = g.fixed_view::<3, 3>(0, 3);
+        let c = g.fixed_view::<3, 3>(3, 3);
+        let cross = p.coords.cross_matrix();
+        let coupled = coupling * cross;
+        let normal = a + coupled + coupled.transpose() + cross.transpose() * c * cross;
+        let rhs = self.rhs.fixed_rows::<3>(0) + cross.transpose() * self.rhs.fixed_rows::<3>(3);
+        (normal, rhs)
+    }
+
+    /// The fit at point `p` of the link frame whose face has the inward unit normal `inward` (link frame).
+    /// `None` only for non-finite input.
+    pub fn fit(&self, p: &Point3<f64>, inward: &Vector3<f64>) -> Option<PointFit> {
+        self.fit_if(p, inward, |_, _| true)
+    }
+
+    /// [`fit`](Self::fit), skipping the cone's boundary search where `worth(penalised, log_likelihood)` of
+    /// the unconstrained force — a lower bound of the fit's penalised residual and an upper bound of its
+    /// likelihood — says the point cannot matter (`None` then).
+    pub fn fit_if(
+        &self,
+        p: &Point3<f64>,
+        inward: &Vector3<f64>,
+        worth: impl Fn(f64, f64) -> bool,
+    ) -> Option<PointFit> {
+        let (normal, rhs) = self.normal_equations(p);
+        let lambda = self.model.prior_information;
+        let regularised = normal + Matrix3::from_diagonal_element(lambda);
+        let cholesky = regularised.cholesky()?;
+        let l = cholesky.l_dirty();
+        let log_det = 2.0 * (l[(0, 0)] * l[(1, 1)] * l[(2, 2)]).ln();
+        let log_likelihood = |quadratic: f64| {
+            -0.5 * (quadratic.max(0.0) + log_det) - 3.0 * self.model.ln_prior_sigma
+        };
+        let unconstrained = cholesky.solve(&rhs);
+        let force = if self.admits(inward, &unconstrained) {
+            unconstrained
+        } else {
+            let least = self.total - rhs.dot(&unconstrained);
+            if !worth(least, log_likelihood(least)) {
+                return None;
+            }
+            self.best_on_cone(&regularised, &rhs, inward)
+        };
+        let quadratic = (self.total - 2.0 * rhs.dot(&force) + force.dot(&(regularised * force))).max(0.0);
+        let fit = PointFit {
+            force,
+            residual: (quadratic - lambda * force.norm_squared()).max(0.0),
+            penalised: quadratic,
+            log_likelihood: log_likelihood(quadratic),
+        };
+        (fit.log_likelihood.is_finite() && worth(fit.penalised, fit.log_likelihood)).then_some(fit)
+    }
+
+    /// The penalised residual and the likelihood at `p` without the cone: a lower and an upper bound of
+    /// those of [`fit`](Self::fit) at any face through `p`.
+    pub fn unconstrained(&self, p: &Point3<f64>) -> Option<(f64, f64)> {
+        let (normal, rhs) = self.normal_equations(p);
+        let cholesky = (normal + Matrix3::from_diagonal_element(self.model.prior_information)).cholesky()?;
+        let l = cholesky.l_dirty();
+        let log_det = 2.0 * (l[(0, 0)] * l[(1, 1)] * l[(2, 2)]).ln();
+        let penalised = (self.total - rhs.dot(&cholesky.solve(&rhs))).max(0.0);
+        let log_likelihood = -0.5 * (penalised + log_det) - 3.0 * self.model.ln_prior_sigma;
+        log_likelihood.is_finite().then_some((penalised, log_likelihood))
+    }
+
+    /// Fᵀ(N + λI)F − 2bᵀF + t at (p, F), link frame: the residual plus the prior's (|F|/σ_F)².
+    pub fn penalised(&self, p: &Point3<f64>, force: &Vector3<f64>) -> f64 {
+        let wrench = wrench_of(p, force);
+        self.total - 2.0 * self.rhs.dot(&wrench)
+            + wrench.dot(&(self.information * wrench))
+            + self.model.prior_information * force.norm_squared()
+    }
+
+    /// The Gauss–Newton system of the penalised residual at (p, F) in the unknowns (δF, δu), δp = T δu
+    /// for the columns of `tangents` (link frame): δW = [δF; p × δF + δp × F] is linear in them, so with
+    /// the 6×5 Jacobian J the system is (JᵀGJ + λ diag(1,1,1,0,0)) δ = Jᵀ(h − GW) − λ[F; 0].
+    pub fn gauss_newton(
+        &self,
+        p: &Point3<f64>,
+        force: &Vector3<f64>,
+        tangents: &[Vector3<f64>; 2],
+    ) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
+        let mut jacobian = SMatrix::<f64, 6, 5>::zeros();
+        jacobian.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+        jacobian
+            .fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&p.coords.cross_matrix());
+        for (j, t) in tangents.iter().enumerate() {
+            jacobian
+                .fixed_view_mut::<3, 1>(3, 3 + j)
+                .copy_from(&t.cross(force));
+        }
+        let weighted = self.information * jacobian;
+        let mut normal = jacobian.transpose() * weighted;
+        let mut rhs = jacobian.transpose() * (self.rhs - self.information * wrench_of(p, force));
+        let lambda = self.model.prior_information;
+        for j in 0..3 {
+            normal[(j, j)] += lambda;
+            rhs[j] -= lambda * force[j];
+        }
+        (normal, rhs)
+    }
+
+    /// cos of the friction cone's half-angle.
+    pub fn cone_cos(&self) -> f64 {
+        self.model.cone.0
+    }
+
+    /// Whether F lies in the friction cone about `inward`.
+    pub fn admits(&self, inward: &Vector3<f64>, force: &Vector3<f64>) -> bool {
+        inward.dot(force) >= self.model.cone.0 * force.norm()
+    }
+
+    /// argmin over the cone of Fᵀ A F − 2bᵀF when the unconstrained minimum lies outside: on the boundary
+    /// F = s·d(φ), d(φ) = cos α ν + sin α (cos φ t₁ + sin φ t₂), the best s ≥ 0 is bᵀd/dᵀAd and leaves
+    /// −(bᵀd)₊²/dᵀAd. Its maximiser over φ: the best of [`BOUNDARY_SAMPLES`] azimuths, then Newton steps on
+    /// ln g(φ) = 2 ln N(φ) − ln D(φ), N = bᵀd and D = dᵀAd being trigonometric polynomials of degree 1 and
+    /// 2 whose derivatives are written out. F = 0 when no boundary direction reduces the quadratic.
+    fn best_on_cone(
+        &self,
+        a: &Matrix3<f64>,
+        b: &Vector3<f64>,
+        inward: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let (cos, sin) = self.model.cone;
+        let helper = if inward.x.abs() < 0.6 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let t1 = inward.cross(&helper).normalize();
+        let t2 = inward.cross(&t1);
+        // In the basis (ν, t₁, t₂): N = n₀ + n₁c + n₂s, D = d₀ + 2(e₁c + e₂s) + m₁₁c² + 2m₁₂cs + m₂₂s².
+        let basis = Matrix3::from_columns(&[*inward, t1, t2]);
+        let (ab, bb) = (basis.transpose() * a * basis, basis.transpose() * b);
+        let (n0, n1, n2) = (cos * bb[0], sin * bb[1], sin * bb[2]);
+        let d0 = cos * cos * ab[(0, 0)];
+        let (e1, e2) = (cos * sin * ab[(0, 1)], cos * sin * ab[(0, 2)]);
+        let (m11, m12, m22) = (
+            sin * sin * ab[(1, 1)],
+            sin * sin * ab[(1, 2)],
+            sin * sin * ab[(2, 2)],
+        );
+        let numerator = |(c, s): (f64, f64)| n0 + n1 * c + n2 * s;
+        let denominator =
+            |(c, s): (f64, f64)| d0 + 2.0 * (e1 * c + e2 * s) + m11 * c * c + 2.0 * m12 * c * s + m22 * s * s;
+        let gain = |u: (f64, f64)| {
+            let along = numerator(u);
+            if along <= 0.0 {
+                0.0
+            } else {
+                along * along / denominator(u)
+            }
+        };
+        let (mut at, mut best) = ((1.0, 0.0), f64::NEG_INFINITY);
+        for &u in &UNIT_CIRCLE {
+            let g = gain(u);
+            if g > best {
+                (at, best) = (u, g);
+            }
+        }
+        if best <= 0.0 {
+            return Vector3::zeros();
+        }
+        for _ in 0..BOUNDARY_STEPS {
+            let (c, s) = at;
+            let (n, d) = (numerator(at), denominator(at));
+            let (dn, ddn) = (-n1 * s + n2 * c, n0 - n);
+            let cc_ss = c * c - s * s;
+            let dd = 2.0 * (-e1 * s + e2 * c) + 2.0 * (m22 - m11) * c * s + 2.0 * m12 * cc_ss;
+            let ddd = -2.0 * (e1 * c + e2 * s) + 2.0 * (m22 - m11) * cc_ss - 8.0 * m12 * c * s;
+            let slope = 2.0 * dn / n - dd / d;
+            let curvature = 2.0 * (ddn * n - dn * dn) / (n * n) - (ddd * d - dd * dd) / (d * d);
+            let limit = std::f64::consts::FRAC_PI_8;
+            let step = if curvature < 0.0 {
+                (-slope / curvature).clamp(-limit, limit)
+            } else {
+                limit.copysign(slope)
+            };
+            let next = rotate(at, step);
+            let g = gain(next);
+            if !(g > best) {
+                break;
+            }
+            (at, best) = (next, g);
+            if step.abs() < 1e-10 {
+                break;
+            }
+        }
+        // The series rotations leave the direction off unit length by rounding only; renormalise once.
+        let length = at.0.hypot(at.1);
+        let d = inward * cos + (t1 * (at.0 / length) + t2 * (at.1 / length)) * sin;
+        d * (b.dot(&d) / d.dot(&(a * d))).max(0.0)
+    }
+}
+
+/// The wrench [F; p × F] of a force F at p about the frame's origin.
+fn wrench_of(p: &Point3<f64>, force: &Vector3<f64>) -> Vector6<f64> {
+    let moment = p.coords.cross(force);
+    Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
+}
+
+/// The unit vector (cos φ, sin φ) turned by an angle |x| ≤ π/8, by the Taylor series of cos x and sin x to
+/// x⁶ and x⁷ (error below 3e-9 there): no trigonometric call in the boundary search.
+fn rotate((c, s): (f64, f64), x: f64) -> (f64, f64) {
+    let x2 = x * x;
+    let cos = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0));
+    let sin = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0)));
+    (c * cos - s * sin, s * cos + c * sin)
+}
+
+/// (cos, sin) of the sampled azimuths 2πj/16.
+const UNIT_CIRCLE: [(f64, f64); BOUNDARY_SAMPLES] = {
+    // cos(π/8), sin(π/8), cos(π/4).
+    const C1: f64 = 0.923_879_532_511_286_7;
+    const S1: f64 = 0.382_683_432_365_089_8;
+    const H: f64 = std::f64::consts::FRAC_1_SQRT_2;
+    [
+        (1.0, 0.0),
+        (C1, S1),
+        (H, H),
+        (S1, C1),
+        (0.0, 1.0),
+        (-S1, C1),
+        (-H, H),
+        (-C1, S1),
+        (-1.0, 0.0),
+        (-C1, -S1),
+        (-H, -H),
+        (-S1, -C1),
+        (0.0, -1.0),
+        (S1, -C1),
+        (H, -H),
+        (C1, -S1),
+    ]
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{ForceDirection, Simulator};
+    use crate::{IIWA_TORQUE_SIGMA, RobotModel};
+    use nalgebra::DMatrix;
+
+    fn weights() -> [f64; 7] {
+        IIWA_TORQUE_SIGMA.map(|s| 1.0 / (s * s))
+    }
+
+    /// ln p(τ | k, p) computed directly as the Gaussian density of τ ~ N(0, Σ_τ + σ_F² A Aᵀ), A = J_k(p)ᵀ,
+    /// up to the constant −(n/2) ln 2π − ½ ln det Σ_τ shared by all points.
+    fn direct_log_likelihood(kin: &Kinematics, k: usize, p: &Point3<f64>, tau: &[f64], sf: f64) -> f64 {
+        let n = tau.len();
+        let sigma = IIWA_TORQUE_SIGMA;
+        let mut a = DMatrix::zeros(n, 3);
+        for i in 1..=k {
+            let c = kin.point_jacobian_column(i, p);
+            for j in 0..3 {
+                a[(i - 1, j)] = c[j];
+            }
+        }
+        let mut cov = &a * a.transpose() * (sf * sf);
+        for i in 0..n {
+            cov[(i, i)] += sigma[i] * sigma[i];
+        }
+        let t = nalgebra::DVector::from_column_slice(tau);
+        let inv = cov.clone().try_inverse().unwrap();
+        let log_det_sigma: f64 = sigma.iter().map(|s| 2.0 * s.ln()).sum();
+        -0.5 * (t.dot(&(&inv * &t))) - 0.5 * (cov.determinant().ln() - log_det_sigma)
+    }
+
+    #[test]
+    fn the_likelihood_is_the_gaussian_marginal_and_the_force_the_posterior_mode() {
+        let model = RobotModel::iiwa14_2k().unwrap();
+        let mut sim = Simulator::new(&model, 5);
+        let mut kin = Kinematics::new(&model);
+        // A cone that admits every force (half-angle π): no truncation, so the closed form must equal the
+        // direct marginal exactly.
+        let forces = ForceModel {
+            cone: (-1.0, 0.0),
+            ..ForceModel::new(150.0, 0.5)
+        };
+        for case in 0..40 {
+            let link = 3 + case % 5;
+            let q = sim.random_configuration(0.0);
+            let c = sim
+                .contact(&q, link, 100.0, ForceDirection::Normal)
+                .unwrap();
+            let mut tau = sim.torques(&q, &c);
+            sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
+            kin.update(&model, &q);
+            for k in link.max(3)..=7 {
+                let evidence = LinkEvidence::new(&kin, &tau, &weights(), k, forces);
+                // Any point: the truth, and one 5 cm away in the link frame.
+                let pose = kin.link_pose(k);
+                let local = pose.inverse_transform_point(&c.point) + Vector3::new(0.05, 0.0, 0.0);
+                let fit = evidence.fit(&local, &Vector3::z()).unwrap();
+                let world = pose * local;
+                let direct = direct_log_likelihood(&kin, k, &world, &tau, 150.0);
+                assert!(
+                    (fit.log_likelihood - direct).abs() < 1e-6 * direct.abs().max(1.0),
+                    "case {case} k {k}: {} vs {direct}",
+                    fit.log_likelihood
+                );
+                // The force is the ridge solution (N + λI)⁻¹b, checked through the torques.
+                let force = pose * fit.force;
+                let mut predicted = [0.0; 7];
+                kin.joint_torques(k, &world, &force, &mut predicted);
+                let residual: f64 = (0..7)
+                    .map(|i| weights()[i] * (tau[i] - predicted[i]).powi(2))
+                    .sum();
+                assert!((residual - fit.residual).abs() < 1e-6 * residual.max(1.0));
+            }
+        }
+    }
+
+    #[test]
+    fn a_force_outside_the_cone_is_the_best_on_its_boundary() {
+        let model = RobotModel::iiwa14_2k().unwrap();
+        let mut sim = Simulator::new(&model, 8);
+        let mut kin = Kinematics::new(&model);
+        let forces = ForceModel::new(150.0, 0.5);
+        let mut boundary = 0;
+        for case in 0..60 {
+            let link = 5 + case % 3;
+            let q = sim.random_configuration(0.0);
+            let c = sim
+                .contact(&q, link, 100.0, ForceDirection::Normal)
+                .unwrap();
+            let tau = sim.torques(&q, &c);
+            kin.update(&model, &q);
+            let evidence = LinkEvidence::new(&kin, &tau, &weights(), link, forces);
+            let pose = kin.link_pose(link);
+            let local = pose.inverse_transform_point(&c.point);
+            // A normal tilted 60° from the true force: the true force is outside this cone.
+            let inward = pose.inverse_transform_vector(&c.inward_normal);
+            let side = inward.cross(&Vector3::x()).normalize();
+            let tilted = (inward * 0.5 + side * 0.75f64.sqrt()).normalize();
+            let fit = evidence.fit(&local, &tilted).unwrap();
+            let cos = forces.cone.0;
+            assert!(tilted.dot(&fit.force) >= (cos - 1e-9) * fit.force.norm(), "case {case}");
+            // No force of the cone does better: compare with a dense grid over the cone.
+            let value = |f: &Vector3<f64>| {
+                let world = pose * f;
+                let mut predicted = [0.0; 7];
+                kin.joint_torques(link, &c.point, &world, &mut predicted);
+                (0..7)
+                    .map(|i| weights()[i] * (tau[i] - predicted[i]).powi(2))
+                    .sum::<f64>()
+                    + forces.prior_information * f.norm_squared()
+            };
+            let best = value(&fit.force);
+            let t1 = side;
+            let t2 = tilted.cross(&t1);
+            let sin = forces.cone.1;
+            for a in 0..90 {
+                let phi = a as f64 / 90.0 * std::f64::consts::TAU;
+                let d = tilted * cos + (t1 * phi.cos() + t2 * phi.sin()) * sin;
+                for s in 1..60 {
+                    let f = d * (s as f64 * 5.0);
+                    assert!(value(&f) >= best - 1e-6 * best.max(1.0), "case {case}");
+                }
+            }
+            boundary += usize::from(fit.force.norm() > 0.0);
+        }
+        assert!(boundary > 30, "{boundary}");
+    }
+}

@@ -1,0 +1,242 @@
+//! Posterior probabilities of the reported hypotheses, and the selection: the most probable one.
+//!
+//! The prior over contact locations is uniform over the touchable area of the k-range's links, the force
+//! prior and the cone are in the likelihood (`evidence`). The posterior mass of a region R of link k is then
+//! ∫_R p(τ | k, p) dA, up to a normaliser shared by all regions. The thick set (`thick_set`) gives that
+//! integral as a Riemann sum over its faces; where a mode is narrower than its face, the sum at the
+//! centroids misses its peak, and Laplace's approximation p(τ | k, p̂)·2π√(λ₁λ₂) (`surface_fit`) stands in.
+//!
+//! **Hypotheses are cells.** A candidate says "the contact is within about [`CELL_RADIUS`] of here": the set
+//! is cut into cells of that radius, each seeded by a mode or, where no mode lies, by its most probable
+//! face, and a cell's probability is the mass of the members it holds. A long solution set then shows as
+//! many candidates of small probability rather than one improbably confident point, so the probabilities
+//! mean what they say: a candidate of probability P is within a cell radius of the truth about P of the time.
+
+use nalgebra::Point3;
+
+use super::surface_fit::Mode;
+use crate::estimate::{Estimate, MAX_CANDIDATES, MAX_FACES, Origin};
+use crate::kinematics::Kinematics;
+use crate::model::RobotModel;
+
+/// Radius of a hypothesis \[m\].
+pub(crate) const CELL_RADIUS: f64 = 0.01;
+/// Cells one estimate can hold; more than the candidates shown, so that the masses of the cells that are
+/// not shown still count in the normaliser.
+const MAX_CELLS: usize = 4 * MAX_CANDIDATES;
+/// A mode whose Laplace area is at most this multiple of its face's area is narrow: its mass is at least
+/// the Laplace integral.
+const NARROW: f64 = 4.0;
+
+/// One region of the posterior.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Cell {
+    pub link: usize,
+    pub centre: Point3<f64>,
+    /// The mode that seeded it, if one did.
+    pub mode: Option<usize>,
+    /// Its most probable member (index into the estimate's faces).
+    pub best_member: Option<usize>,
+    /// ln Σ likelihood × area of its members.
+    riemann: f64,
+    /// ln of its posterior mass.
+    pub log_mass: f64,
+    pub probability: f64,
+}
+
+const EMPTY_CELL: Cell = Cell {
+    link: 0,
+    centre: Point3::new(0.0, 0.0, 0.0),
+    mode: None,
+    best_member: None,
+    riemann: f64::NEG_INFINITY,
+    log_mass: f64::NEG_INFINITY,
+    probability: 0.0,
+};
+
+/// Buffers of the ranking, allocated once per estimator.
+pub(crate) struct PosteriorWorkspace {
+    order: Vec<u16>,
+    member_cell: Vec<u16>,
+    cells: [Cell; MAX_CELLS],
+    n_cells: usize,
+}
+
+impl PosteriorWorkspace {
+    pub fn new() -> Self {
+        Self {
+            order: Vec::with_capacity(MAX_FACES),
+            member_cell: vec![0; MAX_FACES],
+            cells: [EMPTY_CELL; MAX_CELLS],
+            n_cells: 0,
+        }
+    }
+
+    /// The cells of the last ranking, most probable first.
+    pub fn cells(&self) -> &[Cell] {
+        &self.cells[..self.n_cells]
+    }
+}
+
+/// ln(eᵃ + eᵇ) without overflow.
+fn log_add(a: f64, b: f64) -> f64 {
+    let (hi, lo) = if a >= b { (a, b) } else { (b, a) };
+    if lo == f64::NEG_INFINITY {
+        hi
+    } else {
+        hi + (lo - hi).exp().ln_1p()
+    }
+}
+
+/// Cuts the thick set (the estimate's faces, with `log_mass` per member) into cells seeded by the `modes`
+/// whose residual passes `bound` (all of them when none does),
+/// weighs each by its posterior mass times `log_prior` at its centre (history; 0 without), and writes each
+/// member's probability. `modes` is sorted by likelihood on return. The cells are left in `work`, most
+/// probable first.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the stage's inputs and its two outputs, kept flat for the allocation-free path"
+)]
+pub(crate) fn rank(
+    model: &RobotModel,
+    kin: &Kinematics,
+    modes: &mut [Mode],
+    bound: f64,
+    log_mass: &[f64],
+    log_prior: impl Fn(usize, &Point3<f64>) -> f64,
+    work: &mut PosteriorWorkspace,
+    estimate: &mut Estimate,
+) {
+    modes.sort_unstable_by(|a, b| {
+        priority(b)
+            .cmp(&priority(a))
+            .then(b.log_likelihood.total_cmp(&a.log_likelihood))
+    });
+    work.n_cells = 0;
+    let mut lost = f64::NEG_INFINITY;
+    // Only modes that explain the torques within the noise seed cells here: a mode that does not is no
+    // hypothesis of its own, and the members near it make their own cells.
+    seed_cells(work, modes, |m| m.residual <= bound);
+    let members = estimate.n_faces;
+    work.order.clear();
+    work.order.extend((0..members).map(|i| i as u16));
+    work.order
+        .sort_unstable_by(|&a, &b| log_mass[b as usize].total_cmp(&log_mass[a as usize]));
+    for slot in 0..members {
+        let m = work.order[slot] as usize;
+        let member = estimate.faces[m];
+        let Some(surface) = model.surface(member.link) else {
+            continue;
+        };
+        let centroid = kin.link_pose(member.link) * surface.centroid(member.face);
+        let cell = nearest_cell(work, member.link, &centroid, CELL_RADIUS)
+            .or_else(|| {
+                (work.n_cells < MAX_CELLS).then(|| {
+                    work.cells[work.n_cells] = Cell {
+                        link: member.link,
+                        centre: centroid,
+                        ..EMPTY_CELL
+                    };
+                    work.n_cells += 1;
+                    work.n_cells - 1
+                })
+            })
+            .or_else(|| nearest_cell(work, member.link, &centroid, f64::INFINITY));
+        let Some(c) = cell else {
+            lost = log_add(lost, log_mass[m]);
+            work.member_cell[m] = u16::MAX;
+            continue;
+        };
+        let cell = &mut work.cells[c];
+        cell.riemann = log_add(cell.riemann, log_mass[m]);
+        cell.best_member.get_or_insert(m);
+        work.member_cell[m] = c as u16;
+    }
+    // Nothing explains the torques within the noise: the modes, however poor, are what there is.
+    if work.n_cells == 0 {
+        seed_cells(work, modes, |_| true);
+    }
+    let mut total = lost;
+    for cell in &mut work.cells[..work.n_cells] {
+        let laplace = cell.mode.map(|i| &modes[i]).and_then(|mode| {
+            let face_area = model.surface(mode.link)?.area(mode.face);
+            match mode.laplace_area {
+                Some(area) if area <= NARROW * face_area => Some(mode.log_likelihood + area.ln()),
+                _ if cell.best_member.is_none() => Some(mode.log_likelihood + face_area.ln()),
+                _ => None,
+            }
+        });
+        let mass = laplace.map_or(cell.riemann, |l| l.max(cell.riemann));
+        cell.log_mass = mass + log_prior(cell.link, &cell.centre);
+        total = log_add(total, cell.log_mass);
+    }
+    for cell in &mut work.cells[..work.n_cells] {
+        cell.probability = if total.is_finite() {
+            (cell.log_mass - total).exp()
+        } else {
+            0.0
+        };
+    }
+    for m in 0..members {
+        let c = work.member_cell[m] as usize;
+        estimate.faces[m].probability = work.cells.get(c).filter(|_| c < work.n_cells).map_or(
+            0.0,
+            |cell| cell.probability * (log_mass[m] - cell.riemann).exp(),
+        );
+    }
+    // Members keep their cell indices until here; the cells are sorted now.
+    work.cells[..work.n_cells].sort_unstable_by(|a, b| b.log_mass.total_cmp(&a.log_mass));
+}
+
+/// Cells seeded by the modes `admit` accepts, in the order of `modes`: the history's candidate and each
+/// action-line hit get a cell of their own, the others only where no cell lies within [`CELL_RADIUS`].
+fn seed_cells(work: &mut PosteriorWorkspace, modes: &[Mode], admit: impl Fn(&Mode) -> bool) {
+    for (i, mode) in modes.iter().enumerate().filter(|(_, m)| admit(m)) {
+        let claimed = priority(mode) == 0 && nearest_cell(work, mode.link, &mode.point, CELL_RADIUS).is_some();
+        if !claimed && work.n_cells < MAX_CELLS {
+            work.cells[work.n_cells] = Cell {
+                link: mode.link,
+                centre: mode.point,
+                mode: Some(i),
+                ..EMPTY_CELL
+            };
+            work.n_cells += 1;
+        }
+    }
+}
+
+/// The order in which modes claim cells: the history's candidate (the fit under the prior of the calls
+/// before, which carries their information forward), then the action-line hits refined by Algorithm 13 (the
+/// least-squares points, exact without noise, where a seed's fit nearby carries the force prior's pull
+/// along a flat valley), then the rest.
+fn priority(m: &Mode) -> u8 {
+    match m.origin {
+        Origin::History => 2,
+        Origin::Conventional | Origin::Enhanced => 1,
+        Origin::Approach1 | Origin::SolutionSet | Origin::SurfaceFit => 0,
+    }
+}
+
+/// The cell on `link` whose centre is nearest to `p`, within `radius`.
+fn nearest_cell(work: &PosteriorWorkspace, link: usize, p: &Point3<f64>, radius: f64) -> Option<usize> {
+    work.cells[..work.n_cells]
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.link == link)
+        .map(|(i, c)| (i, (c.centre - p).norm()))
+        .filter(|(_, d)| *d <= radius)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_add_is_the_log_of_a_sum() {
+        assert!((log_add(1.0f64.ln(), 3.0f64.ln()) - 4.0f64.ln()).abs() < 1e-15);
+        assert_eq!(log_add(f64::NEG_INFINITY, 2.0), 2.0);
+        assert!((log_add(1000.0, 1000.0) - (1000.0 + 2f64.ln())).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,210 @@
+//! The χ²-thick solution set: every face of the k-range's links holding a point whose best force explains
+//! the torques within the noise, grown over the face graph from the modes and from the spread seed faces.
+//!
+//! A face belongs to the set when the residual of its best force (inside the friction cone, with the force
+//! prior, see `evidence`), plus the prior's (|F|/σ_F)², at its centroid passes the χ² test at 99.9 % with
+//! n − 3 degrees of freedom — the distribution of that residual at the true point, where only F is fitted —
+//! or, near a mode whose
+//! likelihood is narrower than the faces, when the mode's quadratic model passes at the face's point
+//! nearest the mode: a centroid several millimetres from a contact that the torques fix to one
+//! millimetre would fail although the face holds the truth. Each member carries the likelihood of its
+//! centroid times its area: the Riemann sum of the posterior over the surface (uniform prior by area).
+//!
+//! Growth is a breadth-first walk (nearest faces first, so a truncated set is still the core of the set) over the faces that share an edge, entered only through members, so
+//! the work follows the size of the set, not of the mesh; it stops after [`FACE_BUDGET`] face tests, and
+//! the estimate then says it was truncated.
+
+use nalgebra::Point3;
+
+use super::Stage;
+use super::surface_fit::Mode;
+use crate::estimate::{Estimate, FaceMember};
+use crate::model::{MAX_JOINTS, RobotModel};
+
+/// Face tests one call may spend on the thick set.
+pub(crate) const FACE_BUDGET: usize = 2500;
+/// A face whose centroid's unconstrained penalised residual is within this multiple of the bound is tested
+/// at its corners and edge midpoints as well.
+const NEAR_SET: f64 = 4.0;
+/// Gauss–Newton steps of a face's best point.
+const FACE_STEPS: usize = 3;
+/// Modes farther than this from a face are not asked for their quadratic model \[m\].
+const MODEL_REACH: f64 = 0.03;
+
+/// Visit marks and the walk's queue, allocated once per estimator.
+pub(crate) struct ThickSetWorkspace {
+    /// Per link (index k), the generation in which each face was last visited.
+    visited: Vec<Vec<u32>>,
+    generation: u32,
+    queue: Vec<(u8, u32)>,
+    /// ln(likelihood × area) of each member of the estimate's face list.
+    pub log_mass: Vec<f64>,
+}
+
+impl ThickSetWorkspace {
+    pub fn new(model: &RobotModel) -> Self {
+        let visited = (0..=MAX_JOINTS)
+            .map(|k| {
+                let faces = (1..=model.n_joints())
+                    .contains(&k)
+                    .then(|| model.surface(k))
+                    .flatten()
+                    .map_or(0, |s| s.face_count());
+                vec![0; faces]
+            })
+            .collect();
+        Self {
+            visited,
+            generation: 0,
+            queue: Vec::with_capacity(FACE_BUDGET),
+            log_mass: vec![0.0; crate::estimate::MAX_FACES],
+        }
+    }
+
+    /// Forgets every visit mark (one increment per call; the marks are rewritten when it wraps).
+    fn next_generation(&mut self) {
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.visited.iter_mut().for_each(|v| v.fill(0));
+            self.generation = 1;
+        }
+    }
+}
+
+/// What growing the set needs.
+pub(crate) struct SetContext<'a> {
+    pub stage: &'a Stage<'a>,
+    pub modes: &'a [Mode],
+    /// The χ² bound a member's residual must pass.
+    pub bound: f64,
+}
+
+/// A face to start the walk from.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Start {
+    pub link: usize,
+    pub face: usize,
+    /// A mode's own face belongs to the set whatever its centroid says.
+    pub forced: bool,
+}
+
+/// Grows the thick set from `starts` into the estimate's face list (replacing what it held). Returns
+/// whether the face budget ran out.
+pub(crate) fn grow(
+    ctx: &SetContext,
+    starts: impl Iterator<Item = Start>,
+    work: &mut ThickSetWorkspace,
+    estimate: &mut Estimate,
+) -> bool {
+    work.next_generation();
+    estimate.n_faces = 0;
+    work.queue.clear();
+    let mut tests = 0;
+    let mut head = 0;
+    let mut truncated = false;
+    for start in starts {
+        if truncated {
+            break;
+        }
+        if !enter(ctx, work, estimate, start, &mut tests) {
+            continue;
+        }
+        while head < work.queue.len() {
+            let (link, face) = work.queue[head];
+            head += 1;
+            let (link, face) = (link as usize, face as usize);
+            let Some(surface) = ctx.stage.model.surface(link) else {
+                continue;
+            };
+            for &next in surface.neighbours(face) {
+                if tests >= FACE_BUDGET {
+                    truncated = true;
+                    break;
+                }
+                let next = Start {
+                    link,
+                    face: next as usize,
+                    forced: false,
+                };
+                enter(ctx, work, estimate, next, &mut tests);
+            }
+        }
+    }
+    truncated
+}
+
+/// Tests an unvisited face; a member is recorded and queued. Returns whether it became a member.
+fn enter(
+    ctx: &SetContext,
+    work: &mut ThickSetWorkspace,
+    estimate: &mut Estimate,
+    start: Start,
+    tests: &mut usize,
+) -> bool {
+    let Start { link, face, forced } = start;
+    let (Some(Some(evidence)), Some(surface)) = (ctx.stage.evidence.get(link), ctx.stage.model.surface(link))
+    else {
+        return false;
+    };
+    let Some(mark) = work.visited[link].get_mut(face) else {
+        return false;
+    };
+    if *mark == work.generation {
+        return false;
+    }
+    *mark = work.generation;
+    *tests += 1;
+    let centroid = surface.centroid(face);
+    let pose = ctx.stage.kin.link_pose(link);
+    let world = pose * centroid;
+    // The quadratic model of a narrow mode nearby decides faces the centroid test would miss.
+    let modelled = forced || modelled_pass(ctx, link, face, &world);
+    let inward = -surface.normal(face);
+    let worth = |penalised: f64, _| modelled || penalised <= ctx.bound;
+    let fit = evidence.fit_if(&centroid, &inward, worth).or_else(|| {
+        // A set narrower than the face may cross it away from its centroid: near the bound, the face's
+        // best point decides.
+        let near = evidence
+            .unconstrained(&centroid)
+            .is_some_and(|(penalised, _)| penalised <= NEAR_SET * ctx.bound);
+        if !near {
+            return None;
+        }
+        let (_, fit) = ctx.stage.fit_context(link)?.best_on_face(face, FACE_STEPS)?;
+        (fit.penalised <= ctx.bound).then_some(fit)
+    });
+    let Some(fit) = fit else {
+        return false;
+    };
+    if estimate.n_faces < work.log_mass.len() {
+        work.log_mass[estimate.n_faces] = fit.log_likelihood + surface.area(face).ln();
+    }
+    let before = estimate.n_faces;
+    estimate.push_face(FaceMember {
+        link,
+        face,
+        force: pose.rotation * fit.force,
+        residual: fit.residual,
+        probability: 0.0,
+    });
+    if estimate.n_faces > before && work.queue.len() < work.queue.capacity() {
+        work.queue.push((link as u8, face as u32));
+    }
+    true
+}
+
+/// Whether a narrow mode on the link, near the face, passes the χ² test at the face's point nearest to it.
+fn modelled_pass(ctx: &SetContext, link: usize, face: usize, centroid: &Point3<f64>) -> bool {
+    let Some(surface) = ctx.stage.model.surface(link) else {
+        return false;
+    };
+    let pose = ctx.stage.kin.link_pose(link);
+    ctx.modes
+        .iter()
+        .filter(|m| m.link == link && (m.point - centroid).norm() <= MODEL_REACH)
+        .any(|m| {
+            let nearest = pose * surface.closest_point_on_face(face, &pose.inverse_transform_point(&m.point));
+            m.modelled_residual(&nearest)
+                .is_some_and(|r| r <= ctx.bound)
+        })
+}
