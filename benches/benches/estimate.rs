@@ -1,7 +1,7 @@
-//! Criterion benches of one `estimate` call per method and mesh resolution, and of Approach 1 over a batch
+//! Criterion benches of one `estimate` call (the evaluation protocol's mix of cases) per method and mesh resolution, and of Approach 1 over a batch
 //! of cases serially and with `estimate_batch` (rayon, all cores).
 
-use contact_benches::noisy_cases;
+use contact_benches::protocol_cases;
 use contact_core::{Config, Estimator, Method, RobotModel, estimate_batch};
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -10,7 +10,7 @@ fn estimate(c: &mut Criterion) {
         ("2k", RobotModel::iiwa14_2k().unwrap()),
         ("full", RobotModel::iiwa14().unwrap()),
     ] {
-        let cases = noisy_cases(&model, 1000, 1);
+        let cases = protocol_cases(&model, 1000, 1);
         for method in [Method::Conventional, Method::Enhanced] {
             let mut estimator = Estimator::new(
                 &model,
@@ -36,7 +36,7 @@ fn estimate(c: &mut Criterion) {
 
 fn batch(c: &mut Criterion) {
     let model = RobotModel::iiwa14_2k().unwrap();
-    let cases = noisy_cases(&model, 256, 3);
+    let cases = protocol_cases(&model, 256, 3);
     let q: Vec<f64> = cases.iter().flat_map(|c| c.q.clone()).collect();
     let tau: Vec<f64> = cases.iter().flat_map(|c| c.tau.clone()).collect();
     let config = Config {

@@ -1,8 +1,7 @@
-//! Latency distribution of `estimate`: p50 / p99 / max and heap allocations per call over 10⁵ simulated
-//! noisy contacts on iiwa links 5–7, for the 2k and the full-resolution meshes. "all" counts every call;
-//! "intersecting" only the calls whose action line met a feasible surface point (the non-singular path of
-//! §4.2, without the no-intersection fallback). A last row times the stretched pose q2 = q4 = q6 = 0
-//! (2k mesh, CASES/100 calls), whose surface-region sets test every face of the k-range.
+//! Latency distribution of `estimate`: p50 / p99 / max and heap allocations per call over every call of the
+//! evaluation protocol's mix (`contact_benches::protocol_cases`: links 3–7; random, normal, through-axis and
+//! stretched-pose cases in turn; Table 4.8 noise), on the 2k and on the full-resolution meshes, then the
+//! enhanced method on the 2k meshes family by family.
 //!
 //! Run: `cargo run --release -p contact-benches --example latency [-- CASES]`
 
@@ -10,8 +9,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use contact_benches::{Case, noisy_cases, stretched_cases};
-use contact_core::{Config, Estimator, Kind, Method, RobotModel};
+use contact_benches::{family_cases, protocol_cases};
+use contact_core::evaluation::{Case, Family};
+use contact_core::{Config, Estimator, Method, RobotModel};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -37,35 +37,26 @@ fn main() {
     let count: usize = std::env::args()
         .nth(1)
         .and_then(|s| s.parse().ok())
-        .unwrap_or(100_000);
+        .unwrap_or(20_000);
+    let truth = RobotModel::iiwa14().expect("bundled model");
+    let coarse = RobotModel::iiwa14_2k().expect("bundled model");
+    let cases = protocol_cases(&truth, count, 7);
     println!(
-        "| mesh | method | calls | count | p50 [µs] | p99 [µs] | max [µs] | allocations/call |"
+        "| mesh | method | cases | calls | p50 [µs] | p99 [µs] | max [µs] | allocations/call |"
     );
     println!("|---|---|---|---|---|---|---|---|");
-    let mut workloads = Vec::new();
-    for (mesh, model) in [
-        ("2k", RobotModel::iiwa14_2k().expect("bundled model")),
-        ("full", RobotModel::iiwa14().expect("bundled model")),
-    ] {
-        let cases = noisy_cases(&model, count, 7);
-        workloads.push((
-            mesh,
-            model,
-            cases,
-            [Method::Conventional, Method::Enhanced].as_slice(),
-        ));
-    }
-    let model = RobotModel::iiwa14_2k().expect("bundled model");
-    let cases = stretched_cases(&model, (count / 100).max(10), 7);
-    workloads.push(("2k stretched", model, cases, [Method::Enhanced].as_slice()));
-    for (mesh, model, cases, methods) in &workloads {
-        for &method in *methods {
-            run(mesh, model, cases, method);
+    for (mesh, model) in [("2k", &coarse), ("full", &truth)] {
+        for method in [Method::Conventional, Method::Enhanced] {
+            run(mesh, "all", model, &cases, method);
         }
+    }
+    for family in Family::ALL {
+        let cases = family_cases(&truth, (count / 4).max(10), 7, family);
+        run("2k", family.as_str(), &coarse, &cases, Method::Enhanced);
     }
 }
 
-fn run(mesh: &str, model: &RobotModel, cases: &[Case], method: Method) {
+fn run(mesh: &str, label: &str, model: &RobotModel, cases: &[Case], method: Method) {
     let mut estimator = Estimator::new(
         model,
         // Independent random cases: no history (Hypothesis 8) across them.
@@ -76,31 +67,23 @@ fn run(mesh: &str, model: &RobotModel, cases: &[Case], method: Method) {
         },
     )
     .expect("valid config");
-    let mut all = Vec::with_capacity(cases.len());
-    let mut intersecting = Vec::with_capacity(cases.len());
+    let mut micros = Vec::with_capacity(cases.len());
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for case in cases {
         let start = Instant::now();
         let result = estimator.estimate(&case.q, &case.tau);
-        let micros = start.elapsed().as_secs_f64() * 1e6;
-        all.push(micros);
-        if matches!(result.map(|e| e.kind()), Ok(Kind::Unique | Kind::Multiple)) {
-            intersecting.push(micros);
-        }
+        micros.push(start.elapsed().as_secs_f64() * 1e6);
+        std::hint::black_box(result.map(|e| e.kind())).ok();
     }
     let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
-    for (calls, micros) in [("all", &mut all), ("intersecting", &mut intersecting)] {
-        if micros.is_empty() {
-            continue;
-        }
-        micros.sort_by(f64::total_cmp);
-        println!(
-            "| {mesh} | {method:?} | {calls} | {} | {:.2} | {:.2} | {:.2} | {:.4} |",
-            micros.len(),
-            percentile(micros, 0.5),
-            percentile(micros, 0.99),
-            micros[micros.len() - 1],
-            allocations as f64 / cases.len() as f64
-        );
-    }
+    micros.sort_by(f64::total_cmp);
+    println!(
+        "| {mesh} | {} | {label} | {} | {:.1} | {:.1} | {:.1} | {:.4} |",
+        method.as_str(),
+        micros.len(),
+        percentile(&micros, 0.5),
+        percentile(&micros, 0.99),
+        micros[micros.len() - 1],
+        allocations as f64 / cases.len() as f64
+    );
 }

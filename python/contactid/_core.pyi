@@ -211,7 +211,7 @@ class Estimator:
 
         Returns ``{"point": (N, 3), "force": (N, 3)`` (NaN rows where nothing was selected), ``"link": (N,)``
         int64 (0 where none), ``"kind": (N,)`` str, ``"n_candidates": (N,)`` int64 (``len`` of each
-        ``Estimate``)``}``. Raises ValueError for other shapes or naming the first row that ``estimate`` would
+        ``Estimate``), ``"probability": (N,)`` float64 (the selected candidate's, NaN where none)``}``. Raises ValueError for other shapes or naming the first row that ``estimate`` would
         reject (with ``independent=False`` the rows before it have advanced the history).
         """
     def time_estimates(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike) -> _F64:
@@ -255,8 +255,10 @@ class Estimate:
         were subtracted before this estimate's candidates were identified; None for a single contact."""
     @property
     def candidates(self) -> list[Candidate]:
-        """The whole reported set: the point hypotheses (at most MAX_CANDIDATES), then the segments of the
-        solution sets, then the faces of a surface region (see ``Candidate.shape``)."""
+        """The whole reported set: the point hypotheses (at most MAX_CANDIDATES; for the enhanced method most
+        probable first, the selection first), then the segments of the solution sets, then the faces of the
+        reported set — the χ²-thick set of the enhanced method, a surface region's for the published ones
+        (see ``Candidate.shape``, ``Candidate.probability``)."""
     @property
     def k_range(self) -> Optional[Tuple[int, int]]:
         """(k_min, k_max) of (4.26): the links that may carry the contact; None when no contact was detected."""
@@ -266,6 +268,10 @@ class Estimate:
     @property
     def dropped(self) -> int:
         """Points, segments and faces that did not fit in the core's fixed capacity."""
+    @property
+    def truncated(self) -> bool:
+        """Whether the call's work budget cut the reported set short (it then holds the faces nearest its best
+        points, and the probabilities are those of what was examined)."""
     @property
     def least_force(self) -> Optional[float]:
         """The smallest |F| [N] among the reported hypotheses — the force where the torques fix it, the level
@@ -314,9 +320,17 @@ class Candidate:
         """Rank deficiency d of a segment's solution set (1: the noise band of a line that met no feasible
         point); None for points and faces."""
     @property
-    def origin(self) -> Literal["conventional", "enhanced", "history", "solution_set", "approach1"]:
+    def origin(
+        self,
+    ) -> Literal["conventional", "enhanced", "history", "solution_set", "approach1", "surface_fit"]:
         """Which computation produced the candidate ("history": refined from the contact history predicts;
-        segments and faces are "solution_set")."""
+        "surface_fit": the constrained fit on the surface from a face of the reported set; segments and
+        faces are "solution_set")."""
+    @property
+    def probability(self) -> float:
+        """Posterior probability: for a point, that the contact lies within about 1 cm of it on its link
+        (the enhanced method's points sum to at most 1, most probable first); for a face of the reported set,
+        that it holds the contact; 0 for segments and the published methods' region faces."""
     @property
     def approximate(self) -> bool:
         """True when the member is not on the estimated action line: the feasible point nearest to a line that
@@ -513,6 +527,12 @@ def evaluate(
     *,
     cases: int = 1000,
     links: Sequence[int] = (3, 4, 5, 6, 7),
+    families: Sequence[Literal["random", "normal", "through-axis", "stretched"]] = (
+        "random",
+        "normal",
+        "through-axis",
+        "stretched",
+    ),
     methods: Sequence[str] = ("conventional", "enhanced"),
     noise: bool = True,
     torque_sigma: Optional[_Vector] = None,
@@ -520,16 +540,20 @@ def evaluate(
     friction: float = 0.6,
     seed: int = 1,
 ) -> list[dict[str, Any]]:
-    """The thesis's accuracy protocol (§4.4, Tables 4.12–4.15), as ``contactid eval`` runs it: ``cases``
-    random configurations, a contact of ``force`` [N] inside the ``friction`` cone at a random point of each
-    of ``links`` in turn, sampled on ``truth`` (default: ``robot`` itself) and estimated on ``robot`` without
-    history, with N(0, σ²) torque noise when ``noise`` (σ = ``torque_sigma``, default Table 4.8 for 7
-    joints). The GIL is released while it runs.
+    """The accuracy protocol (§4.4, Tables 4.12–4.15, widened), as ``contactid eval`` runs it: ``cases``
+    contacts of ``force`` [N] at a random point of each of ``links`` in turn, each family of ``families`` in
+    turn (random: F in the ``friction`` cone; normal: along the normal; through-axis: aimed at the link's own
+    axis; stretched: q2 = q4 = q6 = 0), sampled on ``truth`` (default: ``robot`` itself) and estimated on
+    ``robot`` without history, with N(0, σ²) torque noise when ``noise`` (σ = ``torque_sigma``, default
+    Table 4.8 for 7 joints). The GIL is released while it runs.
 
-    One dict per method and link: ``method``, ``link``, ``cases``; ``point_nearest_{mean,std,max}`` [m] and
-    ``force_nearest_{mean,std,max}`` [N] from the truth to the nearest point and force of the reported set;
-    ``point_selected_mean`` [m], ``force_selected_mean`` [N] of the selected candidate; ``wrong_link``,
-    ``failed`` (detected, nothing reported), ``undetected`` (all torques under threshold) as fractions; and
-    ``mean_time`` [s] per call. Raises ValueError for an unknown method, empty links, a bad force, a link
-    without surface or a torque_sigma of the wrong length.
+    One dict per method and link, then one per method over all links (``link`` 0): ``method``, ``link``,
+    ``cases``; ``{point,force}_{nearest,selected}_{mean,std,median,p99,max}`` [m, N] — nearest: from the
+    truth to the nearest point and force of the reported set; selected: of the selected candidate;
+    ``wrong_link``, ``failed`` (detected, nothing reported), ``undetected`` (all torques under threshold) as
+    fractions of the cases; ``covered`` (truth within 5 mm of the reported set), ``truncated`` (budget cut
+    the set short) as fractions of the detected cases; ``set_members`` and ``set_extent`` [m] (mean size
+    of the reported set); ``mean_time`` and ``median_time`` [s] per call. Raises ValueError for an unknown
+    method or family, empty links, a bad force, a link without surface or a torque_sigma of the wrong
+    length.
     """

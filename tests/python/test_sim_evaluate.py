@@ -59,12 +59,15 @@ def test_simulator_rejects_bad_input(iiwa):
 
 
 def test_evaluate_recovers_noise_free_contacts_and_degrades_with_noise(iiwa):
-    exact = contactid.evaluate(iiwa, cases=30, links=[5, 6, 7], methods=["enhanced"], noise=False, seed=3)
-    noisy = contactid.evaluate(iiwa, cases=30, links=[5, 6, 7], methods=["enhanced"], seed=3)
-    assert [r["link"] for r in exact] == [5, 6, 7] and all(r["cases"] == 10 for r in exact)
-    for e, n in zip(exact, noisy):
+    run = dict(cases=30, links=[5, 6, 7], families=["random"], methods=["enhanced"], seed=3)
+    exact = contactid.evaluate(iiwa, noise=False, **run)
+    noisy = contactid.evaluate(iiwa, **run)
+    assert [r["link"] for r in exact] == [5, 6, 7, 0]
+    assert [r["cases"] for r in exact] == [10, 10, 10, 30]
+    for e, n in zip(exact[:3], noisy[:3]):
         assert e["method"] == "enhanced" and e["failed"] == 0.0
         assert e["point_nearest_max"] < 1e-6 and e["force_nearest_max"] < 1e-6
+        assert e["covered"] == 1.0 and 0.0 <= n["covered"] <= 1.0
         assert 5e-5 < n["point_nearest_mean"] < 0.05 and n["mean_time"] > 0.0
 
 
@@ -73,5 +76,7 @@ def test_evaluate_rejects_bad_arguments(iiwa):
         contactid.evaluate(iiwa, cases=1, methods=["magic"])
     with pytest.raises(ValueError, match="links"):
         contactid.evaluate(iiwa, cases=1, links=[])
+    with pytest.raises(ValueError, match="unknown family"):
+        contactid.evaluate(iiwa, cases=1, families=["sideways"])
     with pytest.raises(ValueError, match="noise has 3 entries"):
         contactid.evaluate(iiwa, cases=1, torque_sigma=[0.1, 0.1, 0.1])

@@ -5,14 +5,14 @@
 //! reaction).
 
 use contact_core::handling::{Classes, Duration, Intent, Location, Nature, Reaction};
-use contact_core::{Candidate, Estimate, Kinematics, RobotModel};
+use contact_core::{Candidate, Estimate, FaceMember, Kinematics, RobotModel};
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::ros_messages::{self, Header, Time, Wrench, WrenchStamped};
 
 /// The JSON schema of `/contact/estimate` messages.
-pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}]},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of a surface-region set"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"}}}}}"##;
+pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}]},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of the reported set (the chi-square-thick set of the enhanced method)"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"},"truncated":{"type":"boolean","description":"the work budget cut the reported set short"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"},"probability":{"type":"number","description":"posterior probability that the contact lies within about 1 cm of this point on its link"}}}}}"##;
 
 /// The JSON schema of `/contact/scene`: the subset of `foxglove.SceneUpdate` written here.
 pub const SCENE_SCHEMA: &str = r##"{"type":"object","title":"foxglove.SceneUpdate","description":"The subset of foxglove.SceneUpdate contactid writes: one entity per update, replacing the previous one","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"$ref":"#/$defs/time"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"$ref":"#/$defs/time"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array","items":{"type":"object","properties":{"key":{"type":"string"},"value":{"type":"string"}}}},"arrows":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"shaft_length":{"type":"number"},"shaft_diameter":{"type":"number"},"head_length":{"type":"number"},"head_diameter":{"type":"number"},"color":{"$ref":"#/$defs/color"}}}},"spheres":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"size":{"$ref":"#/$defs/vector3"},"color":{"$ref":"#/$defs/color"}}}},"lines":{"type":"array","items":{"type":"object","properties":{"type":{"type":"integer","description":"2: LINE_LIST"},"pose":{"$ref":"#/$defs/pose"},"thickness":{"type":"number"},"scale_invariant":{"type":"boolean"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}},"triangles":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}}}}}},"$defs":{"time":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"vector3":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"pose":{"type":"object","properties":{"position":{"$ref":"#/$defs/vector3"},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"color":{"type":"object","properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}}}"##;
@@ -25,6 +25,7 @@ struct CandidateMessage {
     residual: f64,
     origin: &'static str,
     approximate: bool,
+    probability: f64,
 }
 
 impl From<&Candidate> for CandidateMessage {
@@ -36,6 +37,7 @@ impl From<&Candidate> for CandidateMessage {
             residual: c.residual,
             origin: c.origin.as_str(),
             approximate: c.approximate,
+            probability: c.probability,
         }
     }
 }
@@ -63,10 +65,15 @@ struct EstimateMessage {
     segments: Option<Vec<SegmentMessage>>,
     face_count: usize,
     dropped: usize,
+    truncated: bool,
 }
 
-/// `/contact/estimate` at log time `time` [ns]: kind, selection, the candidate points, and the sizes of a
-/// segment or face set — the segments themselves with `full_sets` (a pencil set holds up to hundreds, which
+/// Probability below which a candidate is left out of `/contact/estimate` (unless `--full-sets`).
+const MIN_LISTED: f64 = 1e-3;
+
+/// `/contact/estimate` at log time `time` [ns]: kind, selection, the candidate points of probability at
+/// least [`MIN_LISTED`] (every one with `full_sets`), and the sizes of a segment or face set — the
+/// segments themselves with `full_sets` (a pencil set holds up to hundreds, which
 /// at 1 kHz would make the estimates most of the file; the scene draws them at its own rate).
 pub fn estimate_json(time: u64, estimate: &Estimate, full_sets: bool) -> Vec<u8> {
     let message = EstimateMessage {
@@ -75,7 +82,17 @@ pub fn estimate_json(time: u64, estimate: &Estimate, full_sets: bool) -> Vec<u8>
         k_range: estimate.k_range().map(|(a, b)| [a, b]),
         selected: estimate.selected().map(Into::into),
         held: estimate.held().map(Into::into),
-        candidates: estimate.candidates().iter().map(Into::into).collect(),
+        // Most cells of a thick set are improbable: at 1 kHz they would be most of the file.
+        candidates: estimate
+            .candidates()
+            .iter()
+            .filter(|c| {
+                full_sets
+                    || c.probability >= MIN_LISTED
+                    || estimate.selected().is_some_and(|s| std::ptr::eq(s, *c))
+            })
+            .map(Into::into)
+            .collect(),
         segment_count: estimate.segments().len(),
         segments: full_sets.then(|| {
             estimate
@@ -93,9 +110,32 @@ pub fn estimate_json(time: u64, estimate: &Estimate, full_sets: bool) -> Vec<u8>
         }),
         face_count: estimate.faces().len(),
         dropped: estimate.dropped(),
+        truncated: estimate.truncated(),
     };
     // A struct of numbers, strings and options always serializes (non-finite numbers become null).
     serde_json::to_vec(&message).unwrap_or_default()
+}
+
+/// Faces of the reported set a scene draws at most: a thick set can hold thousands, which at the scene's
+/// rate would make the scene most of the file.
+const MAX_DRAWN_FACES: usize = 256;
+
+/// The faces a scene draws: the most probable ones holding 99 % of the set's probability, at most
+/// [`MAX_DRAWN_FACES`] (the first ones where the faces carry no probability, as the published methods').
+fn drawn_faces(faces: &[FaceMember]) -> Vec<FaceMember> {
+    let mut sorted = faces.to_vec();
+    sorted.sort_by(|a, b| b.probability.total_cmp(&a.probability));
+    let total: f64 = sorted.iter().map(|f| f.probability).sum();
+    let mut held = 0.0;
+    sorted
+        .into_iter()
+        .take_while(|f| {
+            let more = total <= 0.0 || held < 0.99 * total;
+            held += f.probability;
+            more
+        })
+        .take(MAX_DRAWN_FACES)
+        .collect()
 }
 
 /// `/contact/wrench`: the selected force F and its moment p × F about the origin of `frame` (the base
@@ -350,8 +390,7 @@ pub fn scene_json(
         })
         .into_iter()
         .collect();
-    let face_points: Vec<Point> = estimate
-        .faces()
+    let face_points: Vec<Point> = drawn_faces(estimate.faces())
         .iter()
         .filter_map(|f| {
             let surface = model.surface(f.link)?;

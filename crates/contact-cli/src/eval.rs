@@ -86,7 +86,10 @@ fn report(options: &Options, evaluation: &Evaluation) -> String {
          | set members / extent [mm] | fail % | undetected % | truncated % | T_c p50 / p99 / max [µs] |",
         1e3 * COVERAGE_RADIUS
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        out,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for r in &evaluation.rows {
         let v = figures(r);
         let link = if r.link == 0 {
@@ -127,12 +130,7 @@ fn report(options: &Options, evaluation: &Evaluation) -> String {
             .bins
             .iter()
             .filter(|b| b.count > 0)
-            .map(|b| {
-                format!(
-                    "{:.2}→{:.2} ({})",
-                    b.mean_probability, b.hit_rate, b.count
-                )
-            })
+            .map(|b| format!("{:.2}→{:.2} ({})", b.mean_probability, b.hit_rate, b.count))
             .collect();
         let _ = writeln!(
             out,

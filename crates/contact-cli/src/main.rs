@@ -243,8 +243,8 @@ enum Command {
         /// Copy every input channel into the output.
         #[arg(long)]
         copy_inputs: bool,
-        /// Write every segment of a solution set in each /contact/estimate, not only their number (the
-        /// scene draws them either way).
+        /// Write every candidate (not only those of probability ≥ 0.1 %) and every segment of a solution
+        /// set in each /contact/estimate, not only their number (the scene draws them either way).
         #[arg(long)]
         full_sets: bool,
         /// /contact/scene updates per second of log time (0: none).

@@ -100,7 +100,12 @@ pub fn write(path: &Path, methods: &[Reliability]) -> Result<(), String> {
         let (x, y) = to_pixel(v, 0.0);
         canvas.text(x as usize - 6 * label.len(), y as usize + 6, label, BLACK);
         let (x, y) = to_pixel(0.0, v);
-        canvas.text(x as usize - 12 * label.len() - 6, y as usize - 7, label, BLACK);
+        canvas.text(
+            x as usize - 12 * label.len() - 6,
+            y as usize - 7,
+            label,
+            BLACK,
+        );
     }
     canvas.text(MARGIN + 60, SIZE - 24, "PREDICTED PROBABILITY", BLACK);
     canvas.text(4, 8, "OBSERVED: WITHIN 1 CM", BLACK);

@@ -25,6 +25,7 @@ use nalgebra::{
 use crate::friction::in_friction_cone;
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS};
+use crate::numerics::Spd3;
 
 /// Links up to this index are fitted inside the friction pyramid. With three intersecting leading axes the
 /// normal matrix N of the first three joints has rank ≤ 2 at every point, so line 13 of Algorithm 14 is
@@ -344,20 +345,7 @@ impl FaceSystem {
 /// F = N⁻¹b by the Cholesky factorisation N = LLᵀ of the symmetric 3×3 normal matrix; `None` if a pivot fails
 /// the [`SINGULAR_PIVOT`] test or is NaN.
 pub(crate) fn solve_spd3(n: &Matrix3<f64>, b: &Vector3<f64>) -> Option<Vector3<f64>> {
-    let pivot = |s: f64, diagonal: f64| (s > SINGULAR_PIVOT * diagonal).then(|| s.sqrt());
-    let l00 = pivot(n[(0, 0)], n[(0, 0)])?;
-    let l10 = n[(1, 0)] / l00;
-    let l20 = n[(2, 0)] / l00;
-    let l11 = pivot(n[(1, 1)] - l10 * l10, n[(1, 1)])?;
-    let l21 = (n[(2, 1)] - l20 * l10) / l11;
-    let l22 = pivot(n[(2, 2)] - l20 * l20 - l21 * l21, n[(2, 2)])?;
-    let y0 = b[0] / l00;
-    let y1 = (b[1] - l10 * y0) / l11;
-    let y2 = (b[2] - l20 * y0 - l21 * y1) / l22;
-    let x2 = y2 / l22;
-    let x1 = (y1 - l21 * x2) / l11;
-    let x0 = (y0 - l10 * x1 - l20 * x2) / l00;
-    Some(Vector3::new(x0, x1, x2))
+    Some(Spd3::factor(n, SINGULAR_PIVOT)?.solve(b))
 }
 
 /// Lawson–Hanson active-set NNLS, α = argmin_{α≥0} |Aα − y| (2.7)–(2.8), on A itself rather than on the

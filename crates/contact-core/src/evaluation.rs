@@ -208,11 +208,23 @@ pub enum EvaluationError {
     Estimate(#[from] EstimateError),
 }
 
-/// One drawn case.
-struct Case {
-    q: Vec<f64>,
-    contact: Contact,
-    tau: Vec<f64>,
+/// One drawn case: the configuration, the true contact and the (noisy) torques it gives.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Case {
+    pub q: Vec<f64>,
+    pub contact: Contact,
+    pub tau: Vec<f64>,
+}
+
+/// The cases of `protocol`, drawn on `truth` exactly as [`evaluate`] draws them (for benches and for
+/// callers that time or inspect the estimator on the same mix).
+pub fn draw_cases(truth: &RobotModel, protocol: &Protocol) -> Result<Vec<Case>, EvaluationError> {
+    check(truth, truth, protocol)?;
+    let mut sim = Simulator::new(truth, protocol.seed);
+    let mut kin = Kinematics::new(truth);
+    (0..protocol.cases)
+        .map(|i| draw(truth, &mut sim, &mut kin, protocol, i))
+        .collect()
 }
 
 /// Draws case `i` of the protocol.
@@ -275,16 +287,12 @@ fn draw(
     Ok(Case { q, contact, tau })
 }
 
-/// Runs `protocol` for each of `methods` (same cases for every method: the simulator restarts from the
-/// seed) with `config` otherwise, without history. Rows in method order, then link order, then one row of
-/// all links (link 0).
-pub fn evaluate(
+/// Whether `protocol` can run with these models.
+fn check(
     model: &RobotModel,
     truth: &RobotModel,
-    config: &Config,
-    methods: &[Method],
     protocol: &Protocol,
-) -> Result<Evaluation, EvaluationError> {
+) -> Result<(), EvaluationError> {
     let n = model.n_joints();
     if truth.n_joints() != n {
         return Err(EvaluationError::JointCounts {
@@ -307,6 +315,20 @@ pub fn evaluate(
             expected: n,
         });
     }
+    Ok(())
+}
+
+/// Runs `protocol` for each of `methods` (same cases for every method: the simulator restarts from the
+/// seed) with `config` otherwise, without history. Rows in method order, then link order, then one row of
+/// all links (link 0).
+pub fn evaluate(
+    model: &RobotModel,
+    truth: &RobotModel,
+    config: &Config,
+    methods: &[Method],
+    protocol: &Protocol,
+) -> Result<Evaluation, EvaluationError> {
+    check(model, truth, protocol)?;
     let mut rows = Vec::new();
     let mut reliability = Vec::new();
     for &method in methods {
@@ -732,7 +754,13 @@ mod tests {
             Point3::new(1.0, 0.0, 0.0),
             Point3::new(0.0, 1.0, 0.0),
         );
-        assert_eq!(distance_to_triangle(&p, &q, &r, &Point3::new(0.2, 0.2, 3.0)), 3.0);
-        assert_eq!(distance_to_triangle(&p, &q, &r, &Point3::new(-1.0, 0.5, 0.0)), 1.0);
+        assert_eq!(
+            distance_to_triangle(&p, &q, &r, &Point3::new(0.2, 0.2, 3.0)),
+            3.0
+        );
+        assert_eq!(
+            distance_to_triangle(&p, &q, &r, &Point3::new(-1.0, 0.5, 0.0)),
+            1.0
+        );
     }
 }

@@ -34,6 +34,7 @@ pub mod interaction_episodes;
 pub mod kinematics;
 mod linearised;
 pub mod model;
+mod numerics;
 pub mod observer;
 mod refine;
 pub mod sim;

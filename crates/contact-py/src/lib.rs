@@ -743,6 +743,7 @@ struct RowSummary {
     link: i64,
     kind: &'static str,
     members: usize,
+    probability: f64,
 }
 
 impl RowSummary {
@@ -754,6 +755,7 @@ impl RowSummary {
             link: selected.map_or(0, |c| c.link as i64),
             kind: e.kind().as_str(),
             members: e.candidates().len() + e.segments().len() + e.faces().len(),
+            probability: selected.map_or(f64::NAN, |c| c.probability),
         }
     }
 
@@ -767,6 +769,8 @@ impl RowSummary {
         dict.set_item("kind", py.import("numpy")?.call_method1("array", (kinds,))?)?;
         let members: Vec<i64> = rows.iter().map(|r| r.members as i64).collect();
         dict.set_item("n_candidates", PyArray1::from_vec(py, members))?;
+        let probability: Vec<f64> = rows.iter().map(|r| r.probability).collect();
+        dict.set_item("probability", PyArray1::from_vec(py, probability))?;
         Ok(dict)
     }
 }
@@ -892,6 +896,17 @@ impl PyCandidate {
             _ => None,
         }
     }
+    /// Posterior probability: for a point, that the contact lies within about 1 cm of it on its link; for
+    /// a face of the reported set, that it holds the contact; 0 for segments and for the published methods'
+    /// region faces.
+    #[getter]
+    fn probability(&self) -> f64 {
+        match &self.member {
+            Member::Point(c) => c.probability,
+            Member::Segment(_) => 0.0,
+            Member::Face(f, _) => f.probability,
+        }
+    }
     /// Rank deficiency d of the solution set a segment belongs to; None for points and faces.
     #[getter]
     fn rank_deficiency(&self) -> Option<usize> {
@@ -948,6 +963,7 @@ pub struct PyEstimate {
     k_range: Option<(usize, usize)>,
     rank_deficiency: Option<usize>,
     dropped: usize,
+    truncated: bool,
     least_force: Option<f64>,
     /// What the interaction handler reads of the estimate (the core's reading, taken with the snapshot).
     sensed: Sensed,
@@ -972,6 +988,7 @@ impl PyEstimate {
             least_force: e.least_force(),
             sensed: Sensed::from(e),
             dropped: e.dropped(),
+            truncated: e.truncated(),
         }
     }
 
@@ -1017,8 +1034,9 @@ impl PyEstimate {
     fn held(&self) -> Option<PyCandidate> {
         self.held.map(PyCandidate::point)
     }
-    /// Every member of the reported set: the point hypotheses first, then the solution-set segments, then
-    /// the faces of a surface region.
+    /// Every member of the reported set: the point hypotheses first (most probable first for the enhanced
+    /// method), then the solution-set segments, then the faces (the χ²-thick set for the enhanced method, a
+    /// surface region's faces for the published ones).
     #[getter]
     fn candidates(&self) -> Vec<PyCandidate> {
         self.members
@@ -1042,6 +1060,12 @@ impl PyEstimate {
     #[getter]
     fn dropped(&self) -> usize {
         self.dropped
+    }
+    /// Whether the call's work budget cut the reported set short (it then holds the faces nearest its best
+    /// points).
+    #[getter]
+    fn truncated(&self) -> bool {
+        self.truncated
     }
     /// The smallest |F| [N] among the reported hypotheses (what the Handler's force limits compare
     /// against); None without any.

@@ -147,4 +147,3 @@ pub enum EstimateError {
         upper: f64,
     },
 }
-

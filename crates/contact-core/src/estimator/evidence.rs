@@ -30,11 +30,12 @@
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3, Vector6};
 
 use crate::kinematics::Kinematics;
+use crate::numerics::Spd3;
 
-/// Azimuths sampled on the cone boundary before the best one is refined.
+/// Azimuths sampled on the cone boundary before the best one is refined (of the 16 in `UNIT_CIRCLE`).
 const BOUNDARY_SAMPLES: usize = 16;
 /// Newton steps on the boundary from the best sampled azimuth (each step quadratically convergent, so few).
-const BOUNDARY_STEPS: usize = 6;
+const BOUNDARY_STEPS: usize = 3;
 
 /// The force prior and the friction cone a [`LinkEvidence`] applies.
 #[derive(Clone, Copy, Debug)]
@@ -117,43 +118,63 @@ impl LinkEvidence {
     }
 
     /// N(p) and b(p) at a point of the link frame.
+    ///
+    /// With P = [p]× (Pᵀ = −P) and G = [A K; Kᵀ C]: N = A + KP + (KP)ᵀ − PCP and b = h_F − p × h_M. Column j
+    /// of P is p × e_j, so KP and PCP take a few cross products per column.
     fn normal_equations(&self, p: &Point3<f64>) -> (Matrix3<f64>, Vector3<f64>) {
         let g = &self.information;
-        let a = g.fixed_view::<3, 3>(0, 0);
-        let coupling = g.fixed_view::<3, 3>(0, 3);
-        let c = g.fixed_view::<3, 3>(3, 3);
-        let cross = p.coords.cross_matrix();
-        let coupled = coupling * cross;
-        let normal = a + coupled + coupled.transpose() + cross.transpose() * c * cross;
-        let rhs = self.rhs.fixed_rows::<3>(0) + cross.transpose() * self.rhs.fixed_rows::<3>(3);
+        let p = p.coords;
+        let columns = [
+            Vector3::new(0.0, p.z, -p.y),
+            Vector3::new(-p.z, 0.0, p.x),
+            Vector3::new(p.y, -p.x, 0.0),
+        ];
+        let mut normal = Matrix3::zeros();
+        for (j, column) in columns.iter().enumerate() {
+            let coupled = g.fixed_view::<3, 3>(0, 3) * column;
+            let moment = g.fixed_view::<3, 3>(3, 3) * column;
+            let curvature = -p.cross(&moment);
+            for i in 0..3 {
+                normal[(i, j)] += coupled[i] + curvature[i];
+                normal[(j, i)] += coupled[i];
+            }
+        }
+        normal += g.fixed_view::<3, 3>(0, 0);
+        let rhs = self.rhs.fixed_rows::<3>(0) - p.cross(&self.rhs.fixed_rows::<3>(3));
         (normal, rhs)
     }
 
     /// The fit at point `p` of the link frame whose face has the inward unit normal `inward` (link frame).
     /// `None` only for non-finite input.
     pub fn fit(&self, p: &Point3<f64>, inward: &Vector3<f64>) -> Option<PointFit> {
-        self.fit_if(p, inward, |_, _| true)
+        self.fit_within(p, inward, f64::NEG_INFINITY, |_, _| true)
     }
 
-    /// [`fit`](Self::fit), skipping the cone's boundary search where `worth(penalised, log_likelihood)` of
-    /// the unconstrained force — a lower bound of the fit's penalised residual and an upper bound of its
-    /// likelihood — says the point cannot matter (`None` then).
-    pub fn fit_if(
+    /// [`fit`](Self::fit) for a membership test. `worth(penalised, log_likelihood)` of the unconstrained
+    /// force — a lower bound of the fit's penalised residual and an upper bound of its likelihood — says
+    /// whether the point can matter at all (`None` if not, without the cone's boundary search), and is asked
+    /// again of the fit. Where the unconstrained force leaves the cone, the force turned into the cone (its
+    /// nearest direction there, at its best magnitude) is tried first and kept when its penalised residual
+    /// is within `enough`: a feasible force that explains the torques that well decides the test, and the
+    /// boundary is not searched for the best one.
+    pub fn fit_within(
         &self,
         p: &Point3<f64>,
         inward: &Vector3<f64>,
+        enough: f64,
         worth: impl Fn(f64, f64) -> bool,
     ) -> Option<PointFit> {
         let (normal, rhs) = self.normal_equations(p);
         let lambda = self.model.prior_information;
         let regularised = normal + Matrix3::from_diagonal_element(lambda);
-        let cholesky = regularised.cholesky()?;
-        let l = cholesky.l_dirty();
-        let log_det = 2.0 * (l[(0, 0)] * l[(1, 1)] * l[(2, 2)]).ln();
+        let cholesky = Spd3::factor(&regularised, 0.0)?;
+        let log_det = cholesky.log_det();
         let log_likelihood = |quadratic: f64| {
             -0.5 * (quadratic.max(0.0) + log_det) - 3.0 * self.model.ln_prior_sigma
         };
         let unconstrained = cholesky.solve(&rhs);
+        let quadratic_at =
+            |f: &Vector3<f64>| (self.total - 2.0 * rhs.dot(f) + f.dot(&(regularised * f))).max(0.0);
         let force = if self.admits(inward, &unconstrained) {
             unconstrained
         } else {
@@ -161,9 +182,14 @@ impl LinkEvidence {
             if !worth(least, log_likelihood(least)) {
                 return None;
             }
-            self.best_on_cone(&regularised, &rhs, inward)
+            let turned = self.turned_into_cone(&regularised, &rhs, inward, &unconstrained);
+            if quadratic_at(&turned) <= enough {
+                turned
+            } else {
+                self.best_on_cone(&regularised, &rhs, inward)
+            }
         };
-        let quadratic = (self.total - 2.0 * rhs.dot(&force) + force.dot(&(regularised * force))).max(0.0);
+        let quadratic = quadratic_at(&force);
         let fit = PointFit {
             force,
             residual: (quadratic - lambda * force.norm_squared()).max(0.0),
@@ -177,12 +203,26 @@ impl LinkEvidence {
     /// those of [`fit`](Self::fit) at any face through `p`.
     pub fn unconstrained(&self, p: &Point3<f64>) -> Option<(f64, f64)> {
         let (normal, rhs) = self.normal_equations(p);
-        let cholesky = (normal + Matrix3::from_diagonal_element(self.model.prior_information)).cholesky()?;
-        let l = cholesky.l_dirty();
-        let log_det = 2.0 * (l[(0, 0)] * l[(1, 1)] * l[(2, 2)]).ln();
+        let cholesky = Spd3::factor(
+            &(normal + Matrix3::from_diagonal_element(self.model.prior_information)),
+            0.0,
+        )?;
+        let log_det = cholesky.log_det();
         let penalised = (self.total - rhs.dot(&cholesky.solve(&rhs))).max(0.0);
         let log_likelihood = -0.5 * (penalised + log_det) - 3.0 * self.model.ln_prior_sigma;
-        log_likelihood.is_finite().then_some((penalised, log_likelihood))
+        log_likelihood
+            .is_finite()
+            .then_some((penalised, log_likelihood))
+    }
+
+    /// The posterior mode of F at `p` without the cone, (N + λI)⁻¹b.
+    pub fn unconstrained_force(&self, p: &Point3<f64>) -> Option<Vector3<f64>> {
+        let (normal, rhs) = self.normal_equations(p);
+        let cholesky = Spd3::factor(
+            &(normal + Matrix3::from_diagonal_element(self.model.prior_information)),
+            0.0,
+        )?;
+        Some(cholesky.solve(&rhs))
     }
 
     /// Fᵀ(N + λI)F − 2bᵀF + t at (p, F), link frame: the residual plus the prior's (|F|/σ_F)².
@@ -203,7 +243,9 @@ impl LinkEvidence {
         tangents: &[Vector3<f64>; 2],
     ) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
         let mut jacobian = SMatrix::<f64, 6, 5>::zeros();
-        jacobian.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+        jacobian
+            .fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
         jacobian
             .fixed_view_mut::<3, 3>(3, 0)
             .copy_from(&p.coords.cross_matrix());
@@ -231,6 +273,24 @@ impl LinkEvidence {
     /// Whether F lies in the friction cone about `inward`.
     pub fn admits(&self, inward: &Vector3<f64>, force: &Vector3<f64>) -> bool {
         inward.dot(force) >= self.model.cone.0 * force.norm()
+    }
+
+    /// The direction of the cone nearest to `force` (on its boundary, in the plane of `force` and the
+    /// normal), at the magnitude that minimises Fᵀ A F − 2bᵀF along it: a feasible force, not the best.
+    fn turned_into_cone(
+        &self,
+        a: &Matrix3<f64>,
+        b: &Vector3<f64>,
+        inward: &Vector3<f64>,
+        force: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let (cos, sin) = self.model.cone;
+        let tangential = force - inward * inward.dot(force);
+        let Some(across) = tangential.try_normalize(1e-12) else {
+            return Vector3::zeros();
+        };
+        let d = inward * cos + across * sin;
+        d * (b.dot(&d) / d.dot(&(a * d))).max(0.0)
     }
 
     /// argmin over the cone of Fᵀ A F − 2bᵀF when the unconstrained minimum lies outside: on the boundary
@@ -264,8 +324,9 @@ impl LinkEvidence {
             sin * sin * ab[(2, 2)],
         );
         let numerator = |(c, s): (f64, f64)| n0 + n1 * c + n2 * s;
-        let denominator =
-            |(c, s): (f64, f64)| d0 + 2.0 * (e1 * c + e2 * s) + m11 * c * c + 2.0 * m12 * c * s + m22 * s * s;
+        let denominator = |(c, s): (f64, f64)| {
+            d0 + 2.0 * (e1 * c + e2 * s) + m11 * c * c + 2.0 * m12 * c * s + m22 * s * s
+        };
         let gain = |u: (f64, f64)| {
             let along = numerator(u);
             if along <= 0.0 {
@@ -275,7 +336,10 @@ impl LinkEvidence {
             }
         };
         let (mut at, mut best) = ((1.0, 0.0), f64::NEG_INFINITY);
-        for &u in &UNIT_CIRCLE {
+        for &u in UNIT_CIRCLE
+            .iter()
+            .step_by(UNIT_CIRCLE.len() / BOUNDARY_SAMPLES)
+        {
             let g = gain(u);
             if g > best {
                 (at, best) = (u, g);
@@ -301,7 +365,8 @@ impl LinkEvidence {
             };
             let next = rotate(at, step);
             let g = gain(next);
-            if !(g > best) {
+            // A step that does not gain (or a NaN gain) ends the search.
+            if g.partial_cmp(&best) != Some(std::cmp::Ordering::Greater) {
                 break;
             }
             (at, best) = (next, g);
@@ -332,7 +397,7 @@ fn rotate((c, s): (f64, f64), x: f64) -> (f64, f64) {
 }
 
 /// (cos, sin) of the sampled azimuths 2πj/16.
-const UNIT_CIRCLE: [(f64, f64); BOUNDARY_SAMPLES] = {
+const UNIT_CIRCLE: [(f64, f64); 16] = {
     // cos(π/8), sin(π/8), cos(π/4).
     const C1: f64 = 0.923_879_532_511_286_7;
     const S1: f64 = 0.382_683_432_365_089_8;
@@ -370,7 +435,13 @@ mod tests {
 
     /// ln p(τ | k, p) computed directly as the Gaussian density of τ ~ N(0, Σ_τ + σ_F² A Aᵀ), A = J_k(p)ᵀ,
     /// up to the constant −(n/2) ln 2π − ½ ln det Σ_τ shared by all points.
-    fn direct_log_likelihood(kin: &Kinematics, k: usize, p: &Point3<f64>, tau: &[f64], sf: f64) -> f64 {
+    fn direct_log_likelihood(
+        kin: &Kinematics,
+        k: usize,
+        p: &Point3<f64>,
+        tau: &[f64],
+        sf: f64,
+    ) -> f64 {
         let n = tau.len();
         let sigma = IIWA_TORQUE_SIGMA;
         let mut a = DMatrix::zeros(n, 3);
@@ -459,7 +530,10 @@ mod tests {
             let tilted = (inward * 0.5 + side * 0.75f64.sqrt()).normalize();
             let fit = evidence.fit(&local, &tilted).unwrap();
             let cos = forces.cone.0;
-            assert!(tilted.dot(&fit.force) >= (cos - 1e-9) * fit.force.norm(), "case {case}");
+            assert!(
+                tilted.dot(&fit.force) >= (cos - 1e-9) * fit.force.norm(),
+                "case {case}"
+            );
             // No force of the cone does better: compare with a dense grid over the cone.
             let value = |f: &Vector3<f64>| {
                 let world = pose * f;

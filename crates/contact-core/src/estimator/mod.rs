@@ -4,7 +4,13 @@
 //! Pipeline per call: validate input → forward kinematics → k-range (4.26) → for each k, from k_max down:
 //! the wrench solution set of the extended system (4.2)–(4.4) → action line(s) (4.9)–(4.11) → all
 //! intersections with Ω_k through the BVH, friction-cone filtered (4.13) (Algorithm 9) → optionally the
-//! constrained Gauss–Newton refinement (Algorithm 13) → covariances (4.32), (4.34), (4.42) → selection.
+//! constrained Gauss–Newton refinement (Algorithm 13) → covariances (4.32), (4.34), (4.42) → the solution
+//! sets of §4.3 → the kind of answer. The published methods then select by the thesis's rules
+//! (Hypotheses 5–8). The enhanced method decides by evidence instead, in the stages of this folder:
+//! `evidence` (the likelihood of a point of a link), `modes` (the surface fit of `surface_fit` from every
+//! geometric candidate and from spread seed faces, on every link of the k-range), `thick_set` (the
+//! χ²-thick solution set over the face graph), `posterior` (its cells, their probabilities, the most
+//! probable selected).
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 
@@ -65,9 +71,6 @@ const GRID_ISOTROPY: f64 = 1e-3;
 /// Angle beyond the cone's half-angle [rad] past which a well-determined force cannot turn into the cone
 /// within one face.
 const GRID_CONE_MARGIN: f64 = 0.3;
-
-/// Cells without a mode whose most probable face is refined by the surface fit.
-const REFITTED_CELLS: usize = 3;
 
 /// Wrench standard deviation, relative to the largest torque over a 1 m lever, beyond which the extended
 /// system's weakest direction counts as free.
@@ -133,6 +136,8 @@ pub(crate) struct Stage<'a> {
     pub weights: &'a [f64],
     pub config: &'a Config,
     pub evidence: &'a [Option<LinkEvidence>; MAX_JOINTS + 1],
+    /// Bit k: link k's torques leave a surface region.
+    pub region_links: u32,
 }
 
 impl Stage<'_> {
@@ -506,6 +511,7 @@ impl<'m> Estimator<'m> {
             weights: &self.weights[..n],
             config: &self.config,
             evidence: &self.evidence,
+            region_links: self.region_links,
         };
         modes::collect(&stage, self.estimate.candidates(), bound, &mut self.modes);
         let set = SetContext {
@@ -548,12 +554,18 @@ impl<'m> Estimator<'m> {
             &mut self.modes.modes[..len],
             bound,
             &self.thick_set.log_mass,
+            &self.thick_set.parent,
             log_prior,
             &mut self.posterior,
             &mut self.estimate,
         );
         self.estimate.truncated = truncated;
-        self.candidates_from_cells(tau);
+        posterior::candidates(
+            &stage,
+            self.modes.as_slice(),
+            &self.posterior,
+            &mut self.estimate,
+        );
     }
 
     /// The evidence of each link of the k-range that has a surface.
@@ -571,103 +583,6 @@ impl<'m> Estimator<'m> {
                 ));
             }
         }
-    }
-
-    /// The candidates: one per cell, most probable first — the cell's mode, or the surface fit from its most
-    /// probable face (kept only while it stays in the cell) — and the selection of the first.
-    fn candidates_from_cells(&mut self, tau: &[f64]) {
-        let n = self.model.n_joints();
-        let stage = Stage {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..n],
-            config: &self.config,
-            evidence: &self.evidence,
-        };
-        let cells = self.posterior.cells();
-        let shown = cells.len().min(MAX_CANDIDATES);
-        self.estimate.dropped += cells.len() - shown;
-        self.estimate.len = 0;
-        let mut refits = 0;
-        for cell in &cells[..shown] {
-            let candidate = match (cell.mode, cell.best_member) {
-                (Some(i), _) => {
-                    let m = &self.modes.modes[i];
-                    Some(Candidate {
-                        link: m.link,
-                        point: m.point,
-                        force: m.force,
-                        face: m.face,
-                        residual: m.residual,
-                        covariance: m.covariance,
-                        origin: m.origin,
-                        approximate: m.approximate,
-                        probability: cell.probability,
-                    })
-                }
-                (None, Some(member)) => {
-                    let member = self.estimate.faces[member];
-                    let pose = self.kin.link_pose(member.link);
-                    let centroid = self
-                        .model
-                        .surface(member.link)
-                        .map(|s| pose * s.centroid(member.face));
-                    let start = centroid.map(|point| FaceContact {
-                        point,
-                        force: member.force,
-                        face: member.face,
-                    });
-                    // The surface fit refines the most probable cells only: it costs a Gauss–Newton
-                    // run, and the others' centroids are within a cell radius of their best point anyway.
-                    let fitted = start
-                        .filter(|_| refits < REFITTED_CELLS)
-                        .and_then(|start| {
-                            refits += 1;
-                            stage.fit_context(member.link)?.fit(start)
-                        })
-                        // It stands where it stays in the cell and explains the torques better than the face
-                        // (its walk ignores the friction cone, which may leave it a worse feasible force).
-                        .filter(|m| {
-                            (m.point - cell.centre).norm() <= posterior::CELL_RADIUS
-                                && m.residual <= member.residual
-                        });
-                    Some(match (fitted, start) {
-                        (Some(m), _) => Candidate {
-                            link: m.link,
-                            point: m.point,
-                            force: m.force,
-                            face: m.face,
-                            residual: m.residual,
-                            covariance: m.covariance,
-                            origin: Origin::SurfaceFit,
-                            approximate: false,
-                            probability: cell.probability,
-                        },
-                        (None, Some(start)) => Candidate {
-                            link: member.link,
-                            point: start.point,
-                            force: member.force,
-                            face: member.face,
-                            residual: member.residual,
-                            covariance: stage
-                                .fit_context(member.link)
-                                .and_then(|ctx| ctx.covariance_at(&start)),
-                            origin: Origin::SurfaceFit,
-                            approximate: false,
-                            probability: cell.probability,
-                        },
-                        (None, None) => continue,
-                    })
-                }
-                (None, None) => None,
-            };
-            if let Some(c) = candidate {
-                self.estimate.candidates[self.estimate.len] = c;
-                self.estimate.len += 1;
-            }
-        }
-        self.estimate.selected = (self.estimate.len > 0).then_some(0);
     }
 
     /// Approach 1 on the faces within `EMPTY_SET_WEDGE` of the plane Π of each emptied shoulder-point set, seen
@@ -1391,15 +1306,25 @@ impl<'m> Estimator<'m> {
         self.load_evidence(k_min, k_max, tau);
         let mut total = f64::NEG_INFINITY;
         for c in &mut self.estimate.candidates[..self.estimate.len] {
-            let mass = self.evidence[c.link].zip(self.model.surface(c.link)).and_then(|(evidence, surface)| {
-                let pose = self.kin.link_pose(c.link);
-                let fit = evidence.fit(&pose.inverse_transform_point(&c.point), &-surface.normal(c.face))?;
-                Some(fit.log_likelihood + surface.area(c.face).ln())
-            });
+            let mass = self.evidence[c.link]
+                .zip(self.model.surface(c.link))
+                .and_then(|(evidence, surface)| {
+                    let pose = self.kin.link_pose(c.link);
+                    let fit = evidence.fit(
+                        &pose.inverse_transform_point(&c.point),
+                        &-surface.normal(c.face),
+                    )?;
+                    Some(fit.log_likelihood + surface.area(c.face).ln())
+                });
             c.probability = mass.unwrap_or(f64::NEG_INFINITY);
             total = total.max(c.probability);
         }
-        let sum: f64 = self.estimate.candidates().iter().map(|c| (c.probability - total).exp()).sum();
+        let sum: f64 = self
+            .estimate
+            .candidates()
+            .iter()
+            .map(|c| (c.probability - total).exp())
+            .sum();
         for c in &mut self.estimate.candidates[..self.estimate.len] {
             c.probability = if sum > 0.0 && total.is_finite() {
                 (c.probability - total).exp() / sum
@@ -1408,7 +1333,6 @@ impl<'m> Estimator<'m> {
             };
         }
     }
-
 }
 
 /// Whether a candidate's residual over n joints passes the χ² test at 99.9 %: n − 5 degrees of freedom for

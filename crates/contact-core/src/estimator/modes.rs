@@ -17,7 +17,9 @@ pub(crate) const MAX_MODES: usize = 48;
 /// Seed faces per link from which the surface fit starts (the most likely ones).
 const COARSE_STARTS: usize = 2;
 /// Descents per link from seed faces at most.
-const MAX_STARTS: usize = 6;
+const MAX_STARTS: usize = 4;
+/// Descents from seed faces on a link whose torques leave a surface region (see `Kind::SurfaceRegion`).
+const MAX_REGION_STARTS: usize = 12;
 /// A seed whose unconstrained penalised residual is within this multiple of the χ² bound is near the set.
 const NEAR_SET: f64 = 4.0;
 /// Seeds nearer than this to a chosen start give no descent of their own \[m\].
@@ -59,7 +61,9 @@ impl Modes {
             .position(|m| m.link == mode.link && (m.point - mode.point).norm() < SAME_MODE);
         let exact = |m: &Mode| matches!(m.origin, Origin::Conventional | Origin::Enhanced);
         match same {
-            Some(i) if (exact(&self.modes[i]), self.modes[i].log_likelihood) >= (exact(&mode), mode.log_likelihood) => {}
+            Some(i)
+                if (exact(&self.modes[i]), self.modes[i].log_likelihood)
+                    >= (exact(&mode), mode.log_likelihood) => {}
             Some(i) => self.modes[i] = mode,
             None if self.len < MAX_MODES => {
                 self.modes[self.len] = mode;
@@ -152,7 +156,14 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
         }
         // Then the seeds near the set (a set narrower than the seed spacing may pass between them), spread
         // apart, so that each piece of a set broken by the friction cone gets a descent of its own.
-        let mut starts = [0usize; MAX_STARTS];
+        // An exactly singular link (the stretched arm) has curves of solutions, thin where the torques are
+        // clean: it gets more descents, spread over its pieces.
+        let limit = if stage.region_links & (1 << k) != 0 {
+            MAX_REGION_STARTS
+        } else {
+            MAX_STARTS
+        };
+        let mut starts = [0usize; MAX_REGION_STARTS];
         let mut n_starts = 0;
         for &(log_likelihood, face) in &best {
             if log_likelihood > f64::NEG_INFINITY {
@@ -161,7 +172,7 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
             }
         }
         for &(_, face, penalised) in bounds.iter() {
-            if n_starts == MAX_STARTS {
+            if n_starts == limit {
                 break;
             }
             let centroid = surface.centroid(face);

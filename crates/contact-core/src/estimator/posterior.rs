@@ -14,16 +14,26 @@
 
 use nalgebra::Point3;
 
+use super::Stage;
 use super::surface_fit::Mode;
-use crate::estimate::{Estimate, MAX_CANDIDATES, MAX_FACES, Origin};
+use crate::estimate::{Candidate, Estimate, MAX_CANDIDATES, MAX_FACES, Origin};
 use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
+use crate::refine::FaceContact;
 
 /// Radius of a hypothesis \[m\].
 pub(crate) const CELL_RADIUS: f64 = 0.01;
 /// Cells one estimate can hold; more than the candidates shown, so that the masses of the cells that are
 /// not shown still count in the normaliser.
 const MAX_CELLS: usize = 4 * MAX_CANDIDATES;
+/// Cells without a mode whose most probable face is refined by the surface fit.
+const REFITTED_CELLS: usize = 3;
+/// Members placed in cells by distance (the most probable); the rest inherit the cell of the member they were
+/// reached through.
+const PLACED_BY_DISTANCE: usize = 256;
+/// `member_cell` of a member not yet placed, and of one whose mass went to no cell.
+const UNASSIGNED: u16 = u16::MAX;
+const LOST: u16 = u16::MAX - 1;
 /// A mode whose Laplace area is at most this multiple of its face's area is narrow: its mass is at least
 /// the Laplace integral.
 const NARROW: f64 = 4.0;
@@ -103,6 +113,7 @@ pub(crate) fn rank(
     modes: &mut [Mode],
     bound: f64,
     log_mass: &[f64],
+    parent: &[u16],
     log_prior: impl Fn(usize, &Point3<f64>) -> f64,
     work: &mut PosteriorWorkspace,
     estimate: &mut Estimate,
@@ -122,35 +133,30 @@ pub(crate) fn rank(
     work.order.extend((0..members).map(|i| i as u16));
     work.order
         .sort_unstable_by(|&a, &b| log_mass[b as usize].total_cmp(&log_mass[a as usize]));
+    // The most probable members find their cells by distance; the others, far more numerous and each a
+    // face away from the member they were reached through, join that member's cell (members come in
+    // breadth-first order, so it has one by then).
     for slot in 0..members {
         let m = work.order[slot] as usize;
-        let member = estimate.faces[m];
-        let Some(surface) = model.surface(member.link) else {
+        work.member_cell[m] = UNASSIGNED;
+        if slot < PLACED_BY_DISTANCE {
+            place(model, kin, estimate, work, m, &mut lost, log_mass);
+        }
+    }
+    for m in 0..members {
+        if work.member_cell[m] != UNASSIGNED {
             continue;
-        };
-        let centroid = kin.link_pose(member.link) * surface.centroid(member.face);
-        let cell = nearest_cell(work, member.link, &centroid, CELL_RADIUS)
-            .or_else(|| {
-                (work.n_cells < MAX_CELLS).then(|| {
-                    work.cells[work.n_cells] = Cell {
-                        link: member.link,
-                        centre: centroid,
-                        ..EMPTY_CELL
-                    };
-                    work.n_cells += 1;
-                    work.n_cells - 1
-                })
-            })
-            .or_else(|| nearest_cell(work, member.link, &centroid, f64::INFINITY));
-        let Some(c) = cell else {
-            lost = log_add(lost, log_mass[m]);
-            work.member_cell[m] = u16::MAX;
-            continue;
-        };
-        let cell = &mut work.cells[c];
-        cell.riemann = log_add(cell.riemann, log_mass[m]);
-        cell.best_member.get_or_insert(m);
-        work.member_cell[m] = c as u16;
+        }
+        let inherited = parent
+            .get(m)
+            .map(|&p| p as usize)
+            .filter(|&p| p < members)
+            .map(|p| work.member_cell[p])
+            .filter(|&c| c != UNASSIGNED && c != LOST);
+        match inherited {
+            Some(c) => join(work, c as usize, m, log_mass),
+            None => place(model, kin, estimate, work, m, &mut lost, log_mass),
+        }
     }
     // Nothing explains the torques within the noise: the modes, however poor, are what there is.
     if work.n_cells == 0 {
@@ -177,22 +183,86 @@ pub(crate) fn rank(
             0.0
         };
     }
-    for m in 0..members {
-        let c = work.member_cell[m] as usize;
-        estimate.faces[m].probability = work.cells.get(c).filter(|_| c < work.n_cells).map_or(
-            0.0,
-            |cell| cell.probability * (log_mass[m] - cell.riemann).exp(),
-        );
+    let faces = estimate.faces[..members].iter_mut();
+    for ((face, &cell), &mass) in faces.zip(&work.member_cell).zip(log_mass) {
+        let c = usize::from(cell);
+        face.probability = work.cells[..work.n_cells]
+            .get(c)
+            .map_or(0.0, |cell| cell.probability * (mass - cell.riemann).exp());
     }
     // Members keep their cell indices until here; the cells are sorted now.
     work.cells[..work.n_cells].sort_unstable_by(|a, b| b.log_mass.total_cmp(&a.log_mass));
 }
 
-/// Cells seeded by the modes `admit` accepts, in the order of `modes`: the history's candidate and each
-/// action-line hit get a cell of their own, the others only where no cell lies within [`CELL_RADIUS`].
+/// A member's cell: the nearest within [`CELL_RADIUS`] on its link, a new one while there is room, else the
+/// nearest on its link at any distance; with none on its link its mass is `lost` (it still counts in the
+/// normaliser).
+fn place(
+    model: &RobotModel,
+    kin: &Kinematics,
+    estimate: &Estimate,
+    work: &mut PosteriorWorkspace,
+    m: usize,
+    lost: &mut f64,
+    log_mass: &[f64],
+) {
+    let member = estimate.faces[m];
+    let Some(surface) = model.surface(member.link) else {
+        work.member_cell[m] = LOST;
+        *lost = log_add(*lost, log_mass[m]);
+        return;
+    };
+    let centroid = kin.link_pose(member.link) * surface.centroid(member.face);
+    let cell = nearest_cell(work, member.link, &centroid, CELL_RADIUS)
+        .or_else(|| {
+            (work.n_cells < MAX_CELLS).then(|| {
+                work.cells[work.n_cells] = Cell {
+                    link: member.link,
+                    centre: centroid,
+                    ..EMPTY_CELL
+                };
+                work.n_cells += 1;
+                work.n_cells - 1
+            })
+        })
+        .or_else(|| nearest_cell(work, member.link, &centroid, f64::INFINITY));
+    match cell {
+        Some(c) => join(work, c, m, log_mass),
+        None => {
+            work.member_cell[m] = LOST;
+            *lost = log_add(*lost, log_mass[m]);
+        }
+    }
+}
+
+/// Adds member `m` to cell `c`.
+fn join(work: &mut PosteriorWorkspace, c: usize, m: usize, log_mass: &[f64]) {
+    let cell = &mut work.cells[c];
+    cell.riemann = log_add(cell.riemann, log_mass[m]);
+    // Members are offered by mass first, so the first to join is the most probable.
+    cell.best_member.get_or_insert(m);
+    work.member_cell[m] = c as u16;
+}
+
+/// Cells seeded by the modes `admit` accepts, in the order of `modes`: the history's candidate gets a cell,
+/// each action-line hit one unless the history's lies within [`CELL_RADIUS`], the others only where no cell
+/// lies within that radius.
 fn seed_cells(work: &mut PosteriorWorkspace, modes: &[Mode], admit: impl Fn(&Mode) -> bool) {
     for (i, mode) in modes.iter().enumerate().filter(|(_, m)| admit(m)) {
-        let claimed = priority(mode) == 0 && nearest_cell(work, mode.link, &mode.point, CELL_RADIUS).is_some();
+        // Within a cell radius of the history's candidate, a mode is the same contact seen by this sample
+        // alone: the history's cell holds it. Action-line hits are otherwise hypotheses of their own.
+        let near = |history_only: bool| {
+            work.cells[..work.n_cells].iter().any(|c| {
+                c.link == mode.link
+                    && (c.centre - mode.point).norm() <= CELL_RADIUS
+                    && (!history_only || c.mode.is_some_and(|m| priority(&modes[m]) == 2))
+            })
+        };
+        let claimed = match priority(mode) {
+            2 => false,
+            1 => near(true),
+            _ => near(false),
+        };
         if !claimed && work.n_cells < MAX_CELLS {
             work.cells[work.n_cells] = Cell {
                 link: mode.link,
@@ -217,8 +287,106 @@ fn priority(m: &Mode) -> u8 {
     }
 }
 
+/// The candidates: one per cell, most probable first — the cell's mode, or the surface fit from its most
+/// probable face (kept only while it stays in the cell) — and the selection of the first.
+pub(crate) fn candidates(
+    stage: &Stage,
+    modes: &[Mode],
+    work: &PosteriorWorkspace,
+    estimate: &mut Estimate,
+) {
+    let cells = work.cells();
+    let shown = cells.len().min(MAX_CANDIDATES);
+    estimate.dropped += cells.len() - shown;
+    estimate.len = 0;
+    let mut refits = 0;
+    for cell in &cells[..shown] {
+        let candidate = match (cell.mode, cell.best_member) {
+            (Some(i), _) => {
+                let m = &modes[i];
+                Some(Candidate {
+                    link: m.link,
+                    point: m.point,
+                    force: m.force,
+                    face: m.face,
+                    residual: m.residual,
+                    covariance: m.covariance,
+                    origin: m.origin,
+                    approximate: m.approximate,
+                    probability: cell.probability,
+                })
+            }
+            (None, Some(member)) => {
+                let member = estimate.faces[member];
+                let pose = stage.kin.link_pose(member.link);
+                let centroid = stage
+                    .model
+                    .surface(member.link)
+                    .map(|s| pose * s.centroid(member.face));
+                let start = centroid.map(|point| FaceContact {
+                    point,
+                    force: member.force,
+                    face: member.face,
+                });
+                // The surface fit refines the most probable cells only: it costs a Gauss–Newton
+                // run, and the others' centroids are within a cell radius of their best point anyway.
+                let fitted = start
+                    .filter(|_| refits < REFITTED_CELLS)
+                    .and_then(|start| {
+                        refits += 1;
+                        stage.fit_context(member.link)?.fit(start)
+                    })
+                    // It stands where it stays in the cell and explains the torques better than the face
+                    // (its walk ignores the friction cone, which may leave it a worse feasible force).
+                    .filter(|m| {
+                        (m.point - cell.centre).norm() <= CELL_RADIUS
+                            && m.residual <= member.residual
+                    });
+                Some(match (fitted, start) {
+                    (Some(m), _) => Candidate {
+                        link: m.link,
+                        point: m.point,
+                        force: m.force,
+                        face: m.face,
+                        residual: m.residual,
+                        covariance: m.covariance,
+                        origin: Origin::SurfaceFit,
+                        approximate: false,
+                        probability: cell.probability,
+                    },
+                    (None, Some(start)) => Candidate {
+                        link: member.link,
+                        point: start.point,
+                        force: member.force,
+                        face: member.face,
+                        residual: member.residual,
+                        covariance: stage
+                            .fit_context(member.link)
+                            .and_then(|ctx| ctx.covariance_at(&start)),
+                        origin: Origin::SurfaceFit,
+                        approximate: false,
+                        probability: cell.probability,
+                    },
+                    (None, None) => continue,
+                })
+            }
+            (None, None) => None,
+        };
+        if let Some(c) = candidate {
+            estimate.candidates[estimate.len] = c;
+            estimate.len += 1;
+        }
+    }
+    estimate.selected = (estimate.len > 0).then_some(0);
+}
+
 /// The cell on `link` whose centre is nearest to `p`, within `radius`.
-fn nearest_cell(work: &PosteriorWorkspace, link: usize, p: &Point3<f64>, radius: f64) -> Option<usize> {
+fn nearest_cell(
+    work: &PosteriorWorkspace,
+    link: usize,
+    p: &Point3<f64>,
+    radius: f64,
+) -> Option<usize> {
     work.cells[..work.n_cells]
         .iter()
         .enumerate()

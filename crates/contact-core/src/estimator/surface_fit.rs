@@ -1,13 +1,14 @@
 //! The constrained fit on a link's surface: from a starting point, the point p ∈ Ω_k and the force F that
-//! explain the torques best — Algorithm 13 walked across faces — with what the likelihood says about it.
+//! explain the torques best — Algorithm 13 generalised to a walk across faces and to the force prior — with
+//! what the likelihood says about it.
 //!
-//! Algorithm 13 (`refine`) runs first as published, without a prior: where the torques determine (F, p)
-//! (rank deficiency 1) it converges to the exact solution on the surface, whatever noise-free case it
-//! starts near. Where they do not (k ≤ 4: fewer torques than the five parameters of a contact on a face, or
-//! a kinematic singularity) its KKT system is singular or the iterate runs off to a force no contact
-//! exerts; it is then rerun with the force prior N(0, σ_F² I) of `evidence` as the pseudo-observation, which
-//! makes the system regular and gives the posterior mode. A force outside the friction cone is replaced by
-//! the best one inside it at the found point.
+//! The unknowns are F and the point's two coordinates u in the plane of its face (δp = T δu), so the
+//! Gauss–Newton matrix of the penalised residual (`evidence::gauss_newton`) is 5×5, regular wherever the
+//! torques or the prior fix F — on links whose torques leave F free along a direction (k ≤ 4: fewer
+//! torques than the five parameters of a contact) as well as where they fix it. The published Algorithm 13
+//! instead bounds p to the face plane through a 7×7 KKT system (4.40) without a prior; its refinements of
+//! action-line hits stay as they are (`modes`): without noise they are the exact solution. A force outside
+//! the friction cone is replaced by the best one inside it at the found point (`evidence`).
 //!
 //! **The mode's reach.** At the optimum, the point block C_p of cov(F, p) (4.42) describes how far the
 //! likelihood extends across the face plane: integrated over the surface it covers the area
@@ -42,6 +43,9 @@ pub(crate) struct Mode {
     pub covariance: Option<Matrix6<f64>>,
     /// 2π √(λ₁λ₂) of the point covariance \[m²\], if it has one.
     pub laplace_area: Option<f64>,
+    /// √λ_min of the point covariance in the face plane \[m\]: how narrow the likelihood is across its
+    /// narrowest direction (∞ without a covariance).
+    pub narrowest: f64,
     /// (C_p + n nᵀ)⁻¹ in the world frame, n the face normal: the curvature of −2 ln p(τ | k, p) across the
     /// face plane, for the quadratic model r(x) ≈ r(p) + (x − p)ᵀ H (x − p) of nearby points.
     pub curvature: Option<Matrix3<f64>>,
@@ -61,6 +65,7 @@ pub(crate) const NO_MODE: Mode = Mode {
     log_likelihood: f64::NEG_INFINITY,
     covariance: None,
     laplace_area: None,
+    narrowest: f64::INFINITY,
     curvature: None,
     origin: Origin::SurfaceFit,
     approximate: false,
@@ -144,31 +149,33 @@ impl FitContext<'_> {
     }
 
     /// The best point of one face (link frame): Gauss–Newton steps as in [`fit`](Self::fit) from the
-    /// centroid, each point put back into the triangle, and the evidence's fit (inside the cone) there.
-    /// What a face's membership of the thick set reads when its centroid lies off a set narrower than it.
+    /// centroid on the unconstrained penalised residual, each point put back into the triangle, then the
+    /// evidence's fit (inside the cone) at the last point. What a face's membership of the thick set reads
+    /// when its centroid lies off a set narrower than the face.
     pub fn best_on_face(&self, face: usize, steps: usize) -> Option<(Point3<f64>, PointFit)> {
         let evidence = self.evidence;
-        let inward = -self.surface.normal(face);
         let mut point = self.surface.centroid(face);
-        let mut fit = evidence.fit(&point, &inward)?;
-        let mut force = fit.force;
+        let (mut value, _) = evidence.unconstrained(&point)?;
         let tangents = face_tangents(self.surface, face);
+        let mut force = evidence.unconstrained_force(&point)?;
         for _ in 0..steps {
             let (normal, rhs) = evidence.gauss_newton(&point, &force, &tangents);
             let Some(step) = normal.cholesky().map(|c| c.solve(&rhs)) else {
                 break;
             };
-            let next = self
-                .surface
-                .closest_point_on_face(face, &(point + tangents[0] * step[3] + tangents[1] * step[4]));
-            let Some(next_fit) = evidence.fit(&next, &inward) else {
+            let next = self.surface.closest_point_on_face(
+                face,
+                &(point + tangents[0] * step[3] + tangents[1] * step[4]),
+            );
+            let Some((next_value, _)) = evidence.unconstrained(&next) else {
                 break;
             };
-            if next_fit.penalised >= fit.penalised {
+            if next_value >= value {
                 break;
             }
-            (point, fit, force) = (next, next_fit, force + step.fixed_rows::<3>(0));
+            (point, value, force) = (next, next_value, force + step.fixed_rows::<3>(0));
         }
+        let fit = evidence.fit(&point, &-self.surface.normal(face))?;
         Some((point, fit))
     }
 
@@ -211,19 +218,34 @@ impl FitContext<'_> {
         // Algorithm 13's force is the exact least-squares one; where it leaves the cone (or the regularised
         // fit was needed) the evidence's best force inside the cone stands.
         // A force on the cone's boundary is admitted to rounding: a contact pushing at the friction limit.
-        let on_boundary = inward.dot(&contact.force) >= (self.evidence.cone_cos() - 1e-9) * contact.force.norm();
+        let on_boundary =
+            inward.dot(&contact.force) >= (self.evidence.cone_cos() - 1e-9) * contact.force.norm();
         let force = if exact && on_boundary {
             contact.force
         } else {
             pose.rotation * fit.force
         };
-        let residual = weighted_residual(self.kin, self.evidence.k, &contact.point, &force, self.tau, self.weights);
+        let residual = weighted_residual(
+            self.kin,
+            self.evidence.k,
+            &contact.point,
+            &force,
+            self.tau,
+            self.weights,
+        );
         let normal = pose.rotation * self.surface.normal(contact.face);
         let point_covariance = covariance.map(|c| c.fixed_view::<3, 3>(3, 3).into_owned());
         let laplace_area = point_covariance
             .map(|c| second_invariant(&c))
             .filter(|e2| *e2 > 0.0 && e2.is_finite())
             .map(|e2| std::f64::consts::TAU * e2.sqrt());
+        // The in-plane eigenvalues λ₁, λ₂ of C_p (the third is zero) from its trace and second invariant.
+        let narrowest = point_covariance.map_or(f64::INFINITY, |c| {
+            let (trace, e2) = (c.trace(), second_invariant(&c));
+            (0.5 * (trace - (trace * trace - 4.0 * e2).max(0.0).sqrt()))
+                .max(0.0)
+                .sqrt()
+        });
         let curvature = point_covariance
             .and_then(|c| (c + normal * normal.transpose()).try_inverse())
             .filter(|_| laplace_area.is_some());
@@ -236,6 +258,7 @@ impl FitContext<'_> {
             log_likelihood: fit.log_likelihood,
             covariance,
             laplace_area,
+            narrowest,
             curvature,
             origin: Origin::SurfaceFit,
             approximate: false,

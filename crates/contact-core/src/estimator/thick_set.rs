@@ -22,9 +22,9 @@ use crate::estimate::{Estimate, FaceMember};
 use crate::model::{MAX_JOINTS, RobotModel};
 
 /// Face tests one call may spend on the thick set.
-pub(crate) const FACE_BUDGET: usize = 2500;
-/// A face whose centroid's unconstrained penalised residual is within this multiple of the bound is tested
-/// at its corners and edge midpoints as well.
+pub(crate) const FACE_BUDGET: usize = 1500;
+/// A face whose centroid fails the bound by less than this factor is tested at its best point; one that fails
+/// by more is rejected (without the cone's boundary search where the unconstrained force fails already).
 const NEAR_SET: f64 = 4.0;
 /// Gauss–Newton steps of a face's best point.
 const FACE_STEPS: usize = 3;
@@ -39,7 +39,13 @@ pub(crate) struct ThickSetWorkspace {
     queue: Vec<(u8, u32)>,
     /// ln(likelihood × area) of each member of the estimate's face list.
     pub log_mass: Vec<f64>,
+    /// The member through which each member was reached ([`NO_PARENT`] for a start): members come in
+    /// breadth-first order, so a member's parent always comes before it.
+    pub parent: Vec<u16>,
 }
+
+/// The parent of a member the walk started from.
+pub(crate) const NO_PARENT: u16 = u16::MAX;
 
 impl ThickSetWorkspace {
     pub fn new(model: &RobotModel) -> Self {
@@ -58,6 +64,7 @@ impl ThickSetWorkspace {
             generation: 0,
             queue: Vec::with_capacity(FACE_BUDGET),
             log_mass: vec![0.0; crate::estimate::MAX_FACES],
+            parent: vec![NO_PARENT; crate::estimate::MAX_FACES],
         }
     }
 
@@ -106,7 +113,7 @@ pub(crate) fn grow(
         if truncated {
             break;
         }
-        if !enter(ctx, work, estimate, start, &mut tests) {
+        if !enter(ctx, work, estimate, (start, NO_PARENT), &mut tests) {
             continue;
         }
         while head < work.queue.len() {
@@ -126,7 +133,7 @@ pub(crate) fn grow(
                     face: next as usize,
                     forced: false,
                 };
-                enter(ctx, work, estimate, next, &mut tests);
+                enter(ctx, work, estimate, (next, (head - 1) as u16), &mut tests);
             }
         }
     }
@@ -138,11 +145,12 @@ fn enter(
     ctx: &SetContext,
     work: &mut ThickSetWorkspace,
     estimate: &mut Estimate,
-    start: Start,
+    (start, parent): (Start, u16),
     tests: &mut usize,
 ) -> bool {
     let Start { link, face, forced } = start;
-    let (Some(Some(evidence)), Some(surface)) = (ctx.stage.evidence.get(link), ctx.stage.model.surface(link))
+    let (Some(Some(evidence)), Some(surface)) =
+        (ctx.stage.evidence.get(link), ctx.stage.model.surface(link))
     else {
         return false;
     };
@@ -156,28 +164,37 @@ fn enter(
     *tests += 1;
     let centroid = surface.centroid(face);
     let pose = ctx.stage.kin.link_pose(link);
-    let world = pose * centroid;
-    // The quadratic model of a narrow mode nearby decides faces the centroid test would miss.
-    let modelled = forced || modelled_pass(ctx, link, face, &world);
     let inward = -surface.normal(face);
-    let worth = |penalised: f64, _| modelled || penalised <= ctx.bound;
-    let fit = evidence.fit_if(&centroid, &inward, worth).or_else(|| {
-        // A set narrower than the face may cross it away from its centroid: near the bound, the face's
-        // best point decides.
-        let near = evidence
-            .unconstrained(&centroid)
-            .is_some_and(|(penalised, _)| penalised <= NEAR_SET * ctx.bound);
-        if !near {
-            return None;
-        }
-        let (_, fit) = ctx.stage.fit_context(link)?.best_on_face(face, FACE_STEPS)?;
-        (fit.penalised <= ctx.bound).then_some(fit)
-    });
+    // The centroid first; past NEAR_SET times the bound (most faces of a link) nothing more is tried, and
+    // the cone's boundary search is skipped for them.
+    let near = |penalised: f64, _| penalised <= NEAR_SET * ctx.bound;
+    let at_centroid = evidence.fit_within(&centroid, &inward, ctx.bound, near);
+    let fit = match at_centroid {
+        Some(fit) if forced || fit.penalised <= ctx.bound => Some(fit),
+        // A face whose centroid lies off a set narrower than the face: near a mode, that mode's quadratic
+        // model decides (cheap, and exact to first order there); elsewhere the face's best point.
+        Some(fit) => match modelled_pass(ctx, link, face, &(pose * centroid)) {
+            Some(true) => Some(fit),
+            Some(false) => None,
+            // The best point can only differ from the centroid's where the set is narrower than the
+            // face in some direction: across a curve of solutions, not inside a broad region.
+            None if !narrower_than(ctx, link, surface.area(face).sqrt()) => None,
+            None => ctx
+                .stage
+                .fit_context(link)
+                .and_then(|c| c.best_on_face(face, FACE_STEPS))
+                .map(|(_, fit)| fit)
+                .filter(|fit| fit.penalised <= ctx.bound),
+        },
+        None if forced => evidence.fit(&centroid, &inward),
+        None => None,
+    };
     let Some(fit) = fit else {
         return false;
     };
     if estimate.n_faces < work.log_mass.len() {
         work.log_mass[estimate.n_faces] = fit.log_likelihood + surface.area(face).ln();
+        work.parent[estimate.n_faces] = parent;
     }
     let before = estimate.n_faces;
     estimate.push_face(FaceMember {
@@ -193,18 +210,35 @@ fn enter(
     true
 }
 
-/// Whether a narrow mode on the link, near the face, passes the χ² test at the face's point nearest to it.
-fn modelled_pass(ctx: &SetContext, link: usize, face: usize, centroid: &Point3<f64>) -> bool {
-    let Some(surface) = ctx.stage.model.surface(link) else {
-        return false;
-    };
-    let pose = ctx.stage.kin.link_pose(link);
+/// Whether some mode of the link is narrower than `width` across its narrowest direction.
+fn narrower_than(ctx: &SetContext, link: usize, width: f64) -> bool {
     ctx.modes
         .iter()
-        .filter(|m| m.link == link && (m.point - centroid).norm() <= MODEL_REACH)
-        .any(|m| {
-            let nearest = pose * surface.closest_point_on_face(face, &pose.inverse_transform_point(&m.point));
-            m.modelled_residual(&nearest)
-                .is_some_and(|r| r <= ctx.bound)
+        .any(|m| m.link == link && m.narrowest < width)
+}
+
+/// Whether a mode's quadratic model passes the χ² test at the face's point nearest to that mode, for the
+/// modes of the link with a model within [`MODEL_REACH`]; `None` when there is no such mode.
+fn modelled_pass(
+    ctx: &SetContext,
+    link: usize,
+    face: usize,
+    centroid: &Point3<f64>,
+) -> Option<bool> {
+    let surface = ctx.stage.model.surface(link)?;
+    let pose = ctx.stage.kin.link_pose(link);
+    let mut near = ctx
+        .modes
+        .iter()
+        .filter(|m| {
+            m.link == link && m.curvature.is_some() && (m.point - centroid).norm() <= MODEL_REACH
         })
+        .peekable();
+    near.peek()?;
+    Some(near.any(|m| {
+        let nearest =
+            pose * surface.closest_point_on_face(face, &pose.inverse_transform_point(&m.point));
+        m.modelled_residual(&nearest)
+            .is_some_and(|r| r <= ctx.bound)
+    }))
 }

@@ -19,7 +19,10 @@ impl FaceAdjacency {
         let mut by_edge: HashMap<(u32, u32), Vec<u32>> = HashMap::new();
         for (f, tri) in faces.iter().enumerate() {
             for (a, b) in [(tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])] {
-                by_edge.entry((a.min(b), a.max(b))).or_default().push(f as u32);
+                by_edge
+                    .entry((a.min(b), a.max(b)))
+                    .or_default()
+                    .push(f as u32);
             }
         }
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); faces.len()];

@@ -59,7 +59,13 @@ mod tests {
         // 60 × 60 points on a unit square: 128 seeds leave no point farther than about 1.5/√128 from one.
         let n = 60;
         let points: Vec<GVec> = (0..n * n)
-            .map(|i| GVec::new((i % n) as f64 / (n - 1) as f64, (i / n) as f64 / (n - 1) as f64, 0.0))
+            .map(|i| {
+                GVec::new(
+                    (i % n) as f64 / (n - 1) as f64,
+                    (i / n) as f64 / (n - 1) as f64,
+                    0.0,
+                )
+            })
             .collect();
         let seeds = seed_faces(&points);
         assert_eq!(seeds.len(), SEED_FACES);
