@@ -118,8 +118,14 @@ def test_estimate_result_types(iiwa, method):
     k_min, k_max = result.k_range
     assert 1 <= k_min <= 6 <= k_max <= 7
     assert isinstance(result.rank_deficiency, int)
-    assert result.point.shape == (3,) and result.force.shape == (3,) and result.link == 6
-    assert len(result) == len(result.candidates) >= 1 and result.dropped == 0
+    # These noise-free torques are explained exactly by a link-5 contact on its line as well (34 mm away):
+    # the published methods take the farther link (Hypothesis 5), the enhanced one its most probable cell.
+    assert result.point.shape == (3,) and result.force.shape == (3,)
+    assert result.link == 6 if method != "enhanced" else result.link in (5, 6)
+    assert len(result) == len(result.candidates) >= 1
+    # Something is dropped only when the candidates fill their capacity (the improbable cells beyond it).
+    points = [c for c in result.candidates if c.shape == "point"]
+    assert result.dropped == 0 or len(points) == contactid.MAX_CANDIDATES
     rows = {"point": 1, "segment": 2, "face": 3}
     for c in result.candidates:
         assert isinstance(c, contactid.Candidate)
@@ -131,8 +137,10 @@ def test_estimate_result_types(iiwa, method):
         assert (c.residual is None) == (c.shape == "segment") and (c.residual is None or c.residual >= 0.0)
         assert (c.rank_deficiency is not None) == (c.shape == "segment")
         assert c.covariance is None or (c.shape == "point" and c.covariance.shape == (6, 6))
-        # A fresh estimator has no history yet; a weakly fixed line adds its set's member.
-        assert c.origin in (method, "solution_set")
+        # A fresh estimator has no history yet; a weakly fixed line adds its set's member; the enhanced
+        # method's surface fits start from those and from the thick set's faces.
+        assert c.origin in (method, "solution_set", "conventional", "surface_fit")
+        assert 0.0 <= c.probability <= 1.0
     best = result.nearest_to(point)
     np.testing.assert_allclose(best.point, point, atol=1e-6)
     np.testing.assert_allclose(best.force, force, atol=1e-6)
@@ -222,14 +230,19 @@ def test_bad_estimate_input_raises_value_error(est, q, tau, message):
         est.estimate(q, tau)
 
 
-def test_estimator_still_works_after_bad_input(est, iiwa):
+def test_estimator_still_works_after_bad_input(iiwa):
+    # A rejected call leaves no trace: the calls around it give what they give without it (the history
+    # included, which the second good call reads).
     _, _, tau = contact_torques(iiwa, Q0, 6)
-    good = est.estimate(Q0, tau)
+    est, reference = contactid.Estimator(iiwa), contactid.Estimator(iiwa)
+    est.estimate(Q0, tau)
     with pytest.raises(ValueError):
         est.estimate(Q0, tau[:3])
     again = est.estimate(Q0, tau)
-    assert again.kind == good.kind
-    np.testing.assert_array_equal(again.point, good.point)
+    reference.estimate(Q0, tau)
+    want = reference.estimate(Q0, tau)
+    assert again.kind == want.kind
+    np.testing.assert_array_equal(again.point, want.point)
 
 
 def test_non_numeric_input_raises(est):

@@ -28,7 +28,7 @@ def noisy_cases(robot: contactid.Robot, count: int, seed: int, links=(3, 4, 5, 6
 
 
 def assert_rows_equal(batch: dict, estimates: list) -> None:
-    assert set(batch) == {"point", "force", "link", "kind", "n_candidates"}
+    assert set(batch) == {"point", "force", "link", "kind", "n_candidates", "probability"}
     n = len(estimates)
     assert batch["point"].shape == (n, 3) and batch["force"].shape == (n, 3)
     assert batch["link"].shape == (n,) and batch["link"].dtype == np.int64
@@ -36,6 +36,8 @@ def assert_rows_equal(batch: dict, estimates: list) -> None:
     for i, e in enumerate(estimates):
         assert batch["kind"][i] == e.kind, i
         assert batch["n_candidates"][i] == len(e), i
+        want = np.nan if e.selected is None else e.selected.probability
+        np.testing.assert_equal(batch["probability"][i], want)
         if e.point is None:
             assert batch["link"][i] == 0 and np.isnan(batch["point"][i]).all() and np.isnan(batch["force"][i]).all()
         else:

@@ -58,7 +58,10 @@ def test_an_intentional_soft_link_contact_goes_redundant(contact_estimates):
 
 def test_too_much_force_stops_until_an_operator_clears(contact_estimates):
     free, on = contact_estimates
-    assert free.least_force is None and on[7].least_force == pytest.approx(40.0, rel=1e-6)
+    # The least force of the plausible hypotheses: the exact 40 N one and nearby cells, whose forces the
+    # force prior pulls a little lower.
+    assert free.least_force is None and on[7].least_force == pytest.approx(40.0, rel=0.05)
+    assert on[7].least_force <= 40.0 + 1e-9
     handler = contactid.Handler(force_limit=20.0)
     assert handler.step(on[7], 0.0)["mode"] == "emergency_stop"
     assert handler.step(free, 1.0)["requires_operator"]

@@ -85,13 +85,18 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
             wrenches.append((message.log_time, decoded))
     assert len(estimates) == len(truth)
 
-    # The noise-free torques of a contact on links 5–7 are explained exactly by the truth.
-    errors = []
+    # The noise-free torques of a contact on links 5–7 are explained exactly by the truth, which is among the
+    # listed candidates. Normal forces aimed at a joint axis are explained exactly on the link below too,
+    # so the selection is not always the truth; it is always a listed, probable candidate.
+    errors, selected = [], 0
     for (_, e), (link, point, force) in zip(estimates, truth):
         assert e["kind"] != "no_contact"
         if e["selected"] is not None:
-            errors.append(np.linalg.norm(np.asarray(e["selected"]["point"]) - point))
-    assert len(errors) > 250
+            selected += 1
+            assert e["selected"] in e["candidates"]
+            assert e["selected"]["probability"] == max(c["probability"] for c in e["candidates"])
+            errors.append(min(np.linalg.norm(np.asarray(c["point"]) - point) for c in e["candidates"]))
+    assert selected > 250
     assert np.median(errors) < 1e-6, np.median(errors)
 
     # Each wrench is the selected force and its moment about the base origin, at the estimate's time.

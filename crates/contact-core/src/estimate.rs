@@ -3,6 +3,8 @@
 
 use nalgebra::{Matrix6, Point3, Vector3};
 
+/// Probability from which a candidate counts for [`Estimate::least_force`].
+pub const PLAUSIBLE: f64 = 0.01;
 /// Most candidates one estimate holds; further ones are counted in [`Estimate::dropped`].
 pub const MAX_CANDIDATES: usize = 24;
 /// Most solution-set segments one estimate holds; further ones are counted in [`Estimate::dropped`].
@@ -271,18 +273,29 @@ impl Estimate {
     pub fn held(&self) -> Option<&Candidate> {
         self.held.as_ref()
     }
-    /// The smallest |F| \[N\] among the reported hypotheses — candidates, the end forces of set segments,
-    /// the forces of region faces; `None` with none. Where the torques fix the force (one candidate) it is
-    /// that force; where they leave it open along a set, members far from the contact carry large forces
-    /// (up to the 10 kN cap) and this is the level the torques demand at least (up to the variation
-    /// inside a segment): what a safety limit compares against without alarms from far members.
+    /// The smallest |F| \[N\] among the plausible hypotheses — the candidates of probability at least
+    /// [`PLAUSIBLE`] (all of them when none is), the end forces of set segments, the forces of a published
+    /// method's region faces (the enhanced method's thick-set faces are represented by the candidates of
+    /// their cells); `None` with none. Where the torques fix the force it is that force; where they leave
+    /// it open along a set, members far from the contact carry large forces (up to the 10 kN cap) and this
+    /// is the level the torques demand at least (up to the variation inside a segment): what a safety limit
+    /// compares against without alarms from far or improbable members.
     pub fn least_force(&self) -> Option<f64> {
-        let points = self.candidates().iter().map(|c| c.force.norm());
+        let plausible = self.candidates().iter().any(|c| c.probability >= PLAUSIBLE);
+        let points = self
+            .candidates()
+            .iter()
+            .filter(|c| !plausible || c.probability >= PLAUSIBLE)
+            .map(|c| c.force.norm());
         let segments = self
             .segments()
             .iter()
             .flat_map(|s| [s.force_a.norm(), s.force_b.norm()]);
-        let faces = self.faces().iter().map(|f| f.force.norm());
+        let faces = self
+            .faces()
+            .iter()
+            .filter(|f| f.probability == 0.0)
+            .map(|f| f.force.norm());
         points.chain(segments).chain(faces).reduce(f64::min)
     }
 

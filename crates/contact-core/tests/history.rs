@@ -122,7 +122,7 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
     // 10 mm at every step, but far closer than the independent estimates over the sweep (its median: one
     // step that noise sends to another link would decide a worst case).
     assert!(
-        noisy_with < 0.8 * noisy_without,
+        noisy_with < 0.5 * noisy_without,
         "history must help under noise: {noisy_with} m with, {noisy_without} m without"
     );
 }

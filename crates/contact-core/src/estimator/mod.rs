@@ -27,7 +27,7 @@ use crate::wrench::{ActionLine, ExtendedSystem, Solved, chi2_bound, k_range};
 use evidence::{ForceModel, LinkEvidence};
 use modes::Modes;
 use posterior::PosteriorWorkspace;
-use surface_fit::FitContext;
+use surface_fit::{FitContext, weighted_residual};
 use thick_set::{SetContext, Start, ThickSetWorkspace};
 
 mod config;
@@ -50,6 +50,10 @@ const PRIOR_FORCE_SIGMA: f64 = 100.0; // N
 /// sliding at 1 m/s and pushing up at 1 kN/s at 1 kHz).
 const PROCESS_POINT_SIGMA: f64 = 1e-3; // m
 const PROCESS_FORCE_SIGMA: f64 = 1.0; // N
+
+/// Chance per call that the contact the history follows ended and another began elsewhere: the floor of
+/// the history's prior relative to the uniform prior.
+const NEW_CONTACT: f64 = 1e-3;
 
 /// Largest force a solution set reports: the cap of a d = 3 force range, where the torques leave the
 /// magnitude along x − S free, and the bound beyond which a pencil piece is dropped.
@@ -537,14 +541,25 @@ impl<'m> Estimator<'m> {
             &mut self.thick_set,
             &mut self.estimate,
         );
+        // The history's prior on the point, against the uniform prior over the k-range's area: a Gaussian
+        // about the prediction, mixed with the chance that the touch ended and another began within one
+        // call — so that evidence of a new contact elsewhere outweighs it instead of being held off by it.
+        let area: f64 = (k_min..=k_max)
+            .filter_map(|k| self.model.surface(k))
+            .map(|s| s.total_area())
+            .sum();
         let history_information = prediction.map(|p| {
             let information = prior_information(p.covariance.as_ref());
-            (p.point, information.fixed_view::<3, 3>(3, 3).into_owned())
+            let point = information.fixed_view::<3, 3>(3, 3).into_owned();
+            // The Gaussian's density on the surface over the uniform one: A λ̄ / 2π, λ̄ the mean information.
+            let peak = area * point.trace() / (3.0 * std::f64::consts::TAU);
+            (p.point, point, peak)
         });
         let log_prior = |_: usize, x: &Point3<f64>| {
-            history_information.map_or(0.0, |(p, information)| {
+            history_information.map_or(0.0, |(p, information, peak)| {
                 let d = x - p;
-                -0.5 * d.dot(&(information * d))
+                let gaussian = peak * (-0.5 * d.dot(&(information * d))).exp();
+                (NEW_CONTACT + (1.0 - NEW_CONTACT) * gaussian).ln()
             })
         };
         let len = self.modes.len;
@@ -1208,7 +1223,8 @@ impl<'m> Estimator<'m> {
         approximate: bool,
         tau: &[f64],
     ) {
-        let residual = self.residual(k, &c.point, &c.force, tau);
+        let n = self.model.n_joints();
+        let residual = weighted_residual(&self.kin, k, &c.point, &c.force, tau, &self.weights[..n]);
         self.estimate.push(Candidate {
             link: k,
             point: c.point,
@@ -1220,21 +1236,6 @@ impl<'m> Estimator<'m> {
             approximate,
             probability: 0.0,
         });
-    }
-
-    /// Σ_i (τ_i − \[J_kᵀF\]_i)²/σ_i² over all n joints (joints beyond k must feel nothing).
-    fn residual(&self, k: usize, p: &Point3<f64>, f: &Vector3<f64>, tau: &[f64]) -> f64 {
-        (1..=self.model.n_joints())
-            .map(|i| {
-                let predicted = if i <= k {
-                    self.kin.point_jacobian_column(i, p).dot(f)
-                } else {
-                    0.0
-                };
-                let r = tau[i - 1] - predicted;
-                self.weights[i - 1] * r * r
-            })
-            .sum()
     }
 
     /// The kind of answer (§4.3.1 "Resume of singular cases"), from the geometric candidates and sets:

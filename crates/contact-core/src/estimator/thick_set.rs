@@ -1,18 +1,19 @@
 //! The χ²-thick solution set: every face of the k-range's links holding a point whose best force explains
 //! the torques within the noise, grown over the face graph from the modes and from the spread seed faces.
 //!
-//! A face belongs to the set when the residual of its best force (inside the friction cone, with the force
-//! prior, see `evidence`), plus the prior's (|F|/σ_F)², at its centroid passes the χ² test at 99.9 % with
-//! n − 3 degrees of freedom — the distribution of that residual at the true point, where only F is fitted —
-//! or, near a mode whose
-//! likelihood is narrower than the faces, when the mode's quadratic model passes at the face's point
-//! nearest the mode: a centroid several millimetres from a contact that the torques fix to one
-//! millimetre would fail although the face holds the truth. Each member carries the likelihood of its
-//! centroid times its area: the Riemann sum of the posterior over the surface (uniform prior by area).
+//! A face belongs to the set when, at its centroid, the residual of its best force (inside the friction
+//! cone, see `evidence`) plus the force prior's (|F|/σ_F)² passes the χ² test at 99.9 % with n − 3 degrees
+//! of freedom — the distribution of that residual at the true point, where only F is fitted. A face whose
+//! centroid fails narrowly may still hold such a point: near a mode narrower than the faces, the mode's
+//! quadratic model decides at the face's point nearest the mode (a centroid several millimetres from a
+//! contact the torques fix to one millimetre would fail although the face holds the truth); where a mode is
+//! narrower than the face in one direction only (a curve of solutions), the face's own best point decides.
+//! Each member carries the likelihood of its centroid times its area: the Riemann sum of the posterior over
+//! the surface (uniform prior by area).
 //!
-//! Growth is a breadth-first walk (nearest faces first, so a truncated set is still the core of the set) over the faces that share an edge, entered only through members, so
-//! the work follows the size of the set, not of the mesh; it stops after [`FACE_BUDGET`] face tests, and
-//! the estimate then says it was truncated.
+//! Growth is a breadth-first walk over the faces that share an edge, entered only through members, so the
+//! work follows the size of the set, not of the mesh, and a truncated set is still its core around the
+//! starts; it stops after [`FACE_BUDGET`] face tests, and the estimate then says it was truncated.
 
 use nalgebra::Point3;
 
