@@ -302,20 +302,7 @@ pub(crate) fn candidates(
     let mut refits = 0;
     for cell in &cells[..shown] {
         let candidate = match (cell.mode, cell.best_member) {
-            (Some(i), _) => {
-                let m = &modes[i];
-                Some(Candidate {
-                    link: m.link,
-                    point: m.point,
-                    force: m.force,
-                    face: m.face,
-                    residual: m.residual,
-                    covariance: m.covariance,
-                    origin: m.origin,
-                    approximate: m.approximate,
-                    probability: cell.probability,
-                })
-            }
+            (Some(i), _) => Some(modes[i].candidate(cell.probability)),
             (None, Some(member)) => {
                 let member = estimate.faces[member];
                 let pose = stage.kin.link_pose(member.link);
@@ -344,15 +331,9 @@ pub(crate) fn candidates(
                     });
                 Some(match (fitted, start) {
                     (Some(m), _) => Candidate {
-                        link: m.link,
-                        point: m.point,
-                        force: m.force,
-                        face: m.face,
-                        residual: m.residual,
-                        covariance: m.covariance,
                         origin: Origin::SurfaceFit,
                         approximate: false,
-                        probability: cell.probability,
+                        ..m.candidate(cell.probability)
                     },
                     (None, Some(start)) => Candidate {
                         link: member.link,

@@ -19,7 +19,7 @@
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, Vector3};
 
 use super::evidence::{LinkEvidence, PointFit};
-use crate::estimate::Origin;
+use crate::estimate::{Candidate, Origin};
 use crate::kinematics::Kinematics;
 use crate::model::LinkSurface;
 use crate::refine::{FaceContact, on_face};
@@ -72,6 +72,21 @@ pub(crate) const NO_MODE: Mode = Mode {
 };
 
 impl Mode {
+    /// The mode as a candidate of probability `probability`.
+    pub fn candidate(&self, probability: f64) -> Candidate {
+        Candidate {
+            link: self.link,
+            point: self.point,
+            force: self.force,
+            face: self.face,
+            residual: self.residual,
+            covariance: self.covariance,
+            origin: self.origin,
+            approximate: self.approximate,
+            probability,
+        }
+    }
+
     /// The quadratic model of the residual at `x` (world frame, near the mode), if the mode has one.
     pub fn modelled_residual(&self, x: &Point3<f64>) -> Option<f64> {
         let d = x - self.point;
