@@ -72,6 +72,22 @@ pub(crate) struct LinkEvidence {
     model: ForceModel,
 }
 
+/// The unconstrained fit at a point: the posterior mode of F ignoring the cone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Unconstrained {
+    pub force: Vector3<f64>,
+    pub penalised: f64,
+    pub log_likelihood: f64,
+}
+
+/// The normal equations at a point, regularised by the prior and factored.
+struct System {
+    regularised: Matrix3<f64>,
+    rhs: Vector3<f64>,
+    cholesky: Spd3,
+    force: Vector3<f64>,
+}
+
 /// The best force at one point and what it says about the point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct PointFit {
@@ -164,15 +180,14 @@ impl LinkEvidence {
         enough: f64,
         worth: impl Fn(f64, f64) -> bool,
     ) -> Option<PointFit> {
-        let (normal, rhs) = self.normal_equations(p);
+        let System {
+            regularised,
+            rhs,
+            cholesky,
+            force: unconstrained,
+        } = self.system(p)?;
         let lambda = self.model.prior_information;
-        let regularised = normal + Matrix3::from_diagonal_element(lambda);
-        let cholesky = Spd3::factor(&regularised, 0.0)?;
-        let log_det = cholesky.log_det();
-        let log_likelihood = |quadratic: f64| {
-            -0.5 * (quadratic.max(0.0) + log_det) - 3.0 * self.model.ln_prior_sigma
-        };
-        let unconstrained = cholesky.solve(&rhs);
+        let log_likelihood = self.log_likelihood(&cholesky);
         let quadratic_at =
             |f: &Vector3<f64>| (self.total - 2.0 * rhs.dot(f) + f.dot(&(regularised * f))).max(0.0);
         let force = if self.admits(inward, &unconstrained) {
@@ -199,30 +214,42 @@ impl LinkEvidence {
         (fit.log_likelihood.is_finite() && worth(fit.penalised, fit.log_likelihood)).then_some(fit)
     }
 
-    /// The penalised residual and the likelihood at `p` without the cone: a lower and an upper bound of
-    /// those of [`fit`](Self::fit) at any face through `p`.
-    pub fn unconstrained(&self, p: &Point3<f64>) -> Option<(f64, f64)> {
-        let (normal, rhs) = self.normal_equations(p);
-        let cholesky = Spd3::factor(
-            &(normal + Matrix3::from_diagonal_element(self.model.prior_information)),
-            0.0,
-        )?;
-        let log_det = cholesky.log_det();
-        let penalised = (self.total - rhs.dot(&cholesky.solve(&rhs))).max(0.0);
-        let log_likelihood = -0.5 * (penalised + log_det) - 3.0 * self.model.ln_prior_sigma;
-        log_likelihood
-            .is_finite()
-            .then_some((penalised, log_likelihood))
+    /// The fit at `p` without the cone: its penalised residual and likelihood are a lower and an upper bound
+    /// of those of [`fit`](Self::fit) at any face through `p`.
+    pub fn unconstrained(&self, p: &Point3<f64>) -> Option<Unconstrained> {
+        let System {
+            rhs,
+            cholesky,
+            force,
+            ..
+        } = self.system(p)?;
+        let penalised = (self.total - rhs.dot(&force)).max(0.0);
+        let log_likelihood = self.log_likelihood(&cholesky)(penalised);
+        log_likelihood.is_finite().then_some(Unconstrained {
+            force,
+            penalised,
+            log_likelihood,
+        })
     }
 
-    /// The posterior mode of F at `p` without the cone, (N + λI)⁻¹b.
-    pub fn unconstrained_force(&self, p: &Point3<f64>) -> Option<Vector3<f64>> {
+    /// N(p) + λI factored, b(p) and the posterior mode (N + λI)⁻¹b of F at `p`.
+    fn system(&self, p: &Point3<f64>) -> Option<System> {
         let (normal, rhs) = self.normal_equations(p);
-        let cholesky = Spd3::factor(
-            &(normal + Matrix3::from_diagonal_element(self.model.prior_information)),
-            0.0,
-        )?;
-        Some(cholesky.solve(&rhs))
+        let regularised = normal + Matrix3::from_diagonal_element(self.model.prior_information);
+        let cholesky = Spd3::factor(&regularised, 0.0)?;
+        let force = cholesky.solve(&rhs);
+        Some(System {
+            regularised,
+            rhs,
+            cholesky,
+            force,
+        })
+    }
+
+    /// ln p(τ | k, p) as a function of the penalised residual, given the factor of N + λI.
+    fn log_likelihood(&self, cholesky: &Spd3) -> impl Fn(f64) -> f64 + use<> {
+        let constant = -0.5 * cholesky.log_det() - 3.0 * self.model.ln_prior_sigma;
+        move |quadratic: f64| -0.5 * quadratic.max(0.0) + constant
     }
 
     /// Fᵀ(N + λI)F − 2bᵀF + t at (p, F), link frame: the residual plus the prior's (|F|/σ_F)².

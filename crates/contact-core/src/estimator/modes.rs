@@ -6,6 +6,8 @@
 //! of six or more torques whose line met its surface is not searched further: the wrench is determined
 //! there, and its line's hits are the link's only optima.
 
+use nalgebra::Vector3;
+
 use super::Stage;
 use super::surface_fit::{Mode, NO_MODE};
 use crate::estimate::{Candidate, Origin};
@@ -129,9 +131,10 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
         let seeds = surface.seed_faces();
         for (slot, &face) in bounds.iter_mut().zip(seeds) {
             let face = face as usize;
-            let Some((penalised, upper)) = evidence.unconstrained(&surface.centroid(face)) else {
+            let Some(at) = evidence.unconstrained(&surface.centroid(face)) else {
                 continue;
             };
+            let (upper, penalised) = (at.log_likelihood, at.penalised);
             *slot = (upper, face, penalised);
             // The thick set tests its starts itself; a seed whose bound fails cannot pass.
             if penalised <= bound && out.n_seed_starts < MAX_SEED_STARTS {
@@ -141,7 +144,7 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
         }
         let bounds = &mut bounds[..seeds.len()];
         bounds.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-        let mut best = [(f64::NEG_INFINITY, 0usize); COARSE_STARTS];
+        let mut best = [(f64::NEG_INFINITY, 0usize, Vector3::zeros()); COARSE_STARTS];
         for &(upper, face, _) in bounds.iter() {
             if upper <= best[COARSE_STARTS - 1].0 {
                 break;
@@ -151,7 +154,7 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
             };
             if let Some(slot) = best.iter().position(|b| fit.log_likelihood > b.0) {
                 best.copy_within(slot..COARSE_STARTS - 1, slot + 1);
-                best[slot] = (fit.log_likelihood, face);
+                best[slot] = (fit.log_likelihood, face, fit.force);
             }
         }
         // Then the seeds near the set (a set narrower than the seed spacing may pass between them), spread
@@ -163,11 +166,12 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
         } else {
             MAX_STARTS
         };
-        let mut starts = [0usize; MAX_REGION_STARTS];
+        // Each start with the best force at its centroid (link frame), where its descent begins.
+        let mut starts = [(0usize, Vector3::zeros()); MAX_REGION_STARTS];
         let mut n_starts = 0;
-        for &(log_likelihood, face) in &best {
+        for &(log_likelihood, face, force) in &best {
             if log_likelihood > f64::NEG_INFINITY {
-                starts[n_starts] = face;
+                starts[n_starts] = (face, force);
                 n_starts += 1;
             }
         }
@@ -178,21 +182,20 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
             let centroid = surface.centroid(face);
             let apart = starts[..n_starts]
                 .iter()
-                .all(|&s| (surface.centroid(s) - centroid).norm() > START_SPACING);
-            if penalised <= NEAR_SET * bound && apart {
-                starts[n_starts] = face;
+                .all(|&(s, _)| (surface.centroid(s) - centroid).norm() > START_SPACING);
+            if penalised <= NEAR_SET * bound
+                && apart
+                && let Some(fit) = evidence.fit(&centroid, &-surface.normal(face))
+            {
+                starts[n_starts] = (face, fit.force);
                 n_starts += 1;
             }
         }
         let pose = stage.kin.link_pose(k);
-        for &face in &starts[..n_starts] {
-            let centroid = surface.centroid(face);
-            let Some(seed) = evidence.fit(&centroid, &-surface.normal(face)) else {
-                continue;
-            };
+        for &(face, force) in &starts[..n_starts] {
             let start = FaceContact {
-                point: pose * centroid,
-                force: pose.rotation * seed.force,
+                point: pose * surface.centroid(face),
+                force: pose.rotation * force,
                 face,
             };
             if let Some(mode) = ctx.fit(start) {

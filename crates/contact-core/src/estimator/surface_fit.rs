@@ -163,16 +163,16 @@ impl FitContext<'_> {
         self.mode_at(contact, self.covariance_at(&contact), false)
     }
 
-    /// The best point of one face (link frame): Gauss–Newton steps as in [`fit`](Self::fit) from the
+    /// The fit at the best point of one face: Gauss–Newton steps as in [`fit`](Self::fit) from the
     /// centroid on the unconstrained penalised residual, each point put back into the triangle, then the
     /// evidence's fit (inside the cone) at the last point. What a face's membership of the thick set reads
     /// when its centroid lies off a set narrower than the face.
-    pub fn best_on_face(&self, face: usize, steps: usize) -> Option<(Point3<f64>, PointFit)> {
+    pub fn best_on_face(&self, face: usize, steps: usize) -> Option<PointFit> {
         let evidence = self.evidence;
         let mut point = self.surface.centroid(face);
-        let (mut value, _) = evidence.unconstrained(&point)?;
+        let start = evidence.unconstrained(&point)?;
+        let (mut value, mut force) = (start.penalised, start.force);
         let tangents = face_tangents(self.surface, face);
-        let mut force = evidence.unconstrained_force(&point)?;
         for _ in 0..steps {
             let (normal, rhs) = evidence.gauss_newton(&point, &force, &tangents);
             let Some(step) = normal.cholesky().map(|c| c.solve(&rhs)) else {
@@ -182,16 +182,15 @@ impl FitContext<'_> {
                 face,
                 &(point + tangents[0] * step[3] + tangents[1] * step[4]),
             );
-            let Some((next_value, _)) = evidence.unconstrained(&next) else {
-                break;
-            };
-            if next_value >= value {
-                break;
+            match evidence.unconstrained(&next) {
+                Some(better) if better.penalised < value => {
+                    (point, value) = (next, better.penalised);
+                    force += step.fixed_rows::<3>(0);
+                }
+                _ => break,
             }
-            (point, value, force) = (next, next_value, force + step.fixed_rows::<3>(0));
         }
-        let fit = evidence.fit(&point, &-self.surface.normal(face))?;
-        Some((point, fit))
+        evidence.fit(&point, &-self.surface.normal(face))
     }
 
     /// The posterior covariance of (F, p) (world frame) at a contact on this link: the inverse of the

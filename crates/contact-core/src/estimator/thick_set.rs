@@ -184,7 +184,6 @@ fn enter(
                 .stage
                 .fit_context(link)
                 .and_then(|c| c.best_on_face(face, FACE_STEPS))
-                .map(|(_, fit)| fit)
                 .filter(|fit| fit.penalised <= ctx.bound),
         },
         None if forced => evidence.fit(&centroid, &inward),
