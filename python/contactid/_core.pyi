@@ -161,6 +161,7 @@ class Estimator:
         method: Literal["conventional", "enhanced", "approach1", "approach2"] = "enhanced",
         history: int = 8,
         multiple_contacts: bool = False,
+        tracking: bool = True,
     ) -> Estimator:
         """
         friction: Coulomb coefficient μ of the friction cone (1.17); ``math.inf`` accepts any pushing force.
@@ -175,6 +176,11 @@ class Estimator:
         multiple_contacts: Algorithm 16 — when one contact does not explain the torques but the previous call
             held one, subtract that one (assumed unmoved) and identify a second from the rest; the first is
             then ``Estimate.held``. Needs history.
+        tracking: track each contact over the calls (the enhanced method): hypotheses that hold their point
+            on the link while the evidence of every call adds up, as ``Estimate.tracked`` and
+            ``Estimate.hypotheses``. The candidates are then the single sample's (the tracker replaces
+            Hypothesis 8's prior; the history serves ``multiple_contacts`` only). A call without contact ends
+            the track.
 
         Raises ValueError for an unknown method, a history longer than 16, a negative or NaN friction, or a bad torque_sigma.
         """
@@ -191,8 +197,10 @@ class Estimator:
     def history(self) -> int: ...
     @property
     def multiple_contacts(self) -> bool: ...
+    @property
+    def tracking(self) -> bool: ...
     def reset(self) -> None:
-        """Forget the estimation history: the next call starts a new contact."""
+        """Forget the estimation history and the tracked contact: the next call starts a new contact."""
     def estimate(self, q: _Vector, tau_ext: _Vector) -> Estimate:
         """Estimate the contact explaining the external joint torques ``tau_ext`` [N·m] at ``q`` [rad].
 
@@ -211,7 +219,10 @@ class Estimator:
 
         Returns ``{"point": (N, 3), "force": (N, 3)`` (NaN rows where nothing was selected), ``"link": (N,)``
         int64 (0 where none), ``"kind": (N,)`` str, ``"n_candidates": (N,)`` int64 (``len`` of each
-        ``Estimate``), ``"probability": (N,)`` float64 (the selected candidate's, NaN where none)``}``. Raises ValueError for other shapes or naming the first row that ``estimate`` would
+        ``Estimate``), ``"probability": (N,)`` float64 (the selected candidate's, NaN where none),
+        ``"tracked_point"``, ``"tracked_force"`` (N, 3), ``"tracked_link"`` (N,) int64 and
+        ``"tracked_probability"`` (N,) of the tracked contact (NaN / 0 where none; with ``independent=True``
+        each row starts its own track)``}``. Raises ValueError for other shapes or naming the first row that ``estimate`` would
         reject (with ``independent=False`` the rows before it have advanced the history).
         """
     def time_estimates(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike) -> _F64:
@@ -260,6 +271,13 @@ class Estimate:
         reported set — the χ²-thick set of the enhanced method, a surface region's for the published ones
         (see ``Candidate.shape``, ``Candidate.probability``)."""
     @property
+    def tracked(self) -> Optional[Hypothesis]:
+        """The tracked contact (``Estimator(tracking=True)``): the tracker's most probable hypothesis; None
+        with tracking off, without contact, for the published methods and while two contacts are held apart."""
+    @property
+    def hypotheses(self) -> list[Hypothesis]:
+        """The contact tracker's hypotheses, most probable first; their probabilities sum to 1."""
+    @property
     def k_range(self) -> Optional[Tuple[int, int]]:
         """(k_min, k_max) of (4.26): the links that may carry the contact; None when no contact was detected."""
     @property
@@ -281,6 +299,31 @@ class Estimate:
         """The point candidate nearest to world point p, or None if there is none."""
     def __len__(self) -> int:
         """Number of candidates (points, segments and faces)."""
+
+@final
+class Hypothesis:
+    """A hypothesis of the contact tracker, world frame: a contact that has held its point on its link since
+    it was born, with the force and point every call since explains best together."""
+
+    @property
+    def link(self) -> int: ...
+    @property
+    def face(self) -> int: ...
+    @property
+    def point(self) -> _F64:
+        """Contact point p [m], (3,)."""
+    @property
+    def force(self) -> _F64:
+        """Force F [N], (3,)."""
+    @property
+    def covariance(self) -> _F64:
+        """6×6 covariance of (F, p) [N, m] given every call since the hypothesis was born."""
+    @property
+    def probability(self) -> float:
+        """Posterior probability among the tracker's hypotheses."""
+    @property
+    def age(self) -> int:
+        """Calls since the hypothesis was born."""
 
 @final
 class Candidate:

@@ -28,7 +28,18 @@ def noisy_cases(robot: contactid.Robot, count: int, seed: int, links=(3, 4, 5, 6
 
 
 def assert_rows_equal(batch: dict, estimates: list) -> None:
-    assert set(batch) == {"point", "force", "link", "kind", "n_candidates", "probability"}
+    assert set(batch) == {
+        "point",
+        "force",
+        "link",
+        "kind",
+        "n_candidates",
+        "probability",
+        "tracked_point",
+        "tracked_force",
+        "tracked_link",
+        "tracked_probability",
+    }
     n = len(estimates)
     assert batch["point"].shape == (n, 3) and batch["force"].shape == (n, 3)
     assert batch["link"].shape == (n,) and batch["link"].dtype == np.int64
@@ -38,6 +49,13 @@ def assert_rows_equal(batch: dict, estimates: list) -> None:
         assert batch["n_candidates"][i] == len(e), i
         want = np.nan if e.selected is None else e.selected.probability
         np.testing.assert_equal(batch["probability"][i], want)
+        if e.tracked is None:
+            assert batch["tracked_link"][i] == 0 and np.isnan(batch["tracked_point"][i]).all(), i
+        else:
+            assert batch["tracked_link"][i] == e.tracked.link, i
+            np.testing.assert_array_equal(batch["tracked_point"][i], e.tracked.point)
+            np.testing.assert_array_equal(batch["tracked_force"][i], e.tracked.force)
+            np.testing.assert_equal(batch["tracked_probability"][i], e.tracked.probability)
         if e.point is None:
             assert batch["link"][i] == 0 and np.isnan(batch["point"][i]).all() and np.isnan(batch["force"][i]).all()
         else:
@@ -51,7 +69,11 @@ def test_independent_batch_equals_a_loop_without_history(iiwa):
     est = contactid.Estimator(iiwa)  # history on: the independent batch must ignore it
     batch = est.estimate_batch(q, tau)
     loop = contactid.Estimator(iiwa, history=0)
-    assert_rows_equal(batch, [loop.estimate(a, b) for a, b in zip(q, tau)])
+    estimates = []
+    for a, b in zip(q, tau):
+        loop.reset()  # each row its own contact, its own track
+        estimates.append(loop.estimate(a, b))
+    assert_rows_equal(batch, estimates)
     assert len({str(k) for k in batch["kind"]}) > 1, "the cases should reach several kinds of answer"
 
 
@@ -91,13 +113,14 @@ def test_batch_rejects_bad_shapes_and_names_the_bad_row(iiwa):
 
 def test_threads_sharing_one_estimator_and_with_their_own_get_the_serial_answers(iiwa):
     q, tau = noisy_cases(iiwa, 60, seed=9)
-    shared = contactid.Estimator(iiwa, history=0)
+    # Unrelated rows: neither history nor a track may link them.
+    shared = contactid.Estimator(iiwa, history=0, tracking=False)
     expected = [shared.estimate(a, b) for a, b in zip(q, tau)]
     errors: list[BaseException] = []
 
     def worker(own: bool):
         try:
-            est = contactid.Estimator(iiwa, history=0) if own else shared
+            est = contactid.Estimator(iiwa, history=0, tracking=False) if own else shared
             for _ in range(3):
                 for row, (a, b) in enumerate(zip(q, tau)):
                     got, want = est.estimate(a, b), expected[row]

@@ -98,6 +98,12 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
             errors.append(min(np.linalg.norm(np.asarray(c["point"]) - point) for c in e["candidates"]))
     assert selected > 250
     assert np.median(errors) < 1e-6, np.median(errors)
+    # The tracked contact heads the tracker's listed hypotheses, whose probabilities sum to at most 1.
+    tracked = [e for _, e in estimates if e["tracked"] is not None]
+    assert len(tracked) > 250
+    for e in tracked:
+        assert e["hypotheses"][0] == e["tracked"]
+        assert sum(h["probability"] for h in e["hypotheses"]) <= 1 + 1e-9
 
     # Each wrench is the selected force and its moment about the base origin, at the estimate's time.
     by_time = {t: e for t, e in estimates}

@@ -5,14 +5,14 @@
 //! reaction).
 
 use contact_core::handling::{Classes, Duration, Intent, Location, Nature, Reaction};
-use contact_core::{Candidate, Estimate, FaceMember, Kinematics, RobotModel};
+use contact_core::{Candidate, Estimate, FaceMember, Hypothesis, Kinematics, RobotModel};
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::ros_messages::{self, Header, Time, Wrench, WrenchStamped};
 
 /// The JSON schema of `/contact/estimate` messages.
-pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}]},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of the reported set (the chi-square-thick set of the enhanced method)"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"},"truncated":{"type":"boolean","description":"the work budget cut the reported set short"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"},"probability":{"type":"number","description":"posterior probability that the contact lies within about 1 cm of this point on its link"}}}}}"##;
+pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}]},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of the reported set (the chi-square-thick set of the enhanced method)"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"},"truncated":{"type":"boolean","description":"the work budget cut the reported set short"},"tracked":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/hypothesis"}],"description":"the contact tracker's most probable hypothesis: a contact holding its point on the link since its onset, fused over every call since"},"hypotheses":{"type":"array","items":{"$ref":"#/$defs/hypothesis"},"description":"the tracker's hypotheses of probability at least 0.001, most probable first"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"},"probability":{"type":"number","description":"posterior probability that the contact lies within about 1 cm of this point on its link"}}},"hypothesis":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"probability":{"type":"number","description":"posterior probability among the tracker's hypotheses"},"age":{"type":"integer","description":"calls since the hypothesis was born"},"point_sd":{"type":"number","description":"√trace of the point covariance [m]"}}}}}"##;
 
 /// The JSON schema of `/contact/scene`: the subset of `foxglove.SceneUpdate` written here.
 pub const SCENE_SCHEMA: &str = r##"{"type":"object","title":"foxglove.SceneUpdate","description":"The subset of foxglove.SceneUpdate contactid writes: one entity per update, replacing the previous one","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"$ref":"#/$defs/time"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"$ref":"#/$defs/time"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array","items":{"type":"object","properties":{"key":{"type":"string"},"value":{"type":"string"}}}},"arrows":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"shaft_length":{"type":"number"},"shaft_diameter":{"type":"number"},"head_length":{"type":"number"},"head_diameter":{"type":"number"},"color":{"$ref":"#/$defs/color"}}}},"spheres":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"size":{"$ref":"#/$defs/vector3"},"color":{"$ref":"#/$defs/color"}}}},"lines":{"type":"array","items":{"type":"object","properties":{"type":{"type":"integer","description":"2: LINE_LIST"},"pose":{"$ref":"#/$defs/pose"},"thickness":{"type":"number"},"scale_invariant":{"type":"boolean"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}},"triangles":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}}}}}},"$defs":{"time":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"vector3":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"pose":{"type":"object","properties":{"position":{"$ref":"#/$defs/vector3"},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"color":{"type":"object","properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}}}"##;
@@ -43,6 +43,34 @@ impl From<&Candidate> for CandidateMessage {
 }
 
 #[derive(Serialize)]
+struct HypothesisMessage {
+    link: usize,
+    point: [f64; 3],
+    force: [f64; 3],
+    probability: f64,
+    age: usize,
+    point_sd: f64,
+}
+
+impl From<&Hypothesis> for HypothesisMessage {
+    fn from(h: &Hypothesis) -> Self {
+        Self {
+            link: h.link,
+            point: h.point.coords.into(),
+            force: h.force.into(),
+            probability: h.probability,
+            age: h.age,
+            point_sd: h
+                .covariance
+                .fixed_view::<3, 3>(3, 3)
+                .trace()
+                .max(0.0)
+                .sqrt(),
+        }
+    }
+}
+
+#[derive(Serialize)]
 struct SegmentMessage {
     link: usize,
     a: [f64; 3],
@@ -66,13 +94,16 @@ struct EstimateMessage {
     face_count: usize,
     dropped: usize,
     truncated: bool,
+    tracked: Option<HypothesisMessage>,
+    hypotheses: Vec<HypothesisMessage>,
 }
 
 /// Probability below which a candidate is left out of `/contact/estimate` (unless `--full-sets`).
 const MIN_LISTED: f64 = 1e-3;
 
 /// `/contact/estimate` at log time `time` [ns]: kind, selection, the candidate points of probability at
-/// least [`MIN_LISTED`] (every one with `full_sets`), and the sizes of a segment or face set — the
+/// least [`MIN_LISTED`] (every one with `full_sets`), the tracked contact and the tracker's hypotheses of
+/// that probability, and the sizes of a segment or face set — the
 /// segments themselves with `full_sets` (a pencil set holds up to hundreds, which
 /// at 1 kHz would make the estimates most of the file; the scene draws them at its own rate).
 pub fn estimate_json(time: u64, estimate: &Estimate, full_sets: bool) -> Vec<u8> {
@@ -111,6 +142,13 @@ pub fn estimate_json(time: u64, estimate: &Estimate, full_sets: bool) -> Vec<u8>
         face_count: estimate.faces().len(),
         dropped: estimate.dropped(),
         truncated: estimate.truncated(),
+        tracked: estimate.tracked().map(Into::into),
+        hypotheses: estimate
+            .hypotheses()
+            .iter()
+            .filter(|h| full_sets || h.probability >= MIN_LISTED)
+            .map(Into::into)
+            .collect(),
     };
     // A struct of numbers, strings and options always serializes (non-finite numbers become null).
     serde_json::to_vec(&message).unwrap_or_default()

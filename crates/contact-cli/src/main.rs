@@ -4,6 +4,7 @@ mod contact_messages;
 mod episodes;
 mod estimate;
 mod eval;
+mod eval_tracking;
 mod inspect;
 mod mcap_file;
 mod reliability_plot;
@@ -111,6 +112,36 @@ enum Command {
         /// Write the table as CSV (one row per method and link) to this file as well.
         #[arg(long)]
         csv: Option<PathBuf>,
+    },
+    /// The contact tracker on pushes that hold their point on a link for their life while the arm swings
+    /// (or holds still): the tracked contact's link and errors per sample from 0.3 s after each onset, next
+    /// to the single-sample selection.
+    ///
+    /// Example: contactid eval-tracking --contacts 20 --seeds 1,2,3
+    EvalTracking {
+        /// URDF the estimator uses (default: bundled iiwa 14 with 2k-triangle meshes).
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// URDF the ground truth is sampled on (default: bundled full-resolution iiwa 14).
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Links to push, 1-based.
+        #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
+        links: Vec<usize>,
+        /// Pushes per link and seed.
+        #[arg(long, default_value_t = 20)]
+        contacts: usize,
+        #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3])]
+        seeds: Vec<u64>,
+        /// Life of each push [s], its 0.1 s ramps included.
+        #[arg(long, default_value_t = 1.0)]
+        duration: f64,
+        /// The arm holds its pose (the push is then fixed in the link frame too).
+        #[arg(long)]
+        still: bool,
+        /// Turn off the torque noise.
+        #[arg(long)]
+        noise_free: bool,
     },
     /// The Soft/Hard network's accuracy and confusion matrix on held-out simulated contacts: the iiwa 14
     /// in closed loop, soft (1–10 kN/m) and hard (100–500 kN/m) contacts pressing the arm or in its way.
@@ -337,6 +368,25 @@ fn main() -> ExitCode {
             markdown,
             csv,
             reliability,
+        }),
+        Command::EvalTracking {
+            robot,
+            truth,
+            links,
+            contacts,
+            seeds,
+            duration,
+            still,
+            noise_free,
+        } => eval_tracking::run(&eval_tracking::Options {
+            robot,
+            truth,
+            links,
+            contacts,
+            seeds,
+            duration,
+            still,
+            noise_free,
         }),
         Command::EvalSoftHard {
             network,

@@ -2,8 +2,9 @@
 //! whose ~0.5 ms per call (every face of the k-range) is what Algorithm 14 parallelises. The real-time loop
 //! keeps one [`Estimator`] per thread and calls it directly; nothing here is on that path.
 //!
-//! Rows are independent contacts: each is estimated without history (Hypothesis 8 links consecutive
-//! samples of one contact; for a time series call [`Estimator::estimate`] in order instead).
+//! Rows are independent contacts: each is estimated without history (Hypothesis 8 and the contact tracker
+//! link consecutive samples of one contact; for a time series call [`Estimator::estimate`] in order
+//! instead), a tracker's hypotheses being those born of the row alone.
 
 use rayon::prelude::*;
 
@@ -73,6 +74,8 @@ pub fn estimate_batch_map<T: Send>(
             Ok(q.chunks(n)
                 .zip(tau.chunks(n))
                 .map(|(q, tau)| {
+                    // Each row its own contact: no track carried over from the row before.
+                    estimator.reset();
                     let result = estimator.estimate(q, tau).map(|_| ());
                     summarise(&estimator, result.map(|()| estimator.last_estimate()))
                 })

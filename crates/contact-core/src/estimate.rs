@@ -11,6 +11,8 @@ pub const MAX_CANDIDATES: usize = 24;
 pub const MAX_SEGMENTS: usize = 512;
 /// Most faces of surface-region sets one estimate holds; further ones are counted in [`Estimate::dropped`].
 pub const MAX_FACES: usize = 2048;
+/// Hypotheses the contact tracker keeps (`Config::tracking`).
+pub const MAX_HYPOTHESES: usize = 16;
 
 /// The kind of answer the torques allow (thesis §4.3.1 "Resume of singular cases").
 #[non_exhaustive]
@@ -115,6 +117,35 @@ pub struct Candidate {
     pub probability: f64,
 }
 
+/// A hypothesis of the contact tracker (`Config::tracking`): a contact that has held its point on its link
+/// since it was born, with the force and point that every call since explain best together.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hypothesis {
+    pub link: usize,
+    pub face: usize,
+    /// World frame \[m\].
+    pub point: Point3<f64>,
+    /// World frame \[N\].
+    pub force: Vector3<f64>,
+    /// Covariance of (F, p) \[N, m\], world frame, given every call since the hypothesis was born.
+    pub covariance: Matrix6<f64>,
+    /// Posterior probability of the hypothesis among the tracker's (they sum to 1).
+    pub probability: f64,
+    /// Calls since the hypothesis was born (the contact's onset, or the call whose torques first asked
+    /// for this point).
+    pub age: usize,
+}
+
+pub(crate) const EMPTY_HYPOTHESIS: Hypothesis = Hypothesis {
+    link: 0,
+    face: 0,
+    point: Point3::new(0.0, 0.0, 0.0),
+    force: Vector3::new(0.0, 0.0, 0.0),
+    covariance: Matrix6::from_array_storage(nalgebra::ArrayStorage([[0.0; 6]; 6])),
+    probability: 0.0,
+    age: 0,
+};
+
 /// A piece of a solution set on one face: the points a → b, with the force at each end (pencil, d = 2:
 /// the force of the pencil line through that point) or, for d = 3, the two extreme forces the friction
 /// cone admits at the segment's centre (capped at 10 kN where the range is unbounded).
@@ -178,6 +209,11 @@ pub struct Estimate {
     pub(crate) truncated: bool,
     pub(crate) selected: Option<usize>,
     pub(crate) held: Option<Candidate>,
+    pub(crate) hypotheses: [Hypothesis; MAX_HYPOTHESES],
+    pub(crate) n_hypotheses: usize,
+    /// ln p(τ | one contact somewhere on the k-range's links), uniform prior by area, up to the constant
+    /// every likelihood of the call shares (the enhanced method; −∞ for the published ones).
+    pub(crate) log_evidence: f64,
 }
 
 const EMPTY: Candidate = Candidate {
@@ -208,6 +244,9 @@ impl Default for Estimate {
             truncated: false,
             selected: None,
             held: None,
+            hypotheses: [EMPTY_HYPOTHESIS; MAX_HYPOTHESES],
+            n_hypotheses: 0,
+            log_evidence: f64::NEG_INFINITY,
         }
     }
 }
@@ -225,6 +264,7 @@ impl std::fmt::Debug for Estimate {
             .field("dropped", &self.dropped)
             .field("truncated", &self.truncated)
             .field("held", &self.held)
+            .field("hypotheses", &self.hypotheses())
             .finish()
     }
 }
@@ -273,6 +313,15 @@ impl Estimate {
     pub fn held(&self) -> Option<&Candidate> {
         self.held.as_ref()
     }
+    /// The contact tracker's hypotheses (`Config::tracking`), most probable first; empty when tracking is
+    /// off, without a contact, and while two contacts are held apart (Algorithm 16).
+    pub fn hypotheses(&self) -> &[Hypothesis] {
+        &self.hypotheses[..self.n_hypotheses]
+    }
+    /// The tracked contact: the most probable hypothesis.
+    pub fn tracked(&self) -> Option<&Hypothesis> {
+        self.hypotheses().first()
+    }
     /// The smallest |F| \[N\] among the plausible hypotheses — the candidates of probability at least
     /// [`PLAUSIBLE`] (all of them when none is), the end forces of set segments, the forces of a published
     /// method's region faces (the enhanced method's thick-set faces are represented by the candidates of
@@ -317,6 +366,8 @@ impl Estimate {
         self.truncated = false;
         self.selected = None;
         self.held = None;
+        self.n_hypotheses = 0;
+        self.log_evidence = f64::NEG_INFINITY;
     }
 
     pub(crate) fn push_segment(&mut self, s: Segment) {

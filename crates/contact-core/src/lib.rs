@@ -39,12 +39,14 @@ pub mod observer;
 mod refine;
 pub mod sim;
 mod solution_set;
+pub mod tracking_evaluation;
 mod wrench;
 
 pub use batch::{BatchError, estimate_batch, estimate_batch_map};
 pub use dynamics::{Dynamics, DynamicsError, JointMatrix};
 pub use estimate::{
-    Candidate, Estimate, FaceMember, Kind, MAX_CANDIDATES, MAX_FACES, MAX_SEGMENTS, Origin, Segment,
+    Candidate, Estimate, FaceMember, Hypothesis, Kind, MAX_CANDIDATES, MAX_FACES, MAX_HYPOTHESES,
+    MAX_SEGMENTS, Origin, Segment,
 };
 pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
 pub use history::MAX_HISTORY;

@@ -1,6 +1,7 @@
 //! The real-time path allocates nothing: a counting global allocator watches 10⁴ calls of `estimate` on a
 //! mix of unique, multiple, no-contact, singular (every 7th in the stretched pose), noisy and invalid
-//! inputs, and two-contact calls with `multiple_contacts`, each estimate handed to the interaction handler;
+//! inputs, and two-contact calls with `multiple_contacts`, with the contact tracker on, each estimate handed
+//! to the interaction handler;
 //! and the dynamics and torque observers.
 
 mod common;
@@ -99,16 +100,23 @@ fn estimate_never_allocates() {
             contact_operation: false,
         };
         let before = allocations();
-        let mut answered = 0usize;
+        let (mut answered, mut tracked) = (0usize, 0usize);
         for (q, tau) in &cases {
             if let Ok(e) = estimator.estimate(q, tau) {
                 answered += e.candidates().len();
+                tracked += e.hypotheses().len();
                 context.time += 1e-3;
                 handler.step(e, &context);
             }
         }
         let allocated = allocations() - before;
         assert!(answered > 1000, "the mix must exercise the candidate path");
+        // The contact tracker (on by default) runs with the enhanced method.
+        assert_eq!(
+            tracked > 1000,
+            method == Method::Enhanced,
+            "{method:?}: {tracked} hypotheses"
+        );
         assert_eq!(
             allocated, 0,
             "{method:?}: {allocated} allocations in 10⁴ calls"

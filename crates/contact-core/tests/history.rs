@@ -89,16 +89,15 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
     let path = sweep(&q0);
 
     let local = contact.point_local;
-    let (with_history, _) = errors(Config::default(), &path, &local, &local_force, None);
+    // Hypothesis 8 as the thesis has it: the tracker (which replaces its prior) off.
+    let thesis = Config {
+        tracking: false,
+        ..Config::default()
+    };
+    let (with_history, _) = errors(thesis.clone(), &path, &local, &local_force, None);
     let (without, _) = errors(common::independent(), &path, &local, &local_force, None);
     let mut noise = Simulator::new(model, 11);
-    let (_, noisy_with) = errors(
-        Config::default(),
-        &path,
-        &local,
-        &local_force,
-        Some(&mut noise),
-    );
+    let (_, noisy_with) = errors(thesis, &path, &local, &local_force, Some(&mut noise));
     let mut noise = Simulator::new(model, 11);
     let (_, noisy_without) = errors(
         common::independent(),
@@ -160,7 +159,14 @@ fn a_series_cut_where_no_contact_is_felt_estimates_the_same_in_pieces() {
     let summary = |e: Result<&contact_core::Estimate, _>| {
         e.ok().map(|e| {
             let s = e.selected().map(|c| (c.link, c.point, c.force));
-            (e.kind(), s, e.candidates().len(), e.segments().len())
+            let tracked = e.tracked().map(|h| (h.link, h.point, h.force, h.age));
+            (
+                e.kind(),
+                s,
+                tracked,
+                e.candidates().len(),
+                e.segments().len(),
+            )
         })
     };
     let mut one_pass = Estimator::new(model, Config::default()).unwrap();
@@ -190,10 +196,13 @@ fn a_series_cut_where_no_contact_is_felt_estimates_the_same_in_pieces() {
         }
     }
     assert!(cuts > 20 && cuts < 300, "{cuts} cuts");
-    // Without the cut rule the pieces differ: history does carry information across samples.
+    // Without the cut rule the pieces differ: the tracker does carry information across samples.
     let differs = (1..series.len()).any(|i| {
         let mut piece = Estimator::new(model, Config::default()).unwrap();
         summary(piece.estimate(&series[i].0, &series[i].1)) != expected[i]
     });
-    assert!(differs, "history never mattered: the test cannot fail");
+    assert!(
+        differs,
+        "the calls before never mattered: the test cannot fail"
+    );
 }

@@ -528,7 +528,7 @@ impl PyEstimator {
 #[pymethods]
 impl PyEstimator {
     #[new]
-    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced", history=8, multiple_contacts=false))]
+    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced", history=8, multiple_contacts=false, tracking=true))]
     fn new(
         robot: Bound<'_, PyRobot>,
         friction: f64,
@@ -536,6 +536,7 @@ impl PyEstimator {
         method: &str,
         history: usize,
         multiple_contacts: bool,
+        tracking: bool,
     ) -> PyResult<Self> {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
@@ -558,6 +559,7 @@ impl PyEstimator {
             method,
             history_length: history,
             multiple_contacts,
+            tracking,
             ..defaults
         };
         let cell =
@@ -599,7 +601,13 @@ impl PyEstimator {
     fn multiple_contacts(&self) -> bool {
         self.with_config(|c| c.multiple_contacts)
     }
-    /// Forgets the estimation history (Hypothesis 8): the next call starts a new contact.
+    /// Whether each contact is tracked over the calls (the enhanced method): `Estimate.tracked`.
+    #[getter]
+    fn tracking(&self) -> bool {
+        self.with_config(|c| c.tracking)
+    }
+    /// Forgets the estimation history (Hypothesis 8) and the tracked contact: the next call starts a new
+    /// contact.
     fn reset(&self) {
         self.cell
             .lock()
@@ -744,6 +752,7 @@ struct RowSummary {
     kind: &'static str,
     members: usize,
     probability: f64,
+    tracked: Option<contact_core::Hypothesis>,
 }
 
 impl RowSummary {
@@ -756,6 +765,7 @@ impl RowSummary {
             kind: e.kind().as_str(),
             members: e.candidates().len() + e.segments().len() + e.faces().len(),
             probability: selected.map_or(f64::NAN, |c| c.probability),
+            tracked: e.tracked().copied(),
         }
     }
 
@@ -771,6 +781,25 @@ impl RowSummary {
         dict.set_item("n_candidates", PyArray1::from_vec(py, members))?;
         let probability: Vec<f64> = rows.iter().map(|r| r.probability).collect();
         dict.set_item("probability", PyArray1::from_vec(py, probability))?;
+        let tracked = |f: &dyn Fn(&contact_core::Hypothesis) -> [f64; 3]| {
+            rows3(
+                py,
+                rows.iter()
+                    .map(|r| r.tracked.as_ref().map_or([f64::NAN; 3], f)),
+            )
+        };
+        dict.set_item("tracked_point", tracked(&|h| h.point.coords.into()))?;
+        dict.set_item("tracked_force", tracked(&|h| h.force.into()))?;
+        let links: Vec<i64> = rows
+            .iter()
+            .map(|r| r.tracked.map_or(0, |h| h.link as i64))
+            .collect();
+        dict.set_item("tracked_link", PyArray1::from_vec(py, links))?;
+        let probability: Vec<f64> = rows
+            .iter()
+            .map(|r| r.tracked.map_or(f64::NAN, |h| h.probability))
+            .collect();
+        dict.set_item("tracked_probability", PyArray1::from_vec(py, probability))?;
         Ok(dict)
     }
 }
@@ -952,6 +981,58 @@ impl PyCandidate {
     }
 }
 
+/// A hypothesis of the contact tracker, world frame: a contact that has held its point on its link since
+/// it was born.
+#[pyclass(frozen, module = "contactid._core", name = "Hypothesis")]
+pub struct PyHypothesis(contact_core::Hypothesis);
+
+#[pymethods]
+impl PyHypothesis {
+    /// Link index k, 1..n.
+    #[getter]
+    fn link(&self) -> usize {
+        self.0.link
+    }
+    /// Index of the surface triangle holding the point.
+    #[getter]
+    fn face(&self) -> usize {
+        self.0.face
+    }
+    /// Contact point p [m], shape (3,).
+    #[getter]
+    fn point<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        point3(py, &self.0.point)
+    }
+    /// Force F [N], shape (3,).
+    #[getter]
+    fn force<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        vector3(py, &self.0.force)
+    }
+    /// 6×6 covariance of (F, p) [N, m] given every call since the hypothesis was born.
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> Out2<'py> {
+        matrix(py, &self.0.covariance)
+    }
+    /// Posterior probability among the tracker's hypotheses.
+    #[getter]
+    fn probability(&self) -> f64 {
+        self.0.probability
+    }
+    /// Calls since the hypothesis was born.
+    #[getter]
+    fn age(&self) -> usize {
+        self.0.age
+    }
+
+    fn __repr__(&self) -> String {
+        let (p, h) = (self.0.point, &self.0);
+        format!(
+            "Hypothesis(link={}, point=[{:.6}, {:.6}, {:.6}], probability={:.4}, age={})",
+            h.link, p.x, p.y, p.z, h.probability, h.age
+        )
+    }
+}
+
 /// The result of one `Estimator.estimate` call: an owned copy of the used part of the core's fixed-capacity
 /// estimate, with the faces of a surface region already in world coordinates.
 #[pyclass(frozen, module = "contactid._core", name = "Estimate")]
@@ -965,6 +1046,7 @@ pub struct PyEstimate {
     dropped: usize,
     truncated: bool,
     least_force: Option<f64>,
+    hypotheses: Vec<contact_core::Hypothesis>,
     /// What the interaction handler reads of the estimate (the core's reading, taken with the snapshot).
     sensed: Sensed,
 }
@@ -989,6 +1071,7 @@ impl PyEstimate {
             sensed: Sensed::from(e),
             dropped: e.dropped(),
             truncated: e.truncated(),
+            hypotheses: e.hypotheses().to_vec(),
         }
     }
 
@@ -1045,6 +1128,17 @@ impl PyEstimate {
                 member: member.clone(),
             })
             .collect()
+    }
+    /// The tracked contact (`Estimator(tracking=True)`): the most probable hypothesis of the contact
+    /// tracker, or None (tracking off, no contact, a published method, two contacts held apart).
+    #[getter]
+    fn tracked(&self) -> Option<PyHypothesis> {
+        self.hypotheses.first().map(|&h| PyHypothesis(h))
+    }
+    /// The contact tracker's hypotheses, most probable first (their probabilities sum to 1).
+    #[getter]
+    fn hypotheses(&self) -> Vec<PyHypothesis> {
+        self.hypotheses.iter().map(|&h| PyHypothesis(h)).collect()
     }
     /// (k_min, k_max) of (4.26), or None when no contact was detected.
     #[getter]
@@ -1878,6 +1972,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEstimator>()?;
     m.add_class::<PyEstimate>()?;
     m.add_class::<PyCandidate>()?;
+    m.add_class::<PyHypothesis>()?;
     m.add_class::<PySimulator>()?;
     m.add_class::<PyMomentumObserver>()?;
     m.add_class::<PyHandler>()?;

@@ -77,6 +77,13 @@ pub struct Config {
     /// quasi-static contact on the body regions a cobot meets; a touch explained only by kilonewtons is
     /// improbable, not impossible.
     pub force_prior_sigma: f64,
+    /// Track each contact over its calls (`contact_tracking`): hypotheses that hold their point on the link
+    /// while the evidence of every call adds up, reported as [`Estimate::hypotheses`](crate::Estimate::hypotheses)
+    /// beside the single-sample candidates. The enhanced method only (the published ones give no evidence
+    /// to weigh births by); a call without contact ends the track. The candidates are then the single
+    /// sample's: Hypothesis 8's prior (`history_length`) would count the calls before twice, and the history
+    /// serves Algorithm 16's held contact only. On by default.
+    pub tracking: bool,
 }
 
 /// Table 4.8: torque sensor noise of the iiwa [N·m].
@@ -95,6 +102,7 @@ impl Default for Config {
             history_length: 8,
             multiple_contacts: false,
             force_prior_sigma: 100.0,
+            tracking: true,
         }
     }
 }

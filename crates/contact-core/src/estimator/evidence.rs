@@ -254,16 +254,30 @@ impl LinkEvidence {
 
     /// Fᵀ(N + λI)F − 2bᵀF + t at (p, F), link frame: the residual plus the prior's (|F|/σ_F)².
     pub fn penalised(&self, p: &Point3<f64>, force: &Vector3<f64>) -> f64 {
-        let wrench = wrench_of(p, force);
-        self.total - 2.0 * self.rhs.dot(&wrench)
-            + wrench.dot(&(self.information * wrench))
-            + self.model.prior_information * force.norm_squared()
+        self.residual(p, force) + self.model.prior_information * force.norm_squared()
     }
 
-    /// The Gauss–Newton system of the penalised residual at (p, F) in the unknowns (δF, δu), δp = T δu
-    /// for the columns of `tangents` (link frame): δW = [δF; p × δF + δp × F] is linear in them, so with
-    /// the 6×5 Jacobian J the system is (JᵀGJ + λ diag(1,1,1,0,0)) δ = Jᵀ(h − GW) − λ[F; 0].
+    /// The Gauss–Newton system of the penalised residual at (p, F): [`linearised`](Self::linearised) with
+    /// the prior's λ diag(1,1,1,0,0) on the matrix and −λ[F; 0] on the right-hand side.
     pub fn gauss_newton(
+        &self,
+        p: &Point3<f64>,
+        force: &Vector3<f64>,
+        tangents: &[Vector3<f64>; 2],
+    ) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
+        let (mut normal, mut rhs) = self.linearised(p, force, tangents);
+        let lambda = self.model.prior_information;
+        for j in 0..3 {
+            normal[(j, j)] += lambda;
+            rhs[j] -= lambda * force[j];
+        }
+        (normal, rhs)
+    }
+
+    /// The residual linearised at (p, F) in the unknowns (δF, δu), δp = T δu for the columns of `tangents`
+    /// (link frame): δW = [δF; p × δF + δp × F] is linear in them, so with the 6×5 Jacobian J the residual is
+    /// r(p, F) − 2 gᵀδ + δᵀHδ to second order in δ, H = JᵀGJ and g = Jᵀ(h − GW). Returns (H, g).
+    pub fn linearised(
         &self,
         p: &Point3<f64>,
         force: &Vector3<f64>,
@@ -282,14 +296,35 @@ impl LinkEvidence {
                 .copy_from(&t.cross(force));
         }
         let weighted = self.information * jacobian;
-        let mut normal = jacobian.transpose() * weighted;
-        let mut rhs = jacobian.transpose() * (self.rhs - self.information * wrench_of(p, force));
-        let lambda = self.model.prior_information;
-        for j in 0..3 {
-            normal[(j, j)] += lambda;
-            rhs[j] -= lambda * force[j];
-        }
+        let normal = jacobian.transpose() * weighted;
+        let rhs = jacobian.transpose() * (self.rhs - self.information * wrench_of(p, force));
         (normal, rhs)
+    }
+
+    /// Σ_i (τ_i − [J_kᵀF]_i)²/σ_i² over all n joints at (p, F), link frame.
+    pub fn residual(&self, p: &Point3<f64>, force: &Vector3<f64>) -> f64 {
+        let wrench = wrench_of(p, force);
+        (self.total - 2.0 * self.rhs.dot(&wrench) + wrench.dot(&(self.information * wrench)))
+            .max(0.0)
+    }
+
+    /// The force of the friction cone about `inward` nearest to `force` (Euclidean projection): `force`
+    /// itself inside, the origin inside the polar cone, else its projection on the nearest boundary ray.
+    pub fn nearest_in_cone(&self, inward: &Vector3<f64>, force: &Vector3<f64>) -> Vector3<f64> {
+        if self.admits(inward, force) {
+            return *force;
+        }
+        self.boundary_ray(inward, force)
+            .map_or(Vector3::zeros(), |ray| ray * ray.dot(force).max(0.0))
+    }
+
+    /// The unit direction of the cone's boundary in the plane of `force` and `inward`, on `force`'s side;
+    /// `None` for a force along the normal.
+    fn boundary_ray(&self, inward: &Vector3<f64>, force: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let (cos, sin) = self.model.cone;
+        let tangential = force - inward * inward.dot(force);
+        let across = tangential.try_normalize(1e-12)?;
+        Some(inward * cos + across * sin)
     }
 
     /// cos of the friction cone's half-angle.
@@ -311,12 +346,9 @@ impl LinkEvidence {
         inward: &Vector3<f64>,
         force: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let (cos, sin) = self.model.cone;
-        let tangential = force - inward * inward.dot(force);
-        let Some(across) = tangential.try_normalize(1e-12) else {
+        let Some(d) = self.boundary_ray(inward, force) else {
             return Vector3::zeros();
         };
-        let d = inward * cos + across * sin;
         d * (b.dot(&d) / d.dot(&(a * d))).max(0.0)
     }
 

@@ -23,6 +23,7 @@ use crate::linearised::MAX_ITERATIONS;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::solution_set::ShoulderSet;
 use crate::wrench::{ActionLine, ExtendedSystem, Solved, chi2_bound, k_range};
+use contact_tracking::{ContactTracker, TrackingInput};
 use evidence::{ForceModel, LinkEvidence};
 use modes::Modes;
 use posterior::PosteriorWorkspace;
@@ -31,6 +32,7 @@ use thick_set::{SetContext, Start, ThickSetWorkspace};
 
 mod candidates;
 mod config;
+mod contact_tracking;
 mod evidence;
 mod face_fits;
 mod line_hits;
@@ -132,6 +134,7 @@ pub struct Estimator<'m> {
     modes: Modes,
     thick_set: ThickSetWorkspace,
     posterior: PosteriorWorkspace,
+    tracker: ContactTracker,
     estimate: Estimate,
 }
 
@@ -211,6 +214,7 @@ impl<'m> Estimator<'m> {
             modes: Modes::new(),
             thick_set: ThickSetWorkspace::new(model),
             posterior: PosteriorWorkspace::new(),
+            tracker: ContactTracker::new(),
             config,
             weights,
             variances,
@@ -231,6 +235,7 @@ impl<'m> Estimator<'m> {
     /// Forgets the history (Hypothesis 8): the next call is treated as a new contact.
     pub fn reset(&mut self) {
         self.history.clear();
+        self.tracker.clear();
     }
 
     /// Whether a call with these inputs would succeed without detecting a contact (every |τ_i| under its
@@ -268,8 +273,12 @@ impl<'m> Estimator<'m> {
     pub fn estimate(&mut self, q: &[f64], tau_ext: &[f64]) -> Result<&Estimate, EstimateError> {
         self.validate(q, tau_ext)?;
         self.kin.update(self.model, q);
-        if !self.identify(tau_ext, true) {
+        // The tracker carries the calls before forward; Hypothesis 8's prior on top of it would count
+        // their evidence twice, so the candidates it is fed are the single sample's.
+        let tracking = self.config.tracking && self.config.method == Method::Enhanced;
+        if !self.identify(tau_ext, !tracking) {
             self.history.clear();
+            self.tracker.clear();
             return Ok(&self.estimate);
         }
         let n = self.model.n_joints();
@@ -300,9 +309,19 @@ impl<'m> Estimator<'m> {
                 // The history keeps following the first contact, which is assumed not to move.
                 return Ok(&self.estimate);
             }
-            self.identify(tau_ext, true);
+            self.identify(tau_ext, !tracking);
         }
         self.remember_selection();
+        if tracking {
+            let input = TrackingInput {
+                model: self.model,
+                kin: &self.kin,
+                tau: tau_ext,
+                weights: &self.weights[..n],
+                force_model: self.force_model,
+            };
+            self.tracker.update(&input, &mut self.estimate);
+        }
         Ok(&self.estimate)
     }
 
@@ -567,7 +586,7 @@ impl<'m> Estimator<'m> {
             })
         };
         let len = self.modes.len;
-        posterior::rank(
+        let log_mass = posterior::rank(
             self.model,
             &self.kin,
             &mut self.modes.modes[..len],
@@ -578,6 +597,7 @@ impl<'m> Estimator<'m> {
             &mut self.posterior,
             &mut self.estimate,
         );
+        self.estimate.log_evidence = log_mass - area.ln();
         self.estimate.truncated = truncated;
         posterior::candidates(
             &stage,

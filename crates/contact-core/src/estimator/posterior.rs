@@ -102,7 +102,8 @@ fn log_add(a: f64, b: f64) -> f64 {
 /// whose residual passes `bound` (all of them when none does),
 /// weighs each by its posterior mass times `log_prior` at its centre (history; 0 without), and writes each
 /// member's probability. `modes` is sorted by likelihood on return. The cells are left in `work`, most
-/// probable first.
+/// probable first. Returns ln Σ likelihood × area over the set without `log_prior`: the posterior's
+/// normaliser times the k-range's area.
 #[expect(
     clippy::too_many_arguments,
     reason = "the stage's inputs and its two outputs, kept flat for the allocation-free path"
@@ -117,7 +118,7 @@ pub(crate) fn rank(
     log_prior: impl Fn(usize, &Point3<f64>) -> f64,
     work: &mut PosteriorWorkspace,
     estimate: &mut Estimate,
-) {
+) -> f64 {
     modes.sort_unstable_by(|a, b| {
         priority(b)
             .cmp(&priority(a))
@@ -162,7 +163,7 @@ pub(crate) fn rank(
     if work.n_cells == 0 {
         seed_cells(work, modes, |_| true);
     }
-    let mut total = lost;
+    let (mut total, mut evidence) = (lost, lost);
     for cell in &mut work.cells[..work.n_cells] {
         let laplace = cell.mode.map(|i| &modes[i]).and_then(|mode| {
             let face_area = model.surface(mode.link)?.area(mode.face);
@@ -173,6 +174,7 @@ pub(crate) fn rank(
             }
         });
         let mass = laplace.map_or(cell.riemann, |l| l.max(cell.riemann));
+        evidence = log_add(evidence, mass);
         cell.log_mass = mass + log_prior(cell.link, &cell.centre);
         total = log_add(total, cell.log_mass);
     }
@@ -192,6 +194,7 @@ pub(crate) fn rank(
     }
     // Members keep their cell indices until here; the cells are sorted now.
     work.cells[..work.n_cells].sort_unstable_by(|a, b| b.log_mass.total_cmp(&a.log_mass));
+    evidence
 }
 
 /// A member's cell: the nearest within [`CELL_RADIUS`] on its link, a new one while there is room, else the

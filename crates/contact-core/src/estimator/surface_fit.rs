@@ -281,7 +281,7 @@ impl FitContext<'_> {
 }
 
 /// An orthonormal basis of the plane of `face` (link frame).
-fn face_tangents(surface: &LinkSurface, face: usize) -> [Vector3<f64>; 2] {
+pub(crate) fn face_tangents(surface: &LinkSurface, face: usize) -> [Vector3<f64>; 2] {
     let [a, b, _] = surface.vertices(face);
     let normal = surface.normal(face);
     let first = (b - a).normalize();

@@ -1,0 +1,95 @@
+//! `contactid eval-tracking`: the contact tracker judged as users meet it, contact by contact
+//! ([`contact_core::tracking_evaluation`]): pushes that hold their point on a link while the arm swings (or
+//! holds still), estimated at 1 kHz with tracking on, each scored from 0.3 s after its onset until its force
+//! begins to fall. One Markdown row per link and one of all links; the single-sample selection beside the
+//! tracked contact.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use contact_core::tracking_evaluation::{TrackingProtocol, evaluate_tracking};
+use contact_core::{Config, IIWA_TORQUE_SIGMA, assets};
+
+use crate::inspect::load_robot;
+
+pub struct Options {
+    pub robot: Option<PathBuf>,
+    pub truth: Option<PathBuf>,
+    pub links: Vec<usize>,
+    pub contacts: usize,
+    pub seeds: Vec<u64>,
+    pub duration: f64,
+    pub still: bool,
+    pub noise_free: bool,
+}
+
+pub fn run(options: &Options) -> Result<(), String> {
+    let load = |path: &Option<PathBuf>, default: PathBuf| {
+        load_robot(Some(path.as_deref().unwrap_or(&default)))
+    };
+    let model = load(&options.robot, assets::iiwa14_2k_urdf())?;
+    let truth = load(&options.truth, assets::iiwa14_urdf())?;
+    if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
+        return Err(
+            "eval-tracking uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into(),
+        );
+    }
+    let protocol = TrackingProtocol {
+        links: options.links.clone(),
+        contacts_per_link: options.contacts,
+        seeds: options.seeds.clone(),
+        duration: options.duration,
+        still: options.still,
+        noise: (!options.noise_free).then(|| IIWA_TORQUE_SIGMA.to_vec()),
+        ..TrackingProtocol::default()
+    };
+    let rows = evaluate_tracking(&truth, &model, &Config::default(), &protocol)
+        .map_err(|e| e.to_string())?;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{} pushes per link and seed (seeds {:?}) of {} s, peak {} N fixed in the world inside the μ = {} cone, \
+         arm {}, noise: {}; scored from {} s after onset until the force falls",
+        protocol.contacts_per_link,
+        protocol.seeds,
+        protocol.duration,
+        protocol.peak,
+        protocol.mu,
+        if protocol.still { "still" } else { "swinging" },
+        if options.noise_free {
+            "none"
+        } else {
+            "Table 4.8"
+        },
+        protocol.scored_from,
+    );
+    let _ = writeln!(
+        out,
+        "\n| link | contacts | samples | tracked: right link % | point median / p90 [mm] | force median [N] \
+         | truth held % | single sample: right link % | point median [mm] | C_p narrowing by 0.5 s |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        let link = if r.link == 0 {
+            "all".to_string()
+        } else {
+            r.link.to_string()
+        };
+        let _ = writeln!(
+            out,
+            "| {link} | {} | {} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0}× |",
+            r.contacts,
+            r.samples,
+            100.0 * r.tracked_right_link,
+            1e3 * r.tracked_point_median,
+            1e3 * r.tracked_point_p90,
+            r.tracked_force_median,
+            100.0 * r.held_truth,
+            100.0 * r.single_right_link,
+            1e3 * r.single_point_median,
+            r.narrowing_median,
+        );
+    }
+    print!("{out}");
+    Ok(())
+}

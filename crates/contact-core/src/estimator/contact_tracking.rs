@@ -1,0 +1,415 @@
+//! The contact tracker: a touch holds its point fixed on its link while its force varies, so the torques of
+//! every call since its onset constrain that one point, and their evidence adds up.
+//!
+//! **Model.** Hypothesis j is a contact on link k_j at a point p_j of Ω_k (link frame) with the force F_j
+//! (link frame). Its state is x = (F, u), u the point's coordinates in the plane of its face (δp = T δu, as
+//! in `surface_fit`), with covariance P (5×5). Between calls the force and the point walk randomly,
+//! P̄ = P + Q, Q = diag(σ_F² I₃, σ_p² I₂) per call ([`FORCE_DRIFT`], [`POINT_DRIFT`]): a hand's push ramps and
+//! turns, a sliding contact moves. The call's torques τ = J_k(p)ᵀF + ε (1.11) then update it by an iterated
+//! extended Kalman step — Gauss–Newton on r(p, F) + (x − x̄)ᵀP̄⁻¹(x − x̄), with the residual linearised as in
+//! `evidence::linearised` (H = JᵀGJ, g = Jᵀ(h − GW)):
+//!
+//! ```text
+//! (H + P̄⁻¹) δ = g − P̄⁻¹(x − x̄),   P = (H + P̄⁻¹)⁻¹,
+//! ```
+//!
+//! the point put back on the surface after each step and the force into the friction cone (1.17) at the end.
+//!
+//! **Weights.** The hypotheses are the components of a Gaussian sum over (k, p, F). A weight is multiplied by
+//! the predictive density of the call's torques under its hypothesis, by Laplace's approximation
+//!
+//! ```text
+//! ln p(τ | j) = −½ [r(x̂) + (x̂ − x̄)ᵀP̄⁻¹(x̂ − x̄)] − ½ ln det(I + P̄H),
+//! ```
+//!
+//! which shares its constant with the per-point likelihood of `evidence` (where P̄ = σ_F² I over F alone).
+//! So a wrong link whose residual exceeds the right one's by 0.7 per call loses a factor e^0.35 per call.
+//!
+//! **Births.** With probability [`BIRTH`] per call the touch ended and another began. The new contact's point
+//! is uniform over the k-range's area, so the call's torques give it the density the single-sample
+//! posterior normalises by (`Estimate::log_evidence`), shared among that posterior's candidates by their
+//! probabilities. A candidate with no hypothesis on its link within a cell radius is born with the weight
+//! β p(τ | new) P(candidate), against (1 − β) p(τ | j) w_j for each hypothesis carried on; at the onset the
+//! candidates alone make the bank. Hypotheses of one link closer than [`MERGE_DISTANCE`] merge (the heavier
+//! one's state, the summed weight); those below [`PRUNE`] are dropped once past a [`GRACE`] of calls in
+//! which a newborn gathers its evidence. The work per call is bounded by the
+//! bank's size, [`MAX_HYPOTHESES`].
+
+use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
+
+use super::evidence::{ForceModel, LinkEvidence};
+use super::posterior::CELL_RADIUS;
+use super::surface_fit::face_tangents;
+use crate::estimate::{Candidate, Estimate, Hypothesis, MAX_HYPOTHESES};
+use crate::kinematics::Kinematics;
+use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
+
+/// Chance per call that the tracked touch ended and another began elsewhere.
+const BIRTH: f64 = 1e-3;
+/// Standard deviation of the point's random walk per call \[m\]: 0.1 mm at 1 kHz follows a contact
+/// sliding at a few cm/s and costs a still one little of its averaging.
+const POINT_DRIFT: f64 = 3e-5;
+/// Standard deviation of the force's random walk per call \[N\]: a push ramped to 100 N within 0.1 s.
+const FORCE_DRIFT: f64 = 1.0;
+/// Gauss–Newton steps of one update.
+const ITERATIONS: usize = 2;
+/// Hypotheses of one link closer than this are one \[m\].
+const MERGE_DISTANCE: f64 = 2e-3;
+/// Weight below which a hypothesis is dropped, once older than [`GRACE`].
+const PRUNE: f64 = 1e-6;
+/// Calls a newborn hypothesis is kept whatever its weight (while the bank has room): a contact elsewhere
+/// starts with the small prior weight of a birth and needs calls to gather its evidence.
+const GRACE: usize = 50;
+/// Candidate probability below which no hypothesis is born.
+const BIRTH_FLOOR: f64 = 1e-3;
+/// Bounds of a newborn hypothesis's point standard deviation \[m\]: a candidate stands for its cell.
+const ONSET_POINT_SIGMA: (f64, f64) = (1e-3, 2.0 * CELL_RADIUS);
+
+/// One hypothesis in the link frame.
+#[derive(Clone, Copy, Debug)]
+struct Track {
+    link: usize,
+    face: usize,
+    point: Point3<f64>,
+    force: Vector3<f64>,
+    /// Of (F, u), u in the tangent basis of `face`.
+    covariance: SMatrix<f64, 5, 5>,
+    log_weight: f64,
+    /// The call it was born in.
+    born: usize,
+}
+
+const NO_TRACK: Track = Track {
+    link: 0,
+    face: 0,
+    point: Point3::new(0.0, 0.0, 0.0),
+    force: Vector3::new(0.0, 0.0, 0.0),
+    covariance: SMatrix::from_array_storage(nalgebra::ArrayStorage([[0.0; 5]; 5])),
+    log_weight: f64::NEG_INFINITY,
+    born: 0,
+};
+
+/// What one call of the tracker reads.
+pub(crate) struct TrackingInput<'a> {
+    pub model: &'a RobotModel,
+    pub kin: &'a Kinematics,
+    pub tau: &'a [f64],
+    pub weights: &'a [f64],
+    pub force_model: ForceModel,
+}
+
+/// The bank of hypotheses, allocated with the estimator.
+pub(crate) struct ContactTracker {
+    tracks: [Track; MAX_HYPOTHESES],
+    len: usize,
+    calls: usize,
+}
+
+impl ContactTracker {
+    pub fn new() -> Self {
+        Self {
+            tracks: [NO_TRACK; MAX_HYPOTHESES],
+            len: 0,
+            calls: 0,
+        }
+    }
+
+    /// The touch ended: the next contact starts a new bank.
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// One call: carries every hypothesis through the call's torques, gives birth to the estimate's
+    /// candidates that no hypothesis explains, merges and prunes, and writes the bank into `estimate`.
+    pub fn update(&mut self, input: &TrackingInput, estimate: &mut Estimate) {
+        self.calls += 1;
+        let mut evidence: [Option<LinkEvidence>; MAX_JOINTS + 1] = [None; MAX_JOINTS + 1];
+        let onset = self.len == 0;
+        let carried = (1.0 - BIRTH).ln();
+        let mut kept = 0;
+        for j in 0..self.len {
+            let mut track = self.tracks[j];
+            let (Some(surface), Some(link_evidence)) = (
+                input.model.surface(track.link),
+                link_evidence(&mut evidence, input, track.link),
+            ) else {
+                continue;
+            };
+            let Some(log_predictive) = advance(&mut track, &link_evidence, surface) else {
+                continue;
+            };
+            track.log_weight += carried + log_predictive;
+            self.tracks[kept] = track;
+            kept += 1;
+        }
+        self.len = kept;
+        self.give_birth(input, estimate, onset);
+        self.normalise();
+        self.merge();
+        self.normalise();
+        self.write(input, estimate);
+    }
+
+    /// Births from the estimate's candidates (see the module docs).
+    fn give_birth(&mut self, input: &TrackingInput, estimate: &Estimate, onset: bool) {
+        let birth = BIRTH.ln() + estimate.log_evidence;
+        if !onset && !birth.is_finite() {
+            return;
+        }
+        for candidate in estimate.candidates() {
+            if candidate.probability < BIRTH_FLOOR {
+                continue;
+            }
+            let explained = self.tracks[..self.len].iter().any(|t| {
+                t.link == candidate.link
+                    && (input.kin.link_pose(t.link) * t.point - candidate.point).norm()
+                        <= CELL_RADIUS
+            });
+            if explained {
+                continue;
+            }
+            let log_weight = candidate.probability.ln() + if onset { 0.0 } else { birth };
+            let Some(track) = newborn(input, candidate, log_weight, self.calls) else {
+                continue;
+            };
+            if self.len < MAX_HYPOTHESES {
+                self.tracks[self.len] = track;
+                self.len += 1;
+            } else if let Some(lightest) = self
+                .lightest()
+                .filter(|&i| self.tracks[i].log_weight < log_weight)
+            {
+                self.tracks[lightest] = track;
+            }
+        }
+    }
+
+    fn lightest(&self) -> Option<usize> {
+        (0..self.len).min_by(|&a, &b| {
+            self.tracks[a]
+                .log_weight
+                .total_cmp(&self.tracks[b].log_weight)
+        })
+    }
+
+    /// Weights to sum 1, the most probable first; those under [`PRUNE`] past their [`GRACE`] go.
+    fn normalise(&mut self) {
+        let tracks = &mut self.tracks[..self.len];
+        let top = tracks
+            .iter()
+            .map(|t| t.log_weight)
+            .fold(f64::NEG_INFINITY, f64::max);
+        if !top.is_finite() {
+            self.len = 0;
+            return;
+        }
+        let total = top
+            + tracks
+                .iter()
+                .map(|t| (t.log_weight - top).exp())
+                .sum::<f64>()
+                .ln();
+        for t in tracks.iter_mut() {
+            t.log_weight -= total;
+        }
+        tracks.sort_unstable_by(|a, b| b.log_weight.total_cmp(&a.log_weight));
+        let (floor, calls) = (PRUNE.ln(), self.calls);
+        let mut kept = 0;
+        for j in 0..self.len {
+            let track = self.tracks[j];
+            if track.log_weight >= floor || calls - track.born <= GRACE {
+                self.tracks[kept] = track;
+                kept += 1;
+            }
+        }
+        self.len = kept;
+    }
+
+    /// Hypotheses of one link within [`MERGE_DISTANCE`] become the heavier one, with both weights.
+    fn merge(&mut self) {
+        let mut j = 0;
+        while j < self.len {
+            let heavier = (0..j).find(|&i| {
+                let (a, b) = (&self.tracks[i], &self.tracks[j]);
+                a.link == b.link && (a.point - b.point).norm() < MERGE_DISTANCE
+            });
+            match heavier {
+                Some(i) => {
+                    let absorbed = self.tracks[j].log_weight;
+                    let w = &mut self.tracks[i].log_weight;
+                    *w = w.max(absorbed) + (-(*w - absorbed).abs()).exp().ln_1p();
+                    self.tracks.copy_within(j + 1..self.len, j);
+                    self.len -= 1;
+                }
+                None => j += 1,
+            }
+        }
+    }
+
+    /// The bank as the estimate's hypotheses, in the world frame.
+    fn write(&self, input: &TrackingInput, estimate: &mut Estimate) {
+        estimate.n_hypotheses = 0;
+        for track in &self.tracks[..self.len] {
+            let Some(surface) = input.model.surface(track.link) else {
+                continue;
+            };
+            let pose = input.kin.link_pose(track.link);
+            estimate.hypotheses[estimate.n_hypotheses] = Hypothesis {
+                link: track.link,
+                face: track.face,
+                point: pose * track.point,
+                force: pose.rotation * track.force,
+                covariance: world_covariance(
+                    &track.covariance,
+                    &face_tangents(surface, track.face),
+                    &pose.rotation.to_rotation_matrix().into_inner(),
+                ),
+                probability: track.log_weight.exp(),
+                age: self.calls - track.born,
+            };
+            estimate.n_hypotheses += 1;
+        }
+    }
+}
+
+/// The evidence of link k at this call, computed once per call and link.
+fn link_evidence(
+    cache: &mut [Option<LinkEvidence>; MAX_JOINTS + 1],
+    input: &TrackingInput,
+    k: usize,
+) -> Option<LinkEvidence> {
+    let slot = cache.get_mut(k)?;
+    Some(*slot.get_or_insert_with(|| {
+        LinkEvidence::new(input.kin, input.tau, input.weights, k, input.force_model)
+    }))
+}
+
+/// One call's prediction and iterated update of `track`; returns ln p(τ | track) (module docs), `None`
+/// where the update is undefined (non-finite or singular).
+fn advance(track: &mut Track, evidence: &LinkEvidence, surface: &LinkSurface) -> Option<f64> {
+    let tangents = face_tangents(surface, track.face);
+    let mut drift = SMatrix::<f64, 5, 5>::zeros();
+    for i in 0..3 {
+        drift[(i, i)] = FORCE_DRIFT * FORCE_DRIFT;
+    }
+    for i in 3..5 {
+        drift[(i, i)] = POINT_DRIFT * POINT_DRIFT;
+    }
+    let prior = (track.covariance + drift).cholesky()?;
+    let ln_det_prior = 2.0 * prior.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
+    let prior_information = prior.inverse();
+    let (start_point, start_force) = (track.point, track.force);
+    let deviation = |p: &Point3<f64>, f: &Vector3<f64>| {
+        let d = f - start_force;
+        let along = p - start_point;
+        SVector::<f64, 5>::new(
+            d.x,
+            d.y,
+            d.z,
+            tangents[0].dot(&along),
+            tangents[1].dot(&along),
+        )
+    };
+    let (mut face, mut point, mut force) = (track.face, track.point, track.force);
+    for _ in 0..ITERATIONS {
+        let (h, g) = evidence.linearised(&point, &force, &tangents);
+        let step = (h + prior_information)
+            .cholesky()?
+            .solve(&(g - prior_information * deviation(&point, &force)));
+        force += step.fixed_rows::<3>(0);
+        let moved = point + tangents[0] * step[3] + tangents[1] * step[4];
+        (face, point) = surface.walk_to_nearest(face, &moved);
+    }
+    let (h, _) = evidence.linearised(&point, &force, &tangents);
+    let posterior = (h + prior_information).cholesky()?;
+    let ln_det_posterior = 2.0 * posterior.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
+    force = evidence.nearest_in_cone(&-surface.normal(face), &force);
+    let d = deviation(&point, &force);
+    let log_predictive = -0.5
+        * (evidence.residual(&point, &force)
+            + d.dot(&(prior_information * d))
+            + ln_det_posterior
+            + ln_det_prior);
+    let covariance = retangent(
+        &posterior.inverse(),
+        &tangents,
+        &face_tangents(surface, face),
+    );
+    // Rounding leaves the inverse off symmetry; the next call's factorisation reads one triangle only.
+    let covariance = (covariance + covariance.transpose()) * 0.5;
+    let finite = log_predictive.is_finite() && covariance.iter().all(|c| c.is_finite());
+    finite.then(|| {
+        (track.face, track.point, track.force, track.covariance) = (face, point, force, covariance);
+        log_predictive
+    })
+}
+
+/// A covariance of (F, u) in the tangent basis `from`, expressed in the basis `to` of another face.
+fn retangent(
+    covariance: &SMatrix<f64, 5, 5>,
+    from: &[Vector3<f64>; 2],
+    to: &[Vector3<f64>; 2],
+) -> SMatrix<f64, 5, 5> {
+    let mut change = SMatrix::<f64, 5, 5>::identity();
+    for (i, t) in to.iter().enumerate() {
+        for (j, f) in from.iter().enumerate() {
+            change[(3 + i, 3 + j)] = t.dot(f);
+        }
+    }
+    change * covariance * change.transpose()
+}
+
+/// cov(F, p) in the world frame of a covariance of (F, u) in the tangent basis `tangents` of a link whose
+/// rotation is `rotation`.
+fn world_covariance(
+    covariance: &SMatrix<f64, 5, 5>,
+    tangents: &[Vector3<f64>; 2],
+    rotation: &Matrix3<f64>,
+) -> Matrix6<f64> {
+    let mut lift = SMatrix::<f64, 6, 5>::zeros();
+    lift.fixed_view_mut::<3, 3>(0, 0).copy_from(rotation);
+    for (j, t) in tangents.iter().enumerate() {
+        lift.fixed_view_mut::<3, 1>(3, 3 + j)
+            .copy_from(&(rotation * t));
+    }
+    lift * covariance * lift.transpose()
+}
+
+/// A hypothesis born from a candidate of this call: its point and force, the force's covariance where the
+/// candidate has one (σ_F² I otherwise), and a point spread within [`ONSET_POINT_SIGMA`].
+fn newborn(
+    input: &TrackingInput,
+    candidate: &Candidate,
+    log_weight: f64,
+    call: usize,
+) -> Option<Track> {
+    input.model.surface(candidate.link)?;
+    let pose = input.kin.link_pose(candidate.link);
+    let rotation = pose.rotation.to_rotation_matrix().into_inner();
+    let prior_variance = 1.0 / input.force_model.prior_information;
+    let (force_covariance, point_variance) =
+        candidate
+            .covariance
+            .map_or((Matrix3::from_diagonal_element(prior_variance), 0.0), |c| {
+                let force = rotation.transpose() * c.fixed_view::<3, 3>(0, 0) * rotation;
+                (force, 0.5 * c.fixed_view::<3, 3>(3, 3).trace())
+            });
+    let (least, most) = ONSET_POINT_SIGMA;
+    let point_variance = point_variance.clamp(least * least, most * most);
+    let mut covariance = SMatrix::<f64, 5, 5>::zeros();
+    covariance
+        .fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&force_covariance);
+    covariance[(3, 3)] = point_variance;
+    covariance[(4, 4)] = point_variance;
+    let finite = covariance.iter().all(|c| c.is_finite()) && log_weight.is_finite();
+    finite.then(|| Track {
+        link: candidate.link,
+        face: candidate.face,
+        point: pose.inverse_transform_point(&candidate.point),
+        force: pose.inverse_transform_vector(&candidate.force),
+        covariance,
+        log_weight,
+        born: call,
+    })
+}

@@ -1,0 +1,112 @@
+//! The contact tracker against pushes whose truth is known (`tracking_evaluation`): a push holds its point
+//! on the link, so the tracked contact must converge on it where single samples scatter, and a contact the
+//! torques fix must narrow as its evidence adds up.
+
+mod common;
+
+use contact_core::Config;
+use contact_core::tracking_evaluation::{TrackingProtocol, TrackingRow, evaluate_tracking};
+
+fn rows(truth: &contact_core::RobotModel, protocol: &TrackingProtocol) -> Vec<TrackingRow> {
+    evaluate_tracking(truth, common::iiwa_2k(), &Config::default(), protocol)
+        .expect("valid protocol")
+}
+
+fn pushes(links: Vec<usize>, still: bool, noise: bool) -> TrackingProtocol {
+    TrackingProtocol {
+        links,
+        contacts_per_link: 3,
+        seeds: vec![1],
+        duration: 0.8,
+        still,
+        noise: noise.then(|| contact_core::IIWA_TORQUE_SIGMA.to_vec()),
+        ..TrackingProtocol::default()
+    }
+}
+
+#[test]
+fn noise_free_pushes_on_a_moving_arm_are_tracked_to_within_a_millimetre() {
+    // Truth on the estimator's own meshes: the true point lies on the surface the tracker walks.
+    let protocol = pushes(vec![5, 6, 7], false, false);
+    for row in rows(common::iiwa_2k(), &protocol)
+        .iter()
+        .filter(|r| r.link != 0)
+    {
+        assert!(row.tracked_right_link >= 0.99, "{row:?}");
+        assert!(row.held_truth >= 0.99, "{row:?}");
+        let (point, force) = if row.link == 5 {
+            (1e-3, 0.5)
+        } else {
+            (1e-4, 0.1)
+        };
+        assert!(row.tracked_point_median < point, "{row:?}");
+        assert!(row.tracked_force_median < force, "{row:?}");
+    }
+}
+
+#[test]
+fn noisy_pushes_on_links_5_to_7_are_tracked_to_millimetres() {
+    let protocol = pushes(vec![5, 6, 7], false, true);
+    for row in rows(common::iiwa_full(), &protocol)
+        .iter()
+        .filter(|r| r.link != 0)
+    {
+        // Link 5's two action lines (the k = 5 quadric) leave a second explanation on another link in
+        // some poses; the tracker keeps the truth among its hypotheses there.
+        let (right, point) = if row.link == 5 {
+            (0.85, 5e-3)
+        } else {
+            (0.99, 2e-3)
+        };
+        assert!(row.tracked_right_link >= right, "{row:?}");
+        assert!(row.held_truth >= 0.99, "{row:?}");
+        assert!(row.tracked_point_median <= point, "{row:?}");
+        assert!(row.tracked_force_median <= 3.0, "{row:?}");
+        // Fused evidence beats the single sample the tracker is fed.
+        assert!(
+            row.tracked_point_median <= 0.5 * row.single_point_median,
+            "{row:?}"
+        );
+    }
+}
+
+#[test]
+fn a_still_push_the_torques_fix_narrows_tenfold_by_half_a_second() {
+    let protocol = pushes(vec![7], true, true);
+    let row = &rows(common::iiwa_full(), &protocol)[0];
+    assert!(row.narrowing_median >= 10.0, "{row:?}");
+    assert!(row.tracked_point_median <= 2e-3, "{row:?}");
+}
+
+#[test]
+fn tracking_off_reports_no_hypotheses() {
+    let model = common::iiwa_2k();
+    let mut sim = contact_core::sim::Simulator::new(model, 3);
+    let q = sim.random_configuration(0.1);
+    let contact = sim
+        .contact(&q, 6, 60.0, contact_core::sim::ForceDirection::Normal)
+        .unwrap();
+    let tau = sim.torques(&q, &contact);
+    for tracking in [false, true] {
+        let config = Config {
+            tracking,
+            ..Config::default()
+        };
+        let mut estimator = contact_core::Estimator::new(model, config).unwrap();
+        let estimate = estimator.estimate(&q, &tau).unwrap();
+        assert_eq!(estimate.tracked().is_some(), tracking);
+        if let Some(tracked) = estimate.tracked() {
+            assert_eq!(tracked.age, 0);
+            assert!(
+                (estimate
+                    .hypotheses()
+                    .iter()
+                    .map(|h| h.probability)
+                    .sum::<f64>()
+                    - 1.0)
+                    .abs()
+                    < 1e-9
+            );
+        }
+    }
+}
