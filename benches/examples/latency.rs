@@ -1,7 +1,9 @@
 //! Latency distribution of `estimate`: p50 / p99 / max and heap allocations per call over every call of the
 //! evaluation protocol's mix (`contact_benches::protocol_cases`: links 3–7; random, normal, through-axis and
 //! stretched-pose cases in turn; Table 4.8 noise), on the 2k and on the full-resolution meshes, then the
-//! enhanced method on the 2k meshes family by family.
+//! enhanced method on the 2k meshes family by family — single samples, tracking off; then the contact
+//! tracker's cost: every call of 1 kHz push series on links 3–7 (`tracking_evaluation::push_series`, a
+//! swinging arm, Table 4.8 noise) with tracking off and on.
 //!
 //! Run: `cargo run --release -p contact-benches --example latency [-- CASES]`
 
@@ -11,6 +13,7 @@ use std::time::Instant;
 
 use contact_benches::{family_cases, protocol_cases};
 use contact_core::evaluation::{Case, Family};
+use contact_core::tracking_evaluation::{TrackingProtocol, push_series};
 use contact_core::{Config, Estimator, Method, RobotModel};
 
 struct Counting;
@@ -54,15 +57,63 @@ fn main() {
         let cases = family_cases(&truth, (count / 4).max(10), 7, family);
         run("2k", family.as_str(), &coarse, &cases, Method::Enhanced);
     }
+    // Two pushes of 1 s per link: 10⁴ calls.
+    let protocol = TrackingProtocol {
+        contacts_per_link: 2,
+        seeds: vec![1],
+        ..TrackingProtocol::default()
+    };
+    let series = push_series(&truth, &protocol);
+    println!();
+    println!("| push series (2k) | calls | p50 [µs] | p99 [µs] | max [µs] | allocations/call |");
+    println!("|---|---|---|---|---|---|");
+    for tracking in [false, true] {
+        time_series(&coarse, &series, tracking);
+    }
+}
+
+/// Every call of the push series in order, each series from a fresh track.
+fn time_series(model: &RobotModel, series: &[Vec<(Vec<f64>, Vec<f64>)>], tracking: bool) {
+    let mut estimator = Estimator::new(
+        model,
+        Config {
+            tracking,
+            ..Config::default()
+        },
+    )
+    .expect("valid config");
+    let mut micros = Vec::with_capacity(series.iter().map(Vec::len).sum());
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for push in series {
+        estimator.reset();
+        for (q, tau) in push {
+            let start = Instant::now();
+            let result = estimator.estimate(q, tau);
+            micros.push(start.elapsed().as_secs_f64() * 1e6);
+            std::hint::black_box(result.map(|e| e.kind())).ok();
+        }
+    }
+    let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    micros.sort_by(f64::total_cmp);
+    println!(
+        "| tracking {} | {} | {:.1} | {:.1} | {:.1} | {:.4} |",
+        if tracking { "on" } else { "off" },
+        micros.len(),
+        percentile(&micros, 0.5),
+        percentile(&micros, 0.99),
+        micros[micros.len() - 1],
+        allocations as f64 / micros.len() as f64
+    );
 }
 
 fn run(mesh: &str, label: &str, model: &RobotModel, cases: &[Case], method: Method) {
     let mut estimator = Estimator::new(
         model,
-        // Independent random cases: no history (Hypothesis 8) across them.
+        // Independent random cases: no history (Hypothesis 8) nor track across them.
         Config {
             method,
             history_length: 0,
+            tracking: false,
             ..Config::default()
         },
     )

@@ -292,9 +292,10 @@ class Estimate:
         points, and the probabilities are those of what was examined)."""
     @property
     def least_force(self) -> Optional[float]:
-        """The smallest |F| [N] among the reported hypotheses — the force where the torques fix it, the level
-        they demand at least along a solution set — which the Handler's force limits compare against; None
-        without any."""
+        """The smallest |F| [N] among the plausible hypotheses — the tracker's (fused over the contact's calls)
+        while it runs, otherwise the candidates': the force where the torques fix it, the level they demand
+        at least along a solution set — which the Handler's force limits compare against; None without
+        any."""
     def nearest_to(self, p: _Vector) -> Optional[Candidate]:
         """The point candidate nearest to world point p, or None if there is none."""
     def __len__(self) -> int:

@@ -91,10 +91,10 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
     errors, selected = [], 0
     for (_, e), (link, point, force) in zip(estimates, truth):
         assert e["kind"] != "no_contact"
-        if e["selected"] is not None:
+        if e["single_sample"] is not None:
             selected += 1
-            assert e["selected"] in e["candidates"]
-            assert e["selected"]["probability"] == max(c["probability"] for c in e["candidates"])
+            assert e["single_sample"] in e["candidates"]
+            assert e["single_sample"]["probability"] == max(c["probability"] for c in e["candidates"])
             errors.append(min(np.linalg.norm(np.asarray(c["point"]) - point) for c in e["candidates"]))
     assert selected > 250
     assert np.median(errors) < 1e-6, np.median(errors)
@@ -102,7 +102,7 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
     tracked = [e for _, e in estimates if e["tracked"] is not None]
     assert len(tracked) > 250
     for e in tracked:
-        assert e["hypotheses"][0] == e["tracked"]
+        assert e["hypotheses"][0] == e["tracked"] == e["selected"]
         assert sum(h["probability"] for h in e["hypotheses"]) <= 1 + 1e-9
 
     # Each wrench is the selected force and its moment about the base origin, at the estimate's time.

@@ -5,14 +5,14 @@
 //! reaction).
 
 use contact_core::handling::{Classes, Duration, Intent, Location, Nature, Reaction};
-use contact_core::{Candidate, Estimate, FaceMember, Hypothesis, Kinematics, RobotModel};
+use contact_core::{Candidate, Estimate, FaceMember, Hypothesis, Kinematics, Reported, RobotModel};
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::ros_messages::{self, Header, Time, Wrench, WrenchStamped};
 
 /// The JSON schema of `/contact/estimate` messages.
-pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}]},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of the reported set (the chi-square-thick set of the enhanced method)"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"},"truncated":{"type":"boolean","description":"the work budget cut the reported set short"},"tracked":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/hypothesis"}],"description":"the contact tracker's most probable hypothesis: a contact holding its point on the link since its onset, fused over every call since"},"hypotheses":{"type":"array","items":{"$ref":"#/$defs/hypothesis"},"description":"the tracker's hypotheses of probability at least 0.001, most probable first"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"},"probability":{"type":"number","description":"posterior probability that the contact lies within about 1 cm of this point on its link"}}},"hypothesis":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"probability":{"type":"number","description":"posterior probability among the tracker's hypotheses"},"age":{"type":"integer","description":"calls since the hypothesis was born"},"point_sd":{"type":"number","description":"√trace of the point covariance [m]"}}}}}"##;
+pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"},{"$ref":"#/$defs/hypothesis"}],"description":"the contact acted on: the tracked one while the tracker runs (a hypothesis), else the single sample's selection"},"single_sample":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"the most probable candidate of this sample alone"},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of the reported set (the chi-square-thick set of the enhanced method)"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"},"truncated":{"type":"boolean","description":"the work budget cut the reported set short"},"tracked":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/hypothesis"}],"description":"the contact tracker's most probable hypothesis: a contact holding its point on the link since its onset, fused over every call since"},"hypotheses":{"type":"array","items":{"$ref":"#/$defs/hypothesis"},"description":"the tracker's hypotheses of probability at least 0.001, most probable first"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"},"probability":{"type":"number","description":"posterior probability that the contact lies within about 1 cm of this point on its link"}}},"hypothesis":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"probability":{"type":"number","description":"posterior probability among the tracker's hypotheses"},"age":{"type":"integer","description":"calls since the hypothesis was born"},"point_sd":{"type":"number","description":"√trace of the point covariance [m]"}}}}}"##;
 
 /// The JSON schema of `/contact/scene`: the subset of `foxglove.SceneUpdate` written here.
 pub const SCENE_SCHEMA: &str = r##"{"type":"object","title":"foxglove.SceneUpdate","description":"The subset of foxglove.SceneUpdate contactid writes: one entity per update, replacing the previous one","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"$ref":"#/$defs/time"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"$ref":"#/$defs/time"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array","items":{"type":"object","properties":{"key":{"type":"string"},"value":{"type":"string"}}}},"arrows":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"shaft_length":{"type":"number"},"shaft_diameter":{"type":"number"},"head_length":{"type":"number"},"head_diameter":{"type":"number"},"color":{"$ref":"#/$defs/color"}}}},"spheres":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"size":{"$ref":"#/$defs/vector3"},"color":{"$ref":"#/$defs/color"}}}},"lines":{"type":"array","items":{"type":"object","properties":{"type":{"type":"integer","description":"2: LINE_LIST"},"pose":{"$ref":"#/$defs/pose"},"thickness":{"type":"number"},"scale_invariant":{"type":"boolean"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}},"triangles":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}}}}}},"$defs":{"time":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"vector3":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"pose":{"type":"object","properties":{"position":{"$ref":"#/$defs/vector3"},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"color":{"type":"object","properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}}}"##;
@@ -80,12 +80,21 @@ struct SegmentMessage {
     rank_deficiency: usize,
 }
 
+/// `selected`: the tracked contact, or the single sample's selection without tracking.
+#[derive(Serialize)]
+#[serde(untagged)]
+enum Selected {
+    Tracked(HypothesisMessage),
+    SingleSample(CandidateMessage),
+}
+
 #[derive(Serialize)]
 struct EstimateMessage {
     time: f64,
     kind: &'static str,
     k_range: Option<[usize; 2]>,
-    selected: Option<CandidateMessage>,
+    selected: Option<Selected>,
+    single_sample: Option<CandidateMessage>,
     held: Option<CandidateMessage>,
     candidates: Vec<CandidateMessage>,
     segment_count: usize,
@@ -111,7 +120,13 @@ pub fn estimate_json(time: u64, estimate: &Estimate, full_sets: bool) -> Vec<u8>
         time: seconds(time),
         kind: estimate.kind().as_str(),
         k_range: estimate.k_range().map(|(a, b)| [a, b]),
-        selected: estimate.selected().map(Into::into),
+        selected: match estimate.tracked() {
+            Some(h) => Some(Selected::Tracked(h.into())),
+            None => estimate
+                .selected()
+                .map(|c| Selected::SingleSample(c.into())),
+        },
+        single_sample: estimate.selected().map(Into::into),
         held: estimate.held().map(Into::into),
         // Most cells of a thick set are improbable: at 1 kHz they would be most of the file.
         candidates: estimate
@@ -178,7 +193,7 @@ fn drawn_faces(faces: &[FaceMember]) -> Vec<FaceMember> {
 
 /// `/contact/wrench`: the selected force F and its moment p × F about the origin of `frame` (the base
 /// frame the estimate is expressed in) — the wrench at the frame origin, which with F fixes the action line.
-pub fn wrench_cdr(time: u64, frame: &str, selected: &Candidate) -> Vec<u8> {
+pub fn wrench_cdr(time: u64, frame: &str, selected: &Reported) -> Vec<u8> {
     let message = WrenchStamped {
         header: Header {
             stamp: Time::from_nanos(time),
@@ -272,6 +287,12 @@ const HELD: Color = Color {
     g: 0.4,
     b: 1.0,
     a: 1.0,
+};
+const HYPOTHESIS: Color = Color {
+    r: 0.7,
+    g: 0.2,
+    b: 0.9,
+    a: 0.7,
 };
 const TRUTH: Color = Color {
     r: 0.1,
@@ -382,8 +403,8 @@ fn sphere(point: &Point3<f64>, diameter: f64, color: Color) -> Sphere {
     }
 }
 
-/// `/contact/scene` for the estimate of the call whose kinematics is `kin`: the selected force as an arrow
-/// onto its point, the other candidate points, the held contact of Algorithm 16, the set's segments as
+/// `/contact/scene` for the estimate of the call whose kinematics is `kin`: the reported force (tracked, else
+/// selected) as an arrow onto its point, the tracker's hypotheses sized by probability, the candidate points, the held contact of Algorithm 16, the set's segments as
 /// lines, a surface region's faces as triangles, and the true contact points when the log has them. An
 /// update without contact carries an empty entity, which clears the previous drawing.
 pub fn scene_json(
@@ -395,10 +416,17 @@ pub fn scene_json(
 ) -> Vec<u8> {
     let mut arrows = Vec::new();
     let mut spheres = Vec::new();
-    if let Some(c) = estimate.selected() {
+    if let Some(c) = estimate.reported() {
         arrows.extend(force_arrow(&c.point, &c.force, SELECTED));
         spheres.push(sphere(&c.point, 0.02, SELECTED));
     }
+    spheres.extend(
+        estimate
+            .hypotheses()
+            .iter()
+            .filter(|h| h.probability >= MIN_LISTED)
+            .map(|h| sphere(&h.point, 0.008 + 0.012 * h.probability.sqrt(), HYPOTHESIS)),
+    );
     if let Some(c) = estimate.held() {
         arrows.extend(force_arrow(&c.point, &c.force, HELD));
         spheres.push(sphere(&c.point, 0.02, HELD));
@@ -451,7 +479,7 @@ pub fn scene_json(
         key: "kind",
         value: estimate.kind().as_str().to_string(),
     }];
-    if let Some(c) = estimate.selected() {
+    if let Some(c) = estimate.reported() {
         metadata.push(KeyValue {
             key: "link",
             value: c.link.to_string(),

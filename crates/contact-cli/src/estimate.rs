@@ -1015,7 +1015,7 @@ fn estimate_row(
     let contact_age = truth_index
         .filter(|_| !truth.is_empty())
         .map(|i| pair.time.saturating_sub(data.truths.starts[i]) as f64 * 1e-9);
-    let selected = estimate.selected();
+    let selected = estimate.reported();
     let nearest_truth = selected.and_then(|c| {
         truth
             .iter()
@@ -1026,12 +1026,14 @@ fn estimate_row(
         time: pair.time,
         kind: estimate.kind(),
         link: selected.map(|c| c.link),
+        // A single sample's force on a solution set is one of many; a tracked one is fused over the calls.
         force: selected
-            .filter(|_| {
-                matches!(
-                    estimate.kind(),
-                    Kind::Unique | Kind::Multiple | Kind::NoIntersection
-                )
+            .filter(|c| {
+                c.tracked
+                    || matches!(
+                        estimate.kind(),
+                        Kind::Unique | Kind::Multiple | Kind::NoIntersection
+                    )
             })
             .map(|c| c.force.norm()),
         true_link: nearest_truth.map(|(k, _)| k).or(truth.first().map(|t| t.0)),
@@ -1066,7 +1068,7 @@ fn estimate_row(
             estimate,
             options.full_sets,
         )),
-        wrench: selected.map(|c| contact_messages::wrench_cdr(pair.time, frame, c)),
+        wrench: selected.map(|c| contact_messages::wrench_cdr(pair.time, frame, &c)),
         scene,
     }
 }
@@ -1299,6 +1301,7 @@ mod tests {
             links: vec![3, 4, 5, 6, 7],
             dynamics: false,
             obstacles: false,
+            still: false,
         }
     }
 
@@ -1515,6 +1518,7 @@ mod tests {
             links: vec![6, 7],
             dynamics: true,
             obstacles: false,
+            still: false,
         };
         simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
         let median = |report: &Report, k: usize| {
@@ -1577,6 +1581,7 @@ mod tests {
             rate: 1000.0,
             dynamics: true,
             obstacles: true,
+            still: false,
             ..simulate_options(Scenario::Random, 60.0, 4)
         };
         simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();

@@ -65,10 +65,10 @@ pub fn run(options: &Options) -> Result<(), String> {
     );
     let _ = writeln!(
         out,
-        "\n| link | contacts | samples | tracked: right link % | point median / p90 [mm] | force median [N] \
+        "\n| link | contacts | samples | detected % | tracked: right link % | point median / p90 [mm] | force median [N] \
          | truth held % | single sample: right link % | point median [mm] | C_p narrowing by 0.5 s |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let link = if r.link == 0 {
             "all".to_string()
@@ -77,9 +77,10 @@ pub fn run(options: &Options) -> Result<(), String> {
         };
         let _ = writeln!(
             out,
-            "| {link} | {} | {} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0}× |",
+            "| {link} | {} | {} | {:.1} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0}× |",
             r.contacts,
             r.samples,
+            100.0 * r.detected,
             100.0 * r.tracked_right_link,
             1e3 * r.tracked_point_median,
             1e3 * r.tracked_point_p90,

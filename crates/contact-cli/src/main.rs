@@ -184,7 +184,7 @@ enum Command {
         robot: Option<PathBuf>,
         #[arg(long, value_enum, default_value_t = simulate::Scenario::Random)]
         scenario: simulate::Scenario,
-        /// Links the random and multi episodes touch, 1-based.
+        /// Links the episodes of random, push, grasp, slide and multi touch, 1-based.
         #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
         links: Vec<usize>,
         /// The arm in closed loop: joint impedance control tracking the trajectory, spring–damper
@@ -200,6 +200,9 @@ enum Command {
         /// link surface at a point the arm drives into it), not imposed indentations.
         #[arg(long)]
         obstacles: bool,
+        /// The arm holds its pose (push, grasp and slide alike; with --dynamics the controller holds it).
+        #[arg(long)]
+        still: bool,
         /// Log length [s].
         #[arg(long, default_value_t = 60.0)]
         duration: f64,
@@ -271,6 +274,10 @@ enum Command {
         /// Algorithm 16: a second contact while the first is held.
         #[arg(long)]
         multiple_contacts: bool,
+        /// Judge each sample alone, with Hypothesis 8's history, instead of tracking each contact over its
+        /// samples (`selected` is then the sample's own selection).
+        #[arg(long)]
+        no_tracking: bool,
         /// Copy every input channel into the output.
         #[arg(long)]
         copy_inputs: bool,
@@ -430,6 +437,7 @@ fn main() -> ExitCode {
             tolerance_ms,
             method,
             multiple_contacts,
+            no_tracking,
             copy_inputs,
             full_sets,
             scene_rate,
@@ -460,6 +468,7 @@ fn main() -> ExitCode {
                 config: contact_core::Config {
                     method: method.into(),
                     multiple_contacts,
+                    tracking: !no_tracking,
                     ..contact_core::Config::default()
                 },
                 copy_inputs,
@@ -543,6 +552,7 @@ fn main() -> ExitCode {
             dynamics,
             inertias,
             obstacles,
+            still,
             duration,
             rate,
             seed,
@@ -557,6 +567,7 @@ fn main() -> ExitCode {
                 links,
                 dynamics,
                 obstacles,
+                still,
             };
             inspect::load_robot(robot.as_deref())
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()))

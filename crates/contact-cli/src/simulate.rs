@@ -2,10 +2,15 @@
 //! torques (Table 4.8 noise) at a fixed rate while the arm moves, with contact episodes and their truth.
 //!
 //! The arm follows q(t) = q₀ + a ⊙ sin(2π f t + φ) (amplitudes ≤ 0.25 rad, 0.05–0.2 Hz, inside the joint
-//! limits). A contact holds a point fixed on its link and a force fixed in the link frame, its magnitude
-//! ramped up and down over 0.1 s; τ_ext = Σ J_k(q, p)ᵀ F over the active contacts (1.11). Scenarios:
-//! `random` — episodes of 0.5–3 s on links 3–7 of 20–120 N, 1–3 s apart; `track` — one contact on link 6
-//! for the whole log; `singular-crossing` — one contact on link 5 while q4 swings from 0.4 rad through the
+//! limits), or holds q₀ (`still`). A contact's magnitude ramps up and down over 0.1 s; τ_ext = Σ J_k(q, p)ᵀ F
+//! over the active contacts (1.11). It is one of three kinds: a *grasp* holds a point fixed on its link and
+//! a force fixed in the link frame; a *push* holds its point and pushes along a direction fixed in the world
+//! from its onset, turned onto the friction cone's boundary (μ = 0.6) where the link turns it out (the hand
+//! slides its push rather than pull); a *slide* moves its point across the link surface at 1–3 cm/s along a
+//! direction fixed on the surface, its force fixed in the link frame and kept in the cone of the surface it
+//! passes. Scenarios: `random` — episodes of 0.5–3 s on links 3–7 of 20–120 N, 1–3 s apart, each of the
+//! three kinds with equal chance; `push`, `grasp`, `slide` — the same episodes all of one kind; `track` — one
+//! grasp on link 6 for the whole log; `singular-crossing` — one contact on link 5 while q4 swings from 0.4 rad through the
 //! singular q4 = 0 to −0.4 rad and back (one period over the log) and the other joints stay put (§4.4: the
 //! case history must carry through); `multi` — the episodes of `random`, each joined a third of the way in
 //! by a second contact on another link that lasts to its end (§4.5.2: contacts appear one after another).
@@ -26,6 +31,7 @@ use std::path::Path;
 use contact_core::arm_simulation::{
     ArmSimulator, Impedance, MeasurementNoise, SineTrajectory, SpringContact, obstacle_in_path,
 };
+use contact_core::friction::turn_into_friction_cone;
 use contact_core::interaction_episodes::HARD_STIFFNESS;
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
@@ -38,6 +44,9 @@ use crate::ros_messages::{self, Header, JointState, Time};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Scenario {
     Random,
+    Push,
+    Grasp,
+    Slide,
     Track,
     SingularCrossing,
     Multi,
@@ -55,15 +64,32 @@ pub struct Options {
     pub dynamics: bool,
     /// Under `dynamics`, hard contacts are obstacles the arm runs into rather than imposed indentations.
     pub obstacles: bool,
+    /// The arm holds its pose q₀.
+    pub still: bool,
 }
 
 /// The JSON schema of `/contact/truth` messages.
 const TRUTH_SCHEMA: &str = r#"{"type":"object","title":"contactid.Truth","properties":{"time":{"type":"number","description":"s"},"active":{"type":"boolean"},"contacts":{"type":"array","items":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"type":"array","items":{"type":"number"},"description":"base frame, m"},"force":{"type":"array","items":{"type":"number"},"description":"base frame, N"},"stiffness":{"type":"number","description":"N/m, closed-loop logs only"}},"required":["link","point","force"]}}},"required":["time","active","contacts"]}"#;
 
-/// One contact episode: a point and force direction fixed on link k, active over [start, end) seconds; as
-/// a spring–damper contact of `stiffness` \[N/m\] under `--dynamics`.
+/// How an episode's point and force move (kinematic logs; under `--dynamics` a contact is a spring pushing
+/// along a direction fixed in the world).
+#[derive(Clone, Debug, PartialEq)]
+enum Kind {
+    /// Point and force fixed in the link frame.
+    Grasp,
+    /// Point fixed on the link, force direction fixed in the world (set at the onset).
+    Push { direction: Vector3<f64> },
+    /// The point's path on the link surface, a sample every [`SLIDE_STEP`] seconds from the onset (link
+    /// frame, with the face under it); the force fixed in the link frame.
+    Slide { path: Vec<(usize, Point3<f64>)> },
+}
+
+/// One contact episode on link k, active over [start, end) seconds: its point, force direction (link frame,
+/// at the onset) and kind; as a spring–damper contact of `stiffness` \[N/m\] under `--dynamics`.
 struct Episode {
     link: usize,
+    face: usize,
+    kind: Kind,
     point_local: Point3<f64>,
     direction_local: Vector3<f64>,
     peak: f64,
@@ -102,10 +128,40 @@ impl Episode {
         let edge = ((t - self.start).min(self.end - t) / RAMP).min(1.0);
         self.peak * (0.5 - 0.5 * (std::f64::consts::PI * edge).cos())
     }
+
+    /// The true contact at t: point and force in the world, at the configuration `kin` holds.
+    fn contact_at(&self, model: &RobotModel, kin: &Kinematics, t: f64) -> TrueContact {
+        let pose = kin.link_pose(self.link);
+        let (face, point) = match &self.kind {
+            Kind::Slide { path } if !path.is_empty() => {
+                // Linear between the path's points: a chord of at most 0.3 mm, inside the mesh by microns.
+                let x = ((t - self.start) / SLIDE_STEP).max(0.0);
+                let i = (x.floor() as usize).min(path.len() - 1);
+                let (face, a) = path[i];
+                let b = path.get(i + 1).map_or(a, |p| p.1);
+                (face, a + (b - a) * (x - i as f64).min(1.0))
+            }
+            _ => (self.face, self.point_local),
+        };
+        let normal = model
+            .surface(self.link)
+            .map_or(Vector3::z(), |s| s.normal(face));
+        let direction = match &self.kind {
+            Kind::Push { direction } => *direction,
+            Kind::Grasp | Kind::Slide { .. } => pose.rotation * self.direction_local,
+        };
+        let inward = -(pose.rotation * normal);
+        let force = turn_into_friction_cone(&inward, &direction, MU) * self.magnitude(t);
+        (self.link, pose * point, force)
+    }
 }
 
 /// Rise and fall time of a contact \[s\].
 const RAMP: f64 = 0.1;
+/// Time between the points of a slide's path \[s\] (the point moves at most 0.3 mm between them).
+const SLIDE_STEP: f64 = 0.01;
+/// Friction coefficient of the cone the simulated forces stay in.
+const MU: f64 = 0.6;
 
 /// Sensor noise of the closed-loop arm: encoder positions, velocities, and Table 4.8 on the torques.
 const POSITION_NOISE: f64 = 1e-6;
@@ -144,6 +200,14 @@ pub fn run(
     let trajectory = trajectory(model, options, &mut sim);
     let q0 = &trajectory.center;
     let mut episodes = episodes(model, options, &mut sim, &mut kin, q0);
+    set_kinds(
+        model,
+        options,
+        &mut sim,
+        &mut kin,
+        &trajectory,
+        &mut episodes,
+    );
     let desired = |t: f64| trajectory.at(t);
     if options.dynamics && options.obstacles {
         for episode in episodes
@@ -205,11 +269,7 @@ pub fn run(
                 let contacts: Vec<TrueContact> = episodes
                     .iter()
                     .filter(|e| e.magnitude(t) > 0.0)
-                    .map(|e| {
-                        let pose = kin.link_pose(e.link);
-                        let force = pose.rotation * e.direction_local * e.magnitude(t);
-                        (e.link, pose * e.point_local, force)
-                    })
+                    .map(|e| e.contact_at(model, &kin, t))
                     .collect();
                 tau.iter_mut().for_each(|x| *x = 0.0);
                 for (k, point, force) in &contacts {
@@ -288,7 +348,11 @@ pub fn run(
 /// The arm's trajectory: its swing inside the limits, or for `singular-crossing` q4 alone.
 fn trajectory(model: &RobotModel, options: &Options, sim: &mut Simulator<'_>) -> SineTrajectory {
     if options.scenario != Scenario::SingularCrossing {
-        return SineTrajectory::random(sim, 0.25, (0.05, 0.2));
+        let mut swing = SineTrajectory::random(sim, 0.25, (0.05, 0.2));
+        if options.still {
+            swing.amplitude.fill(0.0);
+        }
+        return swing;
     }
     let mut center = sim.random_configuration(0.3);
     let n = model.n_joints();
@@ -331,6 +395,8 @@ fn episodes(
         };
         Some(Episode {
             link,
+            face: contact.face,
+            kind: Kind::Grasp,
             point_local: contact.point_local,
             direction_local: pose.rotation.inverse() * contact.force,
             peak,
@@ -343,7 +409,7 @@ fn episodes(
     match options.scenario {
         Scenario::Track => draw(sim, 6, 60.0, 0.0, f64::INFINITY).into_iter().collect(),
         Scenario::SingularCrossing => draw(sim, 5, 60.0, 0.0, f64::INFINITY).into_iter().collect(),
-        Scenario::Random | Scenario::Multi => {
+        Scenario::Random | Scenario::Push | Scenario::Grasp | Scenario::Slide | Scenario::Multi => {
             let mut out = Vec::new();
             let mut t = 0.5 + sim.uniform();
             let links = &options.links;
@@ -366,6 +432,78 @@ fn episodes(
             out
         }
     }
+}
+
+/// The episodes' kinds: for `random` one of grasp, push and slide with equal chance each (drawn only for the
+/// kinematic log, so that closed-loop logs stay what they were for a seed), for `push`, `grasp` and `slide`
+/// that one; a push's world direction and a slide's path are set at the episode's onset on `trajectory`.
+fn set_kinds(
+    model: &RobotModel,
+    options: &Options,
+    sim: &mut Simulator<'_>,
+    kin: &mut Kinematics,
+    trajectory: &SineTrajectory,
+    episodes: &mut [Episode],
+) {
+    if options.dynamics {
+        return;
+    }
+    for episode in episodes.iter_mut() {
+        let kind = match options.scenario {
+            Scenario::Random => ["push", "grasp", "slide"][(sim.uniform() * 3.0) as usize % 3],
+            Scenario::Push => "push",
+            Scenario::Slide => "slide",
+            _ => continue,
+        };
+        let (q, _) = trajectory.at(episode.start.max(0.0));
+        kin.update(model, &q);
+        let rotation = kin.link_pose(episode.link).rotation;
+        episode.kind = match kind {
+            "push" => Kind::Push {
+                direction: rotation * episode.direction_local,
+            },
+            "slide" => {
+                let speed = 0.01 + 0.02 * sim.uniform();
+                let heading = sim.uniform() * std::f64::consts::TAU;
+                Kind::Slide {
+                    path: slide_path(model, episode, speed, heading),
+                }
+            }
+            _ => Kind::Grasp,
+        };
+    }
+}
+
+/// A slide's path from the episode's point: steps of `speed` · [`SLIDE_STEP`] along a heading that starts at
+/// the angle `heading` in the start face's plane and follows the surface (projected onto each face it
+/// crosses), each step put back on the surface.
+fn slide_path(
+    model: &RobotModel,
+    episode: &Episode,
+    speed: f64,
+    heading: f64,
+) -> Vec<(usize, Point3<f64>)> {
+    let Some(surface) = model.surface(episode.link) else {
+        return Vec::new();
+    };
+    let steps = ((episode.end - episode.start) / SLIDE_STEP).ceil().min(1e6) as usize + 1;
+    let (mut face, mut point) = (episode.face, episode.point_local);
+    let normal = surface.normal(face);
+    let across = normal
+        .cross(&Vector3::x())
+        .try_normalize(1e-6)
+        .unwrap_or_else(|| normal.cross(&Vector3::y()).normalize());
+    let mut direction = across * heading.cos() + normal.cross(&across) * heading.sin();
+    let mut path = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        path.push((face, point));
+        let normal = surface.normal(face);
+        direction = (direction - normal * normal.dot(&direction))
+            .try_normalize(1e-9)
+            .unwrap_or(direction);
+        (face, point) = surface.walk_to_nearest(face, &(point + direction * speed * SLIDE_STEP));
+    }
+    path
 }
 
 /// A contact active at one sample: link, point and force in the base frame.
@@ -411,6 +549,7 @@ mod tests {
             links: vec![3, 4, 5, 6, 7],
             dynamics: false,
             obstacles: false,
+            still: false,
         };
         run(&model, &options, &out, &ProgressBar::hidden()).unwrap();
         let all = messages(&std::fs::read(&out).unwrap());
@@ -450,6 +589,9 @@ mod tests {
         let dir = scratch("sim");
         // The closed-loop arm too: its /external_torque is the true τ_ext of the contacts that push on it.
         for (scenario, most, dynamics, obstacles) in [
+            (Scenario::Grasp, 1, false, false),
+            (Scenario::Push, 1, false, false),
+            (Scenario::Slide, 1, false, false),
             (Scenario::Random, 1, false, false),
             (Scenario::Multi, 2, false, false),
             (Scenario::Random, 1, true, false),
@@ -464,6 +606,7 @@ mod tests {
                 links: vec![3, 4, 5, 6, 7],
                 dynamics,
                 obstacles,
+                still: false,
             };
             let progress = ProgressBar::hidden();
             assert_eq!(run(&model, &options, &out, &progress).unwrap(), 1200);
@@ -480,6 +623,7 @@ mod tests {
             // noise of the closed-loop arm's positions, 1e-6 rad, it wanders by micrometres).
             let still = if dynamics { 1e-4 } else { 1e-9 };
             let mut local_points: BTreeMap<usize, Point3<f64>> = BTreeMap::new();
+            let mut slide_speeds = Vec::new();
             let samples = all["/joint_states"]
                 .iter()
                 .zip(&all["/external_torque"])
@@ -525,15 +669,25 @@ mod tests {
                     let point = Point3::from(v("point"));
                     kin.joint_torques(k, &point, &v("force"), &mut one);
                     expected.iter_mut().zip(&one).for_each(|(e, o)| *e += o);
-                    // Within an episode the contact point stays where it is on its link; a new
-                    // episode on the link starts elsewhere.
+                    // Within an episode the contact point stays where it is on its link — a slide's
+                    // moves at up to 3 cm/s (5 ms between samples here), slower only where it meets the
+                    // edge of the touchable surface — and a new episode on the link starts elsewhere.
                     let local = kin.link_pose(k).inverse_transform_point(&point);
                     if let Some(last) = local_points.insert(k, local) {
                         let moved = (last - local).norm();
-                        assert!(
-                            !(still..=1e-3).contains(&moved),
-                            "a point that drifts on link {k}"
-                        );
+                        let speed = moved * 200.0;
+                        match scenario {
+                            Scenario::Slide if moved <= 1e-3 => {
+                                assert!(speed <= 0.0305, "a slide at {speed} m/s on link {k}");
+                                slide_speeds.push(speed);
+                            }
+                            Scenario::Slide => {}
+                            Scenario::Random => {}
+                            _ => assert!(
+                                !(still..=1e-3).contains(&moved),
+                                "a point that drifts on link {k}"
+                            ),
+                        }
                     }
                 }
                 for j in 0..7 {
@@ -545,6 +699,14 @@ mod tests {
                 }
             }
             assert!(active > 100 && active < 1100, "{active} samples in contact");
+            if scenario == Scenario::Slide {
+                slide_speeds.sort_by(f64::total_cmp);
+                let median = slide_speeds[slide_speeds.len() / 2];
+                assert!(
+                    (0.0095..=0.0305).contains(&median),
+                    "slides at {median} m/s"
+                );
+            }
             assert_eq!(simultaneous, most, "{scenario:?}");
         }
         std::fs::remove_dir_all(&dir).unwrap();

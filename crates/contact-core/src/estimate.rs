@@ -136,6 +136,20 @@ pub struct Hypothesis {
     pub age: usize,
 }
 
+/// The contact an application acts on ([`Estimate::reported`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reported {
+    pub link: usize,
+    pub face: usize,
+    /// World frame \[m\].
+    pub point: Point3<f64>,
+    /// World frame \[N\].
+    pub force: Vector3<f64>,
+    pub probability: f64,
+    /// The tracked contact (else the single sample's selection).
+    pub tracked: bool,
+}
+
 pub(crate) const EMPTY_HYPOTHESIS: Hypothesis = Hypothesis {
     link: 0,
     face: 0,
@@ -322,7 +336,30 @@ impl Estimate {
     pub fn tracked(&self) -> Option<&Hypothesis> {
         self.hypotheses().first()
     }
-    /// The smallest |F| \[N\] among the plausible hypotheses — the candidates of probability at least
+    /// The contact an application acts on: the tracked one while the tracker runs (`Config::tracking`), the
+    /// single sample's selection otherwise.
+    pub fn reported(&self) -> Option<Reported> {
+        let tracked = self.tracked().map(|h| Reported {
+            link: h.link,
+            face: h.face,
+            point: h.point,
+            force: h.force,
+            probability: h.probability,
+            tracked: true,
+        });
+        tracked.or_else(|| {
+            self.selected().map(|c| Reported {
+                link: c.link,
+                face: c.face,
+                point: c.point,
+                force: c.force,
+                probability: c.probability,
+                tracked: false,
+            })
+        })
+    }
+    /// The smallest |F| \[N\] among the plausible hypotheses — those of the contact tracker while it runs
+    /// (probability at least [`PLAUSIBLE`], the tracked one always); otherwise the candidates of probability at least
     /// [`PLAUSIBLE`] (all of them when none is), the end forces of set segments, the forces of a published
     /// method's region faces (the enhanced method's thick-set faces are represented by the candidates of
     /// their cells); `None` with none. Where the torques fix the force it is that force; where they leave
@@ -330,6 +367,15 @@ impl Estimate {
     /// is the level the torques demand at least (up to the variation inside a segment): what a safety limit
     /// compares against without alarms from far or improbable members.
     pub fn least_force(&self) -> Option<f64> {
+        if !self.hypotheses().is_empty() {
+            // The tracker's plausible hypotheses, each fused over the calls of its contact.
+            return self
+                .hypotheses()
+                .iter()
+                .filter(|h| h.probability >= PLAUSIBLE || std::ptr::eq(*h, &self.hypotheses[0]))
+                .map(|h| h.force.norm())
+                .reduce(f64::min);
+        }
         let plausible = self.candidates().iter().any(|c| c.probability >= PLAUSIBLE);
         let points = self
             .candidates()

@@ -46,7 +46,7 @@ pub use batch::{BatchError, estimate_batch, estimate_batch_map};
 pub use dynamics::{Dynamics, DynamicsError, JointMatrix};
 pub use estimate::{
     Candidate, Estimate, FaceMember, Hypothesis, Kind, MAX_CANDIDATES, MAX_FACES, MAX_HYPOTHESES,
-    MAX_SEGMENTS, Origin, Segment,
+    MAX_SEGMENTS, Origin, Reported, Segment,
 };
 pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
 pub use history::MAX_HISTORY;

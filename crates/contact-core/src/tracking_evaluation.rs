@@ -14,6 +14,7 @@ use rayon::prelude::*;
 
 use crate::arm_simulation::SineTrajectory;
 use crate::estimator::{Config, ConfigError, Estimator};
+use crate::friction::turn_into_friction_cone;
 use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
 use crate::sim::{ForceDirection, Simulator};
@@ -73,6 +74,8 @@ pub struct TrackingRow {
     pub link: usize,
     pub contacts: usize,
     pub samples: usize,
+    /// Share of samples in which a contact is detected at all (some |τ_i| over its threshold, Table 4.4).
+    pub detected: f64,
     /// Share of samples whose tracked contact is on the pushed link.
     pub tracked_right_link: f64,
     /// Tracked point error \[m\]: median and 90th percentile.
@@ -107,6 +110,7 @@ struct PushScore {
     tracked_point: Vec<f64>,
     tracked_force: Vec<f64>,
     tracked_right: usize,
+    detected: usize,
     held: usize,
     single_point: Vec<f64>,
     single_right: usize,
@@ -218,21 +222,76 @@ fn push_force(
     let edge = (t.min(protocol.duration - t) / RAMP).clamp(0.0, 1.0);
     let magnitude = protocol.peak * (0.5 - 0.5 * (std::f64::consts::PI * edge).cos());
     let pose = kin.link_pose(push.link);
-    let inward = -(pose.rotation
-        * truth
-            .surface(push.link)
-            .map_or(Vector3::z(), |s| s.normal(push.face)));
-    let cos_alpha = protocol.mu.atan().cos();
-    let along = inward.dot(&push.direction);
-    let direction = if along >= cos_alpha {
-        push.direction
-    } else {
-        let across = (push.direction - inward * along)
-            .try_normalize(1e-12)
-            .unwrap_or_else(|| inward.cross(&Vector3::x()).normalize());
-        inward * cos_alpha + across * (1.0 - cos_alpha * cos_alpha).sqrt()
-    };
+    let normal = truth
+        .surface(push.link)
+        .map_or(Vector3::z(), |s| s.normal(push.face));
+    let direction =
+        turn_into_friction_cone(&-(pose.rotation * normal), &push.direction, protocol.mu);
     direction * magnitude
+}
+
+/// One push's samples in time order: index, q, τ (with noise) and the true point and force (world).
+struct PushSamples<'a> {
+    truth: &'a RobotModel,
+    protocol: &'a TrackingProtocol,
+    push: &'a Push,
+    sim: Simulator<'a>,
+    kin: Kinematics,
+    next: usize,
+    samples: usize,
+}
+
+impl<'a> PushSamples<'a> {
+    fn new(truth: &'a RobotModel, protocol: &'a TrackingProtocol, push: &'a Push) -> Self {
+        Self {
+            truth,
+            protocol,
+            push,
+            sim: Simulator::new(truth, push.noise_seed),
+            kin: Kinematics::new(truth),
+            next: 0,
+            samples: (protocol.duration * protocol.rate).floor() as usize,
+        }
+    }
+}
+
+impl Iterator for PushSamples<'_> {
+    type Item = (usize, Vec<f64>, Vec<f64>, Point3<f64>, Vector3<f64>);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let i = self.next;
+        if i >= self.samples {
+            return None;
+        }
+        self.next += 1;
+        let t = i as f64 / self.protocol.rate;
+        let (q, _) = self.push.trajectory.at(t);
+        self.kin.update(self.truth, &q);
+        let point = self.kin.link_pose(self.push.link) * self.push.point_local;
+        let force = push_force(self.truth, &self.kin, self.protocol, self.push, t);
+        let mut tau = vec![0.0; self.truth.n_joints()];
+        self.kin
+            .joint_torques(self.push.link, &point, &force, &mut tau);
+        if let Some(sigma) = &self.protocol.noise {
+            self.sim.add_noise(&mut tau, sigma);
+        }
+        Some((i, q, tau, point, force))
+    }
+}
+
+/// The pushes of `protocol` as time series of (q, τ), one per push (for timing the tracker on them).
+pub fn push_series(
+    truth: &RobotModel,
+    protocol: &TrackingProtocol,
+) -> Vec<Vec<(Vec<f64>, Vec<f64>)>> {
+    draw_pushes(truth, protocol)
+        .iter()
+        .map(|push| {
+            PushSamples::new(truth, protocol, push)
+                .map(|(_, q, tau, ..)| (q, tau))
+                .collect()
+        })
+        .collect()
 }
 
 fn score(
@@ -245,27 +304,12 @@ fn score(
     let Ok(mut estimator) = Estimator::new(model, config.clone()) else {
         return PushScore::default();
     };
-    let mut sim = Simulator::new(truth, push.noise_seed);
-    let mut kin = Kinematics::new(truth);
-    let n = truth.n_joints();
-    let mut tau = vec![0.0; n];
-    let samples = (protocol.duration * protocol.rate).floor() as usize;
     let first_scored = (protocol.scored_from * protocol.rate).ceil() as usize;
     let last_scored = ((protocol.duration - RAMP) * protocol.rate).floor() as usize;
     let narrowed_at = (0.5 * protocol.rate).round() as usize;
     let mut out = PushScore::default();
     let mut first_trace = None;
-    for i in 0..samples {
-        let t = i as f64 / protocol.rate;
-        let (q, _) = push.trajectory.at(t);
-        kin.update(truth, &q);
-        let point = kin.link_pose(push.link) * push.point_local;
-        let force = push_force(truth, &kin, protocol, push, t);
-        tau.iter_mut().for_each(|v| *v = 0.0);
-        kin.joint_torques(push.link, &point, &force, &mut tau);
-        if let Some(sigma) = &protocol.noise {
-            sim.add_noise(&mut tau, sigma);
-        }
+    for (i, q, tau, point, force) in PushSamples::new(truth, protocol, push) {
         let Ok(estimate) = estimator.estimate(&q, &tau) else {
             continue;
         };
@@ -280,6 +324,7 @@ fn score(
             continue;
         }
         out.samples += 1;
+        out.detected += usize::from(estimate.kind() != crate::Kind::NoContact);
         if let Some(selected) = estimate.selected() {
             out.single_point.push((selected.point - point).norm());
             out.single_right += usize::from(selected.link == push.link);
@@ -310,7 +355,7 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
     };
     let (mut tracked_point, mut tracked_force, mut single_point, mut narrowing) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut tracked_right, mut held, mut single_right) = (0, 0, 0);
+    let (mut tracked_right, mut held, mut single_right, mut detected) = (0, 0, 0, 0);
     for s in scores {
         row.contacts += 1;
         row.samples += s.samples;
@@ -319,11 +364,13 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
         single_point.extend(&s.single_point);
         narrowing.extend(s.narrowing);
         tracked_right += s.tracked_right;
+        detected += s.detected;
         held += s.held;
         single_right += s.single_right;
     }
     let share = |count: usize| count as f64 / row.samples.max(1) as f64;
     row.tracked_right_link = share(tracked_right);
+    row.detected = share(detected);
     row.held_truth = share(held);
     row.single_right_link = share(single_right);
     row.tracked_point_median = quantile(&mut tracked_point, 0.5);

@@ -1161,8 +1161,8 @@ impl PyEstimate {
     fn truncated(&self) -> bool {
         self.truncated
     }
-    /// The smallest |F| [N] among the reported hypotheses (what the Handler's force limits compare
-    /// against); None without any.
+    /// The smallest |F| [N] among the plausible hypotheses, the tracker's while it runs (what the Handler's
+    /// force limits compare against); None without any.
     #[getter]
     fn least_force(&self) -> Option<f64> {
         self.least_force

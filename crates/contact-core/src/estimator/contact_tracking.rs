@@ -32,12 +32,19 @@
 //! β p(τ | new) P(candidate), against (1 − β) p(τ | j) w_j for each hypothesis carried on; at the onset the
 //! candidates alone make the bank. Hypotheses of one link closer than [`MERGE_DISTANCE`] merge (the heavier
 //! one's state, the summed weight); those below [`PRUNE`] are dropped once past a [`GRACE`] of calls in
-//! which a newborn gathers its evidence. The work per call is bounded by the
+//! which a newborn gathers its evidence.
+//!
+//! **Births where single samples cannot place the point.** On links whose samples leave a curve of points
+//! (`face_evidence`), no candidate of one sample need lie near the truth; there the faces whose evidence,
+//! summed since the onset, is largest give birth too, after each round over the faces, with
+//! [`FACE_BIRTH`] times the weight of the most probable hypothesis: if the summed evidence is right, their
+//! own calls soon outweigh the rest. The work per call is bounded by the
 //! bank's size, [`MAX_HYPOTHESES`].
 
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
 
 use super::evidence::{ForceModel, LinkEvidence};
+use super::face_evidence::{FaceEvidence, ScoredFace};
 use super::posterior::CELL_RADIUS;
 use super::surface_fit::face_tangents;
 use crate::estimate::{Candidate, Estimate, Hypothesis, MAX_HYPOTHESES};
@@ -49,10 +56,15 @@ const BIRTH: f64 = 1e-3;
 /// Standard deviation of the point's random walk per call \[m\]: 0.1 mm at 1 kHz follows a contact
 /// sliding at a few cm/s and costs a still one little of its averaging.
 const POINT_DRIFT: f64 = 3e-5;
-/// Standard deviation of the force's random walk per call \[N\]: a push ramped to 100 N within 0.1 s.
-const FORCE_DRIFT: f64 = 1.0;
+/// Standard deviation of the force's random walk per call \[N\]: 200 N/s at 1 kHz, a hand's push changing
+/// as fast as people push, and no looser. Where a sample leaves the point free along a curve
+/// (`face_evidence`), the point and the force's magnitude trade along it (a longer lever, a smaller force),
+/// and only the force's steadiness and its turning in the link frame tell them apart. One value for every
+/// link: hypotheses on different links are compared by their predictive densities, which a looser walk on
+/// one of them would widen.
+const FORCE_DRIFT: f64 = 0.2;
 /// Gauss–Newton steps of one update.
-const ITERATIONS: usize = 2;
+const ITERATIONS: usize = 1;
 /// Hypotheses of one link closer than this are one \[m\].
 const MERGE_DISTANCE: f64 = 2e-3;
 /// Weight below which a hypothesis is dropped, once older than [`GRACE`].
@@ -62,6 +74,11 @@ const PRUNE: f64 = 1e-6;
 const GRACE: usize = 50;
 /// Candidate probability below which no hypothesis is born.
 const BIRTH_FLOOR: f64 = 1e-3;
+/// A face of largest summed evidence is born with this share of the most probable hypothesis's weight.
+const FACE_BIRTH: f64 = 1e-3;
+/// Faces of largest summed evidence born per round, and their least spacing on a link \[m\].
+const FACE_BIRTHS: usize = 3;
+const FACE_SPACING: f64 = 0.02;
 /// Bounds of a newborn hypothesis's point standard deviation \[m\]: a candidate stands for its cell.
 const ONSET_POINT_SIGMA: (f64, f64) = (1e-3, 2.0 * CELL_RADIUS);
 
@@ -103,20 +120,23 @@ pub(crate) struct ContactTracker {
     tracks: [Track; MAX_HYPOTHESES],
     len: usize,
     calls: usize,
+    faces: FaceEvidence,
 }
 
 impl ContactTracker {
-    pub fn new() -> Self {
+    pub fn new(model: &RobotModel) -> Self {
         Self {
             tracks: [NO_TRACK; MAX_HYPOTHESES],
             len: 0,
             calls: 0,
+            faces: FaceEvidence::new(model),
         }
     }
 
     /// The touch ended: the next contact starts a new bank.
     pub fn clear(&mut self) {
         self.len = 0;
+        self.faces.clear();
     }
 
     /// One call: carries every hypothesis through the call's torques, gives birth to the estimate's
@@ -144,6 +164,14 @@ impl ContactTracker {
         }
         self.len = kept;
         self.give_birth(input, estimate, onset);
+        if let Some(k_range) = estimate.k_range() {
+            self.faces.add(input.model, k_range, |k| {
+                link_evidence(&mut evidence, input, k)
+            });
+            if self.faces.round_ended() {
+                self.give_birth_from_faces(input, k_range, &mut evidence);
+            }
+        }
         self.normalise();
         self.merge();
         self.normalise();
@@ -169,18 +197,86 @@ impl ContactTracker {
                 continue;
             }
             let log_weight = candidate.probability.ln() + if onset { 0.0 } else { birth };
-            let Some(track) = newborn(input, candidate, log_weight, self.calls) else {
+            if let Some(track) = newborn(input, candidate, log_weight, self.calls) {
+                self.place(track);
+            }
+        }
+    }
+
+    /// Births at the faces of largest summed evidence (see the module docs).
+    fn give_birth_from_faces(
+        &mut self,
+        input: &TrackingInput,
+        (k_min, k_max): (usize, usize),
+        evidence: &mut [Option<LinkEvidence>; MAX_JOINTS + 1],
+    ) {
+        let mut best = [ScoredFace {
+            link: 0,
+            face: 0,
+            mean: f64::NEG_INFINITY,
+        }; FACE_BIRTHS];
+        let tracks = &self.tracks[..self.len];
+        // Links the call's torques still allow (the sums of an earlier, broader k-range stay).
+        let unexplained = |k: usize, face: usize| {
+            (k_min..=k_max).contains(&k)
+                && input.model.surface(k).is_some_and(|s| {
+                    let centroid = s.centroid(face);
+                    !tracks
+                        .iter()
+                        .any(|t| t.link == k && (t.point - centroid).norm() <= CELL_RADIUS)
+                })
+        };
+        let found = self
+            .faces
+            .best(input.model, FACE_SPACING, unexplained, &mut best);
+        let top = tracks
+            .iter()
+            .map(|t| t.log_weight)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let log_weight = if top.is_finite() {
+            top + FACE_BIRTH.ln()
+        } else {
+            0.0
+        };
+        let (_, most) = ONSET_POINT_SIGMA;
+        let force_variance = 1.0 / input.force_model.prior_information;
+        let mut covariance = SMatrix::<f64, 5, 5>::zeros();
+        for i in 0..5 {
+            covariance[(i, i)] = if i < 3 { force_variance } else { most * most };
+        }
+        for scored in &best[..found] {
+            let (Some(surface), Some(link_evidence)) = (
+                input.model.surface(scored.link),
+                link_evidence(evidence, input, scored.link),
+            ) else {
                 continue;
             };
-            if self.len < MAX_HYPOTHESES {
-                self.tracks[self.len] = track;
-                self.len += 1;
-            } else if let Some(lightest) = self
-                .lightest()
-                .filter(|&i| self.tracks[i].log_weight < log_weight)
-            {
-                self.tracks[lightest] = track;
-            }
+            let centroid = surface.centroid(scored.face);
+            let Some(fit) = link_evidence.fit(&centroid, &-surface.normal(scored.face)) else {
+                continue;
+            };
+            self.place(Track {
+                link: scored.link,
+                face: scored.face,
+                point: centroid,
+                force: fit.force,
+                covariance,
+                log_weight,
+                born: self.calls,
+            });
+        }
+    }
+
+    /// A newborn into a free slot, or in place of the lightest hypothesis if it is heavier.
+    fn place(&mut self, track: Track) {
+        if self.len < MAX_HYPOTHESES {
+            self.tracks[self.len] = track;
+            self.len += 1;
+        } else if let Some(lightest) = self
+            .lightest()
+            .filter(|&i| self.tracks[i].log_weight < track.log_weight)
+        {
+            self.tracks[lightest] = track;
         }
     }
 
@@ -288,14 +384,14 @@ fn link_evidence(
 /// where the update is undefined (non-finite or singular).
 fn advance(track: &mut Track, evidence: &LinkEvidence, surface: &LinkSurface) -> Option<f64> {
     let tangents = face_tangents(surface, track.face);
-    let mut drift = SMatrix::<f64, 5, 5>::zeros();
-    for i in 0..3 {
-        drift[(i, i)] = FORCE_DRIFT * FORCE_DRIFT;
-    }
+    let mut predicted = track.covariance;
     for i in 3..5 {
-        drift[(i, i)] = POINT_DRIFT * POINT_DRIFT;
+        predicted[(i, i)] += POINT_DRIFT * POINT_DRIFT;
     }
-    let prior = (track.covariance + drift).cholesky()?;
+    for i in 0..3 {
+        predicted[(i, i)] += FORCE_DRIFT * FORCE_DRIFT;
+    }
+    let prior = predicted.cholesky()?;
     let ln_det_prior = 2.0 * prior.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
     let prior_information = prior.inverse();
     let (start_point, start_force) = (track.point, track.force);
@@ -375,8 +471,11 @@ fn world_covariance(
     lift * covariance * lift.transpose()
 }
 
-/// A hypothesis born from a candidate of this call: its point and force, the force's covariance where the
-/// candidate has one (σ_F² I otherwise), and a point spread within [`ONSET_POINT_SIGMA`].
+/// A hypothesis born from a candidate of this call: its point and force, an isotropic force spread of the
+/// candidate's mean force variance (within [`FORCE_DRIFT`]² and the prior's σ_F²; σ_F² where the candidate
+/// has no covariance or a non-finite one) and a point spread within [`ONSET_POINT_SIGMA`]. Isotropic: a
+/// single sample's covariance can be singular along a direction the torques do not see, and the track's
+/// updates must stay regular.
 fn newborn(
     input: &TrackingInput,
     candidate: &Candidate,
@@ -385,24 +484,33 @@ fn newborn(
 ) -> Option<Track> {
     input.model.surface(candidate.link)?;
     let pose = input.kin.link_pose(candidate.link);
-    let rotation = pose.rotation.to_rotation_matrix().into_inner();
     let prior_variance = 1.0 / input.force_model.prior_information;
-    let (force_covariance, point_variance) =
-        candidate
-            .covariance
-            .map_or((Matrix3::from_diagonal_element(prior_variance), 0.0), |c| {
-                let force = rotation.transpose() * c.fixed_view::<3, 3>(0, 0) * rotation;
-                (force, 0.5 * c.fixed_view::<3, 3>(3, 3).trace())
-            });
     let (least, most) = ONSET_POINT_SIGMA;
-    let point_variance = point_variance.clamp(least * least, most * most);
+    let (force_variance, point_variance) = candidate
+        .covariance
+        .filter(|c| c.iter().all(|x| x.is_finite()))
+        .map_or((prior_variance, most * most), |c| {
+            let force = c.fixed_view::<3, 3>(0, 0).trace() / 3.0;
+            let point = 0.5 * c.fixed_view::<3, 3>(3, 3).trace();
+            (
+                force.clamp(FORCE_DRIFT * FORCE_DRIFT, prior_variance),
+                point.clamp(least * least, most * most),
+            )
+        });
     let mut covariance = SMatrix::<f64, 5, 5>::zeros();
-    covariance
-        .fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&force_covariance);
-    covariance[(3, 3)] = point_variance;
-    covariance[(4, 4)] = point_variance;
-    let finite = covariance.iter().all(|c| c.is_finite()) && log_weight.is_finite();
+    for i in 0..5 {
+        covariance[(i, i)] = if i < 3 {
+            force_variance
+        } else {
+            point_variance
+        };
+    }
+    let finite = candidate
+        .point
+        .iter()
+        .chain(candidate.force.iter())
+        .all(|x| x.is_finite())
+        && log_weight.is_finite();
     finite.then(|| Track {
         link: candidate.link,
         face: candidate.face,

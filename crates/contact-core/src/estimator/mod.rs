@@ -34,6 +34,7 @@ mod candidates;
 mod config;
 mod contact_tracking;
 mod evidence;
+mod face_evidence;
 mod face_fits;
 mod line_hits;
 mod modes;
@@ -214,7 +215,7 @@ impl<'m> Estimator<'m> {
             modes: Modes::new(),
             thick_set: ThickSetWorkspace::new(model),
             posterior: PosteriorWorkspace::new(),
-            tracker: ContactTracker::new(),
+            tracker: ContactTracker::new(model),
             config,
             weights,
             variances,

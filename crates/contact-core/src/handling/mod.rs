@@ -125,9 +125,11 @@ struct Episode {
     point: Option<Point3<f64>>,
 }
 
-/// What the handler reads of an estimate: whether a contact is felt, the selected candidate's link and point,
-/// and the force level ([`Estimate::least_force`]: a solution set's far members, with their large forces,
-/// must not trip the force limit).
+/// What the handler reads of an estimate: whether a contact is felt, the reported contact's link and point
+/// (the tracked one while the tracker runs, [`Estimate::reported`]), and the force level
+/// ([`Estimate::least_force`]: the tracker's fused forces, or where it does not run the least among the
+/// plausible candidates — a solution set's far members, with their large forces, must not trip the force
+/// limit).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sensed {
     pub detected: bool,
@@ -139,11 +141,11 @@ pub struct Sensed {
 
 impl From<&Estimate> for Sensed {
     fn from(estimate: &Estimate) -> Self {
-        let selected = estimate.selected();
+        let reported = estimate.reported();
         Self {
             detected: estimate.kind() != Kind::NoContact,
-            link: selected.map(|c| c.link),
-            point: selected.map(|c| c.point),
+            link: reported.map(|c| c.link),
+            point: reported.map(|c| c.point),
             force: estimate.least_force().unwrap_or(0.0),
         }
     }

@@ -15,10 +15,12 @@ pub fn iiwa_full() -> &'static RobotModel {
     MODEL.get_or_init(|| RobotModel::iiwa14().expect("bundled iiwa model loads"))
 }
 
-/// Settings for tests whose calls are independent contacts: no history (Hypothesis 8) carried between them.
+/// Settings for tests whose calls are independent contacts: no history (Hypothesis 8) nor track carried
+/// between them.
 pub fn independent() -> contact_core::Config {
     contact_core::Config {
         history_length: 0,
+        tracking: false,
         ..contact_core::Config::default()
     }
 }
