@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use contact_core::evaluation::{
     COVERAGE_RADIUS, Evaluation, Family, LinkSummary, Protocol, evaluate,
 };
-use contact_core::{Config, IIWA_TORQUE_SIGMA, Method, assets};
+use contact_core::{Config, IIWA_TORQUE_SIGMA, Method, RobotModel, assets};
 
 use crate::MethodArg;
 use crate::inspect::load_robot;
@@ -143,15 +143,28 @@ fn report(options: &Options, evaluation: &Evaluation) -> String {
     out
 }
 
-pub fn run(options: &Options) -> Result<(), String> {
+/// The estimator's model (default: the bundled 2k iiwa) and the truth's (default: the full-resolution one)
+/// of an evaluation named `command`, which needs the 7 joints of Table 4.8's noise.
+pub fn load_models(
+    robot: &Option<PathBuf>,
+    truth: &Option<PathBuf>,
+    command: &str,
+) -> Result<(RobotModel, RobotModel), String> {
     let load = |path: &Option<PathBuf>, default: PathBuf| {
         load_robot(Some(path.as_deref().unwrap_or(&default)))
     };
-    let model = load(&options.robot, assets::iiwa14_2k_urdf())?;
-    let truth = load(&options.truth, assets::iiwa14_urdf())?;
+    let model = load(robot, assets::iiwa14_2k_urdf())?;
+    let truth = load(truth, assets::iiwa14_urdf())?;
     if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
-        return Err("eval uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into());
+        return Err(format!(
+            "{command} uses the iiwa noise of Table 4.8 and needs a 7-joint arm"
+        ));
     }
+    Ok((model, truth))
+}
+
+pub fn run(options: &Options) -> Result<(), String> {
+    let (model, truth) = load_models(&options.robot, &options.truth, "eval")?;
     let protocol = Protocol {
         cases: options.cases,
         links: options.links.clone(),

@@ -8,9 +8,9 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use contact_core::tracking_evaluation::{TrackingProtocol, evaluate_tracking};
-use contact_core::{Config, IIWA_TORQUE_SIGMA, assets};
+use contact_core::{Config, IIWA_TORQUE_SIGMA};
 
-use crate::inspect::load_robot;
+use crate::eval::load_models;
 
 pub struct Options {
     pub robot: Option<PathBuf>,
@@ -24,16 +24,7 @@ pub struct Options {
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
-    let load = |path: &Option<PathBuf>, default: PathBuf| {
-        load_robot(Some(path.as_deref().unwrap_or(&default)))
-    };
-    let model = load(&options.robot, assets::iiwa14_2k_urdf())?;
-    let truth = load(&options.truth, assets::iiwa14_urdf())?;
-    if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
-        return Err(
-            "eval-tracking uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into(),
-        );
-    }
+    let (model, truth) = load_models(&options.robot, &options.truth, "eval-tracking")?;
     let protocol = TrackingProtocol {
         links: options.links.clone(),
         contacts_per_link: options.contacts,

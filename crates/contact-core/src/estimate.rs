@@ -358,24 +358,24 @@ impl Estimate {
             })
         })
     }
-    /// The smallest |F| \[N\] among the plausible hypotheses — those of the contact tracker while it runs
-    /// (probability at least [`PLAUSIBLE`], the tracked one always); otherwise the candidates of probability at least
-    /// [`PLAUSIBLE`] (all of them when none is), the end forces of set segments, the forces of a published
+    /// The smallest |F| \[N\] among the plausible hypotheses — the candidates of probability at least
+    /// [`PLAUSIBLE`] (all of them when none is), the contact tracker's hypotheses of that probability (the
+    /// tracked one always), the end forces of set segments, the forces of a published
     /// method's region faces (the enhanced method's thick-set faces are represented by the candidates of
     /// their cells); `None` with none. Where the torques fix the force it is that force; where they leave
     /// it open along a set, members far from the contact carry large forces (up to the 10 kN cap) and this
     /// is the level the torques demand at least (up to the variation inside a segment): what a safety limit
     /// compares against without alarms from far or improbable members.
     pub fn least_force(&self) -> Option<f64> {
-        if !self.hypotheses().is_empty() {
-            // The tracker's plausible hypotheses, each fused over the calls of its contact.
-            return self
-                .hypotheses()
-                .iter()
-                .filter(|h| h.probability >= PLAUSIBLE || std::ptr::eq(*h, &self.hypotheses[0]))
-                .map(|h| h.force.norm())
-                .reduce(f64::min);
-        }
+        // The tracker's hypotheses join the sample's own rather than replace them: where one sample leaves
+        // the point free along a curve (links 3–4 of the iiwa), a hypothesis fused over the calls can sit
+        // on the wrong part of it with a force the sample's smaller-force members do not need.
+        let tracked = self
+            .hypotheses()
+            .iter()
+            .enumerate()
+            .filter(|(i, h)| *i == 0 || h.probability >= PLAUSIBLE)
+            .map(|(_, h)| h.force.norm());
         let plausible = self.candidates().iter().any(|c| c.probability >= PLAUSIBLE);
         let points = self
             .candidates()
@@ -391,7 +391,11 @@ impl Estimate {
             .iter()
             .filter(|f| f.probability == 0.0)
             .map(|f| f.force.norm());
-        points.chain(segments).chain(faces).reduce(f64::min)
+        points
+            .chain(segments)
+            .chain(faces)
+            .chain(tracked)
+            .reduce(f64::min)
     }
 
     /// The candidate nearest to `p` (the thesis's accuracy metric measures this one).

@@ -5,9 +5,9 @@
 //! (link frame). Its state is x = (F, u), u the point's coordinates in the plane of its face (δp = T δu, as
 //! in `surface_fit`), with covariance P (5×5). Between calls the force and the point walk randomly,
 //! P̄ = P + Q, Q = diag(σ_F² I₃, σ_p² I₂) per call ([`FORCE_DRIFT`], [`POINT_DRIFT`]): a hand's push ramps and
-//! turns, a sliding contact moves. The call's torques τ = J_k(p)ᵀF + ε (1.11) then update it by an iterated
-//! extended Kalman step — Gauss–Newton on r(p, F) + (x − x̄)ᵀP̄⁻¹(x − x̄), with the residual linearised as in
-//! `evidence::linearised` (H = JᵀGJ, g = Jᵀ(h − GW)):
+//! turns, a sliding contact moves. The call's torques τ = J_k(p)ᵀF + ε (1.11) then update it by an extended
+//! Kalman step — a Gauss–Newton step on r(p, F) + (x − x̄)ᵀP̄⁻¹(x − x̄), with the residual linearised as in
+//! `evidence::linearised` (H = JᵀGJ, g = Jᵀ(h − GW)), and H taken again where the step lands:
 //!
 //! ```text
 //! (H + P̄⁻¹) δ = g − P̄⁻¹(x − x̄),   P = (H + P̄⁻¹)⁻¹,
@@ -38,8 +38,10 @@
 //! (`face_evidence`), no candidate of one sample need lie near the truth; there the faces whose evidence,
 //! summed since the onset, is largest give birth too, after each round over the faces, with
 //! [`FACE_BIRTH`] times the weight of the most probable hypothesis: if the summed evidence is right, their
-//! own calls soon outweigh the rest. The work per call is bounded by the
-//! bank's size, [`MAX_HYPOTHESES`].
+//! own calls soon outweigh the rest.
+//!
+//! **Bounded work.** Per call: one update of each of at most [`MAX_HYPOTHESES`] hypotheses, the births of
+//! at most `MAX_CANDIDATES` candidates and [`FACE_BIRTHS`] faces, and `face_evidence`'s share of faces.
 
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
 
@@ -53,8 +55,8 @@ use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 
 /// Chance per call that the tracked touch ended and another began elsewhere.
 const BIRTH: f64 = 1e-3;
-/// Standard deviation of the point's random walk per call \[m\]: 0.1 mm at 1 kHz follows a contact
-/// sliding at a few cm/s and costs a still one little of its averaging.
+/// Standard deviation of the point's random walk per call \[m\]: 0.03 mm at 1 kHz follows a contact sliding
+/// at a few cm/s (the track lags it by a millimetre or two) and costs a still one little of its averaging.
 const POINT_DRIFT: f64 = 3e-5;
 /// Standard deviation of the force's random walk per call \[N\]: 200 N/s at 1 kHz, a hand's push changing
 /// as fast as people push, and no looser. Where a sample leaves the point free along a curve
@@ -63,7 +65,8 @@ const POINT_DRIFT: f64 = 3e-5;
 /// link: hypotheses on different links are compared by their predictive densities, which a looser walk on
 /// one of them would widen.
 const FORCE_DRIFT: f64 = 0.2;
-/// Gauss–Newton steps of one update.
+/// Gauss–Newton steps of one update: a track moves little between calls, and the next call goes on from
+/// where this one's step landed.
 const ITERATIONS: usize = 1;
 /// Hypotheses of one link closer than this are one \[m\].
 const MERGE_DISTANCE: f64 = 2e-3;
