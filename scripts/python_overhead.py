@@ -47,7 +47,8 @@ def non_singular_cases(robot: contactid.Robot, count: int, seed: int = 3):
 def measure(count: int) -> dict[str, float]:
     robot = contactid.Robot.iiwa14_2k()
     q, tau = non_singular_cases(robot, count)
-    est = contactid.Estimator(robot, history=0)
+    # Unrelated rows: neither history nor a track links them, as in estimate_batch.
+    est = contactid.Estimator(robot, history=0, tracking=False)
     est.time_estimates(q, tau)  # warm-up: caches, branch predictors
     rust = np.median(est.time_estimates(q, tau))
     call, read = [], []
