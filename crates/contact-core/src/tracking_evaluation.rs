@@ -4,8 +4,8 @@
 //!
 //! **The pushes.** A contact on link k at a surface point p (drawn by area), pushing along a direction fixed
 //! in the world, drawn inside the friction cone at the onset and kept inside it as the link turns under it
-//! (projected onto the cone where it would leave: the hand slides its push along the surface rather than
-//! pull). Its magnitude ramps up over [`RAMP`], holds its peak and ramps down over the last [`RAMP`]. The arm
+//! (turned onto the cone's boundary, at its magnitude, where it would leave: the hand slides its push along
+//! the surface rather than pull). Its magnitude ramps up over [`RAMP`], holds its peak and ramps down over the last [`RAMP`]. The arm
 //! swings meanwhile, q(t) = q₀ + a ⊙ sin(2π f t + φ) with a of 0.5–0.75 rad and f of 0.1–0.3 Hz per joint,
 //! or stays at q₀ (`still`). τ = J_k(q, p)ᵀF (1.11) plus Table 4.8 noise, sampled at `rate`.
 
