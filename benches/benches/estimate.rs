@@ -18,6 +18,7 @@ fn estimate(c: &mut Criterion) {
                 Config {
                     method,
                     history_length: 0,
+                    tracking: false,
                     ..Config::default()
                 },
             )
@@ -42,6 +43,7 @@ fn batch(c: &mut Criterion) {
     let config = Config {
         method: Method::Approach1,
         history_length: 0,
+        tracking: false,
         ..Config::default()
     };
     let mut group = c.benchmark_group("approach1_256_cases");

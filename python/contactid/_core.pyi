@@ -275,6 +275,11 @@ class Estimate:
         """The tracked contact (``Estimator(tracking=True)``): the tracker's most probable hypothesis; None
         with tracking off, without contact, for the published methods and while two contacts are held apart."""
     @property
+    def searched(self) -> bool:
+        """Whether this call ran the single-sample search: with tracking, a settled contact (one hypothesis
+        of probability ≥ 0.99 explaining the torques) is followed by the tracker alone for 31 calls in 32,
+        and the candidates are then the tracked contact only."""
+    @property
     def hypotheses(self) -> list[Hypothesis]:
         """The contact tracker's hypotheses, most probable first; their probabilities sum to 1."""
     @property

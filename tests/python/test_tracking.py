@@ -36,11 +36,15 @@ def test_a_held_push_is_tracked_closer_than_single_samples_place_it(iiwa):
         assert abs(sum(h.probability for h in e.hypotheses) - 1.0) < 1e-9
         assert e.tracked.covariance.shape == (6, 6)
         tracked.append(np.linalg.norm(e.tracked.point - p))
-        single.append(np.linalg.norm(e.point - p))
+        # The single sample where it was searched (a settled contact is followed by the tracker alone
+        # between searches, and e.point is then the tracked one).
+        single.append(np.linalg.norm(e.point - p) if e.searched else np.nan)
         ages.append(e.tracked.age)
     late = slice(200, None)
     assert np.median(np.array(tracked)[late]) < 3e-3
-    assert np.median(np.array(tracked)[late]) < 0.5 * np.median(np.array(single)[late])
+    assert np.median(np.array(tracked)[late]) < 0.5 * np.nanmedian(np.array(single)[late])
+    searched = np.count_nonzero(~np.isnan(np.array(single)[late]))
+    assert 0 < searched < 50, f"{searched} of 200 late calls searched"
     # One contact all along: its hypothesis ages by one per call.
     assert ages[-1] >= 300 and np.all(np.diff(ages[-100:]) == 1)
     batch = contactid.Estimator(iiwa).estimate_batch(q, tau, independent=False)

@@ -228,6 +228,7 @@ pub struct Estimate {
     /// ln p(τ | one contact somewhere on the k-range's links), uniform prior by area, up to the constant
     /// every likelihood of the call shares (the enhanced method; −∞ for the published ones).
     pub(crate) log_evidence: f64,
+    pub(crate) searched: bool,
 }
 
 const EMPTY: Candidate = Candidate {
@@ -261,6 +262,7 @@ impl Default for Estimate {
             hypotheses: [EMPTY_HYPOTHESIS; MAX_HYPOTHESES],
             n_hypotheses: 0,
             log_evidence: f64::NEG_INFINITY,
+            searched: false,
         }
     }
 }
@@ -331,6 +333,12 @@ impl Estimate {
     /// off, without a contact, and while two contacts are held apart (Algorithm 16).
     pub fn hypotheses(&self) -> &[Hypothesis] {
         &self.hypotheses[..self.n_hypotheses]
+    }
+    /// Whether this call ran the single-sample search. With tracking, a settled contact is followed by the
+    /// tracker alone between searches (`Config::search_every`): the candidates are then the tracked contact
+    /// only, with no solution set.
+    pub fn searched(&self) -> bool {
+        self.searched
     }
     /// The tracked contact: the most probable hypothesis.
     pub fn tracked(&self) -> Option<&Hypothesis> {
@@ -418,6 +426,7 @@ impl Estimate {
         self.held = None;
         self.n_hypotheses = 0;
         self.log_evidence = f64::NEG_INFINITY;
+        self.searched = true;
     }
 
     pub(crate) fn push_segment(&mut self, s: Segment) {

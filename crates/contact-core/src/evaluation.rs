@@ -332,9 +332,11 @@ pub fn evaluate(
     let mut rows = Vec::new();
     let mut reliability = Vec::new();
     for &method in methods {
+        // Independent cases: neither history nor a track carried from one to the next.
         let config = Config {
             method,
             history_length: 0,
+            tracking: false,
             ..config.clone()
         };
         let mut estimator = Estimator::new(model, config)?;

@@ -85,7 +85,8 @@ pub struct TrackingRow {
     pub tracked_force_median: f64,
     /// Share of samples in which some hypothesis on the pushed link lies within [`HOLDS_TRUTH`].
     pub held_truth: f64,
-    /// The single-sample selection beside it: right link share, point error median \[m\].
+    /// The single-sample selection beside it, over the samples where it was searched
+    /// (`Config::search_every`): right link share, point error median \[m\].
     pub single_right_link: f64,
     pub single_point_median: f64,
     /// Median over the pushes of trace(C_p) of the tracked contact at its onset (the first call that
@@ -114,6 +115,7 @@ struct PushScore {
     held: usize,
     single_point: Vec<f64>,
     single_right: usize,
+    single_samples: usize,
     samples: usize,
     narrowing: Option<f64>,
 }
@@ -325,11 +327,16 @@ fn score(
         }
         out.samples += 1;
         out.detected += usize::from(estimate.kind() != crate::Kind::NoContact);
-        if let Some(selected) = estimate.selected() {
-            out.single_point.push((selected.point - point).norm());
-            out.single_right += usize::from(selected.link == push.link);
-        } else {
-            out.single_point.push(f64::INFINITY);
+        // The single sample where it was searched (`Config::search_every`).
+        if estimate.searched() {
+            out.single_samples += 1;
+            match estimate.selected() {
+                Some(selected) => {
+                    out.single_point.push((selected.point - point).norm());
+                    out.single_right += usize::from(selected.link == push.link);
+                }
+                None => out.single_point.push(f64::INFINITY),
+            }
         }
         let held = estimate
             .hypotheses()
@@ -356,6 +363,7 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
     let (mut tracked_point, mut tracked_force, mut single_point, mut narrowing) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut tracked_right, mut held, mut single_right, mut detected) = (0, 0, 0, 0);
+    let mut single_samples = 0;
     for s in scores {
         row.contacts += 1;
         row.samples += s.samples;
@@ -367,12 +375,13 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
         detected += s.detected;
         held += s.held;
         single_right += s.single_right;
+        single_samples += s.single_samples;
     }
     let share = |count: usize| count as f64 / row.samples.max(1) as f64;
     row.tracked_right_link = share(tracked_right);
     row.detected = share(detected);
     row.held_truth = share(held);
-    row.single_right_link = share(single_right);
+    row.single_right_link = single_right as f64 / single_samples.max(1) as f64;
     row.tracked_point_median = quantile(&mut tracked_point, 0.5);
     row.tracked_point_p90 = quantile(&mut tracked_point, 0.9);
     row.tracked_force_median = quantile(&mut tracked_force, 0.5);

@@ -13,6 +13,7 @@ fn noisy_lines_that_miss_still_give_feasible_surface_points() {
     let config = Config {
         method: Method::Conventional,
         history_length: 0,
+        tracking: false,
         ..Config::default()
     };
     let (mu, sigma) = (config.friction, config.torque_sigma.clone());

@@ -48,6 +48,7 @@ fn conventional_sigma_p(model: &RobotModel, q: &[f64], contact: &Contact, tau: &
     let config = Config {
         method: Method::Conventional,
         history_length: 0,
+        tracking: false,
         ..Config::default()
     };
     let mut estimator = Estimator::new(model, config).unwrap();
@@ -73,6 +74,7 @@ fn spreads(
         method,
         friction: f64::INFINITY,
         history_length: 0,
+        tracking: false,
         ..Config::default()
     };
     let sigma = config.torque_sigma.clone();

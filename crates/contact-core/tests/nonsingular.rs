@@ -40,6 +40,7 @@ fn recovers_truth(method: Method) {
     let config = Config {
         method,
         history_length: 0,
+        tracking: false,
         ..Config::default()
     };
     let mut estimator = Estimator::new(model, config.clone()).unwrap();

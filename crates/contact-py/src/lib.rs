@@ -1047,6 +1047,7 @@ pub struct PyEstimate {
     truncated: bool,
     least_force: Option<f64>,
     hypotheses: Vec<contact_core::Hypothesis>,
+    searched: bool,
     /// What the interaction handler reads of the estimate (the core's reading, taken with the snapshot).
     sensed: Sensed,
 }
@@ -1072,6 +1073,7 @@ impl PyEstimate {
             dropped: e.dropped(),
             truncated: e.truncated(),
             hypotheses: e.hypotheses().to_vec(),
+            searched: e.searched(),
         }
     }
 
@@ -1134,6 +1136,12 @@ impl PyEstimate {
     #[getter]
     fn tracked(&self) -> Option<PyHypothesis> {
         self.hypotheses.first().map(|&h| PyHypothesis(h))
+    }
+    /// Whether this call ran the single-sample search (with tracking, a settled contact is followed by the
+    /// tracker alone between searches: the candidates are then the tracked contact only).
+    #[getter]
+    fn searched(&self) -> bool {
+        self.searched
     }
     /// The contact tracker's hypotheses, most probable first (their probabilities sum to 1).
     #[getter]

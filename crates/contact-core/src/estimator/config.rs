@@ -84,6 +84,11 @@ pub struct Config {
     /// sample's: Hypothesis 8's prior (`history_length`) would count the calls before twice, and the history
     /// serves Algorithm 16's held contact only. On by default.
     pub tracking: bool,
+    /// With tracking: while one hypothesis holds at least 99 % of the bank past its first 50 calls and
+    /// explains each call's torques within the χ² test, the single-sample search (candidates, sets) runs
+    /// only every `search_every`-th call, the tracker alone on the others ([`Estimate::searched`](crate::Estimate::searched)).
+    /// 0 or 1: every call. Default 32.
+    pub search_every: usize,
 }
 
 /// Table 4.8: torque sensor noise of the iiwa [N·m].
@@ -103,6 +108,7 @@ impl Default for Config {
             multiple_contacts: false,
             force_prior_sigma: 100.0,
             tracking: true,
+            search_every: 32,
         }
     }
 }

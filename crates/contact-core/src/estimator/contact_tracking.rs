@@ -82,6 +82,8 @@ const FACE_BIRTH: f64 = 1e-3;
 /// Faces of largest summed evidence born per round, and their least spacing on a link \[m\].
 const FACE_BIRTHS: usize = 3;
 const FACE_SPACING: f64 = 0.02;
+/// Probability from which the most probable hypothesis counts as settled (`Config::search_every`).
+const SETTLED: f64 = 0.99;
 /// Bounds of a newborn hypothesis's point standard deviation \[m\]: a candidate stands for its cell.
 const ONSET_POINT_SIGMA: (f64, f64) = (1e-3, 2.0 * CELL_RADIUS);
 
@@ -140,6 +142,23 @@ impl ContactTracker {
     pub fn clear(&mut self) {
         self.len = 0;
         self.faces.clear();
+    }
+
+    /// The residual at this call's torques of the settled hypothesis — probability at least [`SETTLED`], past
+    /// its [`GRACE`] — at the point and force carried from the call before; `None` while none is settled.
+    pub fn settled_residual(&self, input: &TrackingInput) -> Option<f64> {
+        let top = self.tracks[..self.len].first()?;
+        let settled = top.log_weight >= SETTLED.ln() && self.calls - top.born > GRACE;
+        settled.then(|| {
+            LinkEvidence::new(
+                input.kin,
+                input.tau,
+                input.weights,
+                top.link,
+                input.force_model,
+            )
+            .residual(&top.point, &top.force)
+        })
     }
 
     /// One call: carries every hypothesis through the call's torques, gives birth to the estimate's

@@ -16,7 +16,7 @@
 use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
 
 use crate::approach1::BestFits;
-use crate::estimate::{Candidate, Estimate, MAX_CANDIDATES, Origin};
+use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
 use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
 use crate::linearised::MAX_ITERATIONS;
@@ -27,7 +27,7 @@ use contact_tracking::{ContactTracker, TrackingInput};
 use evidence::{ForceModel, LinkEvidence};
 use modes::Modes;
 use posterior::PosteriorWorkspace;
-use surface_fit::FitContext;
+use surface_fit::{FitContext, weighted_residual};
 use thick_set::{SetContext, Start, ThickSetWorkspace};
 
 mod candidates;
@@ -136,6 +136,8 @@ pub struct Estimator<'m> {
     thick_set: ThickSetWorkspace,
     posterior: PosteriorWorkspace,
     tracker: ContactTracker,
+    /// Calls the tracker followed alone since the last single-sample search (`Config::search_every`).
+    unsearched: usize,
     estimate: Estimate,
 }
 
@@ -216,6 +218,7 @@ impl<'m> Estimator<'m> {
             thick_set: ThickSetWorkspace::new(model),
             posterior: PosteriorWorkspace::new(),
             tracker: ContactTracker::new(model),
+            unsearched: 0,
             config,
             weights,
             variances,
@@ -277,6 +280,10 @@ impl<'m> Estimator<'m> {
         // The tracker carries the calls before forward; Hypothesis 8's prior on top of it would count
         // their evidence twice, so the candidates it is fed are the single sample's.
         let tracking = self.config.tracking && self.config.method == Method::Enhanced;
+        if tracking && self.follow_settled_contact(tau_ext) {
+            return Ok(&self.estimate);
+        }
+        self.unsearched = 0;
         if !self.identify(tau_ext, !tracking) {
             self.history.clear();
             self.tracker.clear();
@@ -324,6 +331,70 @@ impl<'m> Estimator<'m> {
             self.tracker.update(&input, &mut self.estimate);
         }
         Ok(&self.estimate)
+    }
+
+    /// The tracker alone on a settled contact between single-sample searches (`Config::search_every`): when
+    /// its hypothesis explains the torques within the χ² test of n joints at 99.9 % and a contact is
+    /// detected, the estimate is that hypothesis; otherwise nothing happens and the full call runs. Returns
+    /// whether it answered.
+    fn follow_settled_contact(&mut self, tau: &[f64]) -> bool {
+        let n = self.model.n_joints();
+        if self.unsearched + 1 >= self.config.search_every.max(1) {
+            return false;
+        }
+        let input = TrackingInput {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..n],
+            force_model: self.force_model,
+        };
+        let explained = self
+            .tracker
+            .settled_residual(&input)
+            .is_some_and(|r| r <= chi2_bound(n));
+        let range = k_range(
+            &self.kin,
+            tau,
+            &self.weights[..n],
+            &self.variances[..n],
+            &self.thresholds[..n],
+        );
+        let Some(range) = range.filter(|_| explained) else {
+            return false;
+        };
+        self.estimate.clear();
+        self.estimate.searched = false;
+        self.estimate.kind = Kind::Unique;
+        self.estimate.k_range = Some((range.k_min, range.k_max));
+        self.tracker.update(&input, &mut self.estimate);
+        // The tracker has taken this call's torques: whatever it holds now is the answer.
+        let Some(h) = self.estimate.tracked().copied() else {
+            self.estimate.kind = Kind::Unidentifiable;
+            return true;
+        };
+        self.estimate.push(Candidate {
+            link: h.link,
+            point: h.point,
+            force: h.force,
+            face: h.face,
+            residual: weighted_residual(
+                &self.kin,
+                h.link,
+                &h.point,
+                &h.force,
+                tau,
+                &self.weights[..n],
+            ),
+            covariance: Some(h.covariance),
+            origin: Origin::History,
+            approximate: false,
+            probability: h.probability,
+        });
+        self.estimate.selected = Some(0);
+        self.unsearched += 1;
+        self.remember_selection();
+        true
     }
 
     /// One single-contact identification of `tau` into `self.estimate`, from the k-range to the selection;
