@@ -3,7 +3,8 @@
 //! stretched-pose cases in turn; Table 4.8 noise), on the 2k and on the full-resolution meshes, then the
 //! enhanced method on the 2k meshes family by family — single samples, tracking off; then the contact
 //! tracker's cost: every call of 1 kHz push series on links 3–7 (`tracking_evaluation::push_series`, a
-//! swinging arm, Table 4.8 noise) with tracking off and on.
+//! swinging arm, Table 4.8 noise) with tracking off, on, and on with the single-sample search every 32nd
+//! call of a settled contact (`Config::search_every`).
 //!
 //! Run: `cargo run --release -p contact-benches --example latency [-- CASES]`
 
@@ -67,17 +68,23 @@ fn main() {
     println!();
     println!("| push series (2k) | calls | p50 [µs] | p99 [µs] | max [µs] | allocations/call |");
     println!("|---|---|---|---|---|---|");
-    for tracking in [false, true] {
-        time_series(&coarse, &series, tracking);
+    for (tracking, search_every) in [(false, 1), (true, 1), (true, 32)] {
+        time_series(&coarse, &series, tracking, search_every);
     }
 }
 
 /// Every call of the push series in order, each series from a fresh track.
-fn time_series(model: &RobotModel, series: &[Vec<(Vec<f64>, Vec<f64>)>], tracking: bool) {
+fn time_series(
+    model: &RobotModel,
+    series: &[Vec<(Vec<f64>, Vec<f64>)>],
+    tracking: bool,
+    search_every: usize,
+) {
     let mut estimator = Estimator::new(
         model,
         Config {
             tracking,
+            search_every,
             ..Config::default()
         },
     )
@@ -96,7 +103,7 @@ fn time_series(model: &RobotModel, series: &[Vec<(Vec<f64>, Vec<f64>)>], trackin
     let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
     micros.sort_by(f64::total_cmp);
     println!(
-        "| tracking {} | {} | {:.1} | {:.1} | {:.1} | {:.4} |",
+        "| tracking {}, search every {search_every} | {} | {:.1} | {:.1} | {:.1} | {:.4} |",
         if tracking { "on" } else { "off" },
         micros.len(),
         percentile(&micros, 0.5),

@@ -162,6 +162,7 @@ class Estimator:
         history: int = 8,
         multiple_contacts: bool = False,
         tracking: bool = True,
+        search_every: int = 1,
     ) -> Estimator:
         """
         friction: Coulomb coefficient μ of the friction cone (1.17); ``math.inf`` accepts any pushing force.
@@ -181,6 +182,10 @@ class Estimator:
             ``Estimate.hypotheses``. The candidates are then the single sample's (the tracker replaces
             Hypothesis 8's prior; the history serves ``multiple_contacts`` only). A call without contact ends
             the track.
+        search_every: with tracking, while one hypothesis holds ≥ 99 % past its first 50 calls and explains
+            each call's torques within the χ² test, the single-sample search (candidates, sets) runs every
+            ``search_every``-th call only, the tracker alone on the others (``Estimate.searched``); 0 or 1
+            (the default): every call.
 
         Raises ValueError for an unknown method, a history longer than 16, a negative or NaN friction, or a bad torque_sigma.
         """
@@ -199,6 +204,8 @@ class Estimator:
     def multiple_contacts(self) -> bool: ...
     @property
     def tracking(self) -> bool: ...
+    @property
+    def search_every(self) -> int: ...
     def reset(self) -> None:
         """Forget the estimation history and the tracked contact: the next call starts a new contact."""
     def estimate(self, q: _Vector, tau_ext: _Vector) -> Estimate:
@@ -276,9 +283,10 @@ class Estimate:
         with tracking off, without contact, for the published methods and while two contacts are held apart."""
     @property
     def searched(self) -> bool:
-        """Whether this call ran the single-sample search: with tracking, a settled contact (one hypothesis
-        of probability ≥ 0.99 explaining the torques) is followed by the tracker alone for 31 calls in 32,
-        and the candidates are then the tracked contact only."""
+        """Whether this call ran the single-sample search: with tracking and ``search_every`` > 1, a settled
+        contact (one hypothesis of probability ≥ 0.99, its point within 5 mm, explaining the torques) is
+        followed by the tracker alone between searches, and the candidates are then the tracked contact
+        only."""
     @property
     def hypotheses(self) -> list[Hypothesis]:
         """The contact tracker's hypotheses, most probable first; their probabilities sum to 1."""

@@ -87,21 +87,17 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
 
     # The noise-free torques of a contact on links 5–7 are explained exactly by the truth, which is among the
     # listed candidates. Normal forces aimed at a joint axis are explained exactly on the link below too,
-    # so the selection is not always the truth; it is always a listed, probable candidate. Once a contact's
-    # track settles, the tracker alone follows it between single-sample searches (single_sample null).
-    errors, selected, followed = [], 0, []
+    # so the selection is not always the truth; it is always a listed, probable candidate.
+    errors, selected = [], 0
     for (_, e), (link, point, force) in zip(estimates, truth):
         assert e["kind"] != "no_contact"
-        if e["single_sample"] is None:
-            followed.append(np.linalg.norm(np.asarray(e["selected"]["point"]) - point))
-        else:
+        if e["single_sample"] is not None:
             selected += 1
             assert e["single_sample"] in e["candidates"]
             assert e["single_sample"]["probability"] == max(c["probability"] for c in e["candidates"])
             errors.append(min(np.linalg.norm(np.asarray(c["point"]) - point) for c in e["candidates"]))
-    assert selected > 150 and len(followed) > 50, (selected, len(followed))
+    assert selected > 250
     assert np.median(errors) < 1e-6, np.median(errors)
-    assert np.median(followed) < 1e-4, np.median(followed)
     # The tracked contact heads the tracker's listed hypotheses, whose probabilities sum to at most 1.
     tracked = [e for _, e in estimates if e["tracked"] is not None]
     assert len(tracked) > 250
@@ -111,7 +107,7 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
 
     # Each wrench is the selected force and its moment about the base origin, at the estimate's time.
     by_time = {t: e for t, e in estimates}
-    assert len(wrenches) == len(tracked)
+    assert len(wrenches) == len(errors)
     for t, w in wrenches:
         selected = by_time[t]["selected"]
         p, force = np.asarray(selected["point"]), np.asarray(selected["force"])

@@ -27,8 +27,8 @@ def held_push(iiwa: contactid.Robot, samples: int, seed: int):
 
 def test_a_held_push_is_tracked_closer_than_single_samples_place_it(iiwa):
     q, tau, truth = held_push(iiwa, 400, seed=4)
-    est = contactid.Estimator(iiwa)
-    assert est.tracking
+    est = contactid.Estimator(iiwa, search_every=32)
+    assert est.tracking and est.search_every == 32
     tracked, single, ages = [], [], []
     for a, b, p in zip(q, tau, truth):
         e = est.estimate(a, b)
@@ -47,7 +47,7 @@ def test_a_held_push_is_tracked_closer_than_single_samples_place_it(iiwa):
     assert 0 < searched < 50, f"{searched} of 200 late calls searched"
     # One contact all along: its hypothesis ages by one per call.
     assert ages[-1] >= 300 and np.all(np.diff(ages[-100:]) == 1)
-    batch = contactid.Estimator(iiwa).estimate_batch(q, tau, independent=False)
+    batch = contactid.Estimator(iiwa, search_every=32).estimate_batch(q, tau, independent=False)
     np.testing.assert_allclose(batch["tracked_point"][-1], e.tracked.point)
 
 

@@ -21,6 +21,7 @@ pub struct Options {
     pub duration: f64,
     pub still: bool,
     pub noise_free: bool,
+    pub search_every: usize,
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
@@ -34,13 +35,17 @@ pub fn run(options: &Options) -> Result<(), String> {
         noise: (!options.noise_free).then(|| IIWA_TORQUE_SIGMA.to_vec()),
         ..TrackingProtocol::default()
     };
-    let rows = evaluate_tracking(&truth, &model, &Config::default(), &protocol)
-        .map_err(|e| e.to_string())?;
+    let config = Config {
+        search_every: options.search_every,
+        ..Config::default()
+    };
+    let rows = evaluate_tracking(&truth, &model, &config, &protocol).map_err(|e| e.to_string())?;
     let mut out = String::new();
     let _ = writeln!(
         out,
         "{} pushes per link and seed (seeds {:?}) of {} s, peak {} N fixed in the world inside the μ = {} cone, \
-         arm {}, noise: {}; scored from {} s after onset until the force falls",
+         arm {}, noise: {}; scored from {} s after onset until the force falls; single-sample search every {} \
+         call(s) of a settled contact",
         protocol.contacts_per_link,
         protocol.seeds,
         protocol.duration,
@@ -53,6 +58,7 @@ pub fn run(options: &Options) -> Result<(), String> {
             "Table 4.8"
         },
         protocol.scored_from,
+        options.search_every,
     );
     let _ = writeln!(
         out,

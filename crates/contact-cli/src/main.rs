@@ -142,6 +142,9 @@ enum Command {
         /// Turn off the torque noise.
         #[arg(long)]
         noise_free: bool,
+        /// Run the single-sample search on every N-th call of a settled contact only (as for estimate).
+        #[arg(long, default_value_t = 1)]
+        search_every: usize,
     },
     /// The Soft/Hard network's accuracy and confusion matrix on held-out simulated contacts: the iiwa 14
     /// in closed loop, soft (1–10 kN/m) and hard (100–500 kN/m) contacts pressing the arm or in its way.
@@ -278,6 +281,12 @@ enum Command {
         /// samples (`selected` is then the sample's own selection).
         #[arg(long)]
         no_tracking: bool,
+        /// While a tracked contact is settled, run the single-sample search (candidates, sets) on every
+        /// N-th sample only, the tracker alone on the others (1: every sample). 32 estimates a log of held
+        /// contacts about 10× faster; between searches the force limits of --handle see the tracked force
+        /// alone.
+        #[arg(long, default_value_t = 1)]
+        search_every: usize,
         /// Copy every input channel into the output.
         #[arg(long)]
         copy_inputs: bool,
@@ -385,6 +394,7 @@ fn main() -> ExitCode {
             duration,
             still,
             noise_free,
+            search_every,
         } => eval_tracking::run(&eval_tracking::Options {
             robot,
             truth,
@@ -394,6 +404,7 @@ fn main() -> ExitCode {
             duration,
             still,
             noise_free,
+            search_every,
         }),
         Command::EvalSoftHard {
             network,
@@ -438,6 +449,7 @@ fn main() -> ExitCode {
             method,
             multiple_contacts,
             no_tracking,
+            search_every,
             copy_inputs,
             full_sets,
             scene_rate,
@@ -469,6 +481,7 @@ fn main() -> ExitCode {
                     method: method.into(),
                     multiple_contacts,
                     tracking: !no_tracking,
+                    search_every,
                     ..contact_core::Config::default()
                 },
                 copy_inputs,

@@ -107,3 +107,42 @@ fn tracking_off_reports_no_hypotheses() {
         }
     }
 }
+
+#[test]
+fn a_settled_contact_is_searched_every_32nd_call_and_followed_alone_between() {
+    let protocol = TrackingProtocol {
+        links: vec![6],
+        contacts_per_link: 1,
+        seeds: vec![1],
+        ..TrackingProtocol::default()
+    };
+    let series = contact_core::tracking_evaluation::push_series(common::iiwa_full(), &protocol);
+    for search_every in [1, 32] {
+        let config = Config {
+            search_every,
+            ..Config::default()
+        };
+        let mut estimator = contact_core::Estimator::new(common::iiwa_2k(), config).unwrap();
+        let mut searched = 0;
+        for (q, tau) in &series[0][300..900] {
+            let estimate = estimator.estimate(q, tau).unwrap();
+            searched += usize::from(estimate.searched());
+            if !estimate.searched() {
+                // The tracked contact alone: one candidate, no set.
+                let tracked = estimate.tracked().unwrap();
+                assert_eq!(estimate.candidates().len(), 1);
+                assert_eq!(estimate.selected().unwrap().point, tracked.point);
+                assert!(estimate.faces().is_empty() && estimate.segments().is_empty());
+            }
+        }
+        if search_every == 1 {
+            assert_eq!(searched, 600);
+        } else {
+            // One call in 32 while the push holds; more where a call's torques leave the χ² test.
+            assert!(
+                (600 / 32..=600 / 8).contains(&searched),
+                "{searched} of 600 searched"
+            );
+        }
+    }
+}

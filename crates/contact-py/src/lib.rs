@@ -528,7 +528,11 @@ impl PyEstimator {
 #[pymethods]
 impl PyEstimator {
     #[new]
-    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced", history=8, multiple_contacts=false, tracking=true))]
+    #[pyo3(signature = (robot, *, friction=0.6, torque_sigma=None, method="enhanced", history=8, multiple_contacts=false, tracking=true, search_every=1))]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the constructor's Python keyword arguments"
+    )]
     fn new(
         robot: Bound<'_, PyRobot>,
         friction: f64,
@@ -537,6 +541,7 @@ impl PyEstimator {
         history: usize,
         multiple_contacts: bool,
         tracking: bool,
+        search_every: usize,
     ) -> PyResult<Self> {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
@@ -560,6 +565,7 @@ impl PyEstimator {
             history_length: history,
             multiple_contacts,
             tracking,
+            search_every,
             ..defaults
         };
         let cell =
@@ -605,6 +611,11 @@ impl PyEstimator {
     #[getter]
     fn tracking(&self) -> bool {
         self.with_config(|c| c.tracking)
+    }
+    /// How often the single-sample search runs while a settled contact is tracked (1: every call).
+    #[getter]
+    fn search_every(&self) -> usize {
+        self.with_config(|c| c.search_every)
     }
     /// Forgets the estimation history (Hypothesis 8) and the tracked contact: the next call starts a new
     /// contact.

@@ -84,10 +84,12 @@ pub struct Config {
     /// sample's: Hypothesis 8's prior (`history_length`) would count the calls before twice, and the history
     /// serves Algorithm 16's held contact only. On by default.
     pub tracking: bool,
-    /// With tracking: while one hypothesis holds at least 99 % of the bank past its first 50 calls and
-    /// explains each call's torques within the χ² test, the single-sample search (candidates, sets) runs
+    /// With tracking: while one hypothesis holds at least 99 % of the bank past its first 50 calls, its point
+    /// within 5 mm, and explains each call's torques within the χ² test, the single-sample search (candidates, sets) runs
     /// only every `search_every`-th call, the tracker alone on the others ([`Estimate::searched`](crate::Estimate::searched)).
-    /// 0 or 1: every call. Default 32.
+    /// 0 or 1: every call, the default. 32 makes a log of held contacts on links 5–7 about 10× faster to
+    /// estimate (README); it is off by default because, between searches, the force limits see the tracked
+    /// force alone, without the smaller forces of each sample's set.
     pub search_every: usize,
 }
 
@@ -108,7 +110,7 @@ impl Default for Config {
             multiple_contacts: false,
             force_prior_sigma: 100.0,
             tracking: true,
-            search_every: 32,
+            search_every: 1,
         }
     }
 }

@@ -84,6 +84,10 @@ const FACE_BIRTHS: usize = 3;
 const FACE_SPACING: f64 = 0.02;
 /// Probability from which the most probable hypothesis counts as settled (`Config::search_every`).
 const SETTLED: f64 = 0.99;
+/// Largest √trace of a settled hypothesis's point covariance \[m\]: a contact the calls have pinned, not one
+/// left free along a curve of its link (there each sample's own set carries what the tracker cannot, the
+/// smaller-force members the force limits read among them).
+const SETTLED_SPREAD: f64 = 5e-3;
 /// Bounds of a newborn hypothesis's point standard deviation \[m\]: a candidate stands for its cell.
 const ONSET_POINT_SIGMA: (f64, f64) = (1e-3, 2.0 * CELL_RADIUS);
 
@@ -145,10 +149,14 @@ impl ContactTracker {
     }
 
     /// The residual at this call's torques of the settled hypothesis — probability at least [`SETTLED`], past
-    /// its [`GRACE`] — at the point and force carried from the call before; `None` while none is settled.
+    /// its [`GRACE`], its point within [`SETTLED_SPREAD`] — at the point and force carried from the call
+    /// before; `None` while none is settled.
     pub fn settled_residual(&self, input: &TrackingInput) -> Option<f64> {
         let top = self.tracks[..self.len].first()?;
-        let settled = top.log_weight >= SETTLED.ln() && self.calls - top.born > GRACE;
+        let spread = top.covariance.fixed_view::<2, 2>(3, 3).trace();
+        let settled = top.log_weight >= SETTLED.ln()
+            && self.calls - top.born > GRACE
+            && spread <= SETTLED_SPREAD * SETTLED_SPREAD;
         settled.then(|| {
             LinkEvidence::new(
                 input.kin,
