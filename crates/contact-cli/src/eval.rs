@@ -92,11 +92,7 @@ fn report(options: &Options, evaluation: &Evaluation) -> String {
     );
     for r in &evaluation.rows {
         let v = figures(r);
-        let link = if r.link == 0 {
-            "all".to_string()
-        } else {
-            r.link.to_string()
-        };
+        let link = link_label(r.link);
         let _ = writeln!(
             out,
             "| {} | {link} | {} | {:.1} | {:.2} / {:.2} | {:.2} | {:.2} / {:.1} | {:.2} | {:.1} | {:.0} / {:.0} \
@@ -141,6 +137,15 @@ fn report(options: &Options, evaluation: &Evaluation) -> String {
         );
     }
     out
+}
+
+/// A table row's link: its number, or "all" for the row of every link (0).
+pub fn link_label(link: usize) -> String {
+    if link == 0 {
+        "all".to_string()
+    } else {
+        link.to_string()
+    }
 }
 
 /// The estimator's model (default: the bundled 2k iiwa) and the truth's (default: the full-resolution one)

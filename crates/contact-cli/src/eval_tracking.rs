@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use contact_core::tracking_evaluation::{TrackingProtocol, evaluate_tracking};
 use contact_core::{Config, IIWA_TORQUE_SIGMA};
 
-use crate::eval::load_models;
+use crate::eval::{link_label, load_models};
 
 pub struct Options {
     pub robot: Option<PathBuf>,
@@ -67,11 +67,7 @@ pub fn run(options: &Options) -> Result<(), String> {
     );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
-        let link = if r.link == 0 {
-            "all".to_string()
-        } else {
-            r.link.to_string()
-        };
+        let link = link_label(r.link);
         let _ = writeln!(
             out,
             "| {link} | {} | {} | {:.1} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0}× |",
