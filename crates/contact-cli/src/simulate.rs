@@ -450,19 +450,19 @@ fn set_kinds(
     }
     for episode in episodes.iter_mut() {
         let kind = match options.scenario {
-            Scenario::Random => ["push", "grasp", "slide"][(sim.uniform() * 3.0) as usize % 3],
-            Scenario::Push => "push",
-            Scenario::Slide => "slide",
+            Scenario::Random => [Scenario::Push, Scenario::Grasp, Scenario::Slide]
+                [(sim.uniform() * 3.0) as usize % 3],
+            Scenario::Push | Scenario::Slide => options.scenario,
             _ => continue,
         };
         let (q, _) = trajectory.at(episode.start.max(0.0));
         kin.update(model, &q);
         let rotation = kin.link_pose(episode.link).rotation;
         episode.kind = match kind {
-            "push" => Kind::Push {
+            Scenario::Push => Kind::Push {
                 direction: rotation * episode.direction_local,
             },
-            "slide" => {
+            Scenario::Slide => {
                 let speed = 0.01 + 0.02 * sim.uniform();
                 let heading = sim.uniform() * std::f64::consts::TAU;
                 Kind::Slide {

@@ -48,8 +48,8 @@ use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
 use super::evidence::{ForceModel, LinkEvidence};
 use super::face_evidence::{FaceEvidence, ScoredFace};
 use super::posterior::CELL_RADIUS;
-use super::surface_fit::face_tangents;
-use crate::estimate::{Candidate, Estimate, Hypothesis, MAX_HYPOTHESES};
+use super::surface_fit::{face_tangents, weighted_residual};
+use crate::estimate::{Candidate, Estimate, Hypothesis, Kind, MAX_HYPOTHESES, Origin};
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 
@@ -169,6 +169,45 @@ impl ContactTracker {
         })
     }
 
+    /// The estimate of a call the tracker answers alone (`Config::search_every`): the call's torques update
+    /// the bank, and the tracked contact is the estimate's one candidate (no set); `k_range` is the call's.
+    pub fn answer_alone(
+        &mut self,
+        input: &TrackingInput,
+        k_range: (usize, usize),
+        estimate: &mut Estimate,
+    ) {
+        estimate.clear();
+        estimate.searched = false;
+        estimate.k_range = Some(k_range);
+        self.update(input, estimate);
+        // The bank has taken this call's torques: whatever it holds now is the answer.
+        let Some(h) = estimate.tracked().copied() else {
+            estimate.kind = Kind::Unidentifiable;
+            return;
+        };
+        estimate.kind = Kind::Unique;
+        estimate.push(Candidate {
+            link: h.link,
+            point: h.point,
+            force: h.force,
+            face: h.face,
+            residual: weighted_residual(
+                input.kin,
+                h.link,
+                &h.point,
+                &h.force,
+                input.tau,
+                input.weights,
+            ),
+            covariance: Some(h.covariance),
+            origin: Origin::History,
+            approximate: false,
+            probability: h.probability,
+        });
+        estimate.selected = Some(0);
+    }
+
     /// One call: carries every hypothesis through the call's torques, gives birth to the estimate's
     /// candidates that no hypothesis explains, merges and prunes, and writes the bank into `estimate`.
     pub fn update(&mut self, input: &TrackingInput, estimate: &mut Estimate) {
@@ -269,11 +308,7 @@ impl ContactTracker {
             0.0
         };
         let (_, most) = ONSET_POINT_SIGMA;
-        let force_variance = 1.0 / input.force_model.prior_information;
-        let mut covariance = SMatrix::<f64, 5, 5>::zeros();
-        for i in 0..5 {
-            covariance[(i, i)] = if i < 3 { force_variance } else { most * most };
-        }
+        let covariance = isotropic(1.0 / input.force_model.prior_information, most * most);
         for scored in &best[..found] {
             let (Some(surface), Some(link_evidence)) = (
                 input.model.surface(scored.link),
@@ -470,6 +505,17 @@ fn advance(track: &mut Track, evidence: &LinkEvidence, surface: &LinkSurface) ->
     })
 }
 
+/// diag(σ_F² I₃, σ_p² I₂) over (F, u).
+fn isotropic(force_variance: f64, point_variance: f64) -> SMatrix<f64, 5, 5> {
+    SMatrix::from_diagonal(&SVector::<f64, 5>::new(
+        force_variance,
+        force_variance,
+        force_variance,
+        point_variance,
+        point_variance,
+    ))
+}
+
 /// A covariance of (F, u) in the tangent basis `from`, expressed in the basis `to` of another face.
 fn retangent(
     covariance: &SMatrix<f64, 5, 5>,
@@ -527,14 +573,7 @@ fn newborn(
                 point.clamp(least * least, most * most),
             )
         });
-    let mut covariance = SMatrix::<f64, 5, 5>::zeros();
-    for i in 0..5 {
-        covariance[(i, i)] = if i < 3 {
-            force_variance
-        } else {
-            point_variance
-        };
-    }
+    let covariance = isotropic(force_variance, point_variance);
     let finite = candidate
         .point
         .iter()

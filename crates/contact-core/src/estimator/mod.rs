@@ -16,7 +16,7 @@
 use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
 
 use crate::approach1::BestFits;
-use crate::estimate::{Candidate, Estimate, Kind, MAX_CANDIDATES, Origin};
+use crate::estimate::{Candidate, Estimate, MAX_CANDIDATES, Origin};
 use crate::history::{History, MAX_HISTORY, Prediction};
 use crate::kinematics::Kinematics;
 use crate::linearised::MAX_ITERATIONS;
@@ -27,7 +27,7 @@ use contact_tracking::{ContactTracker, TrackingInput};
 use evidence::{ForceModel, LinkEvidence};
 use modes::Modes;
 use posterior::PosteriorWorkspace;
-use surface_fit::{FitContext, weighted_residual};
+use surface_fit::FitContext;
 use thick_set::{SetContext, Start, ThickSetWorkspace};
 
 mod candidates;
@@ -363,35 +363,8 @@ impl<'m> Estimator<'m> {
         let Some(range) = range.filter(|_| explained) else {
             return false;
         };
-        self.estimate.clear();
-        self.estimate.searched = false;
-        self.estimate.kind = Kind::Unique;
-        self.estimate.k_range = Some((range.k_min, range.k_max));
-        self.tracker.update(&input, &mut self.estimate);
-        // The tracker has taken this call's torques: whatever it holds now is the answer.
-        let Some(h) = self.estimate.tracked().copied() else {
-            self.estimate.kind = Kind::Unidentifiable;
-            return true;
-        };
-        self.estimate.push(Candidate {
-            link: h.link,
-            point: h.point,
-            force: h.force,
-            face: h.face,
-            residual: weighted_residual(
-                &self.kin,
-                h.link,
-                &h.point,
-                &h.force,
-                tau,
-                &self.weights[..n],
-            ),
-            covariance: Some(h.covariance),
-            origin: Origin::History,
-            approximate: false,
-            probability: h.probability,
-        });
-        self.estimate.selected = Some(0);
+        self.tracker
+            .answer_alone(&input, (range.k_min, range.k_max), &mut self.estimate);
         self.unsearched += 1;
         self.remember_selection();
         true
