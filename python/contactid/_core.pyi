@@ -175,13 +175,13 @@ class Estimator:
         history: selected contacts remembered to resolve ambiguous cases (Hypothesis 8, at most 16); 0 makes
             every call independent. Cleared when no contact is detected and by ``reset()``.
         multiple_contacts: Algorithm 16 — when one contact does not explain the torques but the previous call
-            held one, subtract that one (assumed unmoved) and identify a second from the rest; the first is
-            then ``Estimate.held``. Needs history.
+            held one (with tracking: the tracked contact, once settled), subtract that one (assumed unmoved,
+            its force fixed) and identify a second from the rest; the first is then ``Estimate.held`` and,
+            with tracking, ``Estimate.tracked`` follows the second. Without tracking it needs history.
         tracking: track each contact over the calls (the enhanced method): hypotheses that hold their point
             on the link while the evidence of every call adds up, as ``Estimate.tracked`` and
             ``Estimate.hypotheses``. The candidates are then the single sample's (the tracker replaces
-            Hypothesis 8's prior; the history serves ``multiple_contacts`` only). A call without contact ends
-            the track.
+            Hypothesis 8's prior). A call without contact ends the track.
         search_every: with tracking, while one hypothesis holds ≥ 99 % past its first 50 calls and explains
             each call's torques within the χ² test, the single-sample search (candidates, sets) runs every
             ``search_every``-th call only, the tracker alone on the others (``Estimate.searched``); 0 or 1
@@ -269,8 +269,9 @@ class Estimate:
         """The selected candidate: χ²-consistent first, then the farthest link, then the smallest residual."""
     @property
     def held(self) -> Optional[Candidate]:
-        """The earlier contact held from the previous call (Algorithm 16, ``multiple_contacts``), whose torques
-        were subtracted before this estimate's candidates were identified; None for a single contact."""
+        """The earlier contact held (Algorithm 16, ``multiple_contacts``): from the previous call, or with
+        tracking the settled track as it was before the second rose; its torques were subtracted before this
+        estimate's candidates were identified. None for a single contact."""
     @property
     def candidates(self) -> list[Candidate]:
         """The whole reported set: the point hypotheses (at most MAX_CANDIDATES; for the enhanced method most
@@ -279,8 +280,9 @@ class Estimate:
         (see ``Candidate.shape``, ``Candidate.probability``)."""
     @property
     def tracked(self) -> Optional[Hypothesis]:
-        """The tracked contact (``Estimator(tracking=True)``): the tracker's most probable hypothesis; None
-        with tracking off, without contact, for the published methods and while two contacts are held apart."""
+        """The tracked contact (``Estimator(tracking=True)``): the tracker's most probable hypothesis (while a
+        first contact is ``held``, of the second); None with tracking off, without contact and for the
+        published methods."""
     @property
     def searched(self) -> bool:
         """Whether this call ran the single-sample search: with tracking and ``search_every`` > 1, a settled

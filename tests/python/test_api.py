@@ -335,7 +335,8 @@ def test_multiple_contacts_hold_the_first_and_find_the_second(iiwa):
     for u in [(0.2, 0.3, 0.6), (0.5, 0.5, 0.5), (0.7, 0.2, 0.4), (0.9, 0.6, 0.1), (0.1, 0.8, 0.3)]:
         point1, force1, tau1 = contact_torques(iiwa, Q0, 7, u=u, force=40.0)
         point2, force2, tau2 = contact_torques(iiwa, Q0, 6, u=u[::-1], force=60.0)
-        est = contactid.Estimator(iiwa, multiple_contacts=True)
+        # As published: the previous call's contact is held (with tracking, once its track has settled).
+        est = contactid.Estimator(iiwa, multiple_contacts=True, tracking=False)
         assert est.multiple_contacts
         for _ in range(3):
             first = est.estimate(Q0, tau1)
@@ -350,6 +351,30 @@ def test_multiple_contacts_hold_the_first_and_find_the_second(iiwa):
         np.testing.assert_allclose(both.nearest_to(point2).point, point2, atol=1e-6)
         assert est.estimate(Q0, tau1).held is None
     assert split >= 1
+
+
+def test_tracked_multiple_contacts_hold_the_settled_first_and_track_the_second():
+    """With tracking (the default), the first is held once its track has settled and the tracker follows the
+    second: ``held`` near the first, ``tracked`` near the second. (A normal force on link 7 points at axis 7,
+    so some of these firsts are tracked on link 6, on their action line, and skipped.)"""
+    iiwa = contactid.Robot.iiwa14_2k()
+    found = 0
+    for u in [(0.2, 0.3, 0.6), (0.5, 0.5, 0.5), (0.7, 0.2, 0.4), (0.9, 0.6, 0.1), (0.1, 0.8, 0.3)]:
+        point1, force1, tau1 = contact_torques(iiwa, Q0, 7, u=u, force=40.0)
+        point2, _, tau2 = contact_torques(iiwa, Q0, 6, u=u[::-1], force=60.0)
+        est = contactid.Estimator(iiwa, multiple_contacts=True)
+        for _ in range(200):
+            first = est.estimate(Q0, tau1)
+        if first.tracked is None or np.linalg.norm(first.tracked.point - point1) > 1e-3:
+            continue
+        for _ in range(200):
+            both = est.estimate(Q0, tau1 + tau2)
+        if both.held is None:
+            continue
+        np.testing.assert_allclose(both.held.point, point1, atol=1e-3)
+        np.testing.assert_allclose(both.held.force, force1, atol=0.5)
+        found += both.tracked is not None and np.linalg.norm(both.tracked.point - point2) < 1e-3
+    assert found >= 2
 
 
 @pytest.mark.parametrize("damage", ["truncated", "garbage", "empty"])

@@ -2,12 +2,14 @@
 //! ([`contact_core::tracking_evaluation`]): pushes that hold their point on a link while the arm swings (or
 //! holds still), estimated at 1 kHz with tracking on, each scored from 0.3 s after its onset until its force
 //! begins to fall. One Markdown row per link and one of all links; the single-sample selection beside the
-//! tracked contact.
+//! tracked contact. With `two_contacts`, a second push joins each (Algorithm 16), and both are scored.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use contact_core::tracking_evaluation::{TrackingProtocol, evaluate_tracking};
+use contact_core::tracking_evaluation::{
+    TrackingProtocol, TwoContactRow, evaluate_tracking, evaluate_two_contacts,
+};
 use contact_core::{Config, IIWA_TORQUE_SIGMA};
 
 use crate::eval::{link_label, load_models};
@@ -18,47 +20,52 @@ pub struct Options {
     pub links: Vec<usize>,
     pub contacts: usize,
     pub seeds: Vec<u64>,
-    pub duration: f64,
+    pub duration: Option<f64>,
     pub still: bool,
+    pub two_contacts: bool,
     pub noise_free: bool,
     pub search_every: usize,
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
     let (model, truth) = load_models(&options.robot, &options.truth, "eval-tracking")?;
+    let base = if options.two_contacts {
+        TrackingProtocol::two_contacts()
+    } else {
+        TrackingProtocol::default()
+    };
     let protocol = TrackingProtocol {
         links: options.links.clone(),
         contacts_per_link: options.contacts,
         seeds: options.seeds.clone(),
-        duration: options.duration,
+        duration: options.duration.unwrap_or(base.duration),
         still: options.still,
         noise: (!options.noise_free).then(|| IIWA_TORQUE_SIGMA.to_vec()),
-        ..TrackingProtocol::default()
+        ..base
     };
     let config = Config {
         search_every: options.search_every,
         ..Config::default()
     };
+    if options.two_contacts {
+        let rows =
+            evaluate_two_contacts(&truth, &model, &config, &protocol).map_err(|e| e.to_string())?;
+        print!("{}", two_contact_report(&protocol, options, &rows));
+        return Ok(());
+    }
     let rows = evaluate_tracking(&truth, &model, &config, &protocol).map_err(|e| e.to_string())?;
     let mut out = String::new();
     let _ = writeln!(
         out,
         "{} pushes per link and seed (seeds {:?}) of {} s, peak {} N fixed in the world inside the μ = {} cone, \
-         arm {}, noise: {}; scored from {} s after onset until the force falls; single-sample search every {} \
-         call(s) of a settled contact",
+         {}; scored from {} s after onset until the force falls",
         protocol.contacts_per_link,
         protocol.seeds,
         protocol.duration,
         protocol.peak,
         protocol.mu,
-        if protocol.still { "still" } else { "swinging" },
-        if options.noise_free {
-            "none"
-        } else {
-            "Table 4.8"
-        },
+        conditions(&protocol, options),
         protocol.scored_from,
-        options.search_every,
     );
     let _ = writeln!(
         out,
@@ -86,4 +93,62 @@ pub fn run(options: &Options) -> Result<(), String> {
     }
     print!("{out}");
     Ok(())
+}
+
+fn two_contact_report(
+    protocol: &TrackingProtocol,
+    options: &Options,
+    rows: &[TwoContactRow],
+) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{} pushes per link and seed (seeds {:?}) of {} s, peak {} N, each joined at {} s by a second push on \
+         another link; the first's force constant in the world, the second's fixed in the world inside the \
+         μ = {} cone; {}; scored from {} s after the second joins until the forces fall",
+        protocol.contacts_per_link,
+        protocol.seeds,
+        protocol.duration,
+        protocol.peak,
+        protocol.second_onset.unwrap_or(0.0),
+        protocol.mu,
+        conditions(protocol, options),
+        protocol.scored_from,
+    );
+    let _ = writeln!(
+        out,
+        "\n| first link | contacts | samples | two reported % | first: error median / p90 [mm] \
+         | second: error median / p90 [mm] | both within 10 mm % |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {:.1} | {:.1} / {:.1} | {:.1} / {:.1} | {:.1} |",
+            link_label(r.link),
+            r.contacts,
+            r.samples,
+            100.0 * r.both_reported,
+            1e3 * r.first_median,
+            1e3 * r.first_p90,
+            1e3 * r.second_median,
+            1e3 * r.second_p90,
+            100.0 * r.both_within,
+        );
+    }
+    out
+}
+
+/// The arm, the noise and the search rate of a run, for its header line.
+fn conditions(protocol: &TrackingProtocol, options: &Options) -> String {
+    format!(
+        "arm {}, noise: {}; single-sample search every {} call(s) of a settled contact",
+        if protocol.still { "still" } else { "swinging" },
+        if options.noise_free {
+            "none"
+        } else {
+            "Table 4.8"
+        },
+        options.search_every,
+    )
 }

@@ -133,12 +133,16 @@ enum Command {
         contacts: usize,
         #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3])]
         seeds: Vec<u64>,
-        /// Life of each push [s], its 0.1 s ramps included.
-        #[arg(long, default_value_t = 1.0)]
-        duration: f64,
+        /// Life of each push [s], its 0.1 s ramps included (default 1 s; 1.5 s with --two-contacts).
+        #[arg(long)]
+        duration: Option<f64>,
         /// The arm holds its pose (the push is then fixed in the link frame too).
         #[arg(long)]
         still: bool,
+        /// Two contacts (Algorithm 16 with tracking): a second push on another of the links joins at 0.5 s
+        /// while the first's force stays fixed on its link; both are scored from 0.3 s after it joins.
+        #[arg(long)]
+        two_contacts: bool,
         /// Turn off the torque noise.
         #[arg(long)]
         noise_free: bool,
@@ -393,6 +397,7 @@ fn main() -> ExitCode {
             seeds,
             duration,
             still,
+            two_contacts,
             noise_free,
             search_every,
         } => eval_tracking::run(&eval_tracking::Options {
@@ -403,6 +408,7 @@ fn main() -> ExitCode {
             seeds,
             duration,
             still,
+            two_contacts,
             noise_free,
             search_every,
         }),

@@ -323,14 +323,15 @@ impl Estimate {
     pub fn selected(&self) -> Option<&Candidate> {
         self.selected.map(|i| &self.candidates[i])
     }
-    /// Algorithm 16: the earlier contact, carried over unchanged from the previous call, whose torques were
+    /// Algorithm 16: the earlier contact — carried over unchanged from the previous call, or with tracking the
+    /// settled track as it was before the second rose, its force fixed in the world — whose torques were
     /// subtracted before this estimate's candidates were identified (its `residual` is that of both
     /// contacts together). `None` for a single contact.
     pub fn held(&self) -> Option<&Candidate> {
         self.held.as_ref()
     }
-    /// The contact tracker's hypotheses (`Config::tracking`), most probable first; empty when tracking is
-    /// off, without a contact, and while two contacts are held apart (Algorithm 16).
+    /// The contact tracker's hypotheses (`Config::tracking`), most probable first — while a first contact is
+    /// [`held`](Self::held), of the second; empty when tracking is off and without a contact.
     pub fn hypotheses(&self) -> &[Hypothesis] {
         &self.hypotheses[..self.n_hypotheses]
     }

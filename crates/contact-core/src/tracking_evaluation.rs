@@ -8,6 +8,14 @@
 //! the surface rather than pull). Its magnitude ramps up over [`RAMP`], holds its peak and ramps down over the last [`RAMP`]. The arm
 //! swings meanwhile, q(t) = q₀ + a ⊙ sin(2π f t + φ) with a of 0.5–0.75 rad and f of 0.1–0.3 Hz per joint,
 //! or stays at q₀ (`still`). τ = J_k(q, p)ᵀF (1.11) plus Table 4.8 noise, sampled at `rate`.
+//!
+//! **Two contacts** (`second_onset`, [`evaluate_two_contacts`]). A second push on another of the links joins
+//! the first at `second_onset` and lasts to the end, while the first's force stays constant in the world —
+//! Algorithm 16's assumption (§4.5.2): contacts appear one after another and the first does not change (the
+//! thesis's example is a load's weight). The first is drawn within half the friction cone's angle of the
+//! normal, so that the link's swing seldom turns the cone away from it, and is never turned into the cone.
+//! τ = J_a(q, p_a)ᵀF_a + J_b(q, p_b)ᵀF_b. Each true contact is scored by the estimate's contact on its link
+//! (the tracked one or the held one) nearest to it.
 
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
@@ -49,6 +57,9 @@ pub struct TrackingProtocol {
     pub still: bool,
     /// Per-joint torque noise σ_i \[N·m\], `None` for exact torques.
     pub noise: Option<Vec<f64>>,
+    /// Two contacts: the second joins at this time \[s\] (module docs), and samples are scored from
+    /// `scored_from` after it.
+    pub second_onset: Option<f64>,
 }
 
 impl Default for TrackingProtocol {
@@ -64,7 +75,24 @@ impl Default for TrackingProtocol {
             mu: 0.5,
             still: false,
             noise: Some(crate::IIWA_TORQUE_SIGMA.to_vec()),
+            second_onset: None,
         }
+    }
+}
+
+impl TrackingProtocol {
+    /// The two-contact protocol: 1.5 s pushes, the second joining at 0.5 s.
+    pub fn two_contacts() -> Self {
+        Self {
+            duration: 1.5,
+            second_onset: Some(0.5),
+            ..Self::default()
+        }
+    }
+
+    /// The first scored sample's time \[s\].
+    fn scored_start(&self) -> f64 {
+        self.second_onset.unwrap_or(0.0) + self.scored_from
     }
 }
 
@@ -94,13 +122,24 @@ pub struct TrackingRow {
     pub narrowing_median: f64,
 }
 
-/// One push as drawn.
+/// One touch of a push as drawn.
 #[derive(Clone, Debug)]
-struct Push {
+struct Touch {
     link: usize,
     face: usize,
     point_local: Point3<f64>,
+    /// World frame.
     direction: Vector3<f64>,
+    /// Kept as it is, not turned into the friction cone as the link turns (the first of two contacts).
+    constant: bool,
+    onset: f64,
+}
+
+/// One push as drawn, and the second contact joining it.
+#[derive(Clone, Debug)]
+struct Push {
+    first: Touch,
+    second: Option<Touch>,
     trajectory: SineTrajectory,
     noise_seed: u64,
 }
@@ -128,9 +167,13 @@ pub enum TrackingEvaluationError {
     #[error("link {0} has no surface to push on (links must be 1..={1} with a mesh)")]
     Link(usize, usize),
     #[error(
-        "duration, rate and scored_from must be positive and scored_from end before the force begins to fall (duration − 0.1 s)"
+        "duration, rate and scored_from must be positive and scoring (scored_from after the onset, or after second_onset) start before the force begins to fall (duration − 0.1 s)"
     )]
     Timing,
+    #[error(
+        "two contacts need second_onset and two links or more; one contact's evaluation needs no second_onset"
+    )]
+    TwoContacts,
     #[error("the truth and the estimator's models must have the same joints")]
     Models,
 }
@@ -142,6 +185,107 @@ pub fn evaluate_tracking(
     config: &Config,
     protocol: &TrackingProtocol,
 ) -> Result<Vec<TrackingRow>, TrackingEvaluationError> {
+    if protocol.second_onset.is_some() {
+        return Err(TrackingEvaluationError::TwoContacts);
+    }
+    let config = checked(truth, model, config, protocol)?;
+    let pushes = draw_pushes(truth, protocol);
+    let scores: Vec<(usize, PushScore)> = pushes
+        .par_iter()
+        .map(|push| {
+            (
+                push.first.link,
+                score(truth, model, &config, protocol, push),
+            )
+        })
+        .collect();
+    let mut rows: Vec<TrackingRow> = protocol
+        .links
+        .iter()
+        .map(|&k| summarise(k, scores.iter().filter(|(l, _)| *l == k).map(|(_, s)| s)))
+        .collect();
+    rows.push(summarise(0, scores.iter().map(|(_, s)| s)));
+    Ok(rows)
+}
+
+/// The figures of two-contact pushes whose first contact is on `link` (0: all), over their scored samples
+/// (from `scored_from` after the second joins until the forces fall).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TwoContactRow {
+    pub link: usize,
+    pub contacts: usize,
+    pub samples: usize,
+    /// Share of samples that report two contacts (the tracked one and Algorithm 16's held one).
+    pub both_reported: f64,
+    /// Error \[m\] of the estimate's contact nearest to each true one on its link (∞ when it has none there):
+    /// median and 90th percentile, of the first contact and of the second.
+    pub first_median: f64,
+    pub first_p90: f64,
+    pub second_median: f64,
+    pub second_p90: f64,
+    /// Share of samples with both true contacts within [`HOLDS_TRUTH`] of an estimated one.
+    pub both_within: f64,
+}
+
+/// Two-contact pushes of `protocol` (`second_onset` set; module docs) on `truth`, estimated with `config`
+/// on `model` (tracking and `multiple_contacts` on), scored per link of the first contact.
+pub fn evaluate_two_contacts(
+    truth: &RobotModel,
+    model: &RobotModel,
+    config: &Config,
+    protocol: &TrackingProtocol,
+) -> Result<Vec<TwoContactRow>, TrackingEvaluationError> {
+    if protocol.second_onset.is_none() || protocol.links.len() < 2 {
+        return Err(TrackingEvaluationError::TwoContacts);
+    }
+    let config = Config {
+        multiple_contacts: true,
+        ..checked(truth, model, config, protocol)?
+    };
+    let pushes = draw_pushes(truth, protocol);
+    let scores: Vec<(usize, TwoContactScore)> = pushes
+        .par_iter()
+        .map(|push| {
+            let score = score_two_contacts(truth, model, &config, protocol, push);
+            (push.first.link, score)
+        })
+        .collect();
+    let summarise = |link: usize| {
+        let mut row = TwoContactRow {
+            link,
+            ..TwoContactRow::default()
+        };
+        let (mut first, mut second) = (Vec::new(), Vec::new());
+        let (mut both_reported, mut both_within) = (0, 0);
+        for (_, s) in scores.iter().filter(|(l, _)| link == 0 || *l == link) {
+            row.contacts += 1;
+            first.extend(&s.first);
+            second.extend(&s.second);
+            both_reported += s.both_reported;
+            both_within += s.both_within;
+        }
+        row.samples = first.len();
+        let share = |count: usize| count as f64 / row.samples.max(1) as f64;
+        row.both_reported = share(both_reported);
+        row.both_within = share(both_within);
+        row.first_median = quantile(&mut first, 0.5);
+        row.first_p90 = quantile(&mut first, 0.9);
+        row.second_median = quantile(&mut second, 0.5);
+        row.second_p90 = quantile(&mut second, 0.9);
+        row
+    };
+    let mut rows: Vec<TwoContactRow> = protocol.links.iter().map(|&k| summarise(k)).collect();
+    rows.push(summarise(0));
+    Ok(rows)
+}
+
+/// `config` with tracking on, once `protocol` and the models are checked.
+fn checked(
+    truth: &RobotModel,
+    model: &RobotModel,
+    config: &Config,
+    protocol: &TrackingProtocol,
+) -> Result<Config, TrackingEvaluationError> {
     let n = truth.n_joints();
     if model.n_joints() != n {
         return Err(TrackingEvaluationError::Models);
@@ -156,7 +300,8 @@ pub fn evaluate_tracking(
     let timing = protocol.duration > 0.0
         && protocol.rate > 0.0
         && protocol.scored_from >= 0.0
-        && protocol.scored_from < protocol.duration - RAMP;
+        && protocol.second_onset.is_none_or(|t| t >= 0.0)
+        && protocol.scored_start() < protocol.duration - RAMP;
     if !timing {
         return Err(TrackingEvaluationError::Timing);
     }
@@ -165,18 +310,7 @@ pub fn evaluate_tracking(
         ..config.clone()
     };
     Estimator::new(model, config.clone())?;
-    let pushes = draw_pushes(truth, protocol);
-    let scores: Vec<(usize, PushScore)> = pushes
-        .par_iter()
-        .map(|push| (push.link, score(truth, model, &config, protocol, push)))
-        .collect();
-    let mut rows: Vec<TrackingRow> = protocol
-        .links
-        .iter()
-        .map(|&k| summarise(k, scores.iter().filter(|(l, _)| *l == k).map(|(_, s)| s)))
-        .collect();
-    rows.push(summarise(0, scores.iter().map(|(_, s)| s)));
-    Ok(rows)
+    Ok(config)
 }
 
 fn draw_pushes(truth: &RobotModel, protocol: &TrackingProtocol) -> Vec<Push> {
@@ -189,7 +323,8 @@ fn draw_pushes(truth: &RobotModel, protocol: &TrackingProtocol) -> Vec<Push> {
 
 fn draw_seed(truth: &RobotModel, protocol: &TrackingProtocol, seed: u64, pushes: &mut Vec<Push>) {
     let mut sim = Simulator::new(truth, seed);
-    for &link in &protocol.links {
+    let direction = ForceDirection::FrictionCone { mu: protocol.mu };
+    for (index, &link) in protocol.links.iter().enumerate() {
         for _ in 0..protocol.contacts_per_link {
             let mut trajectory = SineTrajectory::random(&mut sim, 1.0, (0.1, 0.3));
             trajectory.center = sim.random_configuration(SWING_MARGIN);
@@ -197,15 +332,47 @@ fn draw_seed(truth: &RobotModel, protocol: &TrackingProtocol, seed: u64, pushes:
                 *a = if protocol.still { 0.0 } else { 0.5 + 0.25 * *a };
             }
             let (q0, _) = trajectory.at(0.0);
-            let direction = ForceDirection::FrictionCone { mu: protocol.mu };
-            let Some(contact) = sim.contact(&q0, link, 1.0, direction) else {
+            let constant = protocol.second_onset.is_some();
+            let first_direction = if constant {
+                ForceDirection::FrictionCone {
+                    mu: (0.5 * protocol.mu.atan()).tan(),
+                }
+            } else {
+                direction
+            };
+            let Some(contact) = sim.contact(&q0, link, 1.0, first_direction) else {
                 continue;
             };
-            pushes.push(Push {
+            let first = Touch {
                 link,
                 face: contact.face,
                 point_local: contact.point_local,
                 direction: contact.force,
+                constant,
+                onset: 0.0,
+            };
+            let mut second = None;
+            if let Some(onset) = protocol.second_onset {
+                // Another link of the list, its push drawn where the arm is when it joins.
+                let others = protocol.links.len().saturating_sub(1).max(1);
+                let pick = (sim.uniform() * others as f64) as usize % others;
+                let other = protocol.links[(index + 1 + pick) % protocol.links.len()];
+                let (q, _) = trajectory.at(onset);
+                let Some(contact) = sim.contact(&q, other, 1.0, direction) else {
+                    continue;
+                };
+                second = Some(Touch {
+                    link: other,
+                    face: contact.face,
+                    point_local: contact.point_local,
+                    direction: contact.force,
+                    constant: false,
+                    onset,
+                });
+            }
+            pushes.push(Push {
+                first,
+                second,
                 trajectory,
                 noise_seed: (sim.uniform() * u32::MAX as f64) as u64,
             });
@@ -213,26 +380,46 @@ fn draw_seed(truth: &RobotModel, protocol: &TrackingProtocol, seed: u64, pushes:
     }
 }
 
-/// The force of `push` at t, world frame, at the configuration `kin` holds.
-fn push_force(
+/// The force of `touch` at t, world frame, at the configuration `kin` holds; zero before its onset.
+fn touch_force(
     truth: &RobotModel,
     kin: &Kinematics,
     protocol: &TrackingProtocol,
-    push: &Push,
+    touch: &Touch,
     t: f64,
 ) -> Vector3<f64> {
-    let edge = (t.min(protocol.duration - t) / RAMP).clamp(0.0, 1.0);
+    let edge = ((t - touch.onset).min(protocol.duration - t) / RAMP).clamp(0.0, 1.0);
     let magnitude = protocol.peak * (0.5 - 0.5 * (std::f64::consts::PI * edge).cos());
-    let pose = kin.link_pose(push.link);
+    if touch.constant {
+        return touch.direction * magnitude;
+    }
+    let pose = kin.link_pose(touch.link);
     let normal = truth
-        .surface(push.link)
-        .map_or(Vector3::z(), |s| s.normal(push.face));
+        .surface(touch.link)
+        .map_or(Vector3::z(), |s| s.normal(touch.face));
     let direction =
-        turn_into_friction_cone(&-(pose.rotation * normal), &push.direction, protocol.mu);
+        turn_into_friction_cone(&-(pose.rotation * normal), &touch.direction, protocol.mu);
     direction * magnitude
 }
 
-/// One push's samples in time order: index, q, τ (with noise) and the true point and force (world).
+/// A true contact at one sample: link, point and force (world frame).
+#[derive(Clone, Copy, Debug)]
+struct TrueContact {
+    link: usize,
+    point: Point3<f64>,
+    force: Vector3<f64>,
+}
+
+/// One sample of a push: its index, q, τ (with noise) and the true contacts (the second, once joined).
+struct Sample {
+    index: usize,
+    q: Vec<f64>,
+    tau: Vec<f64>,
+    first: TrueContact,
+    second: Option<TrueContact>,
+}
+
+/// One push's samples in time order.
 struct PushSamples<'a> {
     truth: &'a RobotModel,
     protocol: &'a TrackingProtocol,
@@ -255,29 +442,55 @@ impl<'a> PushSamples<'a> {
             samples: (protocol.duration * protocol.rate).floor() as usize,
         }
     }
+
+    fn true_contact(&self, touch: &Touch, t: f64) -> TrueContact {
+        TrueContact {
+            link: touch.link,
+            point: self.kin.link_pose(touch.link) * touch.point_local,
+            force: touch_force(self.truth, &self.kin, self.protocol, touch, t),
+        }
+    }
 }
 
 impl Iterator for PushSamples<'_> {
-    type Item = (usize, Vec<f64>, Vec<f64>, Point3<f64>, Vector3<f64>);
+    type Item = Sample;
 
-    fn next(&mut self) -> Option<Self::Item> {
-        let i = self.next;
-        if i >= self.samples {
+    fn next(&mut self) -> Option<Sample> {
+        let index = self.next;
+        if index >= self.samples {
             return None;
         }
         self.next += 1;
-        let t = i as f64 / self.protocol.rate;
+        let t = index as f64 / self.protocol.rate;
         let (q, _) = self.push.trajectory.at(t);
         self.kin.update(self.truth, &q);
-        let point = self.kin.link_pose(self.push.link) * self.push.point_local;
-        let force = push_force(self.truth, &self.kin, self.protocol, self.push, t);
-        let mut tau = vec![0.0; self.truth.n_joints()];
-        self.kin
-            .joint_torques(self.push.link, &point, &force, &mut tau);
+        let first = self.true_contact(&self.push.first, t);
+        let second = self
+            .push
+            .second
+            .as_ref()
+            .filter(|touch| t >= touch.onset)
+            .map(|touch| self.true_contact(touch, t));
+        let n = self.truth.n_joints();
+        let mut tau = vec![0.0; n];
+        let mut part = vec![0.0; n];
+        for contact in std::iter::once(&first).chain(&second) {
+            self.kin
+                .joint_torques(contact.link, &contact.point, &contact.force, &mut part);
+            for (t, p) in tau.iter_mut().zip(&part) {
+                *t += p;
+            }
+        }
         if let Some(sigma) = &self.protocol.noise {
             self.sim.add_noise(&mut tau, sigma);
         }
-        Some((i, q, tau, point, force))
+        Some(Sample {
+            index,
+            q,
+            tau,
+            first,
+            second,
+        })
     }
 }
 
@@ -290,7 +503,7 @@ pub fn push_series(
         .iter()
         .map(|push| {
             PushSamples::new(truth, protocol, push)
-                .map(|(_, q, tau, ..)| (q, tau))
+                .map(|sample| (sample.q, sample.tau))
                 .collect()
         })
         .collect()
@@ -306,15 +519,16 @@ fn score(
     let Ok(mut estimator) = Estimator::new(model, config.clone()) else {
         return PushScore::default();
     };
-    let first_scored = (protocol.scored_from * protocol.rate).ceil() as usize;
+    let first_scored = (protocol.scored_start() * protocol.rate).ceil() as usize;
     let last_scored = ((protocol.duration - RAMP) * protocol.rate).floor() as usize;
     let narrowed_at = (0.5 * protocol.rate).round() as usize;
     let mut out = PushScore::default();
     let mut first_trace = None;
-    for (i, q, tau, point, force) in PushSamples::new(truth, protocol, push) {
-        let Ok(estimate) = estimator.estimate(&q, &tau) else {
+    for sample in PushSamples::new(truth, protocol, push) {
+        let Ok(estimate) = estimator.estimate(&sample.q, &sample.tau) else {
             continue;
         };
+        let (i, truth) = (sample.index, sample.first);
         if let Some(tracked) = estimate.tracked() {
             let trace = tracked.covariance.fixed_view::<3, 3>(3, 3).trace();
             first_trace.get_or_insert(trace);
@@ -332,8 +546,8 @@ fn score(
             out.single_samples += 1;
             match estimate.selected() {
                 Some(selected) => {
-                    out.single_point.push((selected.point - point).norm());
-                    out.single_right += usize::from(selected.link == push.link);
+                    out.single_point.push((selected.point - truth.point).norm());
+                    out.single_right += usize::from(selected.link == truth.link);
                 }
                 None => out.single_point.push(f64::INFINITY),
             }
@@ -341,16 +555,71 @@ fn score(
         let held = estimate
             .hypotheses()
             .iter()
-            .any(|h| h.link == push.link && (h.point - point).norm() <= HOLDS_TRUTH);
+            .any(|h| h.link == truth.link && (h.point - truth.point).norm() <= HOLDS_TRUTH);
         out.held += usize::from(held);
         let Some(tracked) = estimate.tracked() else {
             out.tracked_point.push(f64::INFINITY);
             out.tracked_force.push(f64::INFINITY);
             continue;
         };
-        out.tracked_point.push((tracked.point - point).norm());
-        out.tracked_force.push((tracked.force - force).norm());
-        out.tracked_right += usize::from(tracked.link == push.link);
+        out.tracked_point.push((tracked.point - truth.point).norm());
+        out.tracked_force.push((tracked.force - truth.force).norm());
+        out.tracked_right += usize::from(tracked.link == truth.link);
+    }
+    out
+}
+
+/// What one two-contact push's samples gave.
+#[derive(Clone, Debug, Default)]
+struct TwoContactScore {
+    first: Vec<f64>,
+    second: Vec<f64>,
+    both_reported: usize,
+    both_within: usize,
+}
+
+fn score_two_contacts(
+    truth: &RobotModel,
+    model: &RobotModel,
+    config: &Config,
+    protocol: &TrackingProtocol,
+    push: &Push,
+) -> TwoContactScore {
+    let Ok(mut estimator) = Estimator::new(model, config.clone()) else {
+        return TwoContactScore::default();
+    };
+    let first_scored = (protocol.scored_start() * protocol.rate).ceil() as usize;
+    let last_scored = ((protocol.duration - RAMP) * protocol.rate).floor() as usize;
+    let mut out = TwoContactScore::default();
+    for sample in PushSamples::new(truth, protocol, push) {
+        let estimate = estimator.estimate(&sample.q, &sample.tau);
+        let Some(second) = sample.second else {
+            continue;
+        };
+        if sample.index < first_scored || sample.index >= last_scored {
+            continue;
+        }
+        let estimated: Vec<(usize, Point3<f64>)> = estimate
+            .iter()
+            .flat_map(|e| {
+                let tracked = e.reported().map(|r| (r.link, r.point));
+                tracked
+                    .into_iter()
+                    .chain(e.held().map(|h| (h.link, h.point)))
+            })
+            .collect();
+        let error = |truth: &TrueContact| {
+            estimated
+                .iter()
+                .filter(|(link, _)| *link == truth.link)
+                .map(|(_, p)| (p - truth.point).norm())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (first, second) = (error(&sample.first), error(&second));
+        out.first.push(first);
+        out.second.push(second);
+        out.both_reported += usize::from(estimate.is_ok_and(|e| e.held().is_some()));
+        out.both_within += usize::from(first.max(second) <= HOLDS_TRUTH);
     }
     out
 }

@@ -1124,8 +1124,9 @@ impl PyEstimate {
     fn selected(&self) -> Option<PyCandidate> {
         self.selected.map(PyCandidate::point)
     }
-    /// Algorithm 16: the earlier contact held from the previous call, whose torques were subtracted before
-    /// this estimate's candidates were identified; None for a single contact.
+    /// Algorithm 16: the earlier contact held (from the previous call, or with tracking the settled track as
+    /// it was before the second rose), whose torques were subtracted before this estimate's candidates were
+    /// identified; None for a single contact.
     #[getter]
     fn held(&self) -> Option<PyCandidate> {
         self.held.map(PyCandidate::point)
@@ -1143,7 +1144,8 @@ impl PyEstimate {
             .collect()
     }
     /// The tracked contact (`Estimator(tracking=True)`): the most probable hypothesis of the contact
-    /// tracker, or None (tracking off, no contact, a published method, two contacts held apart).
+    /// tracker (while a first contact is held, of the second), or None (tracking off, no contact, a
+    /// published method).
     #[getter]
     fn tracked(&self) -> Option<PyHypothesis> {
         self.hypotheses.first().map(|&h| PyHypothesis(h))

@@ -69,7 +69,8 @@ pub struct Config {
     /// independent. History is cleared when no contact is detected and by [`Estimator::reset`].
     pub history_length: usize,
     /// Algorithm 16: identify a second contact when one does not explain the torques and the previous call
-    /// held a contact (needs history). Off by default: with one-axis torque sensors it is reliable only in
+    /// held a contact (needs history; with tracking, the tracked contact once settled, the tracker then
+    /// following the second: `two_contacts`). Off by default: with one-axis torque sensors it is reliable only in
     /// a few cases (§4.5.2), and a noisy single contact could otherwise be split in two.
     pub multiple_contacts: bool,
     /// σ_F \[N\] of the force prior N(0, σ_F² I) under which candidates are compared (see `evidence`): the
@@ -81,8 +82,7 @@ pub struct Config {
     /// while the evidence of every call adds up, reported as [`Estimate::hypotheses`](crate::Estimate::hypotheses)
     /// beside the single-sample candidates. The enhanced method only (the published ones give no evidence
     /// to weigh births by); a call without contact ends the track. The candidates are then the single
-    /// sample's: Hypothesis 8's prior (`history_length`) would count the calls before twice, and the history
-    /// serves Algorithm 16's held contact only. On by default.
+    /// sample's: Hypothesis 8's prior (`history_length`) would count the calls before twice. On by default.
     pub tracking: bool,
     /// With tracking: while one hypothesis holds at least 99 % of the bank past its first 50 calls, its point
     /// within 5 mm, and explains each call's torques within the χ² test, the single-sample search (candidates, sets) runs

@@ -40,6 +40,11 @@
 //! [`FACE_BIRTH`] times the weight of the most probable hypothesis: if the summed evidence is right, their
 //! own calls soon outweigh the rest.
 //!
+//! **A second contact** (Algorithm 16, `two_contacts`). A settled hypothesis is snapshotted every
+//! [`ANCHOR_EVERY`] calls; when a second contact joins, the first is held as the oldest of the last
+//! [`ANCHORS`] snapshots of it — as it was before the second's rise, which the track's own drift would
+//! otherwise partly absorb — and the bank starts over on the torques that remain.
+//!
 //! **Bounded work.** Per call: one update of each of at most [`MAX_HYPOTHESES`] hypotheses, the births of
 //! at most `MAX_CANDIDATES` candidates and [`FACE_BIRTHS`] faces, and `face_evidence`'s share of faces.
 
@@ -49,6 +54,7 @@ use super::evidence::{ForceModel, LinkEvidence};
 use super::face_evidence::{FaceEvidence, ScoredFace};
 use super::posterior::CELL_RADIUS;
 use super::surface_fit::{face_tangents, weighted_residual};
+use super::two_contacts::HeldContact;
 use crate::estimate::{Candidate, Estimate, Hypothesis, Kind, MAX_HYPOTHESES, Origin};
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
@@ -88,21 +94,25 @@ const SETTLED: f64 = 0.99;
 /// left free along a curve of its link (there each sample's own set carries what the tracker cannot, the
 /// smaller-force members the force limits read among them).
 const SETTLED_SPREAD: f64 = 5e-3;
+/// Calls between snapshots of a settled hypothesis, and snapshots kept (module docs): the first contact is
+/// held as it was 16–32 calls before the second is recognised, ahead of the second's rise.
+const ANCHOR_EVERY: usize = 16;
+const ANCHORS: usize = 2;
 /// Bounds of a newborn hypothesis's point standard deviation \[m\]: a candidate stands for its cell.
 const ONSET_POINT_SIGMA: (f64, f64) = (1e-3, 2.0 * CELL_RADIUS);
 
 /// One hypothesis in the link frame.
 #[derive(Clone, Copy, Debug)]
-struct Track {
-    link: usize,
-    face: usize,
-    point: Point3<f64>,
-    force: Vector3<f64>,
+pub(super) struct Track {
+    pub link: usize,
+    pub face: usize,
+    pub point: Point3<f64>,
+    pub force: Vector3<f64>,
     /// Of (F, u), u in the tangent basis of `face`.
-    covariance: SMatrix<f64, 5, 5>,
-    log_weight: f64,
+    pub covariance: SMatrix<f64, 5, 5>,
+    pub log_weight: f64,
     /// The call it was born in.
-    born: usize,
+    pub born: usize,
 }
 
 const NO_TRACK: Track = Track {
@@ -130,6 +140,9 @@ pub(crate) struct ContactTracker {
     len: usize,
     calls: usize,
     faces: FaceEvidence,
+    /// Snapshots of the settled hypothesis, oldest first (module docs).
+    anchors: [Track; ANCHORS],
+    n_anchors: usize,
 }
 
 impl ContactTracker {
@@ -139,34 +152,60 @@ impl ContactTracker {
             len: 0,
             calls: 0,
             faces: FaceEvidence::new(model),
+            anchors: [NO_TRACK; ANCHORS],
+            n_anchors: 0,
         }
     }
 
     /// The touch ended: the next contact starts a new bank.
     pub fn clear(&mut self) {
         self.len = 0;
+        self.n_anchors = 0;
         self.faces.clear();
+    }
+
+    /// The most probable hypothesis if it is settled: probability at least [`SETTLED`], past its
+    /// [`GRACE`], its point within [`SETTLED_SPREAD`].
+    fn settled(&self) -> Option<&Track> {
+        let top = self.tracks[..self.len].first()?;
+        let spread = top.covariance.fixed_view::<2, 2>(3, 3).trace();
+        let settled = top.log_weight >= SETTLED.ln()
+            && self.calls - top.born > GRACE
+            && spread <= SETTLED_SPREAD * SETTLED_SPREAD;
+        settled.then_some(top)
+    }
+
+    /// The settled hypothesis to hold while a second contact is tracked: its oldest snapshot (module docs),
+    /// or itself where none is kept; `None` while none is settled.
+    pub fn hold(&self, kin: &Kinematics) -> Option<HeldContact> {
+        let top = self.settled()?;
+        let snapshot = self.anchors[..self.n_anchors]
+            .iter()
+            .find(|a| a.link == top.link && (a.point - top.point).norm() <= CELL_RADIUS);
+        Some(HeldContact::new(snapshot.unwrap_or(top), kin))
+    }
+
+    /// The bank as the held contact alone, settled: the second contact ended and the first is followed
+    /// again from where it was held.
+    pub fn restore(&mut self, held: &HeldContact, kin: &Kinematics) {
+        self.clear();
+        self.tracks[0] = held.track(kin, self.calls.saturating_sub(GRACE + 1));
+        self.len = 1;
     }
 
     /// The residual at this call's torques of the settled hypothesis — probability at least [`SETTLED`], past
     /// its [`GRACE`], its point within [`SETTLED_SPREAD`] — at the point and force carried from the call
     /// before; `None` while none is settled.
     pub fn settled_residual(&self, input: &TrackingInput) -> Option<f64> {
-        let top = self.tracks[..self.len].first()?;
-        let spread = top.covariance.fixed_view::<2, 2>(3, 3).trace();
-        let settled = top.log_weight >= SETTLED.ln()
-            && self.calls - top.born > GRACE
-            && spread <= SETTLED_SPREAD * SETTLED_SPREAD;
-        settled.then(|| {
-            LinkEvidence::new(
-                input.kin,
-                input.tau,
-                input.weights,
-                top.link,
-                input.force_model,
-            )
-            .residual(&top.point, &top.force)
-        })
+        let top = self.settled()?;
+        let evidence = LinkEvidence::new(
+            input.kin,
+            input.tau,
+            input.weights,
+            top.link,
+            input.force_model,
+        );
+        Some(evidence.residual(&top.point, &top.force))
     }
 
     /// The estimate of a call the tracker answers alone (`Config::search_every`): the call's torques update
@@ -244,7 +283,30 @@ impl ContactTracker {
         self.normalise();
         self.merge();
         self.normalise();
+        if self.calls.is_multiple_of(ANCHOR_EVERY) {
+            self.snapshot();
+        }
         self.write(input, estimate);
+    }
+
+    /// The settled hypothesis into the snapshots, the oldest dropped when they are full; a hypothesis other
+    /// than the snapshots' starts them over.
+    fn snapshot(&mut self) {
+        let Some(top) = self.settled().copied() else {
+            return;
+        };
+        let same = self.anchors[..self.n_anchors]
+            .last()
+            .is_some_and(|a| a.link == top.link && (a.point - top.point).norm() <= CELL_RADIUS);
+        if !same {
+            self.n_anchors = 0;
+        }
+        if self.n_anchors == ANCHORS {
+            self.anchors.copy_within(1.., 0);
+            self.n_anchors -= 1;
+        }
+        self.anchors[self.n_anchors] = top;
+        self.n_anchors += 1;
     }
 
     /// Births from the estimate's candidates (see the module docs).

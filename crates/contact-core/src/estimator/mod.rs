@@ -11,7 +11,8 @@
 //! `evidence` (the likelihood of a point of a link), `modes` (the surface fit of `surface_fit` from every
 //! geometric candidate and from spread seed faces, on every link of the k-range), `thick_set` (the
 //! χ²-thick solution set over the face graph), `posterior` (its cells, their probabilities, the most
-//! probable selected).
+//! probable selected). Over the calls: `contact_tracking` (each contact tracked on its link,
+//! `face_evidence` its births where samples leave a curve) and `two_contacts` (Algorithm 16).
 
 use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
 
@@ -22,13 +23,14 @@ use crate::kinematics::Kinematics;
 use crate::linearised::MAX_ITERATIONS;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::solution_set::ShoulderSet;
-use crate::wrench::{ActionLine, ExtendedSystem, Solved, chi2_bound, k_range};
+use crate::wrench::{ActionLine, ExtendedSystem, KRange, Solved, chi2_bound, k_range};
 use contact_tracking::{ContactTracker, TrackingInput};
 use evidence::{ForceModel, LinkEvidence};
 use modes::Modes;
 use posterior::PosteriorWorkspace;
 use surface_fit::FitContext;
 use thick_set::{SetContext, Start, ThickSetWorkspace};
+use two_contacts::HeldContact;
 
 mod candidates;
 mod config;
@@ -43,6 +45,7 @@ mod published_selection;
 mod solution_sets;
 mod surface_fit;
 mod thick_set;
+mod two_contacts;
 
 pub use config::{Config, ConfigError, EstimateError, IIWA_TORQUE_SIGMA, Method};
 
@@ -136,6 +139,18 @@ pub struct Estimator<'m> {
     thick_set: ThickSetWorkspace,
     posterior: PosteriorWorkspace,
     tracker: ContactTracker,
+    /// With tracking and `multiple_contacts`: the first of two contacts, held while the tracker follows the
+    /// second (`two_contacts`).
+    held: Option<HeldContact>,
+    /// A settled contact that stopped explaining the torques, kept as the first of two for the calls left
+    /// (`two_contacts`).
+    pending: Option<two_contacts::Pending>,
+    /// The first of two as it was held, once the second ended (`two_contacts`).
+    restored: Option<HeldContact>,
+    /// Calls in a row whose torques left by the held contact stayed under the detection thresholds.
+    quiet: usize,
+    /// Calls in a row whose torques left by the held contact no one contact explained (`two_contacts`).
+    unexplained: usize,
     /// Calls the tracker followed alone since the last single-sample search (`Config::search_every`).
     unsearched: usize,
     estimate: Estimate,
@@ -218,6 +233,11 @@ impl<'m> Estimator<'m> {
             thick_set: ThickSetWorkspace::new(model),
             posterior: PosteriorWorkspace::new(),
             tracker: ContactTracker::new(model),
+            held: None,
+            pending: None,
+            restored: None,
+            unexplained: 0,
+            quiet: 0,
             unsearched: 0,
             config,
             weights,
@@ -240,6 +260,9 @@ impl<'m> Estimator<'m> {
     pub fn reset(&mut self) {
         self.history.clear();
         self.tracker.clear();
+        self.held = None;
+        self.pending = None;
+        self.restored = None;
     }
 
     /// Whether a call with these inputs would succeed without detecting a contact (every |τ_i| under its
@@ -247,12 +270,32 @@ impl<'m> Estimator<'m> {
     /// the calls before it: a time series can be cut there and its pieces estimated apart, in parallel,
     /// with results identical to one pass. Needs no kinematics; no allocation.
     pub fn ends_contact(&self, q: &[f64], tau_ext: &[f64]) -> bool {
+        self.validate(q, tau_ext).is_ok() && self.below_thresholds(tau_ext)
+    }
+
+    /// The k-range (4.26) of `tau`, `None` without contact.
+    fn k_range_of(&self, tau: &[f64]) -> Option<KRange> {
         let n = self.model.n_joints();
-        self.validate(q, tau_ext).is_ok()
-            && tau_ext
-                .iter()
-                .zip(&self.thresholds[..n])
-                .all(|(t, threshold)| t.abs() < *threshold)
+        k_range(
+            &self.kin,
+            tau,
+            &self.weights[..n],
+            &self.variances[..n],
+            &self.thresholds[..n],
+        )
+    }
+
+    /// Σ_i r_i²/σ_i²: the weighted squared norm of torques (or residuals) `r`.
+    fn weighted_square(&self, r: &[f64]) -> f64 {
+        r.iter().zip(&self.weights).map(|(r, w)| w * r * r).sum()
+    }
+
+    /// Every |τ_i| under its detection threshold: no contact at all.
+    fn below_thresholds(&self, tau: &[f64]) -> bool {
+        let n = self.model.n_joints();
+        tau.iter()
+            .zip(&self.thresholds[..n])
+            .all(|(t, threshold)| t.abs() < *threshold)
     }
 
     /// Kinematics of the last successful call.
@@ -273,64 +316,77 @@ impl<'m> Estimator<'m> {
     /// where it was on its link with the same force (the thesis's two assumptions: contacts appear one after
     /// another, the first does not move), its torques are subtracted, and the rest is identified as a second
     /// contact. The estimate then describes the second and [`Estimate::held`] the first. If the two together
-    /// explain the torques no better, the single-contact estimate stands.
+    /// explain the torques no better, the single-contact estimate stands. With tracking, the held contact
+    /// is the tracker's settled one and the tracker follows the second (`two_contacts`).
     pub fn estimate(&mut self, q: &[f64], tau_ext: &[f64]) -> Result<&Estimate, EstimateError> {
         self.validate(q, tau_ext)?;
         self.kin.update(self.model, q);
-        // The tracker carries the calls before forward; Hypothesis 8's prior on top of it would count
-        // their evidence twice, so the candidates it is fed are the single sample's.
-        let tracking = self.config.tracking && self.config.method == Method::Enhanced;
-        if tracking && self.follow_settled_contact(tau_ext) {
+        if self.config.tracking && self.config.method == Method::Enhanced {
+            if self.config.multiple_contacts {
+                self.track_two_contacts(tau_ext);
+            } else {
+                self.track(tau_ext);
+            }
             return Ok(&self.estimate);
         }
-        self.unsearched = 0;
-        if !self.identify(tau_ext, !tracking) {
+        if !self.identify(tau_ext, true) {
             self.history.clear();
-            self.tracker.clear();
             return Ok(&self.estimate);
         }
-        let n = self.model.n_joints();
-        let explained = |e: &Estimate| e.selected().is_some_and(|c| passes_chi2(c, n));
-        if self.config.multiple_contacts
-            && !explained(&self.estimate)
-            && let Some(held) = self.history.latest(&self.kin)
+        if self.config.multiple_contacts && !self.explained() && self.split_held_selection(tau_ext)
         {
-            let mut rest = [0.0; MAX_JOINTS];
-            self.kin
-                .joint_torques(held.link, &held.point, &held.force, &mut rest[..n]);
-            for (r, t) in rest[..n].iter_mut().zip(tau_ext) {
-                *r = t - *r;
-            }
-            if self.identify(&rest[..n], false) && explained(&self.estimate) {
-                let residual = self.estimate.selected().map_or(0.0, |c| c.residual);
-                self.estimate.held = Some(Candidate {
-                    link: held.link,
-                    point: held.point,
-                    force: held.force,
-                    face: held.face,
-                    residual,
-                    covariance: None,
-                    origin: Origin::History,
-                    approximate: false,
-                    probability: 1.0,
-                });
-                // The history keeps following the first contact, which is assumed not to move.
-                return Ok(&self.estimate);
-            }
-            self.identify(tau_ext, !tracking);
+            // The history keeps following the first contact, which is assumed not to move.
+            return Ok(&self.estimate);
         }
         self.remember_selection();
-        if tracking {
-            let input = TrackingInput {
-                model: self.model,
-                kin: &self.kin,
-                tau: tau_ext,
-                weights: &self.weights[..n],
-                force_model: self.force_model,
-            };
-            self.tracker.update(&input, &mut self.estimate);
-        }
         Ok(&self.estimate)
+    }
+
+    /// One tracked call of a single contact on `tau`: the tracker alone on a settled contact, or the
+    /// single-sample identification with the tracker fed its candidates (the single sample runs without
+    /// Hypothesis 8's prior: the tracker carries the calls before forward, and the prior would count their
+    /// evidence twice). Returns whether a contact was detected; without one the track ends.
+    fn track(&mut self, tau: &[f64]) -> bool {
+        if self.follow_settled_contact(tau) {
+            return true;
+        }
+        self.unsearched = 0;
+        if !self.identify(tau, false) {
+            self.tracker.clear();
+            return false;
+        }
+        self.update_tracker(tau);
+        true
+    }
+
+    /// What the tracker reads of a call with torques `tau`.
+    fn tracking_input<'a>(&'a self, tau: &'a [f64]) -> TrackingInput<'a> {
+        TrackingInput {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..self.model.n_joints()],
+            force_model: self.force_model,
+        }
+    }
+
+    /// The tracker through a searched call's candidates on `tau`, into the estimate.
+    fn update_tracker(&mut self, tau: &[f64]) {
+        let input = TrackingInput {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..self.model.n_joints()],
+            force_model: self.force_model,
+        };
+        self.tracker.update(&input, &mut self.estimate);
+    }
+
+    /// Whether the estimate's contact explains the call's torques: the selected candidate passes the χ²
+    /// test, or the tracker followed a settled contact alone (which it does only within that test).
+    fn explained(&self) -> bool {
+        let n = self.model.n_joints();
+        !self.estimate.searched() || self.estimate.selected().is_some_and(|c| passes_chi2(c, n))
     }
 
     /// The tracker alone on a settled contact between single-sample searches (`Config::search_every`): when
@@ -353,20 +409,12 @@ impl<'m> Estimator<'m> {
             .tracker
             .settled_residual(&input)
             .is_some_and(|r| r <= chi2_bound(n));
-        let range = k_range(
-            &self.kin,
-            tau,
-            &self.weights[..n],
-            &self.variances[..n],
-            &self.thresholds[..n],
-        );
-        let Some(range) = range.filter(|_| explained) else {
+        let Some(range) = self.k_range_of(tau).filter(|_| explained) else {
             return false;
         };
         self.tracker
             .answer_alone(&input, (range.k_min, range.k_max), &mut self.estimate);
         self.unsearched += 1;
-        self.remember_selection();
         true
     }
 
