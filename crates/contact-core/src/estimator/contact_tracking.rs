@@ -652,3 +652,56 @@ fn newborn(
         born: call,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use std::time::Instant;
+
+    use crate::RobotModel;
+    use crate::estimator::{Config, Estimator};
+    use crate::tracking_evaluation::{TrackingProtocol, push_series};
+
+    /// The tracker's own cost per call, apart from the single-sample search it is fed by: every call of 1 kHz
+    /// push series (two 1 s pushes per link 3–7, a swinging arm, Table 4.8 noise, the latency example's),
+    /// `ContactTracker::update` timed alone. A measurement: run alone, in release
+    /// (`cargo test --release -p contact-core tracker_cost -- --ignored --nocapture`); it fails if a call
+    /// takes a millisecond, as the round-end choice of births did while it tested every face of links 1–4
+    /// against every hypothesis (1.4 ms).
+    #[test]
+    #[ignore = "timing: run alone, in release"]
+    fn tracker_cost_per_call() {
+        let truth = RobotModel::iiwa14().expect("bundled model");
+        let model = RobotModel::iiwa14_2k().expect("bundled model");
+        let protocol = TrackingProtocol {
+            contacts_per_link: 2,
+            seeds: vec![1],
+            ..TrackingProtocol::default()
+        };
+        let mut estimator = Estimator::new(&model, Config::default()).expect("valid config");
+        let mut micros = Vec::new();
+        for push in push_series(&truth, &protocol) {
+            estimator.reset();
+            for (q, tau) in &push {
+                estimator.kin.update(&model, q);
+                if !estimator.identify(tau, false) {
+                    estimator.tracker.clear();
+                    continue;
+                }
+                let start = Instant::now();
+                estimator.update_tracker(tau);
+                micros.push(start.elapsed().as_secs_f64() * 1e6);
+            }
+        }
+
+        micros.sort_by(f64::total_cmp);
+        let at = |q: f64| micros[((micros.len() - 1) as f64 * q).round() as usize];
+        println!(
+            "tracker alone: {} calls, p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+            micros.len(),
+            at(0.5),
+            at(0.99),
+            at(1.0)
+        );
+        assert!(at(1.0) < 1000.0, "{:.1} µs", at(1.0));
+    }
+}

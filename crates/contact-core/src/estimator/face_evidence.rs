@@ -122,10 +122,16 @@ impl FaceEvidence {
                 continue;
             };
             for (face, (&sum, &count)) in sums.iter().zip(counts).enumerate() {
-                if count == 0 || !admit(k, face) {
+                if count == 0 {
                     continue;
                 }
                 let mean = sum / f64::from(count);
+                // A face no better than the worst of a full list changes nothing: skip it before the
+                // costlier tests (most faces, as the list fills with the best).
+                let full = len == out.len();
+                if full && out[..len].iter().all(|s| s.mean >= mean) || !admit(k, face) {
+                    continue;
+                }
                 let centroid = surface.centroid(face);
                 let near = out[..len].iter().position(|s| {
                     s.link == k && (surface.centroid(s.face) - centroid).norm() < spacing
