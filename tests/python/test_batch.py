@@ -153,12 +153,14 @@ def test_no_memory_growth_over_many_calls(iiwa):
     for a, b in zip(q, tau):  # warm-up: allocator pools, lazily created objects
         est.estimate(a, b).candidates
     before = resident_kib()
-    for i in range(100_000):
+    calls = 25_000
+    for i in range(calls):
         e = est.estimate(q[i % 100], tau[i % 100])
         e.candidates, e.point, e.kind
     grown = resident_kib() - before
-    # 10⁵ results of ~1 KB each would be ~100 MB if any were kept.
-    assert grown < 8 * 1024, f"resident memory grew by {grown} KiB over 10⁵ calls"
+    # 2.5·10⁴ results of ~1 KB each would be ~25 MB if any were kept; 4 MiB catches any leak of 170 bytes a
+    # call or more (each call searches afresh: 10⁵ of them took 75 s, most of the suite).
+    assert grown < 4 * 1024, f"resident memory grew by {grown} KiB over {calls} calls"
 
 
 def test_time_estimates_measures_each_call(iiwa):
