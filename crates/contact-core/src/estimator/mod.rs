@@ -11,8 +11,9 @@
 //! `evidence` (the likelihood of a point of a link), `modes` (the surface fit of `surface_fit` from every
 //! geometric candidate and from spread seed faces, on every link of the k-range), `thick_set` (the
 //! χ²-thick solution set over the face graph), `posterior` (its cells, their probabilities, the most
-//! probable selected). Over the calls: `contact_tracking` (each contact tracked on its link,
-//! `face_evidence` its births where samples leave a curve) and `two_contacts` (Algorithm 16).
+//! probable selected), sequenced by `evidence_decision`. Over the calls: `contact_tracking` (each contact
+//! tracked on its link, `face_evidence` its births where samples leave a curve), `tracked_call` (a call with
+//! the tracker) and `two_contacts` (Algorithm 16).
 
 use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
 
@@ -24,18 +25,19 @@ use crate::linearised::MAX_ITERATIONS;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::solution_set::ShoulderSet;
 use crate::wrench::{ActionLine, ExtendedSystem, KRange, Solved, chi2_bound, k_range};
-use contact_tracking::{ContactTracker, TrackingInput};
+use contact_tracking::ContactTracker;
 use evidence::{ForceModel, LinkEvidence};
 use modes::Modes;
 use posterior::PosteriorWorkspace;
 use surface_fit::FitContext;
-use thick_set::{SetContext, Start, ThickSetWorkspace};
+use thick_set::ThickSetWorkspace;
 use two_contacts::HeldContact;
 
 mod candidates;
 mod config;
 mod contact_tracking;
 mod evidence;
+mod evidence_decision;
 mod face_evidence;
 mod face_fits;
 mod line_hits;
@@ -45,6 +47,7 @@ mod published_selection;
 mod solution_sets;
 mod surface_fit;
 mod thick_set;
+mod tracked_call;
 mod two_contacts;
 
 pub use config::{Config, ConfigError, EstimateError, IIWA_TORQUE_SIGMA, Method};
@@ -342,82 +345,6 @@ impl<'m> Estimator<'m> {
         Ok(&self.estimate)
     }
 
-    /// One tracked call of a single contact on `tau`: the tracker alone on a settled contact, or the
-    /// single-sample identification with the tracker fed its candidates (the single sample runs without
-    /// Hypothesis 8's prior: the tracker carries the calls before forward, and the prior would count their
-    /// evidence twice). Returns whether a contact was detected; without one the track ends.
-    fn track(&mut self, tau: &[f64]) -> bool {
-        if self.follow_settled_contact(tau) {
-            return true;
-        }
-        self.unsearched = 0;
-        if !self.identify(tau, false) {
-            self.tracker.clear();
-            return false;
-        }
-        self.update_tracker(tau);
-        true
-    }
-
-    /// What the tracker reads of a call with torques `tau`.
-    fn tracking_input<'a>(&'a self, tau: &'a [f64]) -> TrackingInput<'a> {
-        TrackingInput {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..self.model.n_joints()],
-            force_model: self.force_model,
-        }
-    }
-
-    /// The tracker through a searched call's candidates on `tau`, into the estimate.
-    fn update_tracker(&mut self, tau: &[f64]) {
-        let input = TrackingInput {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..self.model.n_joints()],
-            force_model: self.force_model,
-        };
-        self.tracker.update(&input, &mut self.estimate);
-    }
-
-    /// Whether the estimate's contact explains the call's torques: the selected candidate passes the χ²
-    /// test, or the tracker followed a settled contact alone (which it does only within that test).
-    fn explained(&self) -> bool {
-        let n = self.model.n_joints();
-        !self.estimate.searched() || self.estimate.selected().is_some_and(|c| passes_chi2(c, n))
-    }
-
-    /// The tracker alone on a settled contact between single-sample searches (`Config::search_every`): when
-    /// its hypothesis explains the torques within the χ² test of n joints at 99.9 % and a contact is
-    /// detected, the estimate is that hypothesis; otherwise nothing happens and the full call runs. Returns
-    /// whether it answered.
-    fn follow_settled_contact(&mut self, tau: &[f64]) -> bool {
-        let n = self.model.n_joints();
-        if self.unsearched + 1 >= self.config.search_every.max(1) {
-            return false;
-        }
-        let input = TrackingInput {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..n],
-            force_model: self.force_model,
-        };
-        let explained = self
-            .tracker
-            .settled_residual(&input)
-            .is_some_and(|r| r <= chi2_bound(n));
-        let Some(range) = self.k_range_of(tau).filter(|_| explained) else {
-            return false;
-        };
-        self.tracker
-            .answer_alone(&input, (range.k_min, range.k_max), &mut self.estimate);
-        self.unsearched += 1;
-        true
-    }
-
     /// One single-contact identification of `tau` into `self.estimate`, from the k-range to the selection;
     /// `with_history` lets Hypothesis 8 take part. Returns whether a contact was detected.
     fn identify(&mut self, tau_ext: &[f64], with_history: bool) -> bool {
@@ -608,113 +535,6 @@ impl<'m> Estimator<'m> {
             self.select(k_min, k_max, tau_ext, prediction.as_ref());
         }
         true
-    }
-
-    /// The enhanced method's decision (`modes`, `thick_set`, `posterior`): the surface fit on every link of
-    /// the k-range from the geometric candidates and the seed faces, the χ²-thick set grown from those modes,
-    /// its posterior cut into cells — the candidates, most probable first — and the selection of the most
-    /// probable. The history's prediction, when there is one, is a prior on the contact point.
-    fn decide_by_evidence(
-        &mut self,
-        k_min: usize,
-        k_max: usize,
-        tau: &[f64],
-        prediction: Option<&Prediction>,
-    ) {
-        let n = self.model.n_joints();
-        self.load_evidence(k_min, k_max, tau);
-        let bound = chi2_bound(n.saturating_sub(3));
-        let stage = Stage {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..n],
-            config: &self.config,
-            evidence: &self.evidence,
-            region_links: self.region_links,
-        };
-        modes::collect(&stage, self.estimate.candidates(), bound, &mut self.modes);
-        let set = SetContext {
-            stage: &stage,
-            modes: self.modes.as_slice(),
-            bound,
-        };
-        let mode_starts = self.modes.as_slice().iter().map(|m| Start {
-            link: m.link,
-            face: m.face,
-            forced: true,
-        });
-        let seed_starts = self.modes.seed_starts[..self.modes.n_seed_starts]
-            .iter()
-            .map(|&(link, face)| Start {
-                link,
-                face,
-                forced: false,
-            });
-        let truncated = thick_set::grow(
-            &set,
-            mode_starts.chain(seed_starts),
-            &mut self.thick_set,
-            &mut self.estimate,
-        );
-        // The history's prior on the point, against the uniform prior over the k-range's area: a Gaussian
-        // about the prediction, mixed with the chance that the touch ended and another began within one
-        // call — so that evidence of a new contact elsewhere outweighs it instead of being held off by it.
-        let area: f64 = (k_min..=k_max)
-            .filter_map(|k| self.model.surface(k))
-            .map(|s| s.total_area())
-            .sum();
-        let history_information = prediction.map(|p| {
-            let information = prior_information(p.covariance.as_ref());
-            let point = information.fixed_view::<3, 3>(3, 3).into_owned();
-            // The Gaussian's density on the surface over the uniform one: A λ̄ / 2π, λ̄ the mean information.
-            let peak = area * point.trace() / (3.0 * std::f64::consts::TAU);
-            (p.point, point, peak)
-        });
-        let log_prior = |_: usize, x: &Point3<f64>| {
-            history_information.map_or(0.0, |(p, information, peak)| {
-                let d = x - p;
-                let gaussian = peak * (-0.5 * d.dot(&(information * d))).exp();
-                (NEW_CONTACT + (1.0 - NEW_CONTACT) * gaussian).ln()
-            })
-        };
-        let len = self.modes.len;
-        let log_mass = posterior::rank(
-            self.model,
-            &self.kin,
-            &mut self.modes.modes[..len],
-            bound,
-            &self.thick_set.log_mass,
-            &self.thick_set.parent,
-            log_prior,
-            &mut self.posterior,
-            &mut self.estimate,
-        );
-        self.estimate.log_evidence = log_mass - area.ln();
-        self.estimate.truncated = truncated;
-        posterior::candidates(
-            &stage,
-            self.modes.as_slice(),
-            &self.posterior,
-            &mut self.estimate,
-        );
-    }
-
-    /// The evidence of each link of the k-range that has a surface.
-    fn load_evidence(&mut self, k_min: usize, k_max: usize, tau: &[f64]) {
-        let n = self.model.n_joints();
-        self.evidence = [None; MAX_JOINTS + 1];
-        for k in k_min.max(1)..=k_max.min(n) {
-            if self.model.surface(k).is_some() {
-                self.evidence[k] = Some(LinkEvidence::new(
-                    &self.kin,
-                    tau,
-                    &self.weights[..n],
-                    k,
-                    self.force_model,
-                ));
-            }
-        }
     }
 
     /// History's prediction on a link of the k-range, and the candidate refined from it (Hypothesis 8).

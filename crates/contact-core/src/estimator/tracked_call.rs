@@ -1,0 +1,85 @@
+//! One call with the contact tracker (`Config::tracking`): the tracker alone on a settled contact between
+//! single-sample searches (`Config::search_every`), or the single-sample identification with the tracker fed
+//! its candidates; and whether the call's contact explains its torques.
+
+use super::contact_tracking::TrackingInput;
+use super::{Estimator, passes_chi2};
+use crate::wrench::chi2_bound;
+
+impl Estimator<'_> {
+    /// One tracked call of a single contact on `tau`: the tracker alone on a settled contact, or the
+    /// single-sample identification with the tracker fed its candidates (the single sample runs without
+    /// Hypothesis 8's prior: the tracker carries the calls before forward, and the prior would count their
+    /// evidence twice). Returns whether a contact was detected; without one the track ends.
+    pub(super) fn track(&mut self, tau: &[f64]) -> bool {
+        if self.follow_settled_contact(tau) {
+            return true;
+        }
+        self.unsearched = 0;
+        if !self.identify(tau, false) {
+            self.tracker.clear();
+            return false;
+        }
+        self.update_tracker(tau);
+        true
+    }
+
+    /// What the tracker reads of a call with torques `tau`.
+    pub(super) fn tracking_input<'a>(&'a self, tau: &'a [f64]) -> TrackingInput<'a> {
+        TrackingInput {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..self.model.n_joints()],
+            force_model: self.force_model,
+        }
+    }
+
+    /// The tracker through a searched call's candidates on `tau`, into the estimate.
+    pub(super) fn update_tracker(&mut self, tau: &[f64]) {
+        let input = TrackingInput {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..self.model.n_joints()],
+            force_model: self.force_model,
+        };
+        self.tracker.update(&input, &mut self.estimate);
+    }
+
+    /// Whether the estimate's contact explains the call's torques: the selected candidate passes the χ²
+    /// test, or the tracker followed a settled contact alone (which it does only within that test).
+    pub(super) fn explained(&self) -> bool {
+        let n = self.model.n_joints();
+        !self.estimate.searched() || self.estimate.selected().is_some_and(|c| passes_chi2(c, n))
+    }
+
+    /// The tracker alone on a settled contact between single-sample searches (`Config::search_every`): when
+    /// its hypothesis explains the torques within the χ² test of n joints at 99.9 % and a contact is
+    /// detected, the estimate is that hypothesis; otherwise nothing happens and the full call runs. Returns
+    /// whether it answered.
+    fn follow_settled_contact(&mut self, tau: &[f64]) -> bool {
+        let n = self.model.n_joints();
+        if self.unsearched + 1 >= self.config.search_every.max(1) {
+            return false;
+        }
+        let input = TrackingInput {
+            model: self.model,
+            kin: &self.kin,
+            tau,
+            weights: &self.weights[..n],
+            force_model: self.force_model,
+        };
+        let explained = self
+            .tracker
+            .settled_residual(&input)
+            .is_some_and(|r| r <= chi2_bound(n));
+        let Some(range) = self.k_range_of(tau).filter(|_| explained) else {
+            return false;
+        };
+        self.tracker
+            .answer_alone(&input, (range.k_min, range.k_max), &mut self.estimate);
+        self.unsearched += 1;
+        true
+    }
+}
