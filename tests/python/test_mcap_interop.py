@@ -36,9 +36,12 @@ def contactid_binary() -> Path:
     return path
 
 
-def write_ros2_log(path: Path, robot: contactid.Robot, samples: int = 300, chunk_size: int = 1 << 20) -> list:
+def write_ros2_log(
+    path: Path, robot: contactid.Robot, samples: int = 300, chunk_size: int = 1 << 20, extras: bool = False
+) -> list:
     """Joint states and noise-free external torques at 1 kHz of a contact held on one link per 100-sample
-    block, the joints listed in reverse order (pairing must go by name); returns the truth per sample."""
+    block, the joints listed in reverse order (pairing must go by name); returns the truth per sample.
+    `extras` adds an attachment and a metadata record."""
     sim = contactid.sim.Simulator(robot, seed=3)
     names = robot.joint_names[::-1]
     truth = []
@@ -57,6 +60,9 @@ def write_ros2_log(path: Path, robot: contactid.Robot, samples: int = 300, chunk
                 message[field] = [float(v) for v in values[::-1]]
                 writer.write_message(topic, schema, message, log_time=t, publish_time=t)
             truth.append((contact.link, np.asarray(contact.point), np.asarray(contact.force)))
+        if extras:
+            writer.add_attachment(7, 5, "calibration.yaml", "application/yaml", b"k_o: 50\n")
+            writer.add_metadata("robot", {"serial": "R-17", "site": "cell 3"})
         writer.finish()
     return truth
 
@@ -123,6 +129,27 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
     assert rows[0].startswith("file,episode,start_s,end_s,samples,link,peak_force_n,kind")
     assert len(rows) == 2, rows
     assert rows[1].split(",")[4] == "300"
+
+
+def test_copy_inputs_keeps_attachments_and_metadata(tmp_path: Path):
+    log, out = tmp_path / "ros2.mcap", tmp_path / "estimates.mcap"
+    write_ros2_log(log, load_robot("iiwa14"), samples=100, extras=True)
+    run = subprocess.run(
+        [contactid_binary(), "estimate", log, "-o", out, "--robot", URDFS["iiwa14"], "--copy-inputs", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        attachments = list(reader.iter_attachments())
+        metadata = list(reader.iter_metadata())
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+    assert [(a.name, a.media_type, a.create_time, a.log_time, a.data) for a in attachments] == [
+        ("calibration.yaml", "application/yaml", 7, 5, b"k_o: 50\n")
+    ]
+    assert [(m.name, m.metadata) for m in metadata] == [("robot", {"serial": "R-17", "site": "cell 3"})]
+    assert {"/joint_states", "/external_torque", "/contact/estimate"} <= topics
 
 
 def test_a_damaged_ros2_log_keeps_what_came_before(tmp_path: Path):

@@ -99,6 +99,8 @@ pub struct Options {
     pub piece_samples: usize,
     /// Run the interaction handler over the estimates and write `/contact/mode`.
     pub handling: Option<Handling>,
+    /// Replace a partial file left by a killed run (the outputs themselves are checked before the run).
+    pub force: bool,
 }
 
 /// How `--handle` runs the interaction handler (thesis ch. 5) over a log.
@@ -293,7 +295,8 @@ impl Truths {
     }
 }
 
-/// Copies input schemas, channels and messages into the output as they are read.
+/// Copies input schemas, channels, messages, attachments and metadata records into the output as they are
+/// read.
 struct Copier<'o> {
     out: &'o mut McapOutput,
     schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
@@ -339,6 +342,14 @@ impl Copier<'_> {
                 }
                 _ => Ok(()),
             },
+            Record::Attachment { header, data, .. } => self.out.attach(&mcap::Attachment {
+                log_time: header.log_time,
+                create_time: header.create_time,
+                name: header.name.clone(),
+                media_type: header.media_type.clone(),
+                data: std::borrow::Cow::Borrowed(&data[..]),
+            }),
+            Record::Metadata(metadata) => self.out.metadata(metadata),
             _ => Ok(()),
         };
         if let Err(e) = result {
@@ -565,7 +576,7 @@ pub fn run(
     let n = joints.len();
     let probe = Estimator::new(model, options.config.clone()).map_err(|e| e.to_string())?;
     let mut report = Report::default();
-    let mut out = McapOutput::create(output)?;
+    let mut out = McapOutput::create(output, options.force)?;
     let (mut data, read) = if options.copy_inputs {
         let mut copier = Copier {
             out: &mut out,
@@ -1289,6 +1300,7 @@ mod tests {
             min_episode: 5_000_000,
             piece_samples: PIECE_SAMPLES,
             handling: None,
+            force: false,
         }
     }
 
@@ -1302,6 +1314,7 @@ mod tests {
             dynamics: false,
             obstacles: false,
             still: false,
+            force: false,
         }
     }
 
@@ -1519,6 +1532,7 @@ mod tests {
             dynamics: true,
             obstacles: false,
             still: false,
+            force: false,
         };
         simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
         let median = |report: &Report, k: usize| {

@@ -17,7 +17,7 @@ use contact_core::{Config, IIWA_TORQUE_SIGMA, Method, RobotModel, assets};
 
 use crate::MethodArg;
 use crate::inspect::load_robot;
-use crate::reliability_plot;
+use crate::{output_files, reliability_plot};
 
 pub struct Options {
     pub robot: Option<PathBuf>,
@@ -32,6 +32,8 @@ pub struct Options {
     pub markdown: Option<PathBuf>,
     pub csv: Option<PathBuf>,
     pub reliability: Option<PathBuf>,
+    /// Replace existing outputs (checked before the run) and partial files left by a killed run.
+    pub force: bool,
 }
 
 const CSV_HEADER: &str = "method,link,cases,right_link_pct,dp_selected_median_mm,dp_selected_mean_mm,\
@@ -198,11 +200,11 @@ pub fn run(options: &Options) -> Result<(), String> {
     print!("{out}");
     for (path, text) in [(&options.markdown, &out), (&options.csv, &csv)] {
         if let Some(path) = path {
-            std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+            output_files::write_file(path, text.as_bytes(), options.force)?;
         }
     }
     if let Some(path) = &options.reliability {
-        reliability_plot::write(path, &evaluation.reliability)?;
+        reliability_plot::write(path, &evaluation.reliability, options.force)?;
     }
     Ok(())
 }
@@ -229,6 +231,7 @@ mod tests {
             markdown: None,
             csv: Some(csv.clone()),
             reliability: Some(png.clone()),
+            force: false,
         })
         .unwrap();
         let text = std::fs::read_to_string(&csv).unwrap();

@@ -6,7 +6,11 @@ mod estimate;
 mod eval;
 mod eval_tracking;
 mod inspect;
+mod mcap_chunk;
 mod mcap_file;
+#[cfg(test)]
+mod mcap_mutation_tests;
+mod output_files;
 mod reliability_plot;
 mod ros_messages;
 mod simulate;
@@ -31,6 +35,10 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     after_help = "Examples:\n  contactid simulate --duration 60 -o sim.mcap\n  contactid estimate sim.mcap -o estimates.mcap --summary episodes.csv\n  contactid inspect estimates.mcap\n  contactid robot assets/iiwa\n  contactid eval --cases 1000"
 )]
 struct Cli {
+    /// Replace outputs that exist already (never a file the command reads), and partial files left by a
+    /// killed run. Without it such a run is refused before it starts, and no file changes.
+    #[arg(long, global = true)]
+    force: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -361,6 +369,11 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = output_files::remove_partials_on_signal() {
+        eprintln!("contactid: {e}");
+        return ExitCode::FAILURE;
+    }
+    let force = cli.force;
     let result = match cli.command {
         Command::Eval {
             robot,
@@ -375,19 +388,37 @@ fn main() -> ExitCode {
             reliability,
             markdown,
             csv,
-        } => eval::run(&eval::Options {
-            robot,
-            truth,
-            cases,
-            links,
-            families,
-            methods,
-            noise_free,
-            friction,
-            seed,
-            markdown,
-            csv,
-            reliability,
+        } => output_files::check_outputs(
+            &[robot.as_deref(), truth.as_deref()]
+                .into_iter()
+                .flatten()
+                .collect::<Vec<_>>(),
+            &[
+                ("--markdown", markdown.as_deref()),
+                ("--csv", csv.as_deref()),
+                ("--reliability", reliability.as_deref()),
+            ]
+            .into_iter()
+            .filter_map(|(option, path)| Some((option, path?)))
+            .collect::<Vec<_>>(),
+            force,
+        )
+        .and_then(|()| {
+            eval::run(&eval::Options {
+                robot,
+                truth,
+                cases,
+                links,
+                families,
+                methods,
+                noise_free,
+                friction,
+                seed,
+                markdown,
+                csv,
+                reliability,
+                force,
+            })
         }),
         Command::EvalTracking {
             robot,
@@ -497,6 +528,7 @@ fn main() -> ExitCode {
                 min_episode: milliseconds(min_episode_ms),
                 piece_samples: estimate::PIECE_SAMPLES,
                 handling: None,
+                force,
             };
             let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
             let model = inspect::load_robot(Some(&robot))
@@ -551,17 +583,45 @@ fn main() -> ExitCode {
                     operator_clears,
                 }))
             };
-            model.and_then(|model| {
-                let options = estimate::Options {
-                    handling: handling(&model)?,
-                    ..options
-                };
-                let outputs = output_paths(&inputs, &output)?;
-                let progress = progress_bar(quiet, "samples estimated");
-                let results = estimate::run_all(&model, &options, &inputs, &outputs, &progress);
-                progress.finish_and_clear();
-                report_estimates(&inputs, &results, summary.as_deref(), quiet)
-            })
+            let read: Vec<&Path> = inputs
+                .iter()
+                .map(PathBuf::as_path)
+                .chain(
+                    [
+                        Some(&robot),
+                        inertias.as_ref(),
+                        machine.as_ref(),
+                        soft_hard_network.as_ref(),
+                    ]
+                    .into_iter()
+                    .flatten()
+                    .map(PathBuf::as_path),
+                )
+                .collect();
+            let outputs = output_paths(&inputs, &output);
+            let checked = outputs.and_then(|outputs| {
+                let mut written: Vec<(&str, &Path)> =
+                    outputs.iter().map(|o| ("-o", o.as_path())).collect();
+                written.extend(summary.as_deref().map(|s| ("--summary", s)));
+                output_files::check_outputs(&read, &written, force)?;
+                if inputs.len() > 1 {
+                    std::fs::create_dir_all(&output)
+                        .map_err(|e| format!("{}: {e}", output.display()))?;
+                }
+                Ok(outputs)
+            });
+            checked
+                .and_then(|outputs| model.map(|model| (outputs, model)))
+                .and_then(|(outputs, model)| {
+                    let options = estimate::Options {
+                        handling: handling(&model)?,
+                        ..options
+                    };
+                    let progress = progress_bar(quiet, "samples estimated");
+                    let results = estimate::run_all(&model, &options, &inputs, &outputs, &progress);
+                    progress.finish_and_clear();
+                    report_estimates(&inputs, &results, summary.as_deref(), quiet, force)
+                })
         }
         Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
         Command::Simulate {
@@ -587,8 +647,15 @@ fn main() -> ExitCode {
                 dynamics,
                 obstacles,
                 still,
+                force,
             };
-            inspect::load_robot(robot.as_deref())
+            let read: Vec<&Path> = [&robot, &inertias]
+                .into_iter()
+                .flatten()
+                .map(PathBuf::as_path)
+                .collect();
+            output_files::check_outputs(&read, &[("-o", &output)], force)
+                .and_then(|()| inspect::load_robot(robot.as_deref()))
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()))
                 .and_then(|model| {
                     let progress = progress_bar(quiet, "samples simulated");
@@ -631,12 +698,18 @@ fn progress_bar(quiet: bool, what: &str) -> ProgressBar {
 }
 
 /// Where each input's estimates go: `output` itself for one input, `output/STEM.contact.mcap` for several
-/// (the folder is created; two inputs with one stem are refused rather than overwritten).
+/// (the caller creates the folder once the outputs are checked; two inputs with one stem are refused rather
+/// than overwritten).
 fn output_paths(inputs: &[PathBuf], output: &Path) -> Result<Vec<PathBuf>, String> {
     if let [_] = inputs {
         return Ok(vec![output.to_path_buf()]);
     }
-    std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
+    if output.exists() && !output.is_dir() {
+        return Err(format!(
+            "-o {} is a file: several inputs need a folder for their estimates",
+            output.display()
+        ));
+    }
     let mut paths: Vec<PathBuf> = Vec::new();
     for input in inputs {
         let stem = input.file_stem().unwrap_or(input.as_os_str());
@@ -653,12 +726,15 @@ fn output_paths(inputs: &[PathBuf], output: &Path) -> Result<Vec<PathBuf>, Strin
 }
 
 /// Prints each file's report (unless `quiet`), writes the episode summary, and fails if any file failed
-/// or was damaged.
+/// or was damaged. The summary is written (through its partial file) when every input was estimated, a
+/// damaged one up to its damage as its estimates are; when an input could not be estimated at all, it is
+/// not written.
 fn report_estimates(
     inputs: &[PathBuf],
     results: &[Result<estimate::Report, String>],
     summary: Option<&Path>,
     quiet: bool,
+    force: bool,
 ) -> Result<(), String> {
     let mut failures = Vec::new();
     let mut episodes = Vec::new();
@@ -677,9 +753,16 @@ fn report_estimates(
             Err(e) => failures.push(e.clone()),
         }
     }
-    if let Some(path) = summary {
-        std::fs::write(path, episodes::csv(&episodes))
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+    let estimated = results.iter().all(Result::is_ok);
+    match summary {
+        Some(path) if estimated => {
+            output_files::write_file(path, episodes::csv(&episodes).as_bytes(), force)?
+        }
+        Some(path) => failures.push(format!(
+            "--summary {} not written: an input could not be estimated",
+            path.display()
+        )),
+        None => {}
     }
     if failures.is_empty() {
         Ok(())

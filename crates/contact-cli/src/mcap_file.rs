@@ -1,22 +1,28 @@
 //! MCAP files read record by record: the top-level records are walked here (opcode, length, body), each body
-//! parsed by the `mcap` crate and each chunk unpacked by its `ChunkReader`, so that a truncated or corrupted
-//! file is reported at the byte offset of the record where it breaks, after everything before it was
-//! visited. Nothing here panics on any input.
+//! parsed by the `mcap` crate and each chunk unpacked by `mcap_chunk` with every length bounded by what
+//! holds it, so that a truncated or corrupted file is reported at the byte offset of the record where it
+//! breaks, after everything before it was visited. The CRCs a writer stored are checked: each chunk's, the
+//! data section's (in the Data End record) and the summary section's (in the footer); 0 means "not
+//! computed". Nothing here panics on any input, and no allocation follows a length read from the file.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use mcap::records::Record;
 use rayon::prelude::*;
 
+use crate::mcap_chunk::{self, ChunkDamage, RECORD_PREFIX};
+use crate::output_files::PartialFile;
 use crate::ros_messages;
 
 /// Opcode of the footer record, after which only the closing magic follows.
 const FOOTER: u8 = 0x02;
-/// Opcode byte and 8-byte little-endian body length before every record body.
-const RECORD_PREFIX: usize = 9;
+/// Opcode of the Data End record, which closes the data section.
+const DATA_END: u8 = 0x0F;
+/// The footer's body before its CRC: summary start and summary offset start.
+const FOOTER_BEFORE_CRC: usize = 16;
 
 #[derive(Debug, thiserror::Error)]
 pub enum McapFileError {
@@ -34,6 +40,21 @@ pub enum McapFileError {
         #[source]
         source: mcap::McapError,
     },
+    #[error("damaged chunk at byte {offset}: {source}")]
+    Chunk {
+        offset: u64,
+        #[source]
+        source: ChunkDamage,
+    },
+    #[error(
+        "damaged {section} section: its CRC-32 is {got:#010x} where byte {offset} says {claimed:#010x}"
+    )]
+    Crc {
+        section: &'static str,
+        offset: u64,
+        got: u32,
+        claimed: u32,
+    },
 }
 
 impl McapFileError {
@@ -41,9 +62,10 @@ impl McapFileError {
     pub fn offset(&self) -> u64 {
         match self {
             McapFileError::BadMagic | McapFileError::LfsPointer { .. } => 0,
-            McapFileError::Truncated { offset, .. } | McapFileError::Corrupt { offset, .. } => {
-                *offset
-            }
+            McapFileError::Truncated { offset, .. }
+            | McapFileError::Corrupt { offset, .. }
+            | McapFileError::Chunk { offset, .. }
+            | McapFileError::Crc { offset, .. } => *offset,
         }
     }
 }
@@ -81,19 +103,14 @@ impl<'a> Pending<'a> {
                 header,
                 data,
             } => {
-                let corrupt = |source| McapFileError::Corrupt { offset, source };
                 let mut records = Vec::new();
-                let reader = match mcap::read::ChunkReader::new(header, &data) {
-                    Ok(reader) => reader,
-                    Err(e) => return (records, Some(corrupt(e))),
-                };
-                for record in reader {
-                    match record {
-                        Ok(record) => records.push(record.into_owned()),
-                        Err(e) => return (records, Some(corrupt(e))),
-                    }
-                }
-                (records, None)
+                let unpacked = mcap_chunk::decompress(&header, &data).and_then(|bytes| {
+                    mcap_chunk::for_each_record(&bytes, |record| records.push(record.into_owned()))
+                });
+                let error = unpacked
+                    .err()
+                    .map(|source| McapFileError::Chunk { offset, source });
+                (records, error)
             }
         }
     }
@@ -133,30 +150,25 @@ pub fn for_each_batch(
         Ok(())
     };
     let mut pos = magic.len();
+    // Where the summary section begins: after the Data End record.
+    let mut summary_start = pos;
     loop {
         let offset = pos as u64;
-        let Some(prefix) = buf.get(pos..pos + RECORD_PREFIX) else {
+        if buf.len() < pos + RECORD_PREFIX {
             flush(&mut pending)?;
             return Err(McapFileError::Truncated {
                 offset,
                 what: "the file ends before its footer",
             });
         };
-        let opcode = prefix[0];
-        let mut length = [0u8; 8];
-        length.copy_from_slice(&prefix[1..]);
-        let body_start = pos + RECORD_PREFIX;
-        let body = usize::try_from(u64::from_le_bytes(length))
-            .ok()
-            .and_then(|len| body_start.checked_add(len))
-            .and_then(|end| buf.get(body_start..end));
-        let Some(body) = body else {
+        let Some((opcode, body)) = mcap_chunk::record_at(buf, pos) else {
             flush(&mut pending)?;
             return Err(McapFileError::Truncated {
                 offset,
                 what: "a record runs past the end of the file",
             });
         };
+        let body_start = pos + RECORD_PREFIX;
         match mcap::parse_record(opcode, body) {
             Ok(Record::Chunk { header, data }) => {
                 pending.push(Pending::Chunk {
@@ -166,7 +178,30 @@ pub fn for_each_batch(
                 });
                 chunks += 1;
             }
-            Ok(record) => pending.push(Pending::Record(record)),
+            Ok(record) => {
+                let crc = match &record {
+                    Record::DataEnd(end) => Some(("data", end.data_section_crc, 0..pos)),
+                    Record::Footer(footer) => Some((
+                        "summary",
+                        footer.summary_crc,
+                        summary_start..body_start + FOOTER_BEFORE_CRC,
+                    )),
+                    _ => None,
+                };
+                if let Some((section, claimed, bytes)) = crc.filter(|c| c.1 != 0) {
+                    let got = crc32fast::hash(buf.get(bytes).unwrap_or_default());
+                    if got != claimed {
+                        flush(&mut pending)?;
+                        return Err(McapFileError::Crc {
+                            section,
+                            offset,
+                            got,
+                            claimed,
+                        });
+                    }
+                }
+                pending.push(Pending::Record(record));
+            }
             Err(source) => {
                 flush(&mut pending)?;
                 return Err(McapFileError::Corrupt { offset, source });
@@ -177,6 +212,9 @@ pub fn for_each_batch(
             chunks = 0;
         }
         pos = body_start + body.len();
+        if opcode == DATA_END {
+            summary_start = pos;
+        }
         if opcode == FOOTER {
             flush(&mut pending)?;
             return if buf.get(pos..) == Some(magic) {
@@ -204,45 +242,24 @@ fn lfs_pointer_size(buf: &[u8]) -> Option<u64> {
 
 /// An MCAP file being written as `OUT.mcap.partial` next to its destination and renamed onto it by
 /// [`finish`](Self::finish), so that a reader never sees a half-written file under the final name; dropped
-/// unfinished (an error on the way), the partial file is removed. Chunks of 128 KiB: a file damaged later
-/// loses little of what comes before the damage.
+/// unfinished (an error on the way), the partial file is removed ([`PartialFile`]). Chunks of 128 KiB: a
+/// file damaged later loses little of what comes before the damage.
 pub struct McapOutput {
     writer: mcap::Writer<BufWriter<File>>,
     temp: PartialFile,
-    destination: PathBuf,
-}
-
-/// The path of a file being written, removed when dropped unless it was renamed into place.
-struct PartialFile(Option<PathBuf>);
-
-impl PartialFile {
-    fn path(&self) -> &Path {
-        self.0.as_deref().unwrap_or(Path::new(""))
-    }
-}
-
-impl Drop for PartialFile {
-    fn drop(&mut self) {
-        if let Some(path) = &self.0 {
-            let _ = std::fs::remove_file(path);
-        }
-    }
 }
 
 impl McapOutput {
-    pub fn create(destination: &Path) -> Result<Self, String> {
-        let temp = destination.with_extension("mcap.partial");
-        let file = File::create(&temp).map_err(|e| format!("{}: {e}", temp.display()))?;
+    /// `force` replaces a partial file left by a killed run (the destination itself was checked by
+    /// [`check_outputs`](crate::output_files::check_outputs)).
+    pub fn create(destination: &Path, force: bool) -> Result<Self, String> {
+        let (temp, file) = PartialFile::create(destination, force)?;
         let writer = mcap::WriteOptions::new()
             .chunk_size(Some(128 * 1024))
             .compression_level(1)
             .create(BufWriter::new(file))
-            .map_err(|e| format!("{}: {e}", temp.display()))?;
-        Ok(Self {
-            writer,
-            temp: PartialFile(Some(temp)),
-            destination: destination.to_path_buf(),
-        })
+            .map_err(|e| format!("{}: {e}", temp.path().display()))?;
+        Ok(Self { writer, temp })
     }
 
     fn error(&self, e: impl std::fmt::Display) -> String {
@@ -293,23 +310,27 @@ impl McapOutput {
         written.map_err(|e| self.error(e))
     }
 
+    /// An attachment, as read from an input.
+    pub fn attach(&mut self, attachment: &mcap::Attachment<'_>) -> Result<(), String> {
+        let written = self.writer.attach(attachment);
+        written.map_err(|e| self.error(e))
+    }
+
+    /// A metadata record, as read from an input.
+    pub fn metadata(&mut self, metadata: &mcap::records::Metadata) -> Result<(), String> {
+        let written = self.writer.write_metadata(metadata);
+        written.map_err(|e| self.error(e))
+    }
+
     /// Writes the summary and footer, flushes, and renames the file onto its destination.
     pub fn finish(mut self) -> Result<(), String> {
         self.writer.finish().map_err(|e| self.error(e))?;
-        let Self {
-            writer,
-            mut temp,
-            destination,
-        } = self;
-        let path = temp.path().to_path_buf();
+        let Self { writer, temp } = self;
         writer
             .into_inner()
             .flush()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        std::fs::rename(&path, &destination)
-            .map_err(|e| format!("{}: {e}", destination.display()))?;
-        temp.0 = None;
-        Ok(())
+            .map_err(|e| format!("{}: {e}", temp.path().display()))?;
+        temp.commit()
     }
 }
 

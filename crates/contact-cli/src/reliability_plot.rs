@@ -7,6 +7,8 @@ use std::path::Path;
 
 use contact_core::evaluation::Reliability;
 
+use crate::output_files;
+
 const SIZE: usize = 480;
 const MARGIN: usize = 60;
 const WHITE: [u8; 3] = [255, 255, 255];
@@ -85,8 +87,9 @@ fn to_pixel(p: f64, q: f64) -> (f64, f64) {
     (MARGIN as f64 + p * span, (SIZE - MARGIN) as f64 - q * span)
 }
 
-/// Writes the diagram of `methods` to `path` (PNG, RGB).
-pub fn write(path: &Path, methods: &[Reliability]) -> Result<(), String> {
+/// Writes the diagram of `methods` to `path` (PNG, RGB), through its partial file; `force` replaces a
+/// partial file left by a killed run.
+pub fn write(path: &Path, methods: &[Reliability], force: bool) -> Result<(), String> {
     let mut canvas = Canvas::new();
     for tick in 0..=10 {
         let v = tick as f64 / 10.0;
@@ -132,16 +135,15 @@ pub fn write(path: &Path, methods: &[Reliability]) -> Result<(), String> {
         );
         canvas.text(MARGIN + 10, MARGIN + 10 + 20 * m, &legend, *colour);
     }
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), SIZE as u32, SIZE as u32);
+    let mut png_bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png_bytes, SIZE as u32, SIZE as u32);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder
+    encoder
         .write_header()
+        .and_then(|mut writer| writer.write_image_data(&canvas.pixels))
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    writer
-        .write_image_data(&canvas.pixels)
-        .map_err(|e| format!("{}: {e}", path.display()))
+    output_files::write_file(path, &png_bytes, force)
 }
 
 /// Rows of the 5×7 glyph of `ch` (bit 4 leftmost), for the characters the diagram writes.

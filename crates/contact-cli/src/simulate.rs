@@ -66,6 +66,8 @@ pub struct Options {
     pub obstacles: bool,
     /// The arm holds its pose q₀.
     pub still: bool,
+    /// Replace a partial file left by a killed run (the output itself is checked before the run).
+    pub force: bool,
 }
 
 /// The JSON schema of `/contact/truth` messages.
@@ -228,7 +230,7 @@ pub fn run(
     let samples = (options.duration * options.rate).round() as usize;
     progress.inc_length(samples as u64);
 
-    let mut log = McapOutput::create(out)?;
+    let mut log = McapOutput::create(out, options.force)?;
     let state_schema = log.schema(
         ros_messages::JOINT_STATE,
         "ros2msg",
@@ -550,6 +552,7 @@ mod tests {
             dynamics: false,
             obstacles: false,
             still: false,
+            force: false,
         };
         run(&model, &options, &out, &ProgressBar::hidden()).unwrap();
         let all = messages(&std::fs::read(&out).unwrap());
@@ -607,6 +610,7 @@ mod tests {
                 dynamics,
                 obstacles,
                 still: false,
+                force: false,
             };
             let progress = ProgressBar::hidden();
             assert_eq!(run(&model, &options, &out, &progress).unwrap(), 1200);

@@ -1,0 +1,250 @@
+//! Files the commands write, written so that nothing is lost.
+//!
+//! - Before any work, [`check_outputs`] refuses an output that is one of the files the command reads (the
+//!   same path, or the same file by device and inode: a hard link, a symbolic link, `a/../a`) and an output
+//!   that exists already unless `--force` was given; so a refused run changes no file.
+//! - Every output is written as `OUT.partial` beside its destination and renamed onto it when complete
+//!   ([`PartialFile`]), so an earlier output stays whole until the new one replaces it, and a reader never
+//!   sees a half-written file under the final name. A run that fails, or is interrupted by Ctrl-C, SIGTERM or
+//!   SIGHUP ([`remove_partials_on_signal`]), removes its partial files and leaves every destination as it was.
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, ErrorKind, Write};
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
+
+/// Partial files being written, removed by the signal handler. A rename onto a destination holds the lock,
+/// so an interrupted run either renamed a complete file or removed its partial one, never half of both.
+static PARTIALS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn partials() -> MutexGuard<'static, Vec<PathBuf>> {
+    PARTIALS
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// On Ctrl-C, SIGTERM or SIGHUP: removes every partial file and exits with status 130.
+pub fn remove_partials_on_signal() -> Result<(), String> {
+    ctrlc::set_handler(|| {
+        let partials = partials();
+        for path in partials.iter() {
+            let _ = std::fs::remove_file(path);
+        }
+        eprintln!(
+            "contactid: interrupted; {} partial output file(s) removed, earlier outputs left as they were",
+            partials.len()
+        );
+        std::process::exit(130);
+    })
+    .map_err(|e| format!("cannot handle Ctrl-C and SIGTERM: {e}"))
+}
+
+/// Refuses an output that is one of `inputs` or another output, and an existing output unless `force`.
+/// `outputs` pairs each path with the option that names it (`-o`, `--summary`, …) for the message.
+pub fn check_outputs(
+    inputs: &[&Path],
+    outputs: &[(&str, &Path)],
+    force: bool,
+) -> Result<(), String> {
+    for (i, &(option, output)) in outputs.iter().enumerate() {
+        if let Some(input) = inputs.iter().find(|input| same_file(input, output)) {
+            return Err(format!(
+                "{option} {} is the input {}: the output would replace what is read; choose another output path",
+                output.display(),
+                input.display()
+            ));
+        }
+        if let Some((other, _)) = outputs[..i].iter().find(|(_, o)| same_file(o, output)) {
+            return Err(format!(
+                "{option} {} and {other} name the same file: give each output its own path",
+                output.display()
+            ));
+        }
+        if output.is_dir() {
+            return Err(format!("{option} {} is a folder", output.display()));
+        }
+        if !force && std::fs::symlink_metadata(output).is_ok() {
+            return Err(format!(
+                "{option} {} exists: pass --force to replace it, or choose another path",
+                output.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one file: the same file by device and inode when both exist, else the same
+/// path once the folder holding it is resolved (symbolic links, `..`).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => resolved(a) == resolved(b),
+    }
+}
+
+/// `path` with its folder canonicalised where it exists.
+fn resolved(path: &Path) -> PathBuf {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match (parent.canonicalize(), path.file_name()) {
+        (Ok(parent), Some(name)) => parent.join(name),
+        _ => path.to_path_buf(),
+    }
+}
+
+/// The path of an output being written, `DESTINATION.partial`: removed when dropped unless it was renamed
+/// onto its destination by [`commit`](Self::commit).
+pub struct PartialFile {
+    partial: PathBuf,
+    destination: PathBuf,
+    committed: bool,
+}
+
+impl PartialFile {
+    /// Creates `DESTINATION.partial`. One left by a killed run is replaced only with `force`: it may be
+    /// somebody's file.
+    pub fn create(destination: &Path, force: bool) -> Result<(Self, File), String> {
+        let mut name = destination.as_os_str().to_owned();
+        name.push(".partial");
+        let partial = PathBuf::from(name);
+        let mut open = OpenOptions::new();
+        open.write(true);
+        if force {
+            open.create(true).truncate(true);
+        } else {
+            open.create_new(true);
+        }
+        let file = open.open(&partial).map_err(|e| match e.kind() {
+            ErrorKind::AlreadyExists => format!(
+                "{} exists (left by an interrupted run?): remove it, or pass --force",
+                partial.display()
+            ),
+            _ => format!("{}: {e}", partial.display()),
+        })?;
+        // Registered once it is ours: a file that was there before is never removed.
+        partials().push(partial.clone());
+        let guard = Self {
+            partial,
+            destination: destination.to_path_buf(),
+            committed: false,
+        };
+        Ok((guard, file))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.partial
+    }
+
+    /// Renames the partial file, complete and flushed by the caller, onto its destination.
+    pub fn commit(mut self) -> Result<(), String> {
+        let mut partials = partials();
+        std::fs::rename(&self.partial, &self.destination)
+            .map_err(|e| format!("{}: {e}", self.destination.display()))?;
+        partials.retain(|p| p != &self.partial);
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for PartialFile {
+    fn drop(&mut self) {
+        if self.committed {
+            return;
+        }
+        let mut partials = partials();
+        let _ = std::fs::remove_file(&self.partial);
+        partials.retain(|p| p != &self.partial);
+    }
+}
+
+/// Writes `bytes` to `destination` through its partial file (see [`PartialFile`]).
+pub fn write_file(destination: &Path, bytes: &[u8], force: bool) -> Result<(), String> {
+    let (partial, file) = PartialFile::create(destination, force)?;
+    let mut out = BufWriter::new(file);
+    out.write_all(bytes)
+        .and_then(|()| out.flush())
+        .map_err(|e| format!("{}: {e}", partial.path().display()))?;
+    drop(out);
+    partial.commit()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::scratch;
+
+    #[test]
+    fn an_output_that_is_an_input_by_any_name_is_refused() {
+        let dir = scratch("output-is-input");
+        let input = dir.join("log.mcap");
+        std::fs::write(&input, b"log").unwrap();
+        std::fs::create_dir_all(dir.join("sub")).unwrap();
+        let hard = dir.join("hard.mcap");
+        let _ = std::fs::remove_file(&hard);
+        std::fs::hard_link(&input, &hard).unwrap();
+        let soft = dir.join("soft.mcap");
+        let _ = std::fs::remove_file(&soft);
+        std::os::unix::fs::symlink(&input, &soft).unwrap();
+        for output in [
+            input.clone(),
+            dir.join("sub/../log.mcap"),
+            hard.clone(),
+            soft.clone(),
+        ] {
+            for force in [false, true] {
+                let e = check_outputs(&[&input], &[("-o", &output)], force).unwrap_err();
+                assert!(e.contains("is the input"), "{}: {e}", output.display());
+            }
+        }
+        let fresh = dir.join("estimates.mcap");
+        assert_eq!(check_outputs(&[&input], &[("-o", &fresh)], false), Ok(()));
+        let twice = check_outputs(&[&input], &[("-o", &fresh), ("--summary", &fresh)], true);
+        assert!(twice.unwrap_err().contains("name the same file"));
+        assert!(
+            check_outputs(&[&input], &[("-o", &dir)], true)
+                .unwrap_err()
+                .contains("is a folder")
+        );
+        assert_eq!(std::fs::read(&input).unwrap(), b"log");
+    }
+
+    #[test]
+    fn an_existing_output_is_replaced_only_with_force_and_only_when_complete() {
+        let dir = scratch("existing-output");
+        let out = dir.join("episodes.csv");
+        std::fs::write(&out, b"earlier").unwrap();
+        let e = check_outputs(&[], &[("--summary", &out)], false).unwrap_err();
+        assert!(e.contains("exists: pass --force"), "{e}");
+        assert_eq!(check_outputs(&[], &[("--summary", &out)], true), Ok(()));
+        {
+            // Dropped before its commit (a failed run): the earlier output stays, the partial goes.
+            let (partial, mut file) = PartialFile::create(&out, false).unwrap();
+            file.write_all(b"half").unwrap();
+            assert!(partial.path().exists());
+            assert_eq!(std::fs::read(&out).unwrap(), b"earlier");
+        }
+        assert!(!dir.join("episodes.csv.partial").exists());
+        assert_eq!(std::fs::read(&out).unwrap(), b"earlier");
+        write_file(&out, b"new", true).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"new");
+        assert!(!dir.join("episodes.csv.partial").exists());
+        assert!(!partials().contains(&dir.join("episodes.csv.partial")));
+    }
+
+    #[test]
+    fn a_partial_file_left_by_a_killed_run_is_replaced_only_with_force() {
+        let dir = scratch("stale-partial");
+        let out = dir.join("estimates.mcap");
+        let stale = dir.join("estimates.mcap.partial");
+        std::fs::write(&stale, b"somebody's").unwrap();
+        let e = PartialFile::create(&out, false).err().unwrap();
+        assert!(e.contains("left by an interrupted run"), "{e}");
+        assert_eq!(std::fs::read(&stale).unwrap(), b"somebody's");
+        write_file(&out, b"estimates", true).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"estimates");
+        assert!(!stale.exists());
+    }
+}
