@@ -5,7 +5,11 @@ use std::path::{Path, PathBuf};
 
 use contact_core::{ModelOptions, RobotModel};
 
-use crate::mcap_file::{Summary, summarize};
+use mcap::records::Record;
+use serde_json::{Value, json};
+
+use crate::mcap_file::{Summary, for_each_record, summarize};
+use crate::ros_messages;
 
 /// The report of one file: its summary, then the error that cut the reading short, if any.
 pub fn inspect(path: &Path) -> Result<String, String> {
@@ -26,6 +30,77 @@ pub fn inspect(path: &Path) -> Result<String, String> {
             Err(format!("{}: {e}", path.display()))
         }
     }
+}
+
+/// `inspect --json`: one JSON object per file, on one line — the summary, per channel its topic,
+/// encodings, message count, log-time range and joint names, and the damage that cut the reading short
+/// (`null` when the file was read whole); with `joint_states` every JointState message decoded, in file
+/// order (`message` null where it does not decode). A damaged file is printed, then returned as the error.
+pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (s, error) = summarize(&bytes);
+    let channels: Vec<Value> = s
+        .channels
+        .iter()
+        .map(|(id, c)| {
+            json!({
+                "id": id,
+                "topic": c.topic,
+                "message_encoding": c.message_encoding,
+                "schema": c.schema.as_ref().map(|(name, _)| name),
+                "schema_encoding": c.schema.as_ref().map(|(_, encoding)| encoding),
+                "messages": c.messages,
+                "log_time_range": c.time_range.map(|(a, b)| [a, b]),
+                "joints": c.joints,
+                "undecodable": c.undecodable,
+            })
+        })
+        .collect();
+    let mut report = json!({
+        "file": path.display().to_string(),
+        "bytes": bytes.len(),
+        "messages": s.messages,
+        "schemas": s.schemas,
+        "attachments": s.attachments,
+        "metadata": s.metadata,
+        "orphan_messages": s.orphan_messages,
+        "log_time_range": s.time_range.map(|(a, b)| [a, b]),
+        "channels": channels,
+        "damage": error.as_ref().map(|e| json!({"offset": e.offset(), "error": e.to_string()})),
+    });
+    if joint_states {
+        report["joint_states"] = Value::Array(decoded_joint_states(&bytes, &s));
+    }
+    let line = format!("{report}\n");
+    match error {
+        None => Ok(line),
+        Some(e) => {
+            print!("{line}");
+            Err(format!("{}: {e}", path.display()))
+        }
+    }
+}
+
+/// Every message of the JointState channels of `s`, decoded.
+fn decoded_joint_states(bytes: &[u8], s: &Summary) -> Vec<Value> {
+    let mut out = Vec::new();
+    let _ = for_each_record(bytes, |record| {
+        if let Record::Message { header, data } = record
+            && let Some(channel) = s.channels.get(&header.channel_id)
+            && channel
+                .schema
+                .as_ref()
+                .is_some_and(|(name, _)| name == ros_messages::JOINT_STATE)
+        {
+            let message = ros_messages::decode(&channel.message_encoding, data).ok();
+            out.push(json!({
+                "channel": header.channel_id,
+                "log_time": header.log_time,
+                "message": message,
+            }));
+        }
+    });
+    out
 }
 
 fn report(path: &Path, size: usize, s: &Summary) -> String {

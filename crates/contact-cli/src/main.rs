@@ -183,6 +183,12 @@ enum Command {
     Inspect {
         #[arg(required = true)]
         files: Vec<PathBuf>,
+        /// One JSON object per file, on one line (summary, channels with log-time ranges, damage).
+        #[arg(long)]
+        json: bool,
+        /// With --json: every sensor_msgs/msg/JointState message, decoded.
+        #[arg(long, requires = "json")]
+        joint_states: bool,
     },
     /// A simulated log: joint states and external torques (Table 4.8 noise) of the moving arm with contact
     /// episodes, and their truth on /contact/truth.
@@ -455,10 +461,19 @@ fn main() -> ExitCode {
             observer_gain,
         })
         .map(|report| print!("{report}")),
-        Command::Inspect { files } => {
+        Command::Inspect {
+            files,
+            json,
+            joint_states,
+        } => {
             let mut failed = Vec::new();
             for file in &files {
-                match inspect::inspect(file) {
+                let report = if json {
+                    inspect::inspect_json(file, joint_states)
+                } else {
+                    inspect::inspect(file)
+                };
+                match report {
                     Ok(report) => print!("{report}"),
                     Err(e) => failed.push(e),
                 }

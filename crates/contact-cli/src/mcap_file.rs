@@ -342,6 +342,8 @@ pub struct ChannelSummary {
     /// Schema name and encoding; `None` for a schemaless channel (schema id 0) or a schema never seen.
     pub schema: Option<(String, String)>,
     pub messages: u64,
+    /// First and last message log time on the channel [ns].
+    pub time_range: Option<(u64, u64)>,
     /// For a `sensor_msgs/msg/JointState` channel: the joint names of its first decodable message, and how
     /// many of its messages did not decode.
     pub joints: Option<Vec<String>>,
@@ -382,15 +384,21 @@ pub fn summarize(buf: &[u8]) -> (Summary, Option<McapFileError>) {
                     message_encoding: c.message_encoding.clone(),
                     schema: schemas.get(&c.schema_id).cloned(),
                     messages: 0,
+                    time_range: None,
                     joints: None,
                     undecodable: 0,
                 });
         }
         Record::Message { header, data } => {
             summary.messages += 1;
+            let t = header.log_time;
+            let widen = |range: Option<(u64, u64)>| {
+                Some(range.map_or((t, t), |(a, b): (u64, u64)| (a.min(t), b.max(t))))
+            };
             match summary.channels.get_mut(&header.channel_id) {
                 Some(channel) => {
                     channel.messages += 1;
+                    channel.time_range = widen(channel.time_range);
                     let joint_states = channel
                         .schema
                         .as_ref()
@@ -406,12 +414,7 @@ pub fn summarize(buf: &[u8]) -> (Summary, Option<McapFileError>) {
                 }
                 None => summary.orphan_messages += 1,
             }
-            let t = header.log_time;
-            summary.time_range = Some(
-                summary
-                    .time_range
-                    .map_or((t, t), |(a, b)| (a.min(t), b.max(t))),
-            );
+            summary.time_range = widen(summary.time_range);
         }
         Record::Attachment { .. } => summary.attachments += 1,
         Record::Metadata(_) => summary.metadata += 1,
