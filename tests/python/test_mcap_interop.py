@@ -7,15 +7,18 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+from collections import defaultdict
 from pathlib import Path
 
+import jsonschema
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer
 
 import contactid
-from support import ROOT, URDFS, load_robot
+from support import ROOT, URDFS, PinTwin, load_robot
 
 JOINT_STATE = """std_msgs/Header header
 string[] name
@@ -150,6 +153,114 @@ def test_copy_inputs_keeps_attachments_and_metadata(tmp_path: Path):
     ]
     assert [(m.name, m.metadata) for m in metadata] == [("robot", {"serial": "R-17", "site": "cell 3"})]
     assert {"/joint_states", "/external_torque", "/contact/estimate"} <= topics
+
+
+FOXGLOVE_SCENE_SCHEMA = ROOT / "crates" / "contact-cli" / "schemas" / "foxglove" / "SceneUpdate.json"
+
+
+@pytest.mark.parametrize(
+    "scenario, flags",
+    [("random", []), ("multi", ["--multiple-contacts", "--full-sets"]), ("singular-crossing", ["--no-tracking"])],
+)
+def test_every_scene_message_validates_against_foxglove_schema(tmp_path: Path, scenario: str, flags: list):
+    log, out = tmp_path / "sim.mcap", tmp_path / "estimates.mcap"
+    simulate = [contactid_binary(), "simulate", "--scenario", scenario, "--duration", "4", "--quiet", "-o", log]
+    subprocess.run(simulate, check=True)
+    run = subprocess.run([contactid_binary(), "estimate", log, "-o", out, "--quiet"] + flags, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    official = json.loads(FOXGLOVE_SCENE_SCHEMA.read_text())
+    validator = jsonschema.validators.validator_for(official)(official)
+    kinds = set()
+    with open(out, "rb") as f:
+        scenes = list(make_reader(f).iter_messages(topics=["/contact/scene"]))
+    assert len(scenes) >= 150
+    for schema, channel, message in scenes:
+        assert (schema.name, schema.encoding, channel.message_encoding) == ("foxglove.SceneUpdate", "jsonschema", "json")
+        assert json.loads(schema.data) == official, "the embedded schema is Foxglove's own"
+        update = json.loads(message.data)
+        errors = [e.message for e in validator.iter_errors(update)]
+        assert not errors, errors[:3]
+        for entity in update["entities"]:
+            kinds |= {k for k in ("arrows", "spheres", "lines", "triangles") if entity[k]}
+    assert {"arrows", "spheres"} <= kinds, kinds
+
+
+def test_tf_carries_every_link_frame_as_pinocchio_places_it(tmp_path: Path, pin):
+    robot = load_robot("iiwa14")
+    twin = PinTwin(pin, URDFS["iiwa14"], robot)
+    log, out = tmp_path / "sim.mcap", tmp_path / "estimates.mcap"
+    subprocess.run([contactid_binary(), "simulate", "--duration", "2", "--quiet", "-o", log], check=True)
+    run = subprocess.run([contactid_binary(), "estimate", log, "-o", out, "--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    states, transforms = {}, []
+    with open(log, "rb") as f:
+        for _, _, message, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=["/joint_states"]
+        ):
+            by_name = dict(zip(ros.name, ros.position))
+            states[message.log_time] = np.array([by_name[n] for n in robot.joint_names])
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        (channel,) = [c for c in reader.get_summary().channels.values() if c.topic == "/tf"]
+        schema = reader.get_summary().schemas[channel.schema_id]
+        assert (schema.name, schema.encoding, channel.message_encoding) == ("tf2_msgs/msg/TFMessage", "ros2msg", "cdr")
+        for _, _, message, ros in reader.iter_decoded_messages(topics=["/tf"]):
+            transforms.append((message.log_time, ros))
+    assert len(transforms) >= 100  # 50 per second of log time, with the scenes
+    base = twin.model.frames[1].name  # the URDF's root link, after pinocchio's universe
+    for log_time, ros in transforms:
+        twin.update(states[log_time])
+        assert [t.child_frame_id for t in ros.transforms] == robot.link_names
+        for t in ros.transforms:
+            assert t.header.frame_id == base
+            assert t.header.stamp.sec * 10**9 + t.header.stamp.nanosec == log_time
+            placement = twin.data.oMf[twin.model.getFrameId(t.child_frame_id)]
+            translation = t.transform.translation
+            assert np.allclose([translation.x, translation.y, translation.z], placement.translation, atol=1e-9)
+            r = t.transform.rotation
+            expected = pin.Quaternion(placement.rotation)
+            dot = abs(r.x * expected.x + r.y * expected.y + r.z * expected.z + r.w * expected.w)
+            assert dot > 1 - 1e-12, (t.child_frame_id, dot)
+
+
+def test_a_rosbag2_bag_opens_in_rosbags_and_holds_the_same_estimates(tmp_path: Path):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    log, plain, bag = tmp_path / "sim.mcap", tmp_path / "estimates.mcap", tmp_path / "estimates"
+    subprocess.run([contactid_binary(), "simulate", "--duration", "2", "--quiet", "-o", log], check=True)
+    for args in (["-o", plain], ["-o", bag, "--rosbag2", "--copy-inputs"]):
+        run = subprocess.run([contactid_binary(), "estimate", log, "--quiet"] + args, capture_output=True, text=True)
+        assert run.returncode == 0, run.stderr
+    assert sorted(p.name for p in bag.iterdir()) == ["estimates_0.mcap", "metadata.yaml"]
+    with open(bag / "estimates_0.mcap", "rb") as f:
+        assert make_reader(f).get_header().profile == "ros2"
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    decoded = defaultdict(list)
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for connection, log_time, raw in reader.messages():
+            decoded[connection.topic].append((log_time, typestore.deserialize_cdr(raw, connection.msgtype)))
+    assert types == {
+        "/joint_states": "sensor_msgs/msg/JointState",
+        "/external_torque": "sensor_msgs/msg/JointState",
+        "/contact/estimate": "std_msgs/msg/String",
+        "/contact/wrench": "geometry_msgs/msg/WrenchStamped",
+        "/tf": "tf2_msgs/msg/TFMessage",
+    }
+    assert counts == {topic: len(messages) for topic, messages in decoded.items()}
+    with open(plain, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        estimates = [(m.log_time, json.loads(m.data)) for _, _, m in reader.iter_messages(topics=["/contact/estimate"])]
+    with open(plain, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        wrenches = [ros for _, _, _, ros in reader.iter_decoded_messages(topics=["/contact/wrench"])]
+    assert [(t, json.loads(m.data)) for t, m in decoded["/contact/estimate"]] == estimates
+    assert len(decoded["/contact/wrench"]) == len(wrenches) > 0
+    for (_, ours), theirs in zip(decoded["/contact/wrench"], wrenches):
+        assert (ours.wrench.force.x, ours.wrench.torque.z) == (theirs.wrench.force.x, theirs.wrench.torque.z)
+    assert len(decoded["/joint_states"]) == 2000
 
 
 def test_a_damaged_ros2_log_keeps_what_came_before(tmp_path: Path):

@@ -1,21 +1,24 @@
 //! The messages `contactid estimate` writes per sample: `/contact/estimate` (JSON, the whole estimate),
 //! `/contact/wrench` (`geometry_msgs/msg/WrenchStamped`, CDR), `/contact/scene` (`foxglove.SceneUpdate`,
 //! JSON: the force arrow and the candidate set drawn in the robot's base frame, so the result opens in
-//! Foxglove next to the robot) and, with `--handle`, `/contact/mode` (JSON: the handler's state and
-//! reaction).
+//! Foxglove next to the robot), `/tf` (`tf2_msgs/msg/TFMessage`, CDR: the link frames the scene is drawn
+//! against) and, with `--handle`, `/contact/mode` (JSON: the handler's state and reaction).
 
 use contact_core::handling::{Classes, Duration, Intent, Location, Nature, Reaction};
 use contact_core::{Candidate, Estimate, FaceMember, Hypothesis, Kinematics, Reported, RobotModel};
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use crate::ros_messages::{self, Header, Time, Wrench, WrenchStamped};
+use crate::ros_messages::{
+    self, Header, Quaternion, TfMessage, Time, Transform, TransformStamped, Wrench, WrenchStamped,
+};
 
 /// The JSON schema of `/contact/estimate` messages.
 pub const ESTIMATE_SCHEMA: &str = r##"{"type":"object","title":"contactid.Estimate","description":"One contact estimate (thesis ch. 4); points in the robot's base frame [m], forces [N]","properties":{"time":{"type":"number","description":"log time [s]"},"kind":{"type":"string","enum":["no_contact","unique","multiple","no_intersection","plane_pencil","ambiguous_force","surface_region","unidentifiable"]},"k_range":{"type":["array","null"],"items":{"type":"integer"},"description":"links that can hold the contact, [k_min, k_max]"},"selected":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"},{"$ref":"#/$defs/hypothesis"}],"description":"the contact acted on: the tracked one while the tracker runs (a hypothesis), else the single sample's selection"},"single_sample":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"the most probable candidate of this sample alone; null where the tracker alone followed a settled contact"},"held":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/candidate"}],"description":"Algorithm 16: the earlier contact whose torques were subtracted"},"candidates":{"type":"array","items":{"$ref":"#/$defs/candidate"}},"segment_count":{"type":"integer","description":"segments of a pencil or ambiguous-force set"},"segments":{"description":"the segments themselves, with --full-sets","type":"array","items":{"type":"object","properties":{"link":{"type":"integer"},"a":{"$ref":"#/$defs/vector"},"b":{"$ref":"#/$defs/vector"},"force_a":{"$ref":"#/$defs/vector"},"force_b":{"$ref":"#/$defs/vector"},"rank_deficiency":{"type":"integer"}}}},"face_count":{"type":"integer","description":"faces of the reported set (the chi-square-thick set of the enhanced method)"},"dropped":{"type":"integer","description":"members beyond the fixed capacity"},"truncated":{"type":"boolean","description":"the work budget cut the reported set short"},"tracked":{"oneOf":[{"type":"null"},{"$ref":"#/$defs/hypothesis"}],"description":"the contact tracker's most probable hypothesis: a contact holding its point on the link since its onset, fused over every call since"},"hypotheses":{"type":"array","items":{"$ref":"#/$defs/hypothesis"},"description":"the tracker's hypotheses of probability at least 0.001, most probable first"}},"required":["time","kind","selected","candidates","segment_count","face_count"],"$defs":{"vector":{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3},"candidate":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"residual":{"type":"number","description":"Σ-weighted squared torque residual"},"origin":{"type":"string"},"approximate":{"type":"boolean"},"probability":{"type":"number","description":"posterior probability that the contact lies within about 1 cm of this point on its link"}}},"hypothesis":{"type":"object","properties":{"link":{"type":"integer","description":"1-based link index k"},"point":{"$ref":"#/$defs/vector"},"force":{"$ref":"#/$defs/vector"},"probability":{"type":"number","description":"posterior probability among the tracker's hypotheses"},"age":{"type":"integer","description":"calls since the hypothesis was born"},"point_sd":{"type":"number","description":"√trace of the point covariance [m]"}}}}}"##;
 
-/// The JSON schema of `/contact/scene`: the subset of `foxglove.SceneUpdate` written here.
-pub const SCENE_SCHEMA: &str = r##"{"type":"object","title":"foxglove.SceneUpdate","description":"The subset of foxglove.SceneUpdate contactid writes: one entity per update, replacing the previous one","properties":{"deletions":{"type":"array","items":{"type":"object"}},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"$ref":"#/$defs/time"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"$ref":"#/$defs/time"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array","items":{"type":"object","properties":{"key":{"type":"string"},"value":{"type":"string"}}}},"arrows":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"shaft_length":{"type":"number"},"shaft_diameter":{"type":"number"},"head_length":{"type":"number"},"head_diameter":{"type":"number"},"color":{"$ref":"#/$defs/color"}}}},"spheres":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"size":{"$ref":"#/$defs/vector3"},"color":{"$ref":"#/$defs/color"}}}},"lines":{"type":"array","items":{"type":"object","properties":{"type":{"type":"integer","description":"2: LINE_LIST"},"pose":{"$ref":"#/$defs/pose"},"thickness":{"type":"number"},"scale_invariant":{"type":"boolean"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}},"triangles":{"type":"array","items":{"type":"object","properties":{"pose":{"$ref":"#/$defs/pose"},"points":{"type":"array","items":{"$ref":"#/$defs/vector3"}},"color":{"$ref":"#/$defs/color"},"colors":{"type":"array"},"indices":{"type":"array"}}}}}}}},"$defs":{"time":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"vector3":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"pose":{"type":"object","properties":{"position":{"$ref":"#/$defs/vector3"},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"color":{"type":"object","properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}}}"##;
+/// The JSON schema of `/contact/scene`: Foxglove's official `foxglove.SceneUpdate` (MIT, see
+/// `schemas/foxglove/SOURCE.md`), which every scene message must validate against.
+pub const SCENE_SCHEMA: &str = include_str!("../schemas/foxglove/SceneUpdate.json");
 
 #[derive(Serialize)]
 struct CandidateMessage {
@@ -210,6 +213,37 @@ pub fn wrench_cdr(time: u64, frame: &str, selected: &Reported) -> Vec<u8> {
     ros_messages::encode_cdr(&message)
 }
 
+/// `/tf`: the pose of every moving link in the base frame at `time` [ns], as `tf2_msgs/msg/TFMessage` (CDR),
+/// each frame named after its URDF link, so that Foxglove's 3-D panel draws the scene against the robot.
+pub fn tf_cdr(time: u64, model: &RobotModel, kin: &Kinematics) -> Vec<u8> {
+    let transforms = model
+        .link_names()
+        .iter()
+        .enumerate()
+        .map(|(i, link)| {
+            let pose = kin.link_pose(i + 1);
+            let q = pose.rotation.into_inner();
+            TransformStamped {
+                header: Header {
+                    stamp: Time::from_nanos(time),
+                    frame_id: model.base_link().to_string(),
+                },
+                child_frame_id: link.clone(),
+                transform: Transform {
+                    translation: pose.translation.vector.into(),
+                    rotation: Quaternion {
+                        x: q.i,
+                        y: q.j,
+                        z: q.k,
+                        w: q.w,
+                    },
+                },
+            }
+        })
+        .collect();
+    ros_messages::encode_cdr(&TfMessage { transforms })
+}
+
 #[derive(Serialize)]
 struct FoxgloveTime {
     sec: u64,
@@ -361,6 +395,11 @@ struct Entity {
     spheres: Vec<Sphere>,
     lines: Vec<Lines>,
     triangles: Vec<Triangles>,
+    // Required by the schema; contactid draws none of them.
+    cubes: [u8; 0],
+    cylinders: [u8; 0],
+    texts: [u8; 0],
+    models: [u8; 0],
 }
 
 #[derive(Serialize)]
@@ -508,6 +547,10 @@ pub fn scene_json(
             spheres,
             lines,
             triangles,
+            cubes: [],
+            cylinders: [],
+            texts: [],
+            models: [],
         }],
     };
     serde_json::to_vec(&update).unwrap_or_default()

@@ -45,6 +45,14 @@ use contact_core::interaction_episodes::nature_of_stiffness;
 const ESTIMATE_TOPIC: &str = "/contact/estimate";
 const WRENCH_TOPIC: &str = "/contact/wrench";
 const SCENE_TOPIC: &str = "/contact/scene";
+/// The link frames, on the topic ROS 2 tools read them from; the channel carries [`ours`] as metadata, so
+/// that a log's own `/tf` is copied and ours is not copied twice.
+const TF_TOPIC: &str = "/tf";
+
+/// The metadata of channels this command writes on topics it shares with other writers.
+fn ours() -> BTreeMap<String, String> {
+    BTreeMap::from([("writer".to_string(), "contactid estimate".to_string())])
+}
 const MODE_TOPIC: &str = "/contact/mode";
 
 /// Samples per piece of a log estimated on one thread (pieces start where no contact is felt, so a long
@@ -85,6 +93,8 @@ pub struct Options {
     pub config: Config,
     /// Copy every input channel into the output next to the estimates.
     pub copy_inputs: bool,
+    /// Write a rosbag2 bag of ROS 2 messages only (see `--rosbag2`).
+    pub rosbag2: bool,
     /// Every segment of a solution set in every `/contact/estimate` message, not only their number.
     pub full_sets: bool,
     /// `/contact/scene` updates per second of log time (0: none). Foxglove draws at display rate; a scene
@@ -146,6 +156,8 @@ pub struct Report {
     pub skipped: BTreeMap<String, usize>,
     /// Input messages copied into the output.
     pub copied: usize,
+    /// Input topics not copied into a rosbag2 bag: their messages are not CDR.
+    pub not_copied: Vec<String>,
     /// Selected-point errors [m] at samples whose truth is an active contact and whose estimate selected one
     /// (distance to the nearest true contact).
     pub point_errors: Vec<f64>,
@@ -303,6 +315,9 @@ struct Copier<'o> {
     /// Input channel id → output channel id (`None`: not copied, its topic is written by this command).
     channels: BTreeMap<u16, Option<u16>>,
     copied: usize,
+    /// Into a rosbag2 bag only CDR channels go; the topics of the others.
+    cdr_only: bool,
+    not_cdr: Vec<String>,
     error: Option<String>,
 }
 
@@ -319,9 +334,14 @@ impl Copier<'_> {
                 Ok(())
             }
             Record::Channel(c) if !self.channels.contains_key(&c.id) => {
-                let ours = [ESTIMATE_TOPIC, WRENCH_TOPIC, SCENE_TOPIC, MODE_TOPIC]
-                    .contains(&c.topic.as_str());
-                let copy = (!ours).then(|| {
+                let written_here = [ESTIMATE_TOPIC, WRENCH_TOPIC, SCENE_TOPIC, MODE_TOPIC]
+                    .contains(&c.topic.as_str())
+                    || (c.topic == TF_TOPIC && c.metadata == ours());
+                let not_cdr = self.cdr_only && c.message_encoding != "cdr";
+                if not_cdr && !written_here {
+                    self.not_cdr.push(c.topic.clone());
+                }
+                let copy = (!written_here && !not_cdr).then(|| {
                     let schema = match self.schemas.get(&c.schema_id) {
                         Some((name, encoding, data)) => self.out.schema(name, encoding, data)?,
                         None => 0,
@@ -559,6 +579,8 @@ struct Row {
     estimate: Option<Vec<u8>>,
     wrench: Option<Vec<u8>>,
     scene: Option<Vec<u8>>,
+    /// `/tf`, with each scene.
+    tf: Option<Vec<u8>>,
 }
 
 /// Estimates `input` into `output` with `model`. `Err` when nothing could be estimated (unreadable or
@@ -576,13 +598,15 @@ pub fn run(
     let n = joints.len();
     let probe = Estimator::new(model, options.config.clone()).map_err(|e| e.to_string())?;
     let mut report = Report::default();
-    let mut out = McapOutput::create(output, options.force)?;
+    let mut out = McapOutput::create(output, options.force, options.rosbag2)?;
     let (mut data, read) = if options.copy_inputs {
         let mut copier = Copier {
             out: &mut out,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             copied: 0,
+            cdr_only: options.rosbag2,
+            not_cdr: Vec::new(),
             error: None,
         };
         let read = read(&bytes, options, &joints, &mut report, Some(&mut copier));
@@ -590,6 +614,7 @@ pub fn run(
             return Err(e);
         }
         report.copied = copier.copied;
+        report.not_copied = copier.not_cdr;
         read
     } else {
         read(&bytes, options, &joints, &mut report, None)
@@ -818,7 +843,7 @@ fn estimate_pieces(
     progress: &ProgressBar,
 ) -> Result<Vec<Result<Outcome, String>>, String> {
     let frame = model.base_link();
-    let ids = OutputChannels::add(out, options.handling.is_some())?;
+    let ids = OutputChannels::add(out, options.handling.is_some(), options.rosbag2)?;
     let mut handler = options.handling.as_ref().map(|h| {
         let handler = Handler::new(h.machine.clone(), h.config.clone());
         (handler, h, h.classifier.clone())
@@ -856,7 +881,7 @@ fn estimate_pieces(
             });
         }
         drop(finished);
-        let mut sequence = [0u32; 4];
+        let mut sequence = [0u32; 5];
         let mut outcomes = Vec::with_capacity(pairs.len());
         let mut waiting = BTreeMap::new();
         for (start, rows) in received {
@@ -930,39 +955,69 @@ pub fn run_all(
 struct OutputChannels {
     estimate: u16,
     wrench: u16,
-    scene: u16,
+    /// `/contact/scene`; none in a rosbag2 bag.
+    scene: Option<u16>,
+    tf: u16,
     /// `/contact/mode`, with `--handle`.
     mode: Option<u16>,
+    /// The JSON messages as `std_msgs/msg/String` (CDR): a rosbag2 bag holds ROS 2 messages only.
+    json_as_string: bool,
 }
 
 impl OutputChannels {
-    fn add(out: &mut McapOutput, handling: bool) -> Result<Self, String> {
+    fn add(out: &mut McapOutput, handling: bool, rosbag2: bool) -> Result<Self, String> {
         let none = BTreeMap::new();
-        let schema = out.schema(
+        let string_schema = match rosbag2 {
+            true => Some(out.schema(
+                ros_messages::STRING,
+                "ros2msg",
+                ros_messages::STRING_TEXT.as_bytes(),
+            )?),
+            false => None,
+        };
+        // A JSON channel: its own JSON schema, or std_msgs/msg/String in a bag.
+        let json_channel = |out: &mut McapOutput, name, schema: &str, topic| match string_schema {
+            Some(string) => out.channel(string, topic, "cdr", &none),
+            None => {
+                let schema = out.schema(name, "jsonschema", schema.as_bytes())?;
+                out.channel(schema, topic, "json", &none)
+            }
+        };
+        let estimate = json_channel(
+            out,
             "contactid.Estimate",
-            "jsonschema",
-            contact_messages::ESTIMATE_SCHEMA.as_bytes(),
+            contact_messages::ESTIMATE_SCHEMA,
+            ESTIMATE_TOPIC,
         )?;
-        let estimate = out.channel(schema, ESTIMATE_TOPIC, "json", &none)?;
         let schema = out.schema(
             ros_messages::WRENCH_STAMPED,
             "ros2msg",
             ros_messages::WRENCH_STAMPED_TEXT.as_bytes(),
         )?;
         let wrench = out.channel(schema, WRENCH_TOPIC, "cdr", &none)?;
+        let scene = if rosbag2 {
+            None
+        } else {
+            Some(json_channel(
+                out,
+                "foxglove.SceneUpdate",
+                contact_messages::SCENE_SCHEMA,
+                SCENE_TOPIC,
+            )?)
+        };
         let schema = out.schema(
-            "foxglove.SceneUpdate",
-            "jsonschema",
-            contact_messages::SCENE_SCHEMA.as_bytes(),
+            ros_messages::TF_MESSAGE,
+            "ros2msg",
+            ros_messages::TF_MESSAGE_TEXT.as_bytes(),
         )?;
-        let scene = out.channel(schema, SCENE_TOPIC, "json", &none)?;
+        let tf = out.channel(schema, TF_TOPIC, "cdr", &ours())?;
         let mode = if handling {
-            let schema = out.schema(
+            Some(json_channel(
+                out,
                 "contactid.Mode",
-                "jsonschema",
-                contact_messages::MODE_SCHEMA.as_bytes(),
-            )?;
-            Some(out.channel(schema, MODE_TOPIC, "json", &none)?)
+                contact_messages::MODE_SCHEMA,
+                MODE_TOPIC,
+            )?)
         } else {
             None
         };
@@ -970,26 +1025,35 @@ impl OutputChannels {
             estimate,
             wrench,
             scene,
+            tf,
             mode,
+            json_as_string: rosbag2,
         })
     }
 
     fn write(
         &self,
         out: &mut McapOutput,
-        sequence: &mut [u32; 4],
+        sequence: &mut [u32; 5],
         row: &Row,
         mode: Option<Vec<u8>>,
     ) -> Result<(), String> {
+        let as_string = |json: Option<&Vec<u8>>| {
+            json.map(|json| match self.json_as_string {
+                true => ros_messages::string_cdr(json),
+                false => json.clone(),
+            })
+        };
         let messages = [
-            (self.estimate, row.estimate.as_ref()),
-            (self.wrench, row.wrench.as_ref()),
-            (self.scene, row.scene.as_ref()),
-            (self.mode.unwrap_or(0), mode.as_ref()),
+            (Some(self.estimate), as_string(row.estimate.as_ref())),
+            (Some(self.wrench), row.wrench.clone()),
+            (self.scene, row.scene.clone()),
+            (Some(self.tf), row.tf.clone()),
+            (self.mode, as_string(mode.as_ref())),
         ];
         for (i, (channel, data)) in messages.into_iter().enumerate() {
-            if let Some(data) = data {
-                out.write(channel, sequence[i], row.time, data)?;
+            if let (Some(channel), Some(data)) = (channel, data) {
+                out.write(channel, sequence[i], row.time, &data)?;
                 sequence[i] = sequence[i].wrapping_add(1);
             }
         }
@@ -1017,6 +1081,7 @@ fn estimate_row(
             estimate: None,
             wrench: None,
             scene: None,
+            tf: None,
         };
     }
     let estimate = estimator.last_estimate();
@@ -1080,6 +1145,9 @@ fn estimate_row(
             options.full_sets,
         )),
         wrench: selected.map(|c| contact_messages::wrench_cdr(pair.time, frame, &c)),
+        tf: scene_due.then(|| {
+            contact_messages::tf_cdr(pair.time, estimator.model(), estimator.kinematics())
+        }),
         scene,
     }
 }
@@ -1185,6 +1253,13 @@ pub fn describe(report: &Report) -> String {
         "read {} joint states and {} torque samples; paired {}; estimated {}",
         report.joint_states, report.torques, report.paired, report.estimated
     );
+    if !report.not_copied.is_empty() {
+        let _ = writeln!(
+            out,
+            "not copied into the rosbag2 bag (not CDR): {}",
+            report.not_copied.join(", ")
+        );
+    }
     if report.copied > 0 {
         let _ = writeln!(out, "copied {} input messages", report.copied);
     }
@@ -1294,6 +1369,7 @@ mod tests {
             tolerance: 1_000_000,
             config: Config::default(),
             copy_inputs: false,
+            rosbag2: false,
             full_sets: false,
             scene_rate: 50.0,
             episode_gap: 50_000_000,
@@ -1436,7 +1512,7 @@ mod tests {
             assert!(report.episodes.len() >= 3, "{:?}", report.episodes);
             assert!(report.pieces > 20, "{} pieces", report.pieces);
             let (a, b) = (all_messages(a), all_messages(b));
-            assert_eq!(a.len(), 3);
+            assert_eq!(a.len(), 4, "estimate, wrench, scene, tf");
             assert_eq!(a, b);
         }
         std::fs::remove_dir_all(&dir).unwrap();

@@ -13,6 +13,7 @@ mod mcap_mutation_tests;
 mod output_files;
 mod reliability_plot;
 mod ros_messages;
+mod rosbag2;
 mod simulate;
 mod soft_hard;
 #[cfg(test)]
@@ -26,6 +27,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use contact_core::evaluation::Family;
 use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use output_files::Output;
 
 #[derive(Parser)]
 #[command(
@@ -243,7 +245,7 @@ enum Command {
     /// CDR or JSON) paired by log time and joint name, estimated with history (reset whenever no contact
     /// is felt), in parallel across files and across the contact episodes of a file. Written: /contact/estimate
     /// (JSON: kind, selection, candidate points, the sizes of segment and face sets), /contact/wrench (geometry_msgs/msg/WrenchStamped,
-    /// CDR: F and p × F in the base frame) and /contact/scene (foxglove.SceneUpdate JSON: force arrow,
+    /// CDR: F and p × F in the base frame), /tf (the link frames) and /contact/scene (foxglove.SceneUpdate JSON: force arrow,
     /// candidates), with the input channels if asked. Reports what was read, paired, estimated and skipped,
     /// the contact episodes, and the accuracy against /contact/truth when the log has it. A damaged input
     /// keeps what was read before the damage and exits non-zero.
@@ -308,6 +310,12 @@ enum Command {
         /// Copy every input channel into the output.
         #[arg(long)]
         copy_inputs: bool,
+        /// Write a rosbag2 bag: -o names a folder, which gets metadata.yaml and OUT_0.mcap (profile ros2),
+        /// for `ros2 bag` and rosbags. Every channel is then a ROS 2 message: /contact/estimate (and
+        /// /contact/mode) as std_msgs/msg/String holding the JSON, /contact/wrench, /tf; no /contact/scene
+        /// (Foxglove's scene is JSON: use the plain MCAP output for it); --copy-inputs copies the CDR channels.
+        #[arg(long)]
+        rosbag2: bool,
         /// Write every candidate (not only those of probability ≥ 0.1 %) and every segment of a solution
         /// set in each /contact/estimate, not only their number (the scene draws them either way).
         #[arg(long)]
@@ -405,7 +413,7 @@ fn main() -> ExitCode {
                 ("--reliability", reliability.as_deref()),
             ]
             .into_iter()
-            .filter_map(|(option, path)| Some((option, path?)))
+            .filter_map(|(option, path)| Some(Output::file(option, path?)))
             .collect::<Vec<_>>(),
             force,
         )
@@ -503,6 +511,7 @@ fn main() -> ExitCode {
             no_tracking,
             search_every,
             copy_inputs,
+            rosbag2,
             full_sets,
             scene_rate,
             episode_gap_ms,
@@ -537,6 +546,7 @@ fn main() -> ExitCode {
                     ..contact_core::Config::default()
                 },
                 copy_inputs,
+                rosbag2,
                 full_sets,
                 scene_rate: scene_rate.max(0.0),
                 episode_gap: milliseconds(episode_gap_ms),
@@ -613,11 +623,17 @@ fn main() -> ExitCode {
                     .map(PathBuf::as_path),
                 )
                 .collect();
-            let outputs = output_paths(&inputs, &output);
+            let outputs = output_paths(&inputs, &output, rosbag2);
             let checked = outputs.and_then(|outputs| {
-                let mut written: Vec<(&str, &Path)> =
-                    outputs.iter().map(|o| ("-o", o.as_path())).collect();
-                written.extend(summary.as_deref().map(|s| ("--summary", s)));
+                let mut written: Vec<Output> = outputs
+                    .iter()
+                    .map(|o| Output {
+                        option: "-o",
+                        path: o,
+                        bag: rosbag2,
+                    })
+                    .collect();
+                written.extend(summary.as_deref().map(|s| Output::file("--summary", s)));
                 output_files::check_outputs(&read, &written, force)?;
                 if inputs.len() > 1 {
                     std::fs::create_dir_all(&output)
@@ -669,7 +685,7 @@ fn main() -> ExitCode {
                 .flatten()
                 .map(PathBuf::as_path)
                 .collect();
-            output_files::check_outputs(&read, &[("-o", &output)], force)
+            output_files::check_outputs(&read, &[Output::file("-o", &output)], force)
                 .and_then(|()| inspect::load_robot(robot.as_deref()))
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()))
                 .and_then(|model| {
@@ -712,10 +728,10 @@ fn progress_bar(quiet: bool, what: &str) -> ProgressBar {
     bar
 }
 
-/// Where each input's estimates go: `output` itself for one input, `output/STEM.contact.mcap` for several
-/// (the caller creates the folder once the outputs are checked; two inputs with one stem are refused rather
-/// than overwritten).
-fn output_paths(inputs: &[PathBuf], output: &Path) -> Result<Vec<PathBuf>, String> {
+/// Where each input's estimates go: `output` itself for one input, `output/STEM.contact.mcap` (a bag:
+/// `output/STEM.contact`) for several (the caller creates the folder once the outputs are checked; two
+/// inputs with one stem are refused rather than overwritten).
+fn output_paths(inputs: &[PathBuf], output: &Path, bags: bool) -> Result<Vec<PathBuf>, String> {
     if let [_] = inputs {
         return Ok(vec![output.to_path_buf()]);
     }
@@ -728,7 +744,8 @@ fn output_paths(inputs: &[PathBuf], output: &Path) -> Result<Vec<PathBuf>, Strin
     let mut paths: Vec<PathBuf> = Vec::new();
     for input in inputs {
         let stem = input.file_stem().unwrap_or(input.as_os_str());
-        let path = output.join(format!("{}.contact.mcap", stem.to_string_lossy()));
+        let extension = if bags { "" } else { ".mcap" };
+        let path = output.join(format!("{}.contact{extension}", stem.to_string_lossy()));
         if paths.contains(&path) {
             return Err(format!(
                 "two inputs would write {}: give them distinct names",

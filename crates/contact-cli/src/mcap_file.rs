@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use crate::mcap_chunk::{self, ChunkDamage, RECORD_PREFIX};
 use crate::output_files::PartialFile;
-use crate::ros_messages;
+use crate::{ros_messages, rosbag2};
 
 /// Opcode of the footer record, after which only the closing magic follows.
 const FOOTER: u8 = 0x02;
@@ -243,23 +243,45 @@ fn lfs_pointer_size(buf: &[u8]) -> Option<u64> {
 /// An MCAP file being written as `OUT.mcap.partial` next to its destination and renamed onto it by
 /// [`finish`](Self::finish), so that a reader never sees a half-written file under the final name; dropped
 /// unfinished (an error on the way), the partial file is removed ([`PartialFile`]). Chunks of 128 KiB: a
-/// file damaged later loses little of what comes before the damage.
+/// file damaged later loses little of what comes before the damage. A rosbag2 bag is the folder
+/// `OUT.partial` holding `OUT_0.mcap` (profile `ros2`) and, once finished, its `metadata.yaml`, renamed
+/// onto `OUT`.
 pub struct McapOutput {
     writer: mcap::Writer<BufWriter<File>>,
     temp: PartialFile,
+    /// The storage file's name inside the bag folder, for a bag.
+    bag_file: Option<String>,
 }
 
 impl McapOutput {
     /// `force` replaces a partial file left by a killed run (the destination itself was checked by
     /// [`check_outputs`](crate::output_files::check_outputs)).
-    pub fn create(destination: &Path, force: bool) -> Result<Self, String> {
-        let (temp, file) = PartialFile::create(destination, force)?;
-        let writer = mcap::WriteOptions::new()
+    pub fn create(destination: &Path, force: bool, bag: bool) -> Result<Self, String> {
+        let options = mcap::WriteOptions::new()
             .chunk_size(Some(128 * 1024))
-            .compression_level(1)
+            .compression_level(1);
+        let (temp, file, bag_file, options) = if bag {
+            let temp = PartialFile::create_dir(destination, force)?;
+            let stem = destination
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy();
+            let name = format!("{stem}_0.mcap");
+            let path = temp.path().join(&name);
+            let file = File::create_new(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            (temp, file, Some(name), options.profile("ros2"))
+        } else {
+            let (temp, file) = PartialFile::create(destination, force)?;
+            (temp, file, None, options)
+        };
+        let writer = options
             .create(BufWriter::new(file))
             .map_err(|e| format!("{}: {e}", temp.path().display()))?;
-        Ok(Self { writer, temp })
+        Ok(Self {
+            writer,
+            temp,
+            bag_file,
+        })
     }
 
     fn error(&self, e: impl std::fmt::Display) -> String {
@@ -324,12 +346,21 @@ impl McapOutput {
 
     /// Writes the summary and footer, flushes, and renames the file onto its destination.
     pub fn finish(mut self) -> Result<(), String> {
-        self.writer.finish().map_err(|e| self.error(e))?;
-        let Self { writer, temp } = self;
+        let summary = self.writer.finish().map_err(|e| self.error(e))?;
+        let Self {
+            writer,
+            temp,
+            bag_file,
+        } = self;
         writer
             .into_inner()
             .flush()
             .map_err(|e| format!("{}: {e}", temp.path().display()))?;
+        if let Some(name) = bag_file {
+            let path = temp.path().join("metadata.yaml");
+            std::fs::write(&path, rosbag2::metadata_yaml(&name, &summary))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+        }
         temp.commit()
     }
 }

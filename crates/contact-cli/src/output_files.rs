@@ -24,12 +24,20 @@ fn partials() -> MutexGuard<'static, Vec<PathBuf>> {
         .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// Removes a partial file, or a partial bag folder with what it holds.
+fn remove(path: &Path) {
+    let _ = match std::fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => std::fs::remove_dir_all(path),
+        _ => std::fs::remove_file(path),
+    };
+}
+
 /// On Ctrl-C, SIGTERM or SIGHUP: removes every partial file and exits with status 130.
 pub fn remove_partials_on_signal() -> Result<(), String> {
     ctrlc::set_handler(|| {
         let partials = partials();
         for path in partials.iter() {
-            let _ = std::fs::remove_file(path);
+            remove(path);
         }
         eprintln!(
             "contactid: interrupted; {} partial output file(s) removed, earlier outputs left as they were",
@@ -40,34 +48,61 @@ pub fn remove_partials_on_signal() -> Result<(), String> {
     .map_err(|e| format!("cannot handle Ctrl-C and SIGTERM: {e}"))
 }
 
+/// One file (or rosbag2 bag folder) a command writes.
+#[derive(Clone, Copy, Debug)]
+pub struct Output<'a> {
+    /// The option that names it (`-o`, `--summary`, …), for the messages.
+    pub option: &'a str,
+    pub path: &'a Path,
+    /// A rosbag2 bag: a folder holding `metadata.yaml` and its storage.
+    pub bag: bool,
+}
+
+impl<'a> Output<'a> {
+    pub fn file(option: &'a str, path: &'a Path) -> Self {
+        Self {
+            option,
+            path,
+            bag: false,
+        }
+    }
+}
+
 /// Refuses an output that is one of `inputs` or another output, and an existing output unless `force`.
-/// `outputs` pairs each path with the option that names it (`-o`, `--summary`, …) for the message.
-pub fn check_outputs(
-    inputs: &[&Path],
-    outputs: &[(&str, &Path)],
-    force: bool,
-) -> Result<(), String> {
-    for (i, &(option, output)) in outputs.iter().enumerate() {
-        if let Some(input) = inputs.iter().find(|input| same_file(input, output)) {
+/// An existing folder is refused even with `force` unless the output is a bag and the folder is one (it
+/// holds `metadata.yaml`): `--force` never replaces somebody's folder.
+pub fn check_outputs(inputs: &[&Path], outputs: &[Output], force: bool) -> Result<(), String> {
+    for (i, output) in outputs.iter().enumerate() {
+        let Output { option, path, bag } = *output;
+        if let Some(input) = inputs.iter().find(|input| same_file(input, path)) {
             return Err(format!(
                 "{option} {} is the input {}: the output would replace what is read; choose another output path",
-                output.display(),
+                path.display(),
                 input.display()
             ));
         }
-        if let Some((other, _)) = outputs[..i].iter().find(|(_, o)| same_file(o, output)) {
+        if let Some(other) = outputs[..i].iter().find(|o| same_file(o.path, path)) {
             return Err(format!(
-                "{option} {} and {other} name the same file: give each output its own path",
-                output.display()
+                "{option} {} and {} name the same file: give each output its own path",
+                path.display(),
+                other.option
             ));
         }
-        if output.is_dir() {
-            return Err(format!("{option} {} is a folder", output.display()));
+        if path.is_dir() && !(bag && path.join("metadata.yaml").is_file()) {
+            return Err(format!(
+                "{option} {} is a folder{}",
+                path.display(),
+                if bag {
+                    " that is not a rosbag2 bag"
+                } else {
+                    ""
+                }
+            ));
         }
-        if !force && std::fs::symlink_metadata(output).is_ok() {
+        if !force && std::fs::symlink_metadata(path).is_ok() {
             return Err(format!(
                 "{option} {} exists: pass --force to replace it, or choose another path",
-                output.display()
+                path.display()
             ));
         }
     }
@@ -134,15 +169,49 @@ impl PartialFile {
         Ok((guard, file))
     }
 
+    /// Creates the folder `DESTINATION.partial` (for a rosbag2 bag); one left by a killed run is replaced
+    /// only with `force`.
+    pub fn create_dir(destination: &Path, force: bool) -> Result<Self, String> {
+        let mut name = destination.as_os_str().to_owned();
+        name.push(".partial");
+        let partial = PathBuf::from(name);
+        if force && partial.is_dir() {
+            std::fs::remove_dir_all(&partial).map_err(|e| format!("{}: {e}", partial.display()))?;
+        }
+        std::fs::create_dir(&partial).map_err(|e| match e.kind() {
+            ErrorKind::AlreadyExists => format!(
+                "{} exists (left by an interrupted run?): remove it, or pass --force",
+                partial.display()
+            ),
+            _ => format!("{}: {e}", partial.display()),
+        })?;
+        partials().push(partial.clone());
+        Ok(Self {
+            partial,
+            destination: destination.to_path_buf(),
+            committed: false,
+        })
+    }
+
     pub fn path(&self) -> &Path {
         &self.partial
     }
 
-    /// Renames the partial file, complete and flushed by the caller, onto its destination.
+    /// Renames the partial file, complete and flushed by the caller, onto its destination. A bag folder
+    /// replaces an earlier bag (checked by [`check_outputs`]) by moving it aside first: a folder cannot be
+    /// renamed onto another.
     pub fn commit(mut self) -> Result<(), String> {
         let mut partials = partials();
-        std::fs::rename(&self.partial, &self.destination)
-            .map_err(|e| format!("{}: {e}", self.destination.display()))?;
+        let failed = |e: std::io::Error| format!("{}: {e}", self.destination.display());
+        let earlier_bag = self.partial.is_dir() && self.destination.is_dir();
+        let aside = self.partial.with_extension("replaced");
+        if earlier_bag {
+            std::fs::rename(&self.destination, &aside).map_err(failed)?;
+        }
+        std::fs::rename(&self.partial, &self.destination).map_err(failed)?;
+        if earlier_bag {
+            let _ = std::fs::remove_dir_all(&aside);
+        }
         partials.retain(|p| p != &self.partial);
         self.committed = true;
         Ok(())
@@ -155,7 +224,7 @@ impl Drop for PartialFile {
             return;
         }
         let mut partials = partials();
-        let _ = std::fs::remove_file(&self.partial);
+        remove(&self.partial);
         partials.retain(|p| p != &self.partial);
     }
 }
@@ -195,16 +264,24 @@ mod tests {
             soft.clone(),
         ] {
             for force in [false, true] {
-                let e = check_outputs(&[&input], &[("-o", &output)], force).unwrap_err();
+                let e =
+                    check_outputs(&[&input], &[Output::file("-o", &output)], force).unwrap_err();
                 assert!(e.contains("is the input"), "{}: {e}", output.display());
             }
         }
         let fresh = dir.join("estimates.mcap");
-        assert_eq!(check_outputs(&[&input], &[("-o", &fresh)], false), Ok(()));
-        let twice = check_outputs(&[&input], &[("-o", &fresh), ("--summary", &fresh)], true);
+        assert_eq!(
+            check_outputs(&[&input], &[Output::file("-o", &fresh)], false),
+            Ok(())
+        );
+        let both = [
+            Output::file("-o", &fresh),
+            Output::file("--summary", &fresh),
+        ];
+        let twice = check_outputs(&[&input], &both, true);
         assert!(twice.unwrap_err().contains("name the same file"));
         assert!(
-            check_outputs(&[&input], &[("-o", &dir)], true)
+            check_outputs(&[&input], &[Output::file("-o", &dir)], true)
                 .unwrap_err()
                 .contains("is a folder")
         );
@@ -216,9 +293,10 @@ mod tests {
         let dir = scratch("existing-output");
         let out = dir.join("episodes.csv");
         std::fs::write(&out, b"earlier").unwrap();
-        let e = check_outputs(&[], &[("--summary", &out)], false).unwrap_err();
+        let summary = [Output::file("--summary", &out)];
+        let e = check_outputs(&[], &summary, false).unwrap_err();
         assert!(e.contains("exists: pass --force"), "{e}");
-        assert_eq!(check_outputs(&[], &[("--summary", &out)], true), Ok(()));
+        assert_eq!(check_outputs(&[], &summary, true), Ok(()));
         {
             // Dropped before its commit (a failed run): the earlier output stays, the partial goes.
             let (partial, mut file) = PartialFile::create(&out, false).unwrap();
@@ -246,5 +324,37 @@ mod tests {
         write_file(&out, b"estimates", true).unwrap();
         assert_eq!(std::fs::read(&out).unwrap(), b"estimates");
         assert!(!stale.exists());
+    }
+
+    #[test]
+    fn a_bag_replaces_only_an_earlier_bag_and_only_with_force() {
+        let dir = scratch("bag-output");
+        let folder = dir.join("notes");
+        std::fs::create_dir_all(&folder).unwrap();
+        std::fs::write(folder.join("mine.txt"), b"keep").unwrap();
+        let as_bag = |path| Output {
+            option: "-o",
+            path,
+            bag: true,
+        };
+        let e = check_outputs(&[], &[as_bag(&folder)], true).unwrap_err();
+        assert!(e.contains("not a rosbag2 bag"), "{e}");
+        let bag = dir.join("bag");
+        std::fs::create_dir_all(&bag).unwrap();
+        std::fs::write(bag.join("metadata.yaml"), b"earlier").unwrap();
+        assert!(check_outputs(&[], &[as_bag(&bag)], false).is_err());
+        assert_eq!(check_outputs(&[], &[as_bag(&bag)], true), Ok(()));
+        {
+            // An unfinished bag goes with what it holds.
+            let partial = PartialFile::create_dir(&bag, false).unwrap();
+            std::fs::write(partial.path().join("bag_0.mcap"), b"half").unwrap();
+        }
+        assert!(!dir.join("bag.partial").exists());
+        let partial = PartialFile::create_dir(&bag, false).unwrap();
+        std::fs::write(partial.path().join("metadata.yaml"), b"new").unwrap();
+        partial.commit().unwrap();
+        assert_eq!(std::fs::read(bag.join("metadata.yaml")).unwrap(), b"new");
+        assert!(!dir.join("bag.partial").exists() && !dir.join("bag.replaced").exists());
+        assert_eq!(std::fs::read(folder.join("mine.txt")).unwrap(), b"keep");
     }
 }

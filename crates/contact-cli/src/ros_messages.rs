@@ -33,6 +33,41 @@ geometry_msgs/Vector3 force\ngeometry_msgs/Vector3 torque\n\
 ================================================================================\nMSG: geometry_msgs/Vector3\n\
 float64 x\nfloat64 y\nfloat64 z\n";
 
+/// The schema name of text messages: the JSON estimates in a rosbag2 bag.
+pub const STRING: &str = "std_msgs/msg/String";
+
+/// The `ros2msg` schema text of [`STRING`].
+pub const STRING_TEXT: &str = "string data\n";
+
+/// `json` (UTF-8 text) as a `std_msgs/msg/String` in CDR.
+pub fn string_cdr(json: &[u8]) -> Vec<u8> {
+    #[derive(Serialize)]
+    struct Text<'a> {
+        data: std::borrow::Cow<'a, str>,
+    }
+    encode_cdr(&Text {
+        data: String::from_utf8_lossy(json),
+    })
+}
+
+/// The schema name of the transforms on `/tf`.
+pub const TF_MESSAGE: &str = "tf2_msgs/msg/TFMessage";
+
+/// The `ros2msg` schema text of [`TF_MESSAGE`] with its dependencies.
+pub const TF_MESSAGE_TEXT: &str = "geometry_msgs/TransformStamped[] transforms\n\
+================================================================================\nMSG: geometry_msgs/TransformStamped\n\
+std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n\
+================================================================================\nMSG: std_msgs/Header\n\
+builtin_interfaces/Time stamp\nstring frame_id\n\
+================================================================================\nMSG: builtin_interfaces/Time\n\
+int32 sec\nuint32 nanosec\n\
+================================================================================\nMSG: geometry_msgs/Transform\n\
+geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n\
+================================================================================\nMSG: geometry_msgs/Vector3\n\
+float64 x\nfloat64 y\nfloat64 z\n\
+================================================================================\nMSG: geometry_msgs/Quaternion\n\
+float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
+
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Time {
     pub sec: i32,
@@ -61,6 +96,32 @@ pub struct Vector3 {
     pub x: f64,
     pub y: f64,
     pub z: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Serialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Serialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
+pub struct TfMessage {
+    pub transforms: Vec<TransformStamped>,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Serialize)]

@@ -230,7 +230,7 @@ pub fn run(
     let samples = (options.duration * options.rate).round() as usize;
     progress.inc_length(samples as u64);
 
-    let mut log = McapOutput::create(out, options.force)?;
+    let mut log = McapOutput::create(out, options.force, false)?;
     let state_schema = log.schema(
         ros_messages::JOINT_STATE,
         "ros2msg",
