@@ -142,9 +142,7 @@ impl PartialFile {
     /// Creates `DESTINATION.partial`. One left by a killed run is replaced only with `force`: it may be
     /// somebody's file.
     pub fn create(destination: &Path, force: bool) -> Result<(Self, File), String> {
-        let mut name = destination.as_os_str().to_owned();
-        name.push(".partial");
-        let partial = PathBuf::from(name);
+        let partial = partial_path(destination);
         let mut open = OpenOptions::new();
         open.write(true);
         if force {
@@ -152,45 +150,32 @@ impl PartialFile {
         } else {
             open.create_new(true);
         }
-        let file = open.open(&partial).map_err(|e| match e.kind() {
-            ErrorKind::AlreadyExists => format!(
-                "{} exists (left by an interrupted run?): remove it, or pass --force",
-                partial.display()
-            ),
-            _ => format!("{}: {e}", partial.display()),
-        })?;
-        // Registered once it is ours: a file that was there before is never removed.
-        partials().push(partial.clone());
-        let guard = Self {
-            partial,
-            destination: destination.to_path_buf(),
-            committed: false,
-        };
-        Ok((guard, file))
+        let file = open
+            .open(&partial)
+            .map_err(|e| cannot_create(&partial, e))?;
+        Ok((Self::registered(partial, destination), file))
     }
 
     /// Creates the folder `DESTINATION.partial` (for a rosbag2 bag); one left by a killed run is replaced
     /// only with `force`.
     pub fn create_dir(destination: &Path, force: bool) -> Result<Self, String> {
-        let mut name = destination.as_os_str().to_owned();
-        name.push(".partial");
-        let partial = PathBuf::from(name);
+        let partial = partial_path(destination);
         if force && partial.is_dir() {
             std::fs::remove_dir_all(&partial).map_err(|e| format!("{}: {e}", partial.display()))?;
         }
-        std::fs::create_dir(&partial).map_err(|e| match e.kind() {
-            ErrorKind::AlreadyExists => format!(
-                "{} exists (left by an interrupted run?): remove it, or pass --force",
-                partial.display()
-            ),
-            _ => format!("{}: {e}", partial.display()),
-        })?;
+        std::fs::create_dir(&partial).map_err(|e| cannot_create(&partial, e))?;
+        Ok(Self::registered(partial, destination))
+    }
+
+    /// The guard of a partial file just created. Registered only once it is ours: a file that was there
+    /// before is never removed.
+    fn registered(partial: PathBuf, destination: &Path) -> Self {
         partials().push(partial.clone());
-        Ok(Self {
+        Self {
             partial,
             destination: destination.to_path_buf(),
             committed: false,
-        })
+        }
     }
 
     pub fn path(&self) -> &Path {
@@ -226,6 +211,23 @@ impl Drop for PartialFile {
         let mut partials = partials();
         remove(&self.partial);
         partials.retain(|p| p != &self.partial);
+    }
+}
+
+/// `DESTINATION.partial`.
+fn partial_path(destination: &Path) -> PathBuf {
+    let mut name = destination.as_os_str().to_owned();
+    name.push(".partial");
+    PathBuf::from(name)
+}
+
+fn cannot_create(partial: &Path, e: std::io::Error) -> String {
+    match e.kind() {
+        ErrorKind::AlreadyExists => format!(
+            "{} exists (left by an interrupted run?): remove it, or pass --force",
+            partial.display()
+        ),
+        _ => format!("{}: {e}", partial.display()),
     }
 }
 

@@ -46,6 +46,26 @@ fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
         .collect()
 }
 
+/// `contactid estimate LOG -o OUT --summary CSV --quiet` and `extra`.
+fn estimate_with_summary<'a>(
+    log: &'a Path,
+    out: &'a Path,
+    csv: &'a Path,
+    extra: &[&'a str],
+) -> Vec<&'a str> {
+    let mut args = vec![
+        "estimate",
+        text(log),
+        "-o",
+        text(out),
+        "--summary",
+        text(csv),
+        "--quiet",
+    ];
+    args.extend(extra);
+    args
+}
+
 fn refused(run: &Output, why: &str) {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success(), "exit 0: {stderr}");
@@ -101,15 +121,7 @@ fn an_existing_output_is_replaced_only_with_force() {
     let dir = scratch("existing");
     let log = simulated_log(&dir);
     let (out, csv) = (dir.join("est.mcap"), dir.join("episodes.csv"));
-    let args = [
-        "estimate",
-        text(&log),
-        "-o",
-        text(&out),
-        "--summary",
-        text(&csv),
-        "--quiet",
-    ];
+    let args = estimate_with_summary(&log, &out, &csv, &[]);
     let first = contactid(&args);
     assert!(first.status.success(), "{first:?}");
     std::fs::write(&csv, b"the user's notes").unwrap();
@@ -145,17 +157,7 @@ fn a_failed_run_writes_nothing() {
     let log = simulated_log(&dir);
     let before = snapshot(&dir);
     let (out, csv) = (dir.join("est.mcap"), dir.join("episodes.csv"));
-    let args = [
-        "estimate",
-        text(&log),
-        "-o",
-        text(&out),
-        "--joint-topic",
-        "/no_such_topic",
-        "--summary",
-        text(&csv),
-        "--quiet",
-    ];
+    let args = estimate_with_summary(&log, &out, &csv, &["--joint-topic", "/no_such_topic"]);
     refused(&contactid(&args), "no usable channels");
     assert_eq!(snapshot(&dir), before, "a failed run left a file");
 }
