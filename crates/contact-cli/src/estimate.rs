@@ -15,6 +15,7 @@
 //! A damaged input keeps what was read before the damage: it is estimated and written, and the damage
 //! reported.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::ops::Range;
@@ -367,7 +368,7 @@ impl Copier<'_> {
                 create_time: header.create_time,
                 name: header.name.clone(),
                 media_type: header.media_type.clone(),
-                data: std::borrow::Cow::Borrowed(&data[..]),
+                data: Cow::Borrowed(&data[..]),
             }),
             Record::Metadata(metadata) => self.out.metadata(metadata),
             _ => Ok(()),
@@ -1031,6 +1032,14 @@ impl OutputChannels {
         })
     }
 
+    /// A JSON message as this output's channels carry it: as it is, or as `std_msgs/msg/String` in a bag.
+    fn json<'a>(&self, json: &'a [u8]) -> Cow<'a, [u8]> {
+        match self.json_as_string {
+            true => Cow::Owned(ros_messages::string_cdr(json)),
+            false => Cow::Borrowed(json),
+        }
+    }
+
     fn write(
         &self,
         out: &mut McapOutput,
@@ -1038,18 +1047,16 @@ impl OutputChannels {
         row: &Row,
         mode: Option<Vec<u8>>,
     ) -> Result<(), String> {
-        let as_string = |json: Option<&Vec<u8>>| {
-            json.map(|json| match self.json_as_string {
-                true => ros_messages::string_cdr(json),
-                false => json.clone(),
-            })
-        };
+        // Only a bag's JSON is re-encoded; everything else is written as the row holds it.
         let messages = [
-            (Some(self.estimate), as_string(row.estimate.as_ref())),
-            (Some(self.wrench), row.wrench.clone()),
-            (self.scene, row.scene.clone()),
-            (Some(self.tf), row.tf.clone()),
-            (self.mode, as_string(mode.as_ref())),
+            (
+                Some(self.estimate),
+                row.estimate.as_deref().map(|j| self.json(j)),
+            ),
+            (Some(self.wrench), row.wrench.as_deref().map(Cow::Borrowed)),
+            (self.scene, row.scene.as_deref().map(Cow::Borrowed)),
+            (Some(self.tf), row.tf.as_deref().map(Cow::Borrowed)),
+            (self.mode, mode.as_deref().map(|j| self.json(j))),
         ];
         for (i, (channel, data)) in messages.into_iter().enumerate() {
             if let (Some(channel), Some(data)) = (channel, data) {
@@ -1125,7 +1132,8 @@ fn estimate_row(
             let slot = |t: u64| (t as f64 * 1e-9 * options.scene_rate).floor();
             slot(t) != slot(pair.time)
         });
-    let scene = scene_due.then(|| {
+    // A bag has no scene channel.
+    let scene = (scene_due && !options.rosbag2).then(|| {
         let points: Vec<Point3<f64>> = truth.iter().map(|t| t.1).collect();
         contact_messages::scene_json(
             pair.time,
