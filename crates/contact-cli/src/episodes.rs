@@ -8,6 +8,8 @@ use std::fmt::Write as _;
 use contact_core::Kind;
 use contact_core::handling::{Mode, Nature};
 
+use crate::error_distribution::ErrorDistribution;
+
 /// What one estimated sample contributes to the summary.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outcome {
@@ -49,7 +51,7 @@ pub struct Episode {
     pub kind: &'static str,
     /// The most frequent true link, when the log has a truth.
     pub true_link: Option<usize>,
-    /// Median selected-point error [m], when the log has a truth.
+    /// Median selected-point error [m] (within [`ErrorDistribution`]'s 0.0085 %), when the log has a truth.
     pub median_error: Option<f64>,
     /// The handler's Soft/Hard verdict, the first of the episode (`--handle`).
     pub nature: Option<Nature>,
@@ -57,51 +59,109 @@ pub struct Episode {
     pub true_nature: Option<Nature>,
 }
 
-/// The episodes of `outcomes` (in time order): samples with a detected contact, runs closer than `gap` [ns]
-/// joined.
-pub fn episodes(outcomes: &[Outcome], gap: u64) -> Vec<Episode> {
-    let mut out = Vec::new();
-    let mut current: Vec<&Outcome> = Vec::new();
-    for o in outcomes.iter().filter(|o| o.kind != Kind::NoContact) {
-        if current
-            .last()
-            .is_some_and(|last| o.time.saturating_sub(last.time) > gap)
-        {
-            out.push(summarize(&current));
-            current.clear();
+/// The episodes of a log's outcomes as they come in time order: samples with a detected contact, runs closer
+/// than `gap` [ns] joined. What is held is the episode under way — counts and an error histogram, not its
+/// samples — and the episodes found.
+pub struct EpisodeFinder {
+    gap: u64,
+    current: Option<Running>,
+    found: Vec<Episode>,
+}
+
+/// The episode under way.
+struct Running {
+    start: u64,
+    end: u64,
+    samples: usize,
+    links: BTreeMap<usize, usize>,
+    kinds: BTreeMap<&'static str, usize>,
+    true_links: BTreeMap<usize, usize>,
+    true_natures: BTreeMap<Nature, usize>,
+    peak_force: Option<f64>,
+    errors: ErrorDistribution,
+    nature: Option<Nature>,
+}
+
+impl EpisodeFinder {
+    pub fn new(gap: u64) -> Self {
+        Self {
+            gap,
+            current: None,
+            found: Vec::new(),
         }
-        current.push(o);
     }
-    if !current.is_empty() {
-        out.push(summarize(&current));
+
+    pub fn push(&mut self, o: &Outcome) {
+        if o.kind == Kind::NoContact {
+            return;
+        }
+        if let Some(running) = self
+            .current
+            .take_if(|r| o.time.saturating_sub(r.end) > self.gap)
+        {
+            self.found.push(running.episode());
+        }
+        let running = self.current.get_or_insert_with(|| Running {
+            start: o.time,
+            end: o.time,
+            samples: 0,
+            links: BTreeMap::new(),
+            kinds: BTreeMap::new(),
+            true_links: BTreeMap::new(),
+            true_natures: BTreeMap::new(),
+            peak_force: None,
+            errors: ErrorDistribution::default(),
+            nature: None,
+        });
+        running.end = o.time;
+        running.samples += 1;
+        count(&mut running.links, o.link);
+        count(&mut running.kinds, Some(o.kind.as_str()));
+        count(&mut running.true_links, o.true_link);
+        count(&mut running.true_natures, o.true_nature);
+        if let Some(f) = o.force {
+            running.peak_force = Some(running.peak_force.map_or(f, |peak| peak.max(f)));
+        }
+        if let Some(e) = o.error {
+            running.errors.push(e);
+        }
+        running.nature = running.nature.or(o.nature);
     }
-    out
+
+    /// The episodes, the one under way closed.
+    pub fn finish(mut self) -> Vec<Episode> {
+        self.found.extend(self.current.take().map(|r| r.episode()));
+        self.found
+    }
+}
+
+/// Counts `value`, if any.
+fn count<T: Ord>(counts: &mut BTreeMap<T, usize>, value: Option<T>) {
+    if let Some(value) = value {
+        *counts.entry(value).or_default() += 1;
+    }
 }
 
 /// The value seen most often (the smallest on a tie, so the result does not depend on order).
-fn most_frequent<T: Ord + Copy>(values: impl Iterator<Item = T>) -> Option<T> {
-    let mut counts = BTreeMap::new();
-    for v in values {
-        *counts.entry(v).or_insert(0usize) += 1;
-    }
+fn most_frequent<T: Ord + Copy>(counts: &BTreeMap<T, usize>) -> Option<T> {
     let best = counts.values().copied().max()?;
-    counts.into_iter().find(|(_, c)| *c == best).map(|(v, _)| v)
+    counts.iter().find(|(_, c)| **c == best).map(|(v, _)| *v)
 }
 
-fn summarize(run: &[&Outcome]) -> Episode {
-    let mut errors: Vec<f64> = run.iter().filter_map(|o| o.error).collect();
-    errors.sort_by(f64::total_cmp);
-    Episode {
-        start: run[0].time,
-        end: run[run.len() - 1].time,
-        samples: run.len(),
-        link: most_frequent(run.iter().filter_map(|o| o.link)),
-        peak_force: run.iter().filter_map(|o| o.force).reduce(f64::max),
-        kind: most_frequent(run.iter().map(|o| o.kind.as_str())).unwrap_or("no_contact"),
-        true_link: most_frequent(run.iter().filter_map(|o| o.true_link)),
-        median_error: errors.get(errors.len() / 2).copied(),
-        nature: run.iter().find_map(|o| o.nature),
-        true_nature: most_frequent(run.iter().filter_map(|o| o.true_nature)),
+impl Running {
+    fn episode(self) -> Episode {
+        Episode {
+            start: self.start,
+            end: self.end,
+            samples: self.samples,
+            link: most_frequent(&self.links),
+            peak_force: self.peak_force,
+            kind: most_frequent(&self.kinds).unwrap_or("no_contact"),
+            true_link: most_frequent(&self.true_links),
+            median_error: (!self.errors.is_empty()).then(|| self.errors.quantile(0.5)),
+            nature: self.nature,
+            true_nature: most_frequent(&self.true_natures),
+        }
     }
 }
 
@@ -179,6 +239,11 @@ mod tests {
             at(300, Kind::PlanePencil, None, 0.0),
             none(301),
         ];
+        let episodes = |outcomes: &[Outcome], gap| {
+            let mut finder = EpisodeFinder::new(gap);
+            outcomes.iter().for_each(|o| finder.push(o));
+            finder.finish()
+        };
         let found = episodes(&outcomes, 50_000_000);
         assert_eq!(found.len(), 2);
         let first = &found[0];
@@ -191,7 +256,8 @@ mod tests {
             (Some(6), "unique", Some(6))
         );
         assert_eq!(first.peak_force, Some(30.0));
-        assert_eq!(first.median_error, Some(4e-3));
+        let median = first.median_error.unwrap();
+        assert!((median / 4e-3 - 1.0).abs() < 8.5e-5, "{median}");
         let second = &found[1];
         assert_eq!(
             (second.samples, second.link, second.kind),

@@ -9,13 +9,14 @@ use mcap::records::Record;
 use serde_json::{Value, json};
 
 use crate::mcap_file::{Summary, for_each_record, summarize};
+use crate::mcap_source::McapBytes;
 use crate::ros_messages;
 
 /// The report of one file: its summary, then the error that cut the reading short, if any.
 pub fn inspect(path: &Path) -> Result<String, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let (summary, error) = summarize(&bytes);
-    let mut out = report(path, bytes.len(), &summary);
+    let (size, bytes) = open(path)?;
+    let (summary, error) = summarize(bytes);
+    let mut out = report(path, size, &summary);
     match error {
         None => Ok(out),
         // Nothing was read: no summary to show.
@@ -37,8 +38,8 @@ pub fn inspect(path: &Path) -> Result<String, String> {
 /// (`null` when the file was read whole); with `joint_states` every JointState message decoded, in file
 /// order (`message` null where it does not decode). A damaged file is printed, then returned as the error.
 pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let (s, error) = summarize(&bytes);
+    let (size, bytes) = open(path)?;
+    let (s, error) = summarize(bytes);
     let channels: Vec<Value> = s
         .channels
         .iter()
@@ -58,7 +59,7 @@ pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
         .collect();
     let mut report = json!({
         "file": path.display().to_string(),
-        "bytes": bytes.len(),
+        "bytes": size,
         "messages": s.messages,
         "schemas": s.schemas,
         "attachments": s.attachments,
@@ -69,7 +70,7 @@ pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
         "damage": error.as_ref().map(|e| json!({"offset": e.offset(), "error": e.to_string()})),
     });
     if joint_states {
-        report["joint_states"] = Value::Array(decoded_joint_states(&bytes, &s));
+        report["joint_states"] = Value::Array(decoded_joint_states(open(path)?.1, &s));
     }
     let line = format!("{report}\n");
     match error {
@@ -81,8 +82,14 @@ pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
     }
 }
 
+/// The file at `path`, its size and its bytes to read.
+fn open(path: &Path) -> Result<(u64, McapBytes<'static>), String> {
+    let bytes = McapBytes::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok((bytes.len(), bytes))
+}
+
 /// Every message of the JointState channels of `s`, decoded.
-fn decoded_joint_states(bytes: &[u8], s: &Summary) -> Vec<Value> {
+fn decoded_joint_states(bytes: McapBytes<'_>, s: &Summary) -> Vec<Value> {
     let mut out = Vec::new();
     let _ = for_each_record(bytes, |record| {
         if let Record::Message { header, data } = record
@@ -103,7 +110,7 @@ fn decoded_joint_states(bytes: &[u8], s: &Summary) -> Vec<Value> {
     out
 }
 
-fn report(path: &Path, size: usize, s: &Summary) -> String {
+fn report(path: &Path, size: u64, s: &Summary) -> String {
     let mut out = String::new();
     let span = s.time_range.map_or("no messages".to_string(), |(a, b)| {
         format!("log time {a} … {b} ns ({:.3} s)", (b - a) as f64 * 1e-9)

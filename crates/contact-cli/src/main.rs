@@ -2,6 +2,7 @@
 
 mod contact_messages;
 mod episodes;
+mod error_distribution;
 mod estimate;
 mod eval;
 mod eval_tracking;
@@ -10,7 +11,9 @@ mod mcap_chunk;
 mod mcap_file;
 #[cfg(test)]
 mod mcap_mutation_tests;
+mod mcap_source;
 mod output_files;
+mod paired_samples;
 mod reliability_plot;
 mod ros_messages;
 mod rosbag2;
@@ -552,6 +555,7 @@ fn main() -> ExitCode {
                 episode_gap: milliseconds(episode_gap_ms),
                 min_episode: milliseconds(min_episode_ms),
                 piece_samples: estimate::PIECE_SAMPLES,
+                window_samples: estimate::WINDOW_SAMPLES,
                 handling: None,
                 force,
             };

@@ -5,15 +5,18 @@
 //! data section's (in the Data End record) and the summary section's (in the footer); 0 means "not
 //! computed". Nothing here panics on any input, and no allocation follows a length read from the file.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use mcap::records::Record;
 use rayon::prelude::*;
 
 use crate::mcap_chunk::{self, ChunkDamage, RECORD_PREFIX};
+use crate::mcap_source::McapBytes;
 use crate::output_files::PartialFile;
 use crate::{ros_messages, rosbag2};
 
@@ -32,6 +35,8 @@ pub enum McapFileError {
         "not MCAP data but a Git LFS pointer to a {size}-byte file: fetch the file itself (git lfs pull)"
     )]
     LfsPointer { size: u64 },
+    #[error("unreadable at byte {offset}: {message}")]
+    Read { offset: u64, message: String },
     #[error("truncated at byte {offset}: {what}")]
     Truncated { offset: u64, what: &'static str },
     #[error("corrupt record at byte {offset}: {source}")]
@@ -63,6 +68,7 @@ impl McapFileError {
         match self {
             McapFileError::BadMagic | McapFileError::LfsPointer { .. } => 0,
             McapFileError::Truncated { offset, .. }
+            | McapFileError::Read { offset, .. }
             | McapFileError::Corrupt { offset, .. }
             | McapFileError::Chunk { offset, .. }
             | McapFileError::Crc { offset, .. } => *offset,
@@ -76,11 +82,14 @@ const CHUNKS_PER_BATCH: usize = 64;
 /// Visits every record of the file in order, the records inside a chunk in place of the chunk. Fails, with the
 /// byte offset of the top-level record concerned, at the first record that is cut short or does not parse,
 /// and when the file ends without its footer and closing magic.
-pub fn for_each_record(
-    buf: &[u8],
+pub fn for_each_record<'a>(
+    bytes: impl Into<McapBytes<'a>>,
     mut visit: impl FnMut(&Record<'_>),
 ) -> Result<(), McapFileError> {
-    for_each_batch(buf, |records| records.iter().for_each(&mut visit))
+    for_each_batch(bytes, |records| {
+        records.iter().for_each(&mut visit);
+        ControlFlow::Continue(())
+    })
 }
 
 /// A top-level record read but not yet visited; chunks still packed.
@@ -89,7 +98,7 @@ enum Pending<'a> {
     Chunk {
         offset: u64,
         header: mcap::records::ChunkHeader,
-        data: std::borrow::Cow<'a, [u8]>,
+        data: Cow<'a, [u8]>,
     },
 }
 
@@ -118,22 +127,36 @@ impl<'a> Pending<'a> {
 
 /// [`for_each_record`] a batch at a time: `visit` receives, in file order, the records of up to
 /// [`CHUNKS_PER_BATCH`] chunks — unpacked in parallel — and the top-level records among them. On damage
-/// the records before it are visited first.
-pub fn for_each_batch(
-    buf: &[u8],
-    mut visit: impl FnMut(&[Record<'_>]),
+/// the records before it are visited first. A file is read as it is walked: what is held at a time is one
+/// batch, whatever the file's size. `visit` breaks to stop the reading (then `Ok`).
+pub fn for_each_batch<'a>(
+    bytes: impl Into<McapBytes<'a>>,
+    mut visit: impl FnMut(&[Record<'_>]) -> ControlFlow<()>,
 ) -> Result<(), McapFileError> {
+    let mut bytes = bytes.into();
+    let read_error = |offset, e: std::io::Error| McapFileError::Read {
+        offset,
+        message: e.to_string(),
+    };
     let magic = mcap::MAGIC;
-    if buf.len() < magic.len() || &buf[..magic.len()] != magic {
+    let head = bytes
+        .take(magic.len() as u64)
+        .map_err(|e| read_error(0, e))?;
+    if *head != *magic {
+        let mut start = head.into_owned();
+        if let Ok(rest) = bytes.take(1024) {
+            start.extend_from_slice(&rest);
+        }
         return Err(
-            lfs_pointer_size(buf).map_or(McapFileError::BadMagic, |size| {
+            lfs_pointer_size(&start).map_or(McapFileError::BadMagic, |size| {
                 McapFileError::LfsPointer { size }
             }),
         );
     }
     let mut pending = Vec::new();
     let mut chunks = 0;
-    let mut flush = |pending: &mut Vec<Pending<'_>>| -> Result<(), McapFileError> {
+    // `Ok(Break)`: the visitor stopped the reading.
+    let mut flush = |pending: &mut Vec<Pending<'_>>| -> Result<ControlFlow<()>, McapFileError> {
         let unpacked: Vec<_> = std::mem::take(pending)
             .into_par_iter()
             .map(Pending::unpack)
@@ -142,34 +165,82 @@ pub fn for_each_batch(
         for (part, error) in unpacked {
             records.extend(part);
             if let Some(e) = error {
-                visit(&records);
+                let _ = visit(&records);
                 return Err(e);
             }
         }
-        visit(&records);
-        Ok(())
+        Ok(visit(&records))
     };
-    let mut pos = magic.len();
-    // Where the summary section begins: after the Data End record.
-    let mut summary_start = pos;
+    // The CRC of the data section (from the file's first byte up to the Data End record) and of the
+    // summary section (after it, up to the footer's CRC field), as the records go by.
+    let mut data_crc = crc32fast::Hasher::new();
+    data_crc.update(magic);
+    let mut summary_crc = None::<crc32fast::Hasher>;
     loop {
-        let offset = pos as u64;
-        if buf.len() < pos + RECORD_PREFIX {
-            flush(&mut pending)?;
+        let offset = bytes.len() - bytes.remaining();
+        if bytes.remaining() < RECORD_PREFIX as u64 {
+            let _ = flush(&mut pending)?;
             return Err(McapFileError::Truncated {
                 offset,
                 what: "the file ends before its footer",
             });
         };
-        let Some((opcode, body)) = mcap_chunk::record_at(buf, pos) else {
-            flush(&mut pending)?;
+        let prefix = match bytes.take(RECORD_PREFIX as u64) {
+            Ok(prefix) => prefix,
+            Err(e) => {
+                let _ = flush(&mut pending)?;
+                return Err(read_error(offset, e));
+            }
+        };
+        let opcode = prefix[0];
+        let length = u64::from_le_bytes(prefix[1..].try_into().unwrap_or_default());
+        if length > bytes.remaining() {
+            let _ = flush(&mut pending)?;
             return Err(McapFileError::Truncated {
                 offset,
                 what: "a record runs past the end of the file",
             });
+        }
+        let body = match bytes.take(length) {
+            Ok(body) => body,
+            Err(e) => {
+                let _ = flush(&mut pending)?;
+                return Err(read_error(offset, e));
+            }
         };
-        let body_start = pos + RECORD_PREFIX;
-        match mcap::parse_record(opcode, body) {
+        let parsed = match &body {
+            Cow::Borrowed(body) => mcap::parse_record(opcode, body),
+            Cow::Owned(body) => mcap::parse_record(opcode, body).map(Record::into_owned),
+        };
+        let claimed_crc = match &parsed {
+            Ok(Record::DataEnd(end)) => Some(("data", end.data_section_crc, data_crc.clone())),
+            Ok(Record::Footer(footer)) => {
+                let mut crc = summary_crc.take().unwrap_or_default();
+                crc.update(&prefix);
+                crc.update(&body[..body.len().min(FOOTER_BEFORE_CRC)]);
+                Some(("summary", footer.summary_crc, crc))
+            }
+            _ => None,
+        };
+        if let Some((section, claimed, crc)) = claimed_crc.filter(|c| c.1 != 0) {
+            let got = crc.finalize();
+            if got != claimed {
+                let _ = flush(&mut pending)?;
+                return Err(McapFileError::Crc {
+                    section,
+                    offset,
+                    got,
+                    claimed,
+                });
+            }
+        }
+        let crc = summary_crc.as_mut().unwrap_or(&mut data_crc);
+        crc.update(&prefix);
+        crc.update(&body);
+        if opcode == DATA_END {
+            summary_crc = Some(crc32fast::Hasher::new());
+        }
+        match parsed {
             Ok(Record::Chunk { header, data }) => {
                 pending.push(Pending::Chunk {
                     offset,
@@ -178,50 +249,31 @@ pub fn for_each_batch(
                 });
                 chunks += 1;
             }
-            Ok(record) => {
-                let crc = match &record {
-                    Record::DataEnd(end) => Some(("data", end.data_section_crc, 0..pos)),
-                    Record::Footer(footer) => Some((
-                        "summary",
-                        footer.summary_crc,
-                        summary_start..body_start + FOOTER_BEFORE_CRC,
-                    )),
-                    _ => None,
-                };
-                if let Some((section, claimed, bytes)) = crc.filter(|c| c.1 != 0) {
-                    let got = crc32fast::hash(buf.get(bytes).unwrap_or_default());
-                    if got != claimed {
-                        flush(&mut pending)?;
-                        return Err(McapFileError::Crc {
-                            section,
-                            offset,
-                            got,
-                            claimed,
-                        });
-                    }
-                }
-                pending.push(Pending::Record(record));
-            }
+            Ok(record) => pending.push(Pending::Record(record)),
             Err(source) => {
-                flush(&mut pending)?;
+                let _ = flush(&mut pending)?;
                 return Err(McapFileError::Corrupt { offset, source });
             }
         }
         if chunks == CHUNKS_PER_BATCH {
-            flush(&mut pending)?;
+            if flush(&mut pending)?.is_break() {
+                return Ok(());
+            }
             chunks = 0;
         }
-        pos = body_start + body.len();
-        if opcode == DATA_END {
-            summary_start = pos;
-        }
         if opcode == FOOTER {
-            flush(&mut pending)?;
-            return if buf.get(pos..) == Some(magic) {
+            if flush(&mut pending)?.is_break() {
+                return Ok(());
+            }
+            let end = bytes.len() - bytes.remaining();
+            let rest = bytes
+                .take(magic.len() as u64 + 1)
+                .map_err(|e| read_error(end, e))?;
+            return if *rest == *magic {
                 Ok(())
             } else {
                 Err(McapFileError::Truncated {
-                    offset: pos as u64,
+                    offset: end,
                     what: "the closing magic after the footer is missing or cut",
                 })
             };
@@ -398,10 +450,10 @@ pub struct Summary {
 
 /// The summary of everything read, and the error that stopped the reading if the file is damaged: the
 /// summary then covers the records before it.
-pub fn summarize(buf: &[u8]) -> (Summary, Option<McapFileError>) {
+pub fn summarize<'a>(bytes: impl Into<McapBytes<'a>>) -> (Summary, Option<McapFileError>) {
     let mut summary = Summary::default();
     let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
-    let result = for_each_record(buf, |record| match record {
+    let result = for_each_record(bytes, |record| match record {
         Record::Schema { header, .. } => {
             schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
         }

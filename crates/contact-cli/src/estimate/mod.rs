@@ -1,0 +1,450 @@
+//! `contactid estimate`: contact estimates over MCAP logs.
+//!
+//! Joint positions and external torques come as `sensor_msgs/msg/JointState` (CDR or JSON) on two topics,
+//! the joints taken by name in the model's order; each torque sample is paired with the joint-state sample
+//! nearest in log time (within a tolerance), and the pairs are estimated in time order with history
+//! (Hypothesis 8). The estimator forgets its history at every sample where it feels no contact
+//! ([`Estimator::ends_contact`](contact_core::Estimator::ends_contact)), so the log is cut there into
+//! pieces of a few thousand samples that worker threads (as many as rayon's pool has) estimate apart, with
+//! results identical to one pass; several files run in parallel too. The log streams through: it is read ([`McapBytes`]), paired ([`PairedSamples`]),
+//! estimated and written a window of [`WINDOW_SAMPLES`] samples at a time, a piece going on from one window
+//! into the next with its estimator, so that memory does not grow with the log.
+//!
+//! Out, in a new MCAP file written as `.partial` and renamed when complete: `/contact/estimate`,
+//! `/contact/wrench` and `/contact/scene` ([`contact_messages`](crate::contact_messages)), optionally the
+//! input channels copied through; and a [`Report`] of what was read, paired, estimated and skipped — with the accuracy against
+//! `/contact/truth` when the log carries it (as `contactid simulate` writes it) — and the contact episodes.
+//! A damaged input keeps what was read before the damage: it is estimated and written, and the damage
+//! reported.
+
+mod copy_inputs;
+mod decode;
+mod estimation;
+mod output_channels;
+#[cfg(test)]
+mod tests;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use contact_core::handling::{
+    HandlerConfig, Intent, Nature, NatureClassifier, NatureNetwork, StateMachine,
+};
+use contact_core::{
+    Config, DirectEstimate, ExternalTorqueSource, JointFriction, MomentumObserver, RobotModel,
+};
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+
+use crate::episodes::Episode;
+use crate::error_distribution::ErrorDistribution;
+use crate::mcap_file::{McapOutput, for_each_batch};
+use crate::mcap_source::McapBytes;
+use crate::paired_samples::{ObserverFactory, PairedSamples};
+use copy_inputs::Copier;
+use decode::decode_batch;
+use estimation::Estimation;
+
+/// Topics this command writes; input channels on them are not copied through.
+const ESTIMATE_TOPIC: &str = "/contact/estimate";
+const WRENCH_TOPIC: &str = "/contact/wrench";
+const SCENE_TOPIC: &str = "/contact/scene";
+/// The link frames, on the topic ROS 2 tools read them from; the channel carries [`ours`] as metadata, so
+/// that a log's own `/tf` is copied and ours is not copied twice.
+const TF_TOPIC: &str = "/tf";
+
+const MODE_TOPIC: &str = "/contact/mode";
+
+/// The metadata of channels this command writes on topics it shares with other writers.
+fn ours() -> BTreeMap<String, String> {
+    BTreeMap::from([("writer".to_string(), "contactid estimate".to_string())])
+}
+
+/// Samples per piece of a log estimated on one thread (pieces start where no contact is felt, so a long
+/// contact makes a longer piece).
+pub const PIECE_SAMPLES: usize = 2048;
+
+/// Paired samples estimated and written at a time: 16 pieces, a few megabytes of samples and messages.
+pub const WINDOW_SAMPLES: usize = 16 * PIECE_SAMPLES;
+
+/// Where the external torques come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TorqueSource {
+    /// The torque topic (a robot that reports τ_ext, or `contactid simulate` without `--dynamics`).
+    Topic,
+    /// The momentum observer over the joint topic's position, velocity and effort (measured torque).
+    Observer,
+    /// The direct model-based estimate M q̈ + C q̇ + g − τ over the same (q̈ by differencing; noisy).
+    Direct,
+}
+
+/// Which `JointState` array of the torque topic holds τ_ext.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TorqueField {
+    Effort,
+    Position,
+    Velocity,
+}
+
+pub struct Options {
+    pub joint_topic: String,
+    pub torque_topic: String,
+    pub torque_field: TorqueField,
+    pub torque_source: TorqueSource,
+    /// K_O of the momentum observer, every joint \[1/s\].
+    pub observer_gain: f64,
+    /// Viscous \[N·m·s/rad\] and Coulomb \[N·m\] joint friction the observer subtracts, every joint.
+    pub friction: (f64, f64),
+    pub truth_topic: String,
+    /// Largest log-time difference of a joint-state and a torque sample that are paired [ns].
+    pub tolerance: u64,
+    pub config: Config,
+    /// Copy every input channel into the output next to the estimates.
+    pub copy_inputs: bool,
+    /// Write a rosbag2 bag of ROS 2 messages only (see `--rosbag2`).
+    pub rosbag2: bool,
+    /// Every segment of a solution set in every `/contact/estimate` message, not only their number.
+    pub full_sets: bool,
+    /// `/contact/scene` updates per second of log time (0: none). Foxglove draws at display rate; a scene
+    /// per 1 kHz sample would only multiply the file size.
+    pub scene_rate: f64,
+    /// Contacts closer in time than this are one episode of the summary [ns].
+    pub episode_gap: u64,
+    /// Episodes shorter than this are counted as brief detections, not listed [ns]: at the 4σ threshold
+    /// of Table 4.4 the noise alone crosses it about once per 2000 samples.
+    pub min_episode: u64,
+    /// Samples per piece estimated on one thread ([`PIECE_SAMPLES`]; `usize::MAX`: one pass).
+    pub piece_samples: usize,
+    /// Paired samples estimated at a time ([`WINDOW_SAMPLES`]): what is held of the log.
+    pub window_samples: usize,
+    /// Run the interaction handler over the estimates and write `/contact/mode`.
+    pub handling: Option<Handling>,
+    /// Replace a partial file left by a killed run (the outputs themselves are checked before the run).
+    pub force: bool,
+}
+
+/// How `--handle` runs the interaction handler (thesis ch. 5) over a log.
+#[derive(Clone, Debug)]
+pub struct Handling {
+    pub machine: StateMachine,
+    pub config: HandlerConfig,
+    /// What the program declares for every contact of the log.
+    pub intent: Intent,
+    /// Soft/Hard for every contact, when the caller knows it; else the classifier's verdict.
+    pub nature: Option<Nature>,
+    /// The Soft/Hard network on the external torques of each contact.
+    pub classifier: Option<NatureClassifier>,
+    /// Acknowledge every emergency stop once the force has stayed under the limit for
+    /// [`OPERATOR_WAITS`], as an operator standing by would: the log's later contacts are then handled too.
+    pub operator_clears: bool,
+}
+
+/// How long `--operator-clears` waits with the force under the limit before acknowledging a stop \[s\].
+pub const OPERATOR_WAITS: f64 = 0.5;
+
+/// The Soft/Hard classifier of `--handle`: the network in `path`, starting windows at the estimator's
+/// detection thresholds, releasing a verdict `release_after` seconds after the torques last reached them.
+pub fn nature_classifier(
+    path: &Path,
+    config: &contact_core::Config,
+    release_after: f64,
+) -> Result<NatureClassifier, String> {
+    let network = NatureNetwork::from_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let release = (release_after / network.period()).round() as usize;
+    NatureClassifier::new(network, &config.detection_thresholds(), release)
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// What a run did, for the report.
+#[derive(Debug, Default, PartialEq)]
+pub struct Report {
+    pub joint_states: usize,
+    pub torques: usize,
+    pub paired: usize,
+    pub estimated: usize,
+    /// Reason → count.
+    pub skipped: BTreeMap<String, usize>,
+    /// Input messages copied into the output.
+    pub copied: usize,
+    /// Input topics not copied into a rosbag2 bag: their messages are not CDR.
+    pub not_copied: Vec<String>,
+    /// Selected-point errors [m] at samples whose truth is an active contact and whose estimate selected one
+    /// (distance to the nearest true contact).
+    pub point_errors: ErrorDistribution,
+    /// Samples with an active true contact where nothing was selected.
+    pub missed: usize,
+    /// Selected-point errors [m] by true link, from `settle` seconds into each true contact on.
+    pub errors_by_link: BTreeMap<usize, ErrorDistribution>,
+    /// How long into a contact `errors_by_link` starts \[s\]: five observer time constants, 0 for the topic.
+    pub settle: f64,
+    pub episodes: Vec<Episode>,
+    /// Detections shorter than [`Options::min_episode`], left out of `episodes`.
+    pub brief_detections: usize,
+    /// `--handle`: entries into the emergency stop, and those where the truth's force was over the limit.
+    pub emergency_stops: usize,
+    pub emergency_stops_past_limit: usize,
+    /// Pieces the log was cut into for parallel estimation.
+    pub pieces: usize,
+    /// Where the input broke off: what was read before it was estimated and written.
+    pub damage: Option<String>,
+}
+
+/// Adds `count` samples skipped for `why`.
+fn skip(skipped: &mut BTreeMap<String, usize>, why: impl Into<String>, count: usize) {
+    *skipped.entry(why.into()).or_default() += count;
+}
+
+/// Estimates `input` into `output` with `model`. `Err` when nothing could be estimated (unreadable or
+/// without usable channels; no output is left behind); a damaged file gives `Ok` with
+/// [`Report::damage`] set, the estimates of what came before the damage written.
+///
+/// The log is read, paired ([`PairedSamples`]), estimated and written as it goes, [`WINDOW_SAMPLES`] paired
+/// samples at a time, so that memory is that of a window whatever the log's length.
+pub fn run(
+    model: &RobotModel,
+    options: &Options,
+    input: &Path,
+    output: &Path,
+    progress: &ProgressBar,
+) -> Result<Report, String> {
+    let bytes = McapBytes::open(input).map_err(|e| format!("{}: {e}", input.display()))?;
+    let joints: Vec<&str> = model.joints().iter().map(|j| j.name.as_str()).collect();
+    let mut report = Report {
+        settle: match options.torque_source {
+            TorqueSource::Observer => 5.0 / options.observer_gain,
+            _ => 0.0,
+        },
+        ..Report::default()
+    };
+    let mut out = McapOutput::create(output, options.force, options.rosbag2)?;
+    let mut estimation = Estimation::new(model, options, &mut out, progress)?;
+    let observer = (options.torque_source != TorqueSource::Topic).then(|| {
+        let build: ObserverFactory<'_> = Box::new(move |dt| external_torques(model, options, dt));
+        build
+    });
+    let mut samples = PairedSamples::new(model.n_joints(), options.tolerance, observer);
+    let mut copier = options.copy_inputs.then(|| Copier::new(options.rosbag2));
+    let mut topics = BTreeMap::new();
+    let mut failure = None;
+    let read = for_each_batch(bytes, |records| {
+        if let Some(copier) = &mut copier {
+            records.iter().for_each(|r| copier.visit(&mut out, r));
+        }
+        for decoded in decode_batch(records, options, &joints, &mut topics) {
+            samples.push(decoded, &mut report.skipped);
+        }
+        let step = samples.advance(false, &mut report.skipped).and_then(|()| {
+            match samples.ready.len() >= options.window_samples {
+                true => estimation.window(&mut samples.ready, &mut out, &mut report),
+                false => Ok(()),
+            }
+        });
+        match step
+            .err()
+            .or_else(|| copier.as_mut().and_then(|c| c.error.take()))
+        {
+            Some(e) => {
+                failure = Some(e);
+                ControlFlow::Break(())
+            }
+            None => ControlFlow::Continue(()),
+        }
+    });
+    if let Some(e) = failure {
+        return Err(format!("{}: {e}", input.display()));
+    }
+    if let Some(copier) = copier {
+        report.copied = copier.copied;
+        report.not_copied = copier.not_cdr;
+    }
+    report.joint_states = samples.joint_states;
+    report.torques = samples.torque_samples;
+    // Raw joint measurements: τ_ext comes from the observer, not from a torque topic.
+    let raw = options.torque_source != TorqueSource::Topic;
+    let unusable = report.joint_states == 0 || (report.torques == 0 && !raw);
+    if let (Err(e), true) = (&read, unusable) {
+        return Err(format!(
+            "{}: {e}; no joint states and torques before it",
+            input.display()
+        ));
+    }
+    if unusable {
+        return Err(format!(
+            "{}: no usable channels: {} joint states on {}, {} torque samples on {}",
+            input.display(),
+            report.joint_states,
+            options.joint_topic,
+            report.torques,
+            options.torque_topic
+        ));
+    }
+    samples
+        .advance(true, &mut report.skipped)
+        .and_then(|()| estimation.window(&mut samples.ready, &mut out, &mut report))
+        .map_err(|e| format!("{}: {e}", input.display()))?;
+    report.torques = samples.torque_samples;
+    report.paired = samples.paired;
+    estimation.finish(&mut report);
+    out.finish()?;
+    if let Err(e) = read {
+        report.damage = Some(format!(
+            "{}: {e} — the {} estimates made from the records before it are in {}",
+            input.display(),
+            report.estimated,
+            output.display()
+        ));
+    }
+    Ok(report)
+}
+
+/// τ_ext from raw joint measurements at the sample period `dt` \[s\]: the momentum observer or the direct
+/// estimate, with the friction the options give.
+fn external_torques<'m>(
+    model: &'m RobotModel,
+    options: &Options,
+    dt: f64,
+) -> Result<Box<dyn ExternalTorqueSource + 'm>, String> {
+    let n = model.n_joints();
+    if options.torque_source == TorqueSource::Direct {
+        return Ok(Box::new(
+            DirectEstimate::new(model, dt).map_err(|e| e.to_string())?,
+        ));
+    }
+    let observer = MomentumObserver::new(model, &vec![options.observer_gain; n], dt)
+        .map_err(|e| format!("--observer-gain {}: {e}", options.observer_gain))?;
+    let (viscous, coulomb) = options.friction;
+    if viscous == 0.0 && coulomb == 0.0 {
+        return Ok(Box::new(observer));
+    }
+    let friction = JointFriction {
+        viscous: vec![viscous; n],
+        coulomb: vec![coulomb; n],
+        smoothing: 0.01,
+    };
+    let observer = observer
+        .with_friction(friction)
+        .map_err(|e| format!("--viscous-friction, --coulomb-friction: {e}"))?;
+    Ok(Box::new(observer))
+}
+
+/// Estimates several files in parallel, `inputs[i]` into `outputs[i]`.
+pub fn run_all(
+    model: &RobotModel,
+    options: &Options,
+    inputs: &[PathBuf],
+    outputs: &[PathBuf],
+    progress: &ProgressBar,
+) -> Vec<Result<Report, String>> {
+    inputs
+        .par_iter()
+        .zip(outputs)
+        .map(|(input, output)| run(model, options, input, output, progress))
+        .collect()
+}
+
+/// The report as text: counts, skips with their reasons, episodes, and the accuracy against the truth if
+/// any.
+pub fn describe(report: &Report) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "read {} joint states and {} torque samples; paired {}; estimated {}",
+        report.joint_states, report.torques, report.paired, report.estimated
+    );
+    if !report.not_copied.is_empty() {
+        let _ = writeln!(
+            out,
+            "not copied into the rosbag2 bag (not CDR): {}",
+            report.not_copied.join(", ")
+        );
+    }
+    if report.copied > 0 {
+        let _ = writeln!(out, "copied {} input messages", report.copied);
+    }
+    for (why, count) in &report.skipped {
+        let _ = writeln!(out, "skipped {count}: {why}");
+    }
+    let in_contact: usize = report.episodes.iter().map(|e| e.samples).sum();
+    let _ = writeln!(
+        out,
+        "{} contact episodes, {in_contact} samples in contact; {} brief detections left out",
+        report.episodes.len(),
+        report.brief_detections
+    );
+    let classified: Vec<&Episode> = report
+        .episodes
+        .iter()
+        .filter(|e| e.nature.is_some())
+        .collect();
+    if !classified.is_empty() {
+        let hard = classified
+            .iter()
+            .filter(|e| e.nature == Some(Nature::Hard))
+            .count();
+        let _ = write!(
+            out,
+            "Soft/Hard: {} soft, {hard} hard, {} unclassified",
+            classified.len() - hard,
+            report.episodes.len() - classified.len()
+        );
+        let labelled: Vec<&&Episode> = classified
+            .iter()
+            .filter(|e| e.true_nature.is_some())
+            .collect();
+        let agree = labelled
+            .iter()
+            .filter(|e| e.nature == e.true_nature)
+            .count();
+        if !labelled.is_empty() {
+            let _ = write!(
+                out,
+                "; {agree} of {} as the truth's stiffness says",
+                labelled.len()
+            );
+        }
+        let _ = writeln!(out);
+    }
+    if report.emergency_stops > 0 {
+        let _ = writeln!(
+            out,
+            "emergency stops: {}, {} of them with the truth's force over the limit",
+            report.emergency_stops, report.emergency_stops_past_limit
+        );
+    }
+    if !report.point_errors.is_empty() || report.missed > 0 {
+        let e = &report.point_errors;
+        let at = |p: f64| e.quantile(p);
+        let _ = writeln!(
+            out,
+            "against the truth: {} samples in contact, selected point error median {:.1} mm, p90 {:.1} mm, mean {:.1} mm; nothing selected in {}",
+            e.len() + report.missed,
+            1e3 * at(0.5),
+            1e3 * at(0.9),
+            1e3 * e.mean(),
+            report.missed
+        );
+        let by_link: Vec<String> = report
+            .errors_by_link
+            .iter()
+            .map(|(k, e)| {
+                format!(
+                    "link {k}: median {:.1} mm, p90 {:.1} mm ({} samples)",
+                    1e3 * e.quantile(0.5),
+                    1e3 * e.quantile(0.9),
+                    e.len()
+                )
+            })
+            .collect();
+        if !by_link.is_empty() {
+            let _ = writeln!(
+                out,
+                "by true link, from {:.2} s into each contact: {}",
+                report.settle,
+                by_link.join("; ")
+            );
+        }
+    }
+    out
+}
