@@ -3,7 +3,8 @@
 //! holds it, so that a truncated or corrupted file is reported at the byte offset of the record where it
 //! breaks, after everything before it was visited. The CRCs a writer stored are checked: each chunk's, the
 //! data section's (in the Data End record) and the summary section's (in the footer); 0 means "not
-//! computed". Nothing here panics on any input, and no allocation follows a length read from the file.
+//! computed". Nothing here panics on any input, and no length read from the file is allocated before it is
+//! checked against the bytes that remain.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
