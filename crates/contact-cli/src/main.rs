@@ -11,6 +11,7 @@ mod mcap_chunk;
 mod mcap_file;
 #[cfg(test)]
 mod mcap_mutation_tests;
+mod mcap_output;
 mod mcap_source;
 mod output_files;
 mod paired_samples;

@@ -38,7 +38,7 @@ use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
 use indicatif::ProgressBar;
 use nalgebra::{Point3, Vector3};
 
-use crate::mcap_file::McapOutput;
+use crate::mcap_output::McapOutput;
 use crate::ros_messages::{self, Header, JointState, Time};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

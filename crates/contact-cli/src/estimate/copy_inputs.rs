@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use mcap::records::Record;
 
 use super::{ESTIMATE_TOPIC, MODE_TOPIC, SCENE_TOPIC, TF_TOPIC, WRENCH_TOPIC, ours};
-use crate::mcap_file::McapOutput;
+use crate::mcap_output::McapOutput;
 
 /// Copies input schemas, channels, messages, attachments and metadata records into the output as they are
 /// read.

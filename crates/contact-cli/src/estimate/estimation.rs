@@ -18,7 +18,7 @@ use super::output_channels::OutputChannels;
 use super::{Handling, OPERATOR_WAITS, Options, Report, skip};
 use crate::contact_messages;
 use crate::episodes::{Episode, EpisodeFinder, Outcome};
-use crate::mcap_file::McapOutput;
+use crate::mcap_output::McapOutput;
 use crate::paired_samples::{Samples, median_period};
 
 /// One estimated sample: its summary and the messages to write (none for a rejected sample).

@@ -40,7 +40,8 @@ use rayon::prelude::*;
 
 use crate::episodes::Episode;
 use crate::error_distribution::ErrorDistribution;
-use crate::mcap_file::{McapOutput, for_each_batch};
+use crate::mcap_file::for_each_batch;
+use crate::mcap_output::McapOutput;
 use crate::mcap_source::McapBytes;
 use crate::paired_samples::{ObserverFactory, PairedSamples};
 use copy_inputs::Copier;

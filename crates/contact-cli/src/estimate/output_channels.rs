@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use super::estimation::Row;
 use super::{ESTIMATE_TOPIC, MODE_TOPIC, SCENE_TOPIC, TF_TOPIC, WRENCH_TOPIC, ours};
 use crate::contact_messages;
-use crate::mcap_file::McapOutput;
+use crate::mcap_output::McapOutput;
 use crate::ros_messages;
 
 /// The channels of the estimates in an output file.
