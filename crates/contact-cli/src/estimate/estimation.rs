@@ -156,18 +156,14 @@ impl<'m> Estimation<'m> {
         self.progress.inc_length(samples.len() as u64);
         let mut pieces = self.cut(samples, report);
         // A piece cut at the window's first sample ends the open one there.
-        let continued = match pieces.first() {
+        // The first piece's estimator, when it continues the open piece.
+        let continued = Mutex::new(match pieces.first() {
             Some(first) if first.is_empty() => {
                 pieces.remove(0);
                 None
             }
             _ => self.open.take(),
-        };
-        let estimators: Vec<Mutex<Option<Box<Estimator<'m>>>>> =
-            pieces.iter().map(|_| Mutex::new(None)).collect();
-        if let (Some(first), Some(estimator)) = (estimators.first(), continued) {
-            *first.lock().unwrap_or_else(|e| e.into_inner()) = Some(estimator);
-        }
+        });
         let (model, options, progress) = (self.model, self.options, self.progress);
         let frame = model.base_link();
         let previous_time = self.previous_time;
@@ -178,7 +174,7 @@ impl<'m> Estimation<'m> {
         type Finished<'e> = (usize, Vec<Row>, Option<Box<Estimator<'e>>>);
         let (finished, received) = mpsc::sync_channel::<Finished<'m>>(2 * workers);
         let samples_in: &Samples = samples;
-        let (pieces, estimators) = (&pieces, &estimators);
+        let (pieces, continued) = (&pieces, &continued);
         let written = std::thread::scope(|scope| -> Result<usize, String> {
             for _ in 0..workers {
                 let finished = finished.clone();
@@ -187,7 +183,9 @@ impl<'m> Estimation<'m> {
                     loop {
                         let k = next_piece.fetch_add(1, Ordering::Relaxed);
                         let Some(piece) = pieces.get(k) else { return };
-                        let carried = estimators[k].lock().map(|mut e| e.take()).ok().flatten();
+                        let carried = (k == 0)
+                            .then(|| continued.lock().map(|mut e| e.take()).ok().flatten())
+                            .flatten();
                         let Some(mut estimator) = carried.or_else(|| {
                             Estimator::new(model, options.config.clone())
                                 .ok()
