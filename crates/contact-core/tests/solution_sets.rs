@@ -3,12 +3,14 @@
 //! solution-set segment is within 1 µm of the truth. In the stretched pose q2 = q4 = q6 = 0, where axes 1,
 //! 3, 5, 7 coincide and no shoulder point is defined, the exact set is curves on the surface and the estimate
 //! reports the faces near them (a surface region, grown within a work budget): the truth lies on or within
-//! 5 mm of them unless the estimate says the budget cut the set short.
+//! 5 mm of them unless the estimate says the budget cut the set short. With Table 4.8 noise, the χ²-thick
+//! set still holds the truth on the links whose sets are broadest (3–4), even where the budget cuts it.
 
 mod common;
 
+use contact_core::evaluation::{Family, Protocol, evaluate};
 use contact_core::sim::{Contact, ForceDirection, Simulator};
-use contact_core::{Estimate, Estimator, Kinematics};
+use contact_core::{Estimate, Estimator, IIWA_TORQUE_SIGMA, Kinematics, Method};
 use nalgebra::Point3;
 
 fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
@@ -160,9 +162,42 @@ fn the_stretched_pose_reports_the_surface_region_around_the_truth() {
         "stretched: the truth within 5 mm of the set in {held} cases, {cut} cut short by the budget, \
          misses {misses:#?}"
     );
-    // Measured at 179 held, 11 cut short and 10 missed of 200: thin curves of a clean stretched pose, on
+    // Measured at 182 held, 8 cut short and 10 missed of 200: thin curves of a clean stretched pose, on
     // links 6–7, that no descent from the seed faces reaches (issue 14 leaves the rest open).
     assert!(held >= 170, "only {held} cases held the truth");
     assert!(cut <= 15, "{cut} of {held} cut short");
     assert!(misses.len() <= 14, "{held} held, missed: {misses:#?}");
+}
+
+#[test]
+fn noisy_broad_sets_hold_the_truth_where_the_budget_cuts_them() {
+    // `contactid eval`'s protocol on links 3–4: every family, the truth on the full-resolution mesh, Table
+    // 4.8 noise. Their sets are the broadest, and a fifth to a third of them exceed the face budget.
+    let protocol = Protocol {
+        cases: 400,
+        links: vec![3, 4],
+        families: Family::ALL.to_vec(),
+        noise: Some(IIWA_TORQUE_SIGMA.to_vec()),
+        force: 100.0,
+        mu: 0.5,
+        seed: 1,
+    };
+    let evaluation = evaluate(
+        common::iiwa_2k(),
+        common::iiwa_full(),
+        &common::independent(),
+        &[Method::Enhanced],
+        &protocol,
+    )
+    .unwrap();
+    let all = evaluation.rows.last().unwrap();
+    println!(
+        "links 3–4: the truth within 5 mm of the set in {:.1} % of the detected cases, {:.1} % truncated",
+        100.0 * all.covered,
+        100.0 * all.truncated
+    );
+    assert!(all.truncated > 0.1, "{all:?}");
+    // Measured at 98.9 % and 99.0 % on links 3 and 4 over `contactid eval`'s 1000 cases. A walk that
+    // drained each start's piece before the next one's held 95.7 % and 97.0 %, and 97.2 % here (98.4 % now).
+    assert!(all.covered >= 0.98, "{all:?}");
 }

@@ -2,9 +2,11 @@
 //! (`surface_fit`) started from each geometric candidate — action-line hits (Algorithm 9), the
 //! no-intersection fallback's nearest points (Fig. 4.12c), solution-set members (§4.3), the history's
 //! prediction — and from the best of each link's spread seed faces, so that a link whose torques give no
-//! line (k ≤ 5, the stretched arm) or whose noisy line misses its surface is searched all the same. A link
-//! of six or more torques whose line met its surface is not searched further: the wrench is determined
-//! there, and its line's hits are the link's only optima.
+//! line (k ≤ 5, the stretched arm) or whose noisy line misses its surface is searched all the same. On a
+//! link of six or more torques whose line met its surface no descent starts from the seeds: the wrench is
+//! determined there, and its line's hits are the link's optima. Its seed faces inside the χ² set still start
+//! the thick set, though: under noise the set may hold a piece the line does not meet (a blob around the
+//! truth a few millimetres off the noisy line), which a walk from the hits alone never reaches.
 
 use nalgebra::Vector3;
 
@@ -111,7 +113,7 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
             continue;
         };
         // Six or more torques fix the wrench: where its action line met the surface, the hits are the
-        // link's modes and nothing else on it can explain the torques as well.
+        // link's modes, and its seeds are only asked whether they lie in the set (below).
         let determined = k >= 6
             && out.modes[..out.len].iter().any(|m| {
                 m.link == k
@@ -119,9 +121,6 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
                     && !m.approximate
                     && m.residual <= bound
             });
-        if determined {
-            continue;
-        }
         let Some(evidence) = stage.evidence[k].as_ref() else {
             continue;
         };
@@ -141,6 +140,9 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
                 out.seed_starts[out.n_seed_starts] = (k, face);
                 out.n_seed_starts += 1;
             }
+        }
+        if determined {
+            continue;
         }
         let bounds = &mut bounds[..seeds.len()];
         bounds.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));

@@ -135,8 +135,8 @@ pub(crate) fn rank(
     work.order
         .sort_unstable_by(|&a, &b| log_mass[b as usize].total_cmp(&log_mass[a as usize]));
     // The most probable members find their cells by distance; the others, far more numerous and each a
-    // face away from the member they were reached through, join that member's cell (members come in
-    // breadth-first order, so it has one by then).
+    // face away from the member they were reached through, join that member's cell (a member comes after
+    // the one it was reached through, so that one has its cell by then).
     for slot in 0..members {
         let m = work.order[slot] as usize;
         work.member_cell[m] = UNASSIGNED;

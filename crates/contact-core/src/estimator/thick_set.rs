@@ -11,9 +11,17 @@
 //! Each member carries the likelihood of its centroid times its area: the Riemann sum of the posterior over
 //! the surface (uniform prior by area).
 //!
-//! Growth is a breadth-first walk over the faces that share an edge, entered only through members, so the
-//! work follows the size of the set, not of the mesh, and a truncated set is still its core around the
-//! starts; it stops after [`FACE_BUDGET`] face tests, and the estimate then says it was truncated.
+//! Growth is a best-first walk over the faces that share an edge, entered only through members, so the work
+//! follows the size of the set, not of the mesh. Every start is tested first; then the member of least
+//! penalised residual is expanded next, whichever start it grew from. It stops after [`FACE_BUDGET`] face
+//! tests, and the estimate then says it was truncated. A truncated set is then the most likely part of the
+//! set around all its starts. A walk that drained the first start's piece before the next one's (breadth
+//! first, start after start) could spend the whole budget of a broad set there and never reach the other
+//! starts' pieces, the touched link's among them (issue 14: the truth within 5 mm of the set in 95.7 % and
+//! 97.0 % of the link-3 and link-4 cases of `contactid eval`, 98.9 % and 99.0 % best first).
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 use nalgebra::Point3;
 
@@ -32,16 +40,18 @@ const FACE_STEPS: usize = 3;
 /// Modes farther than this from a face are not asked for their quadratic model \[m\].
 const MODEL_REACH: f64 = 0.03;
 
-/// Visit marks and the walk's queue, allocated once per estimator.
+/// Visit marks and the walk's frontier, allocated once per estimator.
 pub(crate) struct ThickSetWorkspace {
     /// Per link (index k), the generation in which each face was last visited.
     visited: Vec<Vec<u32>>,
     generation: u32,
-    queue: Vec<(u8, u32)>,
+    /// Members still to expand, the least penalised on top: (the penalised residual's bits, which order as
+    /// the residual does since it is never negative, and the member's index).
+    queue: BinaryHeap<Reverse<(u64, u16)>>,
     /// ln(likelihood × area) of each member of the estimate's face list.
     pub log_mass: Vec<f64>,
-    /// The member through which each member was reached ([`NO_PARENT`] for a start): members come in
-    /// breadth-first order, so a member's parent always comes before it.
+    /// The member through which each member was reached ([`NO_PARENT`] for a start): a member is recorded
+    /// when its parent is expanded, so its parent always comes before it.
     pub parent: Vec<u16>,
 }
 
@@ -63,7 +73,7 @@ impl ThickSetWorkspace {
         Self {
             visited,
             generation: 0,
-            queue: Vec::with_capacity(FACE_BUDGET),
+            queue: BinaryHeap::with_capacity(crate::estimate::MAX_FACES),
             log_mass: vec![0.0; crate::estimate::MAX_FACES],
             parent: vec![NO_PARENT; crate::estimate::MAX_FACES],
         }
@@ -108,58 +118,57 @@ pub(crate) fn grow(
     estimate.n_faces = 0;
     work.queue.clear();
     let mut tests = 0;
-    let mut head = 0;
     let mut truncated = false;
     for start in starts {
-        if truncated {
+        if tests >= FACE_BUDGET {
+            truncated = true;
             break;
         }
-        if !enter(ctx, work, estimate, (start, NO_PARENT), &mut tests) {
+        enter(ctx, work, estimate, (start, NO_PARENT), &mut tests);
+    }
+    while let Some(Reverse((_, member))) = work.queue.pop() {
+        let FaceMember { link, face, .. } = estimate.faces[member as usize];
+        let Some(surface) = ctx.stage.model.surface(link) else {
             continue;
-        }
-        while head < work.queue.len() {
-            let (link, face) = work.queue[head];
-            head += 1;
-            let (link, face) = (link as usize, face as usize);
-            let Some(surface) = ctx.stage.model.surface(link) else {
-                continue;
-            };
-            for &next in surface.neighbours(face) {
-                if tests >= FACE_BUDGET {
-                    truncated = true;
-                    break;
-                }
-                let next = Start {
-                    link,
-                    face: next as usize,
-                    forced: false,
-                };
-                enter(ctx, work, estimate, (next, (head - 1) as u16), &mut tests);
+        };
+        for &next in surface.neighbours(face) {
+            if tests >= FACE_BUDGET {
+                truncated = true;
+                break;
             }
+            let next = Start {
+                link,
+                face: next as usize,
+                forced: false,
+            };
+            enter(ctx, work, estimate, (next, member), &mut tests);
+        }
+        if truncated {
+            break;
         }
     }
     truncated
 }
 
-/// Tests an unvisited face; a member is recorded and queued. Returns whether it became a member.
+/// Tests an unvisited face; a member is recorded and joins the frontier.
 fn enter(
     ctx: &SetContext,
     work: &mut ThickSetWorkspace,
     estimate: &mut Estimate,
     (start, parent): (Start, u16),
     tests: &mut usize,
-) -> bool {
+) {
     let Start { link, face, forced } = start;
     let (Some(Some(evidence)), Some(surface)) =
         (ctx.stage.evidence.get(link), ctx.stage.model.surface(link))
     else {
-        return false;
+        return;
     };
     let Some(mark) = work.visited[link].get_mut(face) else {
-        return false;
+        return;
     };
     if *mark == work.generation {
-        return false;
+        return;
     }
     *mark = work.generation;
     *tests += 1;
@@ -190,7 +199,7 @@ fn enter(
         None => None,
     };
     let Some(fit) = fit else {
-        return false;
+        return;
     };
     if estimate.n_faces < work.log_mass.len() {
         work.log_mass[estimate.n_faces] = fit.log_likelihood + surface.area(face).ln();
@@ -205,9 +214,9 @@ fn enter(
         probability: 0.0,
     });
     if estimate.n_faces > before && work.queue.len() < work.queue.capacity() {
-        work.queue.push((link as u8, face as u32));
+        work.queue
+            .push(Reverse((fit.penalised.to_bits(), before as u16)));
     }
-    true
 }
 
 /// Whether some mode of the link is narrower than `width` across its narrowest direction.
