@@ -11,15 +11,17 @@ import contactid
 
 @pytest.fixture(scope="module")
 def contact_estimates(iiwa):
-    """An estimate with no contact and one of a 40 N push on link 4 and on link 7."""
+    """An estimate with no contact and one of a 40 N push on link 4 (along the normal) and on link 7 (inside
+    the friction cone: a normal push on link 7's round flange points at axis 7, leaves τ7 = 0 and is
+    explained as well by a contact on link 6, which the posterior then rightly weighs as much)."""
     sim = contactid.sim.Simulator(iiwa, seed=3)
     q = sim.random_configuration(0.3)
     est = contactid.Estimator(iiwa)
     free = est.estimate(q, [0.0] * 7)
     est.reset()
     on = {}
-    for link in (4, 7):
-        contact = sim.contact(q, link, 40.0, "normal")
+    for link, direction in ((4, "normal"), (7, "cone")):
+        contact = sim.contact(q, link, 40.0, direction)
         on[link] = est.estimate(q, sim.torques(q, contact))
         est.reset()
     return free, on

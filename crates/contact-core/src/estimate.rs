@@ -371,7 +371,8 @@ impl Estimate {
     /// [`PLAUSIBLE`] (all of them when none is), the contact tracker's hypotheses of that probability (the
     /// tracked one always), the end forces of set segments, the forces of a published
     /// method's region faces (the enhanced method's thick-set faces are represented by the candidates of
-    /// their cells); `None` with none. Where the torques fix the force it is that force; where they leave
+    /// their cells: a member whose mass is negligible next to the set's, and whose probability may round to
+    /// 0, can carry any small force the cone admits); `None` with none. Where the torques fix the force it is that force; where they leave
     /// it open along a set, members far from the contact carry large forces (up to the 10 kN cap) and this
     /// is the level the torques demand at least (up to the variation inside a segment): what a safety limit
     /// compares against without alarms from far or improbable members.
@@ -395,10 +396,12 @@ impl Estimate {
             .segments()
             .iter()
             .flat_map(|s| [s.force_a.norm(), s.force_b.norm()]);
+        // Only the published methods leave the evidence at −∞; their faces are their set.
+        let published = self.log_evidence == f64::NEG_INFINITY;
         let faces = self
             .faces()
             .iter()
-            .filter(|f| f.probability == 0.0)
+            .filter(|_| published)
             .map(|f| f.force.norm());
         points
             .chain(segments)
@@ -464,5 +467,37 @@ impl Estimate {
         } else {
             self.dropped += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn face(force: f64, probability: f64) -> FaceMember {
+        FaceMember {
+            force: Vector3::new(0.0, 0.0, force),
+            probability,
+            ..EMPTY_FACE
+        }
+    }
+
+    #[test]
+    fn the_least_force_skips_improbable_thick_set_faces_but_not_a_published_region() {
+        let mut estimate = Estimate::default();
+        estimate.push(Candidate {
+            force: Vector3::new(40.0, 0.0, 0.0),
+            probability: 0.96,
+            ..EMPTY
+        });
+        // A thick-set member of the enhanced method whose mass underflowed: its 5.8 N do not lower the
+        // 40 N the torques demand (a 20 N force limit must still trip).
+        estimate.push_face(face(5.8, 0.0));
+        estimate.push_face(face(41.0, 0.3));
+        estimate.log_evidence = -12.0;
+        assert_eq!(estimate.least_force(), Some(40.0));
+        // A published method's surface-region faces are its set.
+        estimate.log_evidence = f64::NEG_INFINITY;
+        assert_eq!(estimate.least_force(), Some(5.8));
     }
 }
