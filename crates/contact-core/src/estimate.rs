@@ -369,13 +369,13 @@ impl Estimate {
     }
     /// The smallest |F| \[N\] among the plausible hypotheses — the candidates of probability at least
     /// [`PLAUSIBLE`] (all of them when none is), the contact tracker's hypotheses of that probability (the
-    /// tracked one always), the end forces of set segments, the forces of a published
-    /// method's region faces (the enhanced method's thick-set faces are represented by the candidates of
-    /// their cells: a member whose mass is negligible next to the set's, and whose probability may round to
-    /// 0, can carry any small force the cone admits); `None` with none. Where the torques fix the force it is that force; where they leave
-    /// it open along a set, members far from the contact carry large forces (up to the 10 kN cap) and this
-    /// is the level the torques demand at least (up to the variation inside a segment): what a safety limit
-    /// compares against without alarms from far or improbable members.
+    /// tracked one always), the end forces of set segments, the forces of a published method's region faces
+    /// (the enhanced method's thick-set faces are represented by the candidates of their cells: a member
+    /// whose mass is negligible next to the set's, and whose probability may round to 0, can carry any small
+    /// force the cone admits); `None` with none. Where the torques fix the force it is that force; where
+    /// they leave it open along a set, members far from the contact carry large forces (up to the 10 kN cap)
+    /// and this is the level the torques demand at least (up to the variation inside a segment): what a
+    /// safety limit compares against without alarms from far or improbable members.
     pub fn least_force(&self) -> Option<f64> {
         // The tracker's hypotheses join the sample's own rather than replace them: where one sample leaves
         // the point free along a curve (links 3–4 of the iiwa), a hypothesis fused over the calls can sit
