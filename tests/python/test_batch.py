@@ -148,7 +148,9 @@ def resident_kib() -> int:
 
 
 def test_no_memory_growth_over_many_calls(iiwa):
-    q, tau = noisy_cases(iiwa, 100, seed=4, links=(5, 6, 7))
+    # Link-7 contacts: their calls are the cheapest of the enhanced method's, yet return every kind of
+    # result object (candidates, set members with their probabilities), which is what a leak would keep.
+    q, tau = noisy_cases(iiwa, 100, seed=4, links=(7,))
     est = contactid.Estimator(iiwa)
     for a, b in zip(q, tau):  # warm-up: allocator pools, lazily created objects
         est.estimate(a, b).candidates
@@ -159,7 +161,7 @@ def test_no_memory_growth_over_many_calls(iiwa):
         e.candidates, e.point, e.kind
     grown = resident_kib() - before
     # 2.5·10⁴ results of ~1 KB each would be ~25 MB if any were kept; 4 MiB catches any leak of 170 bytes a
-    # call or more (each call searches afresh: 10⁵ of them took 75 s, most of the suite).
+    # call or more.
     assert grown < 4 * 1024, f"resident memory grew by {grown} KiB over {calls} calls"
 
 

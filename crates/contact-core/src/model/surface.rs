@@ -200,6 +200,8 @@ pub struct LineHit {
 pub struct LinkSurface {
     mesh: TriMesh,
     normals: Vec<Vector3<f64>>,
+    /// Face centroids, kept because every membership test of the thick set reads one.
+    centroids: Vec<Point3<f64>>,
     areas: Vec<f64>,
     /// `cumulative_area[k] = Σ_{j ≤ k} area(j)`: inverse-CDF table for [`LinkSurface::sample`].
     cumulative_area: Vec<f64>,
@@ -365,6 +367,7 @@ impl LinkSurface {
         let centroids: Vec<GVec> = mesh.triangles().map(|t| (t.a + t.b + t.c) / 3.0).collect();
         let seeds = seed_faces(&centroids);
         Self {
+            centroids: centroids.into_iter().map(to_point).collect(),
             normal_bins,
             clusters,
             adjacency,
@@ -432,8 +435,7 @@ impl LinkSurface {
 
     /// Centroid `(a + b + c) / 3` of `face`.
     pub fn centroid(&self, face: usize) -> Point3<f64> {
-        let tri = self.triangle(face);
-        to_point((tri.a + tri.b + tri.c) / 3.0)
+        self.centroids[face]
     }
 
     /// The faces sharing an edge with `face` (none for an index out of range).
