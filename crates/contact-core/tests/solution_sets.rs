@@ -162,11 +162,12 @@ fn the_stretched_pose_reports_the_surface_region_around_the_truth() {
         "stretched: the truth within 5 mm of the set in {held} cases, {cut} cut short by the budget, \
          misses {misses:#?}"
     );
-    // Measured at 182 held, 8 cut short and 10 missed of 200: thin curves of a clean stretched pose, on
-    // links 6–7, that no descent from the seed faces reaches (issue 14 leaves the rest open).
-    assert!(held >= 170, "only {held} cases held the truth");
-    assert!(cut <= 15, "{cut} of {held} cut short");
-    assert!(misses.len() <= 14, "{held} held, missed: {misses:#?}");
+    // Measured at 194 held, 4 cut short and none missed of 200. Before the thick set crossed bridges: 182
+    // held, 8 cut short and 10 missed, pieces of the thin curves of a clean stretched pose on links 6–7
+    // that the friction cone cut off from every start.
+    assert!(held >= 188, "only {held} cases held the truth");
+    assert!(cut <= 8, "{cut} of {held} cut short");
+    assert!(misses.len() <= 4, "{held} held, missed: {misses:#?}");
 }
 
 #[test]
@@ -200,4 +201,36 @@ fn noisy_broad_sets_hold_the_truth_where_the_budget_cuts_them() {
     // Measured at 98.9 % and 99.0 % on links 3 and 4 over `contactid eval`'s 1000 cases. A walk that
     // drained each start's piece before the next one's held 95.7 % and 97.0 %, and 97.2 % here (98.4 % now).
     assert!(all.covered >= 0.98, "{all:?}");
+}
+
+#[test]
+fn noisy_sets_reach_the_pieces_the_friction_cone_cuts_off() {
+    // `contactid eval`'s protocol on links 5–7. There the misses of a walk through members alone were
+    // mostly pieces of the set the friction cone had cut off from every start.
+    let protocol = Protocol {
+        cases: 600,
+        links: vec![5, 6, 7],
+        families: Family::ALL.to_vec(),
+        noise: Some(IIWA_TORQUE_SIGMA.to_vec()),
+        force: 100.0,
+        mu: 0.5,
+        seed: 2,
+    };
+    let evaluation = evaluate(
+        common::iiwa_2k(),
+        common::iiwa_full(),
+        &common::independent(),
+        &[Method::Enhanced],
+        &protocol,
+    )
+    .unwrap();
+    let all = evaluation.rows.last().unwrap();
+    println!(
+        "links 5–7: the truth within 5 mm of the set in {:.1} % of the detected cases, {:.1} % truncated",
+        100.0 * all.covered,
+        100.0 * all.truncated
+    );
+    // Measured at 97.8 % here (98.6 % over 3000 cases of `contactid eval --links 5,6,7`); without bridges
+    // 93.5 % (94.8 %).
+    assert!(all.covered >= 0.97, "{all:?}");
 }

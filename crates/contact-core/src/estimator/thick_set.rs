@@ -19,6 +19,18 @@
 //! first, start after start) could spend the whole budget of a broad set there and never reach the other
 //! starts' pieces, the touched link's among them (issue 14: the truth within 5 mm of the set in 95.7 % and
 //! 97.0 % of the link-3 and link-4 cases of `contactid eval`, 98.9 % and 99.0 % best first).
+//!
+//! **Bridges.** The friction cone cuts the torques' own set — the points whose unconstrained best force
+//! passes the test — into pieces, and a piece that holds no start is reached by no walk through members
+//! alone: on links 5–7 most of the truths the set missed lay in such a piece, a blob a few millimetres from
+//! a member across faces whose force leaves the cone. A face that fails only by its cone (the unconstrained
+//! force at its centroid passes) is therefore a bridge: it is no member, but the walk goes on through it,
+//! after every member in the queue (its key is the bound plus its unconstrained residual) and for at most
+//! [`BRIDGE_BUDGET`] tests, so that a broad set's bridges cannot starve its members. A member found beyond
+//! a bridge is recorded after the member the bridge was reached from, which stays its parent. The set is
+//! truncated only when the budget ran out with members left to expand (issue 14: the truth within 5 mm of
+//! the set in 97.0 / 97.0 / 94.5 % of `contactid eval`'s link-5 / 6 / 7 cases without bridges, 99.0 / 99.0
+//! / 99.0 % with them).
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -32,6 +44,8 @@ use crate::model::{MAX_JOINTS, RobotModel};
 
 /// Face tests one call may spend on the thick set.
 pub(crate) const FACE_BUDGET: usize = 1500;
+/// Of those, the tests that expanding bridges may spend.
+const BRIDGE_BUDGET: usize = 300;
 /// A face whose centroid fails the bound by less than this factor is tested at its best point; one that fails
 /// by more is rejected (without the cone's boundary search where the unconstrained force fails already).
 const NEAR_SET: f64 = 4.0;
@@ -45,9 +59,13 @@ pub(crate) struct ThickSetWorkspace {
     /// Per link (index k), the generation in which each face was last visited.
     visited: Vec<Vec<u32>>,
     generation: u32,
-    /// Members still to expand, the least penalised on top: (the penalised residual's bits, which order as
-    /// the residual does since it is never negative, and the member's index).
+    /// Members and bridges still to expand, the least penalised on top: (the penalised residual's bits,
+    /// which order as the residual does since it is never negative, and the member's index, or
+    /// [`BRIDGE`] plus the bridge's).
     queue: BinaryHeap<Reverse<(u64, u16)>>,
+    /// Faces the walk crosses without taking them in (see [`grow`]): (link, face, the member they were
+    /// reached through).
+    bridges: Vec<(usize, usize, u16)>,
     /// ln(likelihood × area) of each member of the estimate's face list.
     pub log_mass: Vec<f64>,
     /// The member through which each member was reached ([`NO_PARENT`] for a start): a member is recorded
@@ -57,6 +75,8 @@ pub(crate) struct ThickSetWorkspace {
 
 /// The parent of a member the walk started from.
 pub(crate) const NO_PARENT: u16 = u16::MAX;
+/// Queue entries from here on are bridges (bridge j is `BRIDGE + j`); below, members.
+const BRIDGE: u16 = crate::estimate::MAX_FACES as u16;
 
 impl ThickSetWorkspace {
     pub fn new(model: &RobotModel) -> Self {
@@ -73,7 +93,8 @@ impl ThickSetWorkspace {
         Self {
             visited,
             generation: 0,
-            queue: BinaryHeap::with_capacity(crate::estimate::MAX_FACES),
+            queue: BinaryHeap::with_capacity(crate::estimate::MAX_FACES + FACE_BUDGET),
+            bridges: Vec::with_capacity(FACE_BUDGET),
             log_mass: vec![0.0; crate::estimate::MAX_FACES],
             parent: vec![NO_PARENT; crate::estimate::MAX_FACES],
         }
@@ -107,7 +128,7 @@ pub(crate) struct Start {
 }
 
 /// Grows the thick set from `starts` into the estimate's face list (replacing what it held). Returns
-/// whether the face budget ran out.
+/// whether the face budget ran out with members left to expand.
 pub(crate) fn grow(
     ctx: &SetContext,
     starts: impl Iterator<Item = Start>,
@@ -117,40 +138,50 @@ pub(crate) fn grow(
     work.next_generation();
     estimate.n_faces = 0;
     work.queue.clear();
+    work.bridges.clear();
     let mut tests = 0;
-    let mut truncated = false;
     for start in starts {
         if tests >= FACE_BUDGET {
-            truncated = true;
-            break;
+            return true;
         }
         enter(ctx, work, estimate, (start, NO_PARENT), &mut tests);
     }
-    while let Some(Reverse((_, member))) = work.queue.pop() {
-        let FaceMember { link, face, .. } = estimate.faces[member as usize];
+    let mut bridge_tests = 0;
+    while let Some(Reverse((_, entry))) = work.queue.pop() {
+        // A bridge's neighbours are reached through the member the bridge was.
+        let (link, face, member) = match entry.checked_sub(BRIDGE) {
+            Some(_) if bridge_tests >= BRIDGE_BUDGET => continue,
+            Some(j) => work.bridges[j as usize],
+            None => {
+                let FaceMember { link, face, .. } = estimate.faces[entry as usize];
+                (link, face, entry)
+            }
+        };
         let Some(surface) = ctx.stage.model.surface(link) else {
             continue;
         };
         for &next in surface.neighbours(face) {
             if tests >= FACE_BUDGET {
-                truncated = true;
-                break;
+                // Cut short where members are left to expand; bridges left are the search beyond the set.
+                return entry < BRIDGE || work.queue.iter().any(|&Reverse((_, e))| e < BRIDGE);
             }
             let next = Start {
                 link,
                 face: next as usize,
                 forced: false,
             };
+            let before = tests;
             enter(ctx, work, estimate, (next, member), &mut tests);
-        }
-        if truncated {
-            break;
+            if entry >= BRIDGE {
+                bridge_tests += tests - before;
+            }
         }
     }
-    truncated
+    false
 }
 
-/// Tests an unvisited face; a member is recorded and joins the frontier.
+/// Tests an unvisited face; a member is recorded and joins the frontier, a face only the friction cone
+/// keeps out joins it as a bridge.
 fn enter(
     ctx: &SetContext,
     work: &mut ThickSetWorkspace,
@@ -177,7 +208,13 @@ fn enter(
     let inward = -surface.normal(face);
     // The centroid first; past NEAR_SET times the bound (most faces of a link) nothing more is tried, and
     // the cone's boundary search is skipped for them.
-    let near = |penalised: f64, _| penalised <= NEAR_SET * ctx.bound;
+    // The least penalised residual `near` is asked about: the unconstrained force's wherever the cone
+    // turned the force (a lower bound of the fit's), else the fit's own.
+    let least = std::cell::Cell::new(f64::INFINITY);
+    let near = |penalised: f64, _| {
+        least.set(least.get().min(penalised));
+        penalised <= NEAR_SET * ctx.bound
+    };
     let at_centroid = evidence.fit_within(&centroid, &inward, ctx.bound, near);
     let fit = match at_centroid {
         Some(fit) if forced || fit.penalised <= ctx.bound => Some(fit),
@@ -199,6 +236,17 @@ fn enter(
         None => None,
     };
     let Some(fit) = fit else {
+        // Only the friction cone keeps the face out: the torques' own set goes on through it, and a piece
+        // of the set it cut off may lie beyond. The face is crossed after every member in the queue.
+        if least.get() <= ctx.bound
+            && work.bridges.len() < work.bridges.capacity()
+            && work.queue.len() < work.queue.capacity()
+        {
+            let key = (ctx.bound + least.get()).to_bits();
+            work.queue
+                .push(Reverse((key, BRIDGE + work.bridges.len() as u16)));
+            work.bridges.push((link, face, parent));
+        }
         return;
     };
     if estimate.n_faces < work.log_mass.len() {
