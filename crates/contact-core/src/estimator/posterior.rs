@@ -132,11 +132,15 @@ pub(crate) fn rank(
     let members = estimate.n_faces;
     work.order.clear();
     work.order.extend((0..members).map(|i| i as u16));
-    work.order
-        .sort_unstable_by(|&a, &b| log_mass[b as usize].total_cmp(&log_mass[a as usize]));
     // The most probable members find their cells by distance; the others, far more numerous and each a
     // face away from the member they were reached through, join that member's cell (a member comes after
-    // the one it was reached through, so that one has its cell by then).
+    // the one it was reached through, so that one has its cell by then). Only the first are ordered.
+    let by_mass = |a: &u16, b: &u16| log_mass[*b as usize].total_cmp(&log_mass[*a as usize]);
+    let placed = members.min(PLACED_BY_DISTANCE);
+    if members > placed {
+        work.order.select_nth_unstable_by(placed, by_mass);
+    }
+    work.order[..placed].sort_unstable_by(by_mass);
     for slot in 0..members {
         let m = work.order[slot] as usize;
         work.member_cell[m] = UNASSIGNED;
