@@ -8,7 +8,7 @@
 
 mod common;
 
-use contact_core::evaluation::{Family, Protocol, evaluate};
+use contact_core::evaluation::{Family, LinkSummary, Protocol, evaluate};
 use contact_core::sim::{Contact, ForceDirection, Simulator};
 use contact_core::{Estimate, Estimator, IIWA_TORQUE_SIGMA, Kinematics, Method};
 use nalgebra::Point3;
@@ -170,18 +170,17 @@ fn the_stretched_pose_reports_the_surface_region_around_the_truth() {
     assert!(misses.len() <= 4, "{held} held, missed: {misses:#?}");
 }
 
-#[test]
-fn noisy_broad_sets_hold_the_truth_where_the_budget_cuts_them() {
-    // `contactid eval`'s protocol on links 3–4: every family, the truth on the full-resolution mesh, Table
-    // 4.8 noise. Their sets are the broadest, and a fifth to a third of them exceed the face budget.
+/// `contactid eval`'s protocol on `links` (every family, the truth on the full-resolution mesh, Table 4.8
+/// noise), the enhanced method's summary over all of them, printed.
+fn noisy_protocol(links: &[usize], cases: usize, seed: u64) -> LinkSummary {
     let protocol = Protocol {
-        cases: 400,
-        links: vec![3, 4],
+        cases,
+        links: links.to_vec(),
         families: Family::ALL.to_vec(),
         noise: Some(IIWA_TORQUE_SIGMA.to_vec()),
         force: 100.0,
         mu: 0.5,
-        seed: 1,
+        seed,
     };
     let evaluation = evaluate(
         common::iiwa_2k(),
@@ -191,45 +190,30 @@ fn noisy_broad_sets_hold_the_truth_where_the_budget_cuts_them() {
         &protocol,
     )
     .unwrap();
-    let all = evaluation.rows.last().unwrap();
+    let all = evaluation.rows.last().unwrap().clone();
     println!(
-        "links 3–4: the truth within 5 mm of the set in {:.1} % of the detected cases, {:.1} % truncated",
+        "links {links:?}: the truth within 5 mm of the set in {:.1} % of the detected cases, {:.1} % truncated",
         100.0 * all.covered,
         100.0 * all.truncated
     );
+    all
+}
+
+#[test]
+fn noisy_broad_sets_hold_the_truth_where_the_budget_cuts_them() {
+    // Links 3–4: their sets are the broadest, and a quarter to a half of them exceed the face budget.
+    let all = noisy_protocol(&[3, 4], 400, 1);
     assert!(all.truncated > 0.1, "{all:?}");
-    // Measured at 98.9 % and 99.0 % on links 3 and 4 over `contactid eval`'s 1000 cases. A walk that
-    // drained each start's piece before the next one's held 95.7 % and 97.0 %, and 97.2 % here (98.4 % now).
+    // Measured at 98.9 % and 99.5 % on links 3 and 4 over `contactid eval`'s 1000 cases. A walk that
+    // drained each start's piece before the next one's held 95.7 % and 97.0 %, and 97.2 % here (98.7 % now).
     assert!(all.covered >= 0.98, "{all:?}");
 }
 
 #[test]
 fn noisy_sets_reach_the_pieces_the_friction_cone_cuts_off() {
-    // `contactid eval`'s protocol on links 5–7. There the misses of a walk through members alone were
-    // mostly pieces of the set the friction cone had cut off from every start.
-    let protocol = Protocol {
-        cases: 600,
-        links: vec![5, 6, 7],
-        families: Family::ALL.to_vec(),
-        noise: Some(IIWA_TORQUE_SIGMA.to_vec()),
-        force: 100.0,
-        mu: 0.5,
-        seed: 2,
-    };
-    let evaluation = evaluate(
-        common::iiwa_2k(),
-        common::iiwa_full(),
-        &common::independent(),
-        &[Method::Enhanced],
-        &protocol,
-    )
-    .unwrap();
-    let all = evaluation.rows.last().unwrap();
-    println!(
-        "links 5–7: the truth within 5 mm of the set in {:.1} % of the detected cases, {:.1} % truncated",
-        100.0 * all.covered,
-        100.0 * all.truncated
-    );
+    // Links 5–7: there the misses of a walk through members alone were mostly pieces of the set the
+    // friction cone had cut off from every start.
+    let all = noisy_protocol(&[5, 6, 7], 600, 2);
     // Measured at 97.8 % here (98.6 % over 3000 cases of `contactid eval --links 5,6,7`); without bridges
     // 93.5 % (94.8 %).
     assert!(all.covered >= 0.97, "{all:?}");

@@ -30,7 +30,7 @@
 //! a bridge is recorded after the member the bridge was reached from, which stays its parent. The set is
 //! truncated only when the budget ran out with members left to expand (issue 14: the truth within 5 mm of
 //! the set in 97.0 / 97.0 / 94.5 % of `contactid eval`'s link-5 / 6 / 7 cases without bridges, 99.0 / 99.0
-//! / 99.0 % with them).
+//! / 98.5 % with them).
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
