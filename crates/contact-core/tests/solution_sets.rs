@@ -4,7 +4,8 @@
 //! 3, 5, 7 coincide and no shoulder point is defined, the exact set is curves on the surface and the estimate
 //! reports the faces near them (a surface region, grown within a work budget): the truth lies on or within
 //! 5 mm of them unless the estimate says the budget cut the set short. With Table 4.8 noise, the χ²-thick
-//! set still holds the truth on the links whose sets are broadest (3–4), even where the budget cuts it.
+//! set still holds the truth on the links whose sets are broadest (3–4), even where the budget cuts it, and
+//! on links 5–7, where the friction cone cuts it into pieces.
 
 mod common;
 
