@@ -163,13 +163,12 @@ impl LinkEvidence {
     /// The fit at point `p` of the link frame whose face has the inward unit normal `inward` (link frame).
     /// `None` only for non-finite input.
     pub fn fit(&self, p: &Point3<f64>, inward: &Vector3<f64>) -> Option<PointFit> {
-        self.fit_within(p, inward, f64::NEG_INFINITY, |_, _| true)
+        self.fit_within(p, inward, f64::NEG_INFINITY, |_| true)
     }
 
-    /// [`fit`](Self::fit) for a membership test. `worth(penalised, log_likelihood)` of the unconstrained
-    /// force — a lower bound of the fit's penalised residual and an upper bound of its likelihood — says
-    /// whether the point can matter at all (`None` if not, without the cone's boundary search), and is asked
-    /// again of the fit. Where the unconstrained force leaves the cone, the force turned into the cone (its
+    /// [`fit`](Self::fit) for a membership test. `worth(penalised)` of the unconstrained force — a lower
+    /// bound of the fit's penalised residual — says whether the point can matter at all (`None` if not,
+    /// without the cone's boundary search nor the likelihood's determinant), and is asked again of the fit. Where the unconstrained force leaves the cone, the force turned into the cone (its
     /// nearest direction there, at its best magnitude) is tried first and kept when its penalised residual
     /// is within `enough`: a feasible force that explains the torques that well decides the test, and the
     /// boundary is not searched for the best one. Otherwise `worth` is asked of a tighter lower bound first
@@ -181,7 +180,7 @@ impl LinkEvidence {
         p: &Point3<f64>,
         inward: &Vector3<f64>,
         enough: f64,
-        worth: impl Fn(f64, f64) -> bool,
+        worth: impl Fn(f64) -> bool,
     ) -> Option<PointFit> {
         let System {
             regularised,
@@ -190,14 +189,13 @@ impl LinkEvidence {
             force: unconstrained,
         } = self.system(p)?;
         let lambda = self.model.prior_information;
-        let log_likelihood = self.log_likelihood(&cholesky);
         let quadratic_at =
             |f: &Vector3<f64>| (self.total - 2.0 * rhs.dot(f) + f.dot(&(regularised * f))).max(0.0);
         let force = if self.admits(inward, &unconstrained) {
             unconstrained
         } else {
             let least = self.total - rhs.dot(&unconstrained);
-            if !worth(least, log_likelihood(least)) {
+            if !worth(least) {
                 return None;
             }
             let turned = self.turned_into_cone(&regularised, &rhs, inward, &unconstrained);
@@ -205,20 +203,23 @@ impl LinkEvidence {
                 turned
             } else {
                 let floor = least + self.cone_separation(&cholesky, inward, &unconstrained);
-                if !worth(floor, log_likelihood(floor)) {
+                if !worth(floor) {
                     return None;
                 }
                 self.best_on_cone(&regularised, &rhs, inward)
             }
         };
         let quadratic = quadratic_at(&force);
+        if !worth(quadratic) {
+            return None;
+        }
         let fit = PointFit {
             force,
             residual: (quadratic - lambda * force.norm_squared()).max(0.0),
             penalised: quadratic,
-            log_likelihood: log_likelihood(quadratic),
+            log_likelihood: self.log_likelihood(&cholesky)(quadratic),
         };
-        (fit.log_likelihood.is_finite() && worth(fit.penalised, fit.log_likelihood)).then_some(fit)
+        fit.log_likelihood.is_finite().then_some(fit)
     }
 
     /// The fit at `p` without the cone: its penalised residual and likelihood are a lower and an upper bound

@@ -211,7 +211,7 @@ fn enter(
     // The least penalised residual `near` is asked about: the unconstrained force's wherever the cone
     // turned the force (a lower bound of the fit's), else the fit's own.
     let least = std::cell::Cell::new(f64::INFINITY);
-    let near = |penalised: f64, _| {
+    let near = |penalised: f64| {
         least.set(least.get().min(penalised));
         penalised <= NEAR_SET * ctx.bound
     };
