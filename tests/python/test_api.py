@@ -246,10 +246,65 @@ def test_estimator_still_works_after_bad_input(iiwa):
 
 
 def test_non_numeric_input_raises(est):
-    with pytest.raises((TypeError, ValueError)):
+    with pytest.raises(ValueError):
         est.estimate(["a"] * 7, np.zeros(7))
-    with pytest.raises((TypeError, ValueError)):
-        est.estimate(np.zeros((7, 1)), np.zeros(7))
+
+
+# What a user passes by mistake — a column vector, None, a mask — is refused with a ValueError naming the
+# argument and the shape expected, never a TypeError from the conversion nor a bool silently read as 1.0.
+MISTAKES = [
+    (np.zeros((7, 1)), "an array of shape \\(7, 1\\)"),
+    (None, "None"),
+    (np.zeros(7, dtype=bool), "a bool array"),
+    ([True] * 7, "a bool array"),
+]
+
+
+@pytest.mark.parametrize("value, got", MISTAKES)
+@pytest.mark.parametrize("argument", ["q", "tau_ext"])
+def test_a_mistaken_joint_array_is_a_value_error_naming_it(est, value, got, argument):
+    args = {"q": np.zeros(7), "tau_ext": np.zeros(7), argument: value}
+    expected = rf"^{argument} must be a 1-D array of shape \(7,\), one value per joint; got {got}$"
+    with pytest.raises(ValueError, match=expected):
+        est.estimate(args["q"], args["tau_ext"])
+
+
+@pytest.mark.parametrize(
+    "value, got",
+    [
+        (np.zeros(7), "an array of shape \\(7,\\)"),
+        (None, "None"),
+        (np.zeros((2, 7), dtype=bool), "a bool array"),
+    ],
+)
+@pytest.mark.parametrize("argument", ["q", "tau_ext"])
+def test_a_mistaken_batch_is_a_value_error_naming_it(est, value, got, argument):
+    args = {"q": np.zeros((2, 7)), "tau_ext": np.zeros((2, 7)), argument: value}
+    expected = rf"^{argument} must be a 2-D array of shape \(N, 7\), one row of 7 joint values per sample; got {got}$"
+    for call in (est.estimate_batch, est.time_estimates):
+        with pytest.raises(ValueError, match=expected):
+            call(args["q"], args["tau_ext"])
+
+
+@pytest.mark.parametrize("value, got", MISTAKES)
+def test_mistaken_arrays_are_refused_by_every_reader(iiwa, value, got):
+    observer = contactid.MomentumObserver(iiwa, 50.0, 1e-3)
+    simulator = contactid.sim.Simulator(iiwa, seed=1)
+    calls = {
+        "q": [
+            lambda: iiwa.gravity(value),
+            lambda: iiwa.link_pose(value, 3),
+            lambda: observer.update(value, np.zeros(7), np.zeros(7)),
+            lambda: simulator.contact(value, 5),
+        ],
+        "v": [lambda: iiwa.coriolis(np.zeros(7), value)],
+        "tau_measured": [lambda: observer.update(np.zeros(7), np.zeros(7), value)],
+        "gain": [lambda: contactid.MomentumObserver(iiwa, value, 1e-3)],
+    }
+    for argument, readers in calls.items():
+        for call in readers:
+            with pytest.raises(ValueError, match=rf"^{argument} must be .*; got {got}$"):
+                call()
 
 
 @pytest.mark.parametrize(

@@ -1,23 +1,86 @@
-//! NumPy in and out: the array-like argument types, their checks (shape, finiteness) and the arrays
-//! returned.
+//! NumPy in and out: array arguments read with their checks — None, bool arrays, the number of dimensions
+//! and the shape each refused with a ValueError that names the argument and the shape expected — and the
+//! arrays returned.
 
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
+use numpy::{
+    AllowTypeChange, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-/// A 1-D float64 argument: a NumPy array or anything `numpy.asarray(x, dtype=float)` accepts.
-pub(crate) type Vector<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
-/// A 2-D float64 argument (rows of a batch).
-pub(crate) type Matrix<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
+/// An array argument as Python passes it: a NumPy array or anything `numpy.asarray` accepts (a list, a
+/// tuple), read by the functions below, which name the argument and the shape expected when it is not one.
+pub(crate) type ArrayArg<'py> = Bound<'py, PyAny>;
 /// Returned NumPy arrays.
 pub(crate) type Out1<'py> = Bound<'py, PyArray1<f64>>;
 pub(crate) type Out2<'py> = Bound<'py, PyArray2<f64>>;
 
-/// Copies a 1-D array-like into a `Vec` (any strides, any numeric dtype NumPy can cast to float64).
-pub(crate) fn to_vec(a: &Vector<'_>) -> Vec<f64> {
-    a.as_array().iter().copied().collect()
+/// `value` as float64 (any numeric dtype NumPy casts, any strides) with `ndim` dimensions, and its shape:
+/// ValueError "`name` must be `expected`; got …" for None, a bool array (True would silently become 1.0)
+/// or another number of dimensions.
+fn numeric(
+    name: &str,
+    value: &ArrayArg<'_>,
+    ndim: usize,
+    expected: &str,
+) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    let refuse = |got: &str| PyValueError::new_err(format!("{name} must be {expected}; got {got}"));
+    if value.is_none() {
+        return Err(refuse("None"));
+    }
+    let array = match value.cast::<PyUntypedArray>() {
+        Ok(array) => array.clone(),
+        Err(_) => value
+            .py()
+            .import("numpy")?
+            .call_method1("asarray", (value,))?
+            .cast_into::<PyUntypedArray>()?,
+    };
+    if array.dtype().kind() == b'b' {
+        return Err(refuse("a bool array"));
+    }
+    let shape = array.shape().to_vec();
+    if shape.len() != ndim {
+        return Err(refuse(&format!("an array of shape {}", shape_text(&shape))));
+    }
+    let floats: PyArrayLikeDyn<'_, f64, AllowTypeChange> = array.as_any().extract()?;
+    Ok((floats.as_array().iter().copied().collect(), shape))
+}
+
+/// A shape as NumPy prints it: (7,), (7, 1).
+fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// A 1-D argument of any length (a per-joint parameter whose length the core checks).
+pub(crate) fn vector(name: &str, value: &ArrayArg<'_>) -> PyResult<Vec<f64>> {
+    Ok(numeric(name, value, 1, "a 1-D array of numbers")?.0)
+}
+
+/// One value per joint: shape (n,).
+pub(crate) fn joint_values(name: &str, value: &ArrayArg<'_>, n: usize) -> PyResult<Vec<f64>> {
+    let expected = format!("a 1-D array of shape ({n},), one value per joint");
+    let (values, _) = numeric(name, value, 1, &expected)?;
+    if values.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "{name} has {} entries: expected {expected}",
+            values.len()
+        )));
+    }
+    Ok(values)
 }
 
 pub(crate) fn point3<'py>(py: Python<'py>, p: &Point3<f64>) -> Out1<'py> {
@@ -43,37 +106,40 @@ pub(crate) fn matrix<'py, const R: usize, const C: usize>(
     PyArray2::from_owned_array(py, Array2::from_shape_fn((R, C), |(i, j)| m[(i, j)]))
 }
 
-pub(crate) fn finite3(name: &str, a: &Vector<'_>) -> PyResult<[f64; 3]> {
-    let v = to_vec(a);
-    match <[f64; 3]>::try_from(v.as_slice()) {
+/// A finite point or vector: shape (3,).
+pub(crate) fn finite3(name: &str, value: &ArrayArg<'_>) -> PyResult<[f64; 3]> {
+    let expected = "a 1-D array of shape (3,), [x, y, z]";
+    let (values, _) = numeric(name, value, 1, expected)?;
+    match <[f64; 3]>::try_from(values.as_slice()) {
         Ok(p) if p.iter().all(|x| x.is_finite()) => Ok(p),
         Ok(_) => Err(PyValueError::new_err(format!("{name} must be finite"))),
         Err(_) => Err(PyValueError::new_err(format!(
-            "{name} has {} entries, expected 3",
-            v.len()
+            "{name} has {} entries: expected {expected}",
+            values.len()
         ))),
     }
 }
 
-/// The rows of an (N, n) array-like, row-major; ValueError for another shape.
-pub(crate) fn rows(a: &Matrix<'_>, name: &str, n: usize) -> PyResult<Vec<f64>> {
-    let view = a.as_array();
-    if view.ncols() != n {
+/// The rows of an (N, n) argument, row-major.
+pub(crate) fn rows(name: &str, value: &ArrayArg<'_>, n: usize) -> PyResult<Vec<f64>> {
+    let expected = format!("a 2-D array of shape (N, {n}), one row of {n} joint values per sample");
+    let (values, shape) = numeric(name, value, 2, &expected)?;
+    if shape[1] != n {
         return Err(PyValueError::new_err(format!(
-            "{name} has shape {:?}: expected (N, {n}), one row of {n} joint values per sample",
-            view.shape()
+            "{name} must be {expected}; got an array of shape {}",
+            shape_text(&shape)
         )));
     }
-    Ok(view.iter().copied().collect())
+    Ok(values)
 }
 
 /// The rows of `q` and `tau_ext`, which must be (N, n) each with the same N.
 pub(crate) fn paired_rows(
-    q: &Matrix<'_>,
-    tau_ext: &Matrix<'_>,
+    q: &ArrayArg<'_>,
+    tau_ext: &ArrayArg<'_>,
     n: usize,
 ) -> PyResult<(Vec<f64>, Vec<f64>)> {
-    let (q, tau) = (rows(q, "q", n)?, rows(tau_ext, "tau_ext", n)?);
+    let (q, tau) = (rows("q", q, n)?, rows("tau_ext", tau_ext, n)?);
     if q.len() != tau.len() {
         return Err(PyValueError::new_err(format!(
             "q has {} rows and tau_ext {}: one row of each per sample",
@@ -85,21 +151,19 @@ pub(crate) fn paired_rows(
 }
 
 /// A per-joint parameter given as one number for every joint or as n values.
-pub(crate) fn per_joint(name: &str, value: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>> {
-    if let Ok(x) = value.extract::<f64>() {
-        return Ok(vec![x; n]);
+pub(crate) fn per_joint(name: &str, value: &ArrayArg<'_>, n: usize) -> PyResult<Vec<f64>> {
+    match value.extract::<f64>() {
+        Ok(x) if !value.is_instance_of::<pyo3::types::PyBool>() => Ok(vec![x; n]),
+        _ => joint_values(name, value, n),
     }
-    let values = to_vec(&value.extract::<Vector<'_>>()?);
-    if values.len() != n {
-        return Err(PyValueError::new_err(format!(
-            "{name} has {} entries, the robot has {n} joints",
-            values.len()
-        )));
-    }
-    Ok(values)
 }
 
-/// A (W, n) window of torques as the time-major slice the core reads.
-pub(crate) fn window_arg(window: &Matrix<'_>) -> Vec<f64> {
-    window.as_array().iter().copied().collect()
+/// A (W, n) window of torques, time-major as the core reads it, and its (W, n).
+pub(crate) fn torque_window(
+    name: &str,
+    value: &ArrayArg<'_>,
+) -> PyResult<(Vec<f64>, (usize, usize))> {
+    let expected = "a 2-D array of shape (W, n), one row of n joint torques per sample";
+    let (values, shape) = numeric(name, value, 2, expected)?;
+    Ok((values, (shape[0], shape[1])))
 }

@@ -6,7 +6,7 @@ use nalgebra::Point3;
 use pyo3::prelude::*;
 
 use crate::candidate::{Member, PyCandidate};
-use crate::convert::{Out1, Vector, finite3, point3, vector3};
+use crate::convert::{ArrayArg, Out1, finite3, point3, vector3};
 use crate::hypothesis::PyHypothesis;
 
 /// The result of one `Estimator.estimate` call: an owned copy of the used part of the core's fixed-capacity
@@ -154,7 +154,7 @@ impl PyEstimate {
         self.least_force
     }
     /// The point candidate nearest to world point p, or None if there is none.
-    fn nearest_to(&self, p: Vector<'_>) -> PyResult<Option<PyCandidate>> {
+    fn nearest_to(&self, p: ArrayArg<'_>) -> PyResult<Option<PyCandidate>> {
         let p = Point3::from(finite3("p", &p)?);
         Ok(self
             .point_candidates()

@@ -10,7 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{Matrix, Out1, Vector, paired_rows, rows3, to_vec};
+use crate::convert::{ArrayArg, Out1, paired_rows, rows3, vector};
 use crate::errors::{config_error, estimate_error};
 use crate::estimate::PyEstimate;
 use crate::robot::PyRobot;
@@ -49,7 +49,7 @@ impl PyEstimator {
     fn new(
         robot: Bound<'_, PyRobot>,
         friction: f64,
-        torque_sigma: Option<Vector<'_>>,
+        torque_sigma: Option<ArrayArg<'_>>,
         method: &str,
         history: usize,
         multiple_contacts: bool,
@@ -61,7 +61,7 @@ impl PyEstimator {
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
         let defaults = Config::default();
         let torque_sigma = match torque_sigma {
-            Some(s) => to_vec(&s),
+            Some(s) => vector("torque_sigma", &s)?,
             None if defaults.torque_sigma.len() == n => defaults.torque_sigma.clone(),
             None => {
                 return Err(PyValueError::new_err(format!(
@@ -140,9 +140,14 @@ impl PyEstimator {
     }
 
     /// Estimates the contact explaining the external joint torques `tau_ext` [N·m] at `q` [rad].
-    fn estimate(&self, py: Python<'_>, q: Vector<'_>, tau_ext: Vector<'_>) -> PyResult<PyEstimate> {
-        let q = to_vec(&q);
-        let tau = to_vec(&tau_ext);
+    fn estimate(
+        &self,
+        py: Python<'_>,
+        q: ArrayArg<'_>,
+        tau_ext: ArrayArg<'_>,
+    ) -> PyResult<PyEstimate> {
+        let robot = self.robot.get();
+        let (q, tau) = (robot.joints("q", &q)?, robot.joints("tau_ext", &tau_ext)?);
         py.detach(|| {
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
             cell.with_dependent_mut(|model, estimator| {
@@ -161,8 +166,8 @@ impl PyEstimator {
     fn estimate_batch<'py>(
         &self,
         py: Python<'py>,
-        q: Matrix<'py>,
-        tau_ext: Matrix<'py>,
+        q: ArrayArg<'py>,
+        tau_ext: ArrayArg<'py>,
         independent: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let n = self.robot.get().model.n_joints();
@@ -206,8 +211,8 @@ impl PyEstimator {
     fn time_estimates<'py>(
         &self,
         py: Python<'py>,
-        q: Matrix<'py>,
-        tau_ext: Matrix<'py>,
+        q: ArrayArg<'py>,
+        tau_ext: ArrayArg<'py>,
     ) -> PyResult<Out1<'py>> {
         let n = self.robot.get().model.n_joints();
         let (q, tau) = paired_rows(&q, &tau_ext, n)?;

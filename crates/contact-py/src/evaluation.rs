@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{Vector, to_vec};
+use crate::convert::{ArrayArg, vector};
 use crate::robot::PyRobot;
 
 /// The thesis's accuracy protocol (Tables 4.12–4.15) on simulated contacts: see the stub.
@@ -25,7 +25,7 @@ pub(crate) fn evaluate<'py>(
     families: Vec<String>,
     methods: Vec<String>,
     noise: bool,
-    torque_sigma: Option<Vector<'py>>,
+    torque_sigma: Option<ArrayArg<'py>>,
     force: f64,
     friction: f64,
     seed: u64,
@@ -34,7 +34,7 @@ pub(crate) fn evaluate<'py>(
     let truth = truth.map_or(model, |t| &t.model);
     let n = model.n_joints();
     let sigma = match torque_sigma {
-        Some(s) => to_vec(&s),
+        Some(s) => vector("torque_sigma", &s)?,
         None if n == contact_core::IIWA_TORQUE_SIGMA.len() => {
             contact_core::IIWA_TORQUE_SIGMA.to_vec()
         }

@@ -15,7 +15,7 @@ use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{Matrix, Out2, Vector, to_vec, window_arg};
+use crate::convert::{ArrayArg, Out2, torque_window, vector};
 use crate::errors::nature_error;
 use crate::robot::{PyRobot, bundled_iiwa_file};
 
@@ -36,7 +36,7 @@ impl PyNatureClassifier {
     #[pyo3(signature = (path, *, torque_sigma=None, detection_sigmas=4.0, release=50))]
     fn new(
         path: PathBuf,
-        torque_sigma: Option<Vector<'_>>,
+        torque_sigma: Option<ArrayArg<'_>>,
         detection_sigmas: f64,
         release: usize,
     ) -> PyResult<Self> {
@@ -45,7 +45,10 @@ impl PyNatureClassifier {
             e => nature_error(e),
         })?;
         let config = Config {
-            torque_sigma: torque_sigma.map_or_else(|| IIWA_TORQUE_SIGMA.to_vec(), |s| to_vec(&s)),
+            torque_sigma: match torque_sigma {
+                Some(s) => vector("torque_sigma", &s)?,
+                None => IIWA_TORQUE_SIGMA.to_vec(),
+            },
             detection_sigmas,
             ..Config::default()
         };
@@ -75,21 +78,21 @@ impl PyNatureClassifier {
 
     /// One sample of external torques (n,): "soft" or "hard" once the current contact's window is
     /// complete, else None.
-    fn update(&self, tau_ext: Vector<'_>) -> PyResult<Option<&'static str>> {
-        let tau = to_vec(&tau_ext);
+    fn update(&self, tau_ext: ArrayArg<'_>) -> PyResult<Option<&'static str>> {
+        let tau = vector("tau_ext", &tau_ext)?;
         let mut classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         let nature = classifier.update(&tau).map_err(nature_error)?;
         Ok(nature.map(Nature::as_str))
     }
 
     /// P(hard) of a (window, n) array of torques taken from a contact's onset.
-    fn probability_hard(&self, window: Matrix<'_>) -> PyResult<f64> {
-        let samples = window_arg(&window);
+    fn probability_hard(&self, window: ArrayArg<'_>) -> PyResult<f64> {
+        let (samples, (_, joints)) = torque_window("window", &window)?;
         let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         let network = classifier.network();
-        if window.as_array().ncols() != network.joints() {
+        if joints != network.joints() {
             return Err(nature_error(NatureError::Joints {
-                got: window.as_array().ncols(),
+                got: joints,
                 expected: network.joints(),
             }));
         }
@@ -149,14 +152,13 @@ impl PyNatureClassifier {
 /// The network's input for a (window, n) array of torques: (n + 1, window), τ_i(t)/S and ‖τ(t)‖/S with
 /// S the window's largest torque norm — the normalisation training must share.
 #[pyfunction]
-pub(crate) fn nature_input<'py>(py: Python<'py>, window: Matrix<'py>) -> PyResult<Out2<'py>> {
-    let (w, n) = window.as_array().dim();
+pub(crate) fn nature_input<'py>(py: Python<'py>, window: ArrayArg<'py>) -> PyResult<Out2<'py>> {
+    let (samples, (w, n)) = torque_window("window", &window)?;
     if n == 0 || w == 0 {
         return Err(PyValueError::new_err(
             "the window must have samples and joints",
         ));
     }
-    let samples = window_arg(&window);
     let mut input = vec![0.0; (n + 1) * w];
     contact_core::handling::nature::network_input(&samples, n, &mut input).map_err(nature_error)?;
     let array = Array2::from_shape_vec((n + 1, w), input)

@@ -6,7 +6,7 @@ use contact_core::{ExternalTorqueSource, JointFriction, MomentumObserver, RobotM
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
-use crate::convert::{Out1, Vector, per_joint, to_vec};
+use crate::convert::{ArrayArg, Out1, per_joint};
 use crate::errors::{dynamics_error, observer_error};
 use crate::robot::PyRobot;
 
@@ -77,11 +77,16 @@ impl PyMomentumObserver {
     fn update<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
-        v: Vector<'py>,
-        tau_measured: Vector<'py>,
+        q: ArrayArg<'py>,
+        v: ArrayArg<'py>,
+        tau_measured: ArrayArg<'py>,
     ) -> PyResult<Out1<'py>> {
-        let (q, v, tau) = (to_vec(&q), to_vec(&v), to_vec(&tau_measured));
+        let robot = self.robot.get();
+        let (q, v, tau) = (
+            robot.joints("q", &q)?,
+            robot.joints("v", &v)?,
+            robot.joints("tau_measured", &tau_measured)?,
+        );
         let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         let r = cell
             .with_dependent_mut(|_, observer| observer.update(&q, &v, &tau).map(<[f64]>::to_vec))
@@ -90,8 +95,9 @@ impl PyMomentumObserver {
     }
 
     /// Starts over at (q, v), assumed free of contact.
-    fn reset(&self, q: Vector<'_>, v: Vector<'_>) -> PyResult<()> {
-        let (q, v) = (to_vec(&q), to_vec(&v));
+    fn reset(&self, q: ArrayArg<'_>, v: ArrayArg<'_>) -> PyResult<()> {
+        let robot = self.robot.get();
+        let (q, v) = (robot.joints("q", &q)?, robot.joints("v", &v)?);
         let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         cell.with_dependent_mut(|_, observer| observer.reset(&q, &v))
             .map_err(dynamics_error)

@@ -13,7 +13,7 @@ use numpy::{PyArray1, PyArray2, PyArray3};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::convert::{Out1, Out2, Vector, finite3, matrix, point3, rows3, to_vec, vector3};
+use crate::convert::{ArrayArg, Out1, Out2, finite3, joint_values, matrix, point3, rows3, vector3};
 use crate::errors::{dynamics_error, estimate_error, model_error};
 
 /// An immutable robot model: an n-dof revolute serial chain with one triangle-mesh surface per link.
@@ -29,14 +29,19 @@ impl PyRobot {
 
     /// Validates q (length n, finite; kinematics is defined outside the limits too) and runs forward
     /// kinematics at it.
-    pub(crate) fn kinematics(&self, q: &Vector<'_>) -> PyResult<Kinematics> {
-        let q = to_vec(q);
+    pub(crate) fn kinematics(&self, q: &ArrayArg<'_>) -> PyResult<Kinematics> {
+        let q = self.joints("q", q)?;
         self.model
             .check_configuration(&q, f64::INFINITY)
             .map_err(estimate_error)?;
         let mut kin = Kinematics::new(&self.model);
         kin.update(&self.model, &q);
         Ok(kin)
+    }
+
+    /// One value per joint of this robot, from the argument `name`.
+    pub(crate) fn joints(&self, name: &str, value: &ArrayArg<'_>) -> PyResult<Vec<f64>> {
+        joint_values(name, value, self.n())
     }
 
     /// Checks a 1-based link index.
@@ -183,7 +188,7 @@ impl PyRobot {
     fn joint_frames<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
+        q: ArrayArg<'py>,
     ) -> PyResult<(Out2<'py>, Out2<'py>)> {
         let kin = self.kinematics(&q)?;
         let n = self.n();
@@ -193,7 +198,7 @@ impl PyRobot {
     }
 
     /// (4, 4) homogeneous world pose of link k (1-based) at q.
-    fn link_pose<'py>(&self, py: Python<'py>, q: Vector<'py>, k: usize) -> PyResult<Out2<'py>> {
+    fn link_pose<'py>(&self, py: Python<'py>, q: ArrayArg<'py>, k: usize) -> PyResult<Out2<'py>> {
         let k = self.link_index(k)?;
         let kin = self.kinematics(&q)?;
         Ok(matrix(py, &kin.link_pose(k).to_homogeneous()))
@@ -204,9 +209,9 @@ impl PyRobot {
     fn point_jacobian<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
+        q: ArrayArg<'py>,
         k: usize,
-        p: Vector<'py>,
+        p: ArrayArg<'py>,
     ) -> PyResult<Out2<'py>> {
         let k = self.link_index(k)?;
         let p = Point3::from(finite3("p", &p)?);
@@ -257,11 +262,15 @@ impl PyRobot {
     fn inverse_dynamics<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
-        v: Vector<'py>,
-        a: Vector<'py>,
+        q: ArrayArg<'py>,
+        v: ArrayArg<'py>,
+        a: ArrayArg<'py>,
     ) -> PyResult<Out1<'py>> {
-        let (q, v, a) = (to_vec(&q), to_vec(&v), to_vec(&a));
+        let (q, v, a) = (
+            self.joints("q", &q)?,
+            self.joints("v", &v)?,
+            self.joints("a", &a)?,
+        );
         let mut tau = vec![0.0; self.n()];
         Dynamics::new(&self.model)
             .inverse_dynamics(&self.model, &q, &v, &a, &mut tau)
@@ -270,18 +279,18 @@ impl PyRobot {
     }
 
     /// Gravity torques g(q), (n,).
-    fn gravity<'py>(&self, py: Python<'py>, q: Vector<'py>) -> PyResult<Out1<'py>> {
+    fn gravity<'py>(&self, py: Python<'py>, q: ArrayArg<'py>) -> PyResult<Out1<'py>> {
         let mut tau = vec![0.0; self.n()];
         Dynamics::new(&self.model)
-            .gravity(&self.model, &to_vec(&q), &mut tau)
+            .gravity(&self.model, &self.joints("q", &q)?, &mut tau)
             .map_err(dynamics_error)?;
         Ok(PyArray1::from_vec(py, tau))
     }
 
     /// Joint-space mass matrix M(q) (CRBA), (n, n).
-    fn mass_matrix<'py>(&self, py: Python<'py>, q: Vector<'py>) -> PyResult<Out2<'py>> {
+    fn mass_matrix<'py>(&self, py: Python<'py>, q: ArrayArg<'py>) -> PyResult<Out2<'py>> {
         let m = Dynamics::new(&self.model)
-            .mass_matrix(&self.model, &to_vec(&q))
+            .mass_matrix(&self.model, &self.joints("q", &q)?)
             .map_err(dynamics_error)?;
         Ok(self.joint_matrix(py, &m))
     }
@@ -291,11 +300,11 @@ impl PyRobot {
     fn coriolis<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
-        v: Vector<'py>,
+        q: ArrayArg<'py>,
+        v: ArrayArg<'py>,
     ) -> PyResult<Out2<'py>> {
         let c = Dynamics::new(&self.model)
-            .coriolis_matrix(&self.model, &to_vec(&q), &to_vec(&v))
+            .coriolis_matrix(&self.model, &self.joints("q", &q)?, &self.joints("v", &v)?)
             .map_err(dynamics_error)?;
         Ok(self.joint_matrix(py, &c))
     }
@@ -304,13 +313,18 @@ impl PyRobot {
     fn forward_dynamics<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
-        v: Vector<'py>,
-        tau: Vector<'py>,
+        q: ArrayArg<'py>,
+        v: ArrayArg<'py>,
+        tau: ArrayArg<'py>,
     ) -> PyResult<Out1<'py>> {
+        let (q, v, tau) = (
+            self.joints("q", &q)?,
+            self.joints("v", &v)?,
+            self.joints("tau", &tau)?,
+        );
         let mut a = vec![0.0; self.n()];
         Dynamics::new(&self.model)
-            .forward_dynamics(&self.model, &to_vec(&q), &to_vec(&v), &to_vec(&tau), &mut a)
+            .forward_dynamics(&self.model, &q, &v, &tau, &mut a)
             .map_err(dynamics_error)?;
         Ok(PyArray1::from_vec(py, a))
     }
@@ -325,7 +339,7 @@ impl PyRobot {
     fn surface_triangles<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
+        q: ArrayArg<'py>,
         k: usize,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let kin = self.kinematics(&q)?;
@@ -355,7 +369,7 @@ impl PyRobot {
     fn sample_surface_point<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
+        q: ArrayArg<'py>,
         k: usize,
         u1: f64,
         u2: f64,

@@ -8,7 +8,7 @@ use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::convert::{Out1, Vector, to_vec};
+use crate::convert::{ArrayArg, Out1};
 use crate::robot::PyRobot;
 use crate::simulated_contact::PySimulatedContact;
 
@@ -52,7 +52,7 @@ impl PySimulator {
     #[pyo3(signature = (q, k, force=100.0, direction="cone", friction=0.6))]
     fn contact(
         &self,
-        q: Vector<'_>,
+        q: ArrayArg<'_>,
         k: usize,
         force: f64,
         direction: &str,
@@ -78,7 +78,7 @@ impl PySimulator {
         if !force.is_finite() {
             return Err(PyValueError::new_err("force must be finite"));
         }
-        let q = to_vec(&q);
+        let q = robot.joints("q", &q)?;
         self.with(|sim| sim.contact(&q, k, force, direction))
             .map(|inner| PySimulatedContact { inner })
             .ok_or_else(|| PyValueError::new_err(format!("link {k} has no surface")))
@@ -88,11 +88,12 @@ impl PySimulator {
     fn torques<'py>(
         &self,
         py: Python<'py>,
-        q: Vector<'py>,
+        q: ArrayArg<'py>,
         contact: &PySimulatedContact,
     ) -> PyResult<Out1<'py>> {
-        self.robot.get().kinematics(&q)?; // q: n finite values
-        let q = to_vec(&q);
+        let robot = self.robot.get();
+        robot.kinematics(&q)?; // q: n finite values
+        let q = robot.joints("q", &q)?;
         let tau = self.with(|sim| sim.torques(&q, &contact.inner));
         Ok(PyArray1::from_vec(py, tau))
     }
@@ -101,11 +102,12 @@ impl PySimulator {
     fn add_noise<'py>(
         &self,
         py: Python<'py>,
-        tau: Vector<'py>,
-        sigma: Vector<'py>,
+        tau: ArrayArg<'py>,
+        sigma: ArrayArg<'py>,
     ) -> PyResult<Out1<'py>> {
-        let (mut tau, sigma) = (to_vec(&tau), to_vec(&sigma));
-        let n = self.robot.get().n();
+        let robot = self.robot.get();
+        let (mut tau, sigma) = (robot.joints("tau", &tau)?, robot.joints("sigma", &sigma)?);
+        let n = robot.n();
         if tau.len() != n || sigma.len() != n {
             return Err(PyValueError::new_err(format!(
                 "tau has {} and sigma {} entries: both need {n}",
