@@ -127,7 +127,7 @@ def test_bad_input_is_refused(tmp_path):
         classifier.update(np.zeros(6))
     with pytest.raises(ValueError, match="window"):
         classifier.probability_hard(np.zeros((10, 7)))
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match=r"missing\.txt: No such file"):
         contactid.NatureClassifier(tmp_path / "missing.txt")
     with pytest.raises(ValueError, match="torques"):
         contactid.NatureClassifier.iiwa14(torques="guess")

@@ -25,8 +25,7 @@ pub fn run(options: &Options) -> Result<String, String> {
     };
     let path = options.network.clone().unwrap_or(bundled);
     let path = path.canonicalize().unwrap_or(path);
-    let network =
-        NatureNetwork::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let network = NatureNetwork::from_file(&path).map_err(|e| e.to_string())?;
     let model = contact_core::RobotModel::iiwa14_2k().map_err(|e| e.to_string())?;
     if network.joints() != model.n_joints() {
         return Err(format!(

@@ -6,7 +6,9 @@ mod common;
 
 use contact_core::Config;
 use contact_core::handling::nature::{NatureWorkspace, RESTART_AFTER, network_input};
-use contact_core::handling::{Nature, NatureClassifier, NatureError, NatureNetwork, OnsetWindow};
+use contact_core::handling::{
+    Nature, NatureClassifier, NatureError, NatureNetwork, NetworkFileError, OnsetWindow,
+};
 use contact_core::interaction_episodes::{
     Approach, EpisodeOptions, TorqueSensing, accuracy, evaluate_soft_hard, simulate_episode,
 };
@@ -84,10 +86,38 @@ fn bad_network_files_are_refused_with_their_line() {
             other => panic!("{to:?}: {other:?}"),
         }
     }
-    assert!(matches!(
-        NatureNetwork::from_file(std::path::Path::new("/nonexistent/net.txt")),
-        Err(NatureError::Io(_))
-    ));
+    // A file that cannot be read or parsed is named, with the cause as the error's source.
+    let missing =
+        NatureNetwork::from_file(std::path::Path::new("/nonexistent/net.txt")).unwrap_err();
+    assert!(
+        matches!(&missing, NetworkFileError::Read { source, .. } if source.kind() == std::io::ErrorKind::NotFound),
+        "{missing:?}"
+    );
+    assert!(
+        missing.to_string().starts_with("/nonexistent/net.txt: "),
+        "{missing}"
+    );
+    assert_eq!(
+        missing.to_string().matches("net.txt").count(),
+        1,
+        "{missing}"
+    );
+    let garbled =
+        std::env::temp_dir().join(format!("contactid-garbled-{}.txt", std::process::id()));
+    std::fs::write(&garbled, "not a network").unwrap();
+    let parse = NatureNetwork::from_file(&garbled).unwrap_err();
+    std::fs::remove_file(&garbled).unwrap();
+    assert!(
+        matches!(
+            &parse,
+            NetworkFileError::Parse {
+                source: NatureError::Parse { line: 1, .. },
+                ..
+            }
+        ),
+        "{parse:?}"
+    );
+    assert!(std::error::Error::source(&parse).is_some());
 }
 
 proptest! {

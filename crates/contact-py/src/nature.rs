@@ -4,7 +4,9 @@ use std::path::PathBuf;
 use std::sync::{Mutex, PoisonError};
 
 use contact_core::handling::nature::NatureWorkspace;
-use contact_core::handling::{Nature, NatureClassifier, NatureError, NatureNetwork};
+use contact_core::handling::{
+    Nature, NatureClassifier, NatureError, NatureNetwork, NetworkFileError,
+};
 use contact_core::interaction_episodes::{
     EpisodeOptions, LabeledWindow, TorqueSensing, simulate_episodes,
 };
@@ -40,9 +42,13 @@ impl PyNatureClassifier {
         detection_sigmas: f64,
         release: usize,
     ) -> PyResult<Self> {
-        let network = NatureNetwork::from_file(&path).map_err(|e| match e {
-            NatureError::Io(what) if !path.is_file() => PyFileNotFoundError::new_err(what),
-            e => nature_error(e),
+        let network = NatureNetwork::from_file(&path).map_err(|e| match &e {
+            NetworkFileError::Read { source, .. }
+                if source.kind() == std::io::ErrorKind::NotFound =>
+            {
+                PyFileNotFoundError::new_err(e.to_string())
+            }
+            _ => PyValueError::new_err(e.to_string()),
         })?;
         let config = Config {
             torque_sigma: match torque_sigma {

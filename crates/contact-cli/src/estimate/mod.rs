@@ -152,7 +152,7 @@ pub fn nature_classifier(
     config: &contact_core::Config,
     release_after: f64,
 ) -> Result<NatureClassifier, String> {
-    let network = NatureNetwork::from_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let network = NatureNetwork::from_file(path).map_err(|e| e.to_string())?;
     let release = (release_after / network.period()).round() as usize;
     NatureClassifier::new(network, &config.detection_thresholds(), release)
         .map_err(|e| format!("{}: {e}", path.display()))

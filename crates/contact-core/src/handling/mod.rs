@@ -18,7 +18,7 @@ use nalgebra::Point3;
 
 pub use classes::{Duration, Intent, Location, Nature};
 pub use machine::{Classes, MachineError, Mode, StateMachine, Transition, Trigger};
-pub use nature::{NatureClassifier, NatureError, NatureNetwork, OnsetWindow};
+pub use nature::{NatureClassifier, NatureError, NatureNetwork, NetworkFileError, OnsetWindow};
 
 use crate::estimate::{Estimate, Kind};
 

@@ -26,7 +26,7 @@
 //! Inference and [`NatureClassifier::update`] are allocation-free: the workspace is allocated with the
 //! classifier.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::classes::Nature;
 use crate::model::MAX_JOINTS;
@@ -45,8 +45,6 @@ const MAGIC: &str = "contactid-nature 1";
 pub enum NatureError {
     #[error("line {line}: {what}")]
     Parse { line: usize, what: String },
-    #[error("{0}")]
-    Io(String),
     #[error("the torques have {got} entries, the network reads {expected} joints")]
     Joints { got: usize, expected: usize },
     #[error("torque {index} is {value}: every torque must be finite")]
@@ -67,6 +65,23 @@ pub enum NatureError {
     Thresholds(usize),
     #[error("a window of {0} samples: must be 1 to {MAX_WINDOW}")]
     WindowLength(usize),
+}
+
+/// Why a network file gave no network: the file, and the reading or parsing error as the source.
+#[derive(Debug, thiserror::Error)]
+pub enum NetworkFileError {
+    #[error("{}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {source}", path.display())]
+    Parse {
+        path: PathBuf,
+        #[source]
+        source: NatureError,
+    },
 }
 
 /// A convolution: `kernel × inputs × outputs` weights (tap-major, see [`convolve`]), `outputs` biases.
@@ -92,10 +107,15 @@ pub struct NatureNetwork {
 }
 
 impl NatureNetwork {
-    pub fn from_file(path: &Path) -> Result<Self, NatureError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| NatureError::Io(format!("{}: {e}", path.display())))?;
-        Self::parse(&text)
+    pub fn from_file(path: &Path) -> Result<Self, NetworkFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| NetworkFileError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text).map_err(|source| NetworkFileError::Parse {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// Reads the text form; every size is checked against its neighbours and the capacities.
