@@ -338,6 +338,14 @@ def test_missing_urdf_raises_file_not_found(tmp_path):
         contactid.Robot.from_urdf(tmp_path / "no_such.urdf")
 
 
+def test_an_unreadable_file_raises_os_error(tmp_path):
+    # A folder where a file is expected: the read fails other than by absence, an OSError naming it.
+    for load in (contactid.Robot.from_urdf, contactid.NatureClassifier):
+        with pytest.raises(OSError, match=str(tmp_path)) as raised:
+            load(tmp_path)
+        assert type(raised.value) is OSError  # not FileNotFoundError: the folder exists
+
+
 def test_missing_mesh_raises_file_not_found(tmp_path):
     text = (ASSETS / "iiwa" / "iiwa14_2k.urdf").read_text()
     urdf = tmp_path / "iiwa.urdf"  # relative mesh paths now point into tmp_path, where there are none

@@ -24,6 +24,7 @@ pub mod arm_simulation;
 pub mod assets;
 mod batch;
 pub mod dynamics;
+mod error;
 mod estimate;
 mod estimator;
 pub mod evaluation;
@@ -44,11 +45,12 @@ mod wrench;
 
 pub use batch::{BatchError, estimate_batch, estimate_batch_map};
 pub use dynamics::{Dynamics, DynamicsError, JointMatrix};
+pub use error::{Error, EstimateError};
 pub use estimate::{
     Candidate, Estimate, FaceMember, Hypothesis, Kind, MAX_CANDIDATES, MAX_FACES, MAX_HYPOTHESES,
     MAX_SEGMENTS, Origin, Reported, Segment,
 };
-pub use estimator::{Config, ConfigError, EstimateError, Estimator, IIWA_TORQUE_SIGMA, Method};
+pub use estimator::{Config, ConfigError, Estimator, IIWA_TORQUE_SIGMA, Method};
 pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;
 pub use model::{Inertia, ModelError, ModelOptions, RobotModel};

@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{ArrayArg, Out1, paired_rows, rows3, vector};
-use crate::errors::{config_error, estimate_error};
+use crate::errors::py_error;
 use crate::estimate::PyEstimate;
 use crate::robot::PyRobot;
 
@@ -82,7 +82,7 @@ impl PyEstimator {
             ..defaults
         };
         let cell =
-            EstimatorCell::try_new(model, |m| Estimator::new(m, config)).map_err(config_error)?;
+            EstimatorCell::try_new(model, |m| Estimator::new(m, config)).map_err(py_error)?;
         Ok(Self {
             robot: robot.unbind(),
             cell: Mutex::new(cell),
@@ -151,7 +151,7 @@ impl PyEstimator {
         py.detach(|| {
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
             cell.with_dependent_mut(|model, estimator| {
-                estimator.estimate(&q, &tau).map_err(estimate_error)?;
+                estimator.estimate(&q, &tau).map_err(py_error)?;
                 Ok(PyEstimate::new(
                     estimator.last_estimate(),
                     model,
@@ -198,9 +198,7 @@ impl PyEstimator {
         let mut summaries = Vec::with_capacity(results.len());
         for (i, result) in results.into_iter().enumerate() {
             summaries.push(
-                result.map_err(|e| {
-                    PyValueError::new_err(format!("row {i}: {}", estimate_error(e)))
-                })?,
+                result.map_err(|e| PyValueError::new_err(format!("row {i}: {}", py_error(e))))?,
             );
         }
         RowSummary::into_dict(py, &summaries)
@@ -230,9 +228,8 @@ impl PyEstimator {
                     .collect()
             })
         });
-        let seconds = seconds.map_err(|(row, e)| {
-            PyValueError::new_err(format!("row {row}: {}", estimate_error(e)))
-        })?;
+        let seconds = seconds
+            .map_err(|(row, e)| PyValueError::new_err(format!("row {row}: {}", py_error(e))))?;
         Ok(PyArray1::from_vec(py, seconds))
     }
 

@@ -4,21 +4,19 @@ use std::path::PathBuf;
 use std::sync::{Mutex, PoisonError};
 
 use contact_core::handling::nature::NatureWorkspace;
-use contact_core::handling::{
-    Nature, NatureClassifier, NatureError, NatureNetwork, NetworkFileError,
-};
+use contact_core::handling::{Nature, NatureClassifier, NatureError, NatureNetwork};
 use contact_core::interaction_episodes::{
     EpisodeOptions, LabeledWindow, TorqueSensing, simulate_episodes,
 };
 use contact_core::{Config, IIWA_TORQUE_SIGMA};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{PyArray1, PyArray2, PyArray3};
-use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{ArrayArg, Out2, torque_window, vector};
-use crate::errors::nature_error;
+use crate::errors::py_error;
 use crate::robot::{PyRobot, bundled_iiwa_file};
 
 /// The Soft/Hard network on each contact (thesis §5.2.3): it collects the window of external torques from
@@ -42,14 +40,7 @@ impl PyNatureClassifier {
         detection_sigmas: f64,
         release: usize,
     ) -> PyResult<Self> {
-        let network = NatureNetwork::from_file(&path).map_err(|e| match &e {
-            NetworkFileError::Read { source, .. }
-                if source.kind() == std::io::ErrorKind::NotFound =>
-            {
-                PyFileNotFoundError::new_err(e.to_string())
-            }
-            _ => PyValueError::new_err(e.to_string()),
-        })?;
+        let network = NatureNetwork::from_file(&path).map_err(py_error)?;
         let config = Config {
             torque_sigma: match torque_sigma {
                 Some(s) => vector("torque_sigma", &s)?,
@@ -59,7 +50,7 @@ impl PyNatureClassifier {
             ..Config::default()
         };
         let classifier = NatureClassifier::new(network, &config.detection_thresholds(), release)
-            .map_err(nature_error)?;
+            .map_err(py_error)?;
         Ok(Self {
             cell: Mutex::new(classifier),
         })
@@ -87,7 +78,7 @@ impl PyNatureClassifier {
     fn update(&self, tau_ext: ArrayArg<'_>) -> PyResult<Option<&'static str>> {
         let tau = vector("tau_ext", &tau_ext)?;
         let mut classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
-        let nature = classifier.update(&tau).map_err(nature_error)?;
+        let nature = classifier.update(&tau).map_err(py_error)?;
         Ok(nature.map(Nature::as_str))
     }
 
@@ -97,14 +88,14 @@ impl PyNatureClassifier {
         let classifier = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         let network = classifier.network();
         if joints != network.joints() {
-            return Err(nature_error(NatureError::Joints {
+            return Err(py_error(NatureError::Joints {
                 got: joints,
                 expected: network.joints(),
             }));
         }
         network
             .probability_hard(&samples, &mut NatureWorkspace::default())
-            .map_err(nature_error)
+            .map_err(py_error)
     }
 
     /// Forgets the current contact.
@@ -166,7 +157,7 @@ pub(crate) fn nature_input<'py>(py: Python<'py>, window: ArrayArg<'py>) -> PyRes
         ));
     }
     let mut input = vec![0.0; (n + 1) * w];
-    contact_core::handling::nature::network_input(&samples, n, &mut input).map_err(nature_error)?;
+    contact_core::handling::nature::network_input(&samples, n, &mut input).map_err(py_error)?;
     let array = Array2::from_shape_vec((n + 1, w), input)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(PyArray2::from_owned_array(py, array))

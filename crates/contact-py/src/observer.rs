@@ -7,7 +7,7 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 
 use crate::convert::{ArrayArg, Out1, per_joint};
-use crate::errors::{dynamics_error, observer_error};
+use crate::errors::py_error;
 use crate::robot::PyRobot;
 
 self_cell::self_cell!(
@@ -64,7 +64,7 @@ impl PyMomentumObserver {
                 None => Ok(observer),
             }
         })
-        .map_err(observer_error)?;
+        .map_err(py_error)?;
         Ok(Self {
             robot: robot.unbind(),
             dt,
@@ -90,7 +90,7 @@ impl PyMomentumObserver {
         let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         let r = cell
             .with_dependent_mut(|_, observer| observer.update(&q, &v, &tau).map(<[f64]>::to_vec))
-            .map_err(dynamics_error)?;
+            .map_err(py_error)?;
         Ok(PyArray1::from_vec(py, r))
     }
 
@@ -100,7 +100,7 @@ impl PyMomentumObserver {
         let (q, v) = (robot.joints("q", &q)?, robot.joints("v", &v)?);
         let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
         cell.with_dependent_mut(|_, observer| observer.reset(&q, &v))
-            .map_err(dynamics_error)
+            .map_err(py_error)
     }
 
     /// The residual of the last update, (n,).

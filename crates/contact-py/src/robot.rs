@@ -14,7 +14,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::convert::{ArrayArg, Out1, Out2, finite3, joint_values, matrix, point3, rows3, vector3};
-use crate::errors::{dynamics_error, estimate_error, model_error};
+use crate::errors::py_error;
 
 /// An immutable robot model: an n-dof revolute serial chain with one triangle-mesh surface per link.
 #[pyclass(frozen, module = "contactid._core", name = "Robot")]
@@ -33,7 +33,7 @@ impl PyRobot {
         let q = self.joints("q", q)?;
         self.model
             .check_configuration(&q, f64::INFINITY)
-            .map_err(estimate_error)?;
+            .map_err(py_error)?;
         let mut kin = Kinematics::new(&self.model);
         kin.update(&self.model, &q);
         Ok(kin)
@@ -72,7 +72,7 @@ impl PyRobot {
         let path = bundled_iiwa_file(py, urdf)?;
         let model = py
             .detach(|| RobotModel::from_urdf(&path, &ModelOptions::default()))
-            .map_err(model_error)?;
+            .map_err(py_error)?;
         Ok(Self {
             model: Arc::new(model),
         })
@@ -120,7 +120,7 @@ impl PyRobot {
         };
         let model = py
             .detach(|| RobotModel::from_urdf(&path, &options))
-            .map_err(model_error)?;
+            .map_err(py_error)?;
         Ok(Self {
             model: Arc::new(model),
         })
@@ -232,7 +232,7 @@ impl PyRobot {
     fn with_inertias(&self, py: Python<'_>, xml: &str) -> PyResult<Self> {
         let mut model = (*self.model).clone();
         py.detach(|| model.override_inertias(xml))
-            .map_err(model_error)?;
+            .map_err(py_error)?;
         Ok(Self {
             model: Arc::new(model),
         })
@@ -274,7 +274,7 @@ impl PyRobot {
         let mut tau = vec![0.0; self.n()];
         Dynamics::new(&self.model)
             .inverse_dynamics(&self.model, &q, &v, &a, &mut tau)
-            .map_err(dynamics_error)?;
+            .map_err(py_error)?;
         Ok(PyArray1::from_vec(py, tau))
     }
 
@@ -283,7 +283,7 @@ impl PyRobot {
         let mut tau = vec![0.0; self.n()];
         Dynamics::new(&self.model)
             .gravity(&self.model, &self.joints("q", &q)?, &mut tau)
-            .map_err(dynamics_error)?;
+            .map_err(py_error)?;
         Ok(PyArray1::from_vec(py, tau))
     }
 
@@ -291,7 +291,7 @@ impl PyRobot {
     fn mass_matrix<'py>(&self, py: Python<'py>, q: ArrayArg<'py>) -> PyResult<Out2<'py>> {
         let m = Dynamics::new(&self.model)
             .mass_matrix(&self.model, &self.joints("q", &q)?)
-            .map_err(dynamics_error)?;
+            .map_err(py_error)?;
         Ok(self.joint_matrix(py, &m))
     }
 
@@ -305,7 +305,7 @@ impl PyRobot {
     ) -> PyResult<Out2<'py>> {
         let c = Dynamics::new(&self.model)
             .coriolis_matrix(&self.model, &self.joints("q", &q)?, &self.joints("v", &v)?)
-            .map_err(dynamics_error)?;
+            .map_err(py_error)?;
         Ok(self.joint_matrix(py, &c))
     }
 
@@ -325,7 +325,7 @@ impl PyRobot {
         let mut a = vec![0.0; self.n()];
         Dynamics::new(&self.model)
             .forward_dynamics(&self.model, &q, &v, &tau, &mut a)
-            .map_err(dynamics_error)?;
+            .map_err(py_error)?;
         Ok(PyArray1::from_vec(py, a))
     }
 

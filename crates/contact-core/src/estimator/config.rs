@@ -143,23 +143,3 @@ pub enum ConfigError {
     #[error("force_prior_sigma = {0}: must be finite and > 0 (in N)")]
     ForcePrior(f64),
 }
-
-/// Why one call could not produce an estimate. The estimator's state is unchanged by a failed call.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum EstimateError {
-    #[error("q has {got} entries, the robot has {expected} joints")]
-    QLength { expected: usize, got: usize },
-    #[error("tau_ext has {got} entries, the robot has {expected} joints")]
-    TauLength { expected: usize, got: usize },
-    #[error("q[{index}] = {value} is not finite")]
-    QNotFinite { index: usize, value: f64 },
-    #[error("tau_ext[{index}] = {value} is not finite")]
-    TauNotFinite { index: usize, value: f64 },
-    #[error("q[{index}] = {value} is outside the joint limits [{lower}, {upper}]")]
-    JointLimit {
-        index: usize,
-        value: f64,
-        lower: f64,
-        upper: f64,
-    },
-}

@@ -9,7 +9,7 @@ use super::ModelError;
 use super::inertia::Inertia;
 use super::surface::{LinkSurface, SurfaceOptions};
 use super::urdf::{self, ChainRequest, MeshSource};
-use crate::EstimateError;
+use crate::error::EstimateError;
 
 /// Upper bound on the number of moving joints; fixed-size workspaces are dimensioned by it.
 pub const MAX_JOINTS: usize = 8;
