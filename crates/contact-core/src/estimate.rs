@@ -57,6 +57,21 @@ impl Kind {
             Kind::Unidentifiable => "unidentifiable",
         }
     }
+
+    /// Whether one sample's selected candidate carries *the* force of its contact: an isolated solution
+    /// (unique, one of several, or the feasible point nearest a line that missed the surface). On a
+    /// solution set (pencil, planar force range, surface region) the force varies along the set, so the
+    /// selected member's is one of many, and no contact is known where the torques cannot place one.
+    pub fn determines_force(self) -> bool {
+        match self {
+            Kind::Unique | Kind::Multiple | Kind::NoIntersection => true,
+            Kind::NoContact
+            | Kind::PlanePencil
+            | Kind::AmbiguousForce
+            | Kind::SurfaceRegion
+            | Kind::Unidentifiable => false,
+        }
+    }
 }
 
 /// Which computation produced a candidate.

@@ -9,7 +9,7 @@ use std::sync::{Mutex, mpsc};
 
 use contact_core::handling::{Context, Handler, Mode, NatureClassifier, Sensed};
 use contact_core::interaction_episodes::nature_of_stiffness;
-use contact_core::{EstimateError, Estimator, Kind, RobotModel};
+use contact_core::{EstimateError, Estimator, RobotModel};
 use indicatif::ProgressBar;
 use nalgebra::Point3;
 use rayon::prelude::*;
@@ -374,13 +374,7 @@ fn estimate_row(
         link: selected.map(|c| c.link),
         // A single sample's force on a solution set is one of many; a tracked one is fused over the calls.
         force: selected
-            .filter(|c| {
-                c.tracked
-                    || matches!(
-                        estimate.kind(),
-                        Kind::Unique | Kind::Multiple | Kind::NoIntersection
-                    )
-            })
+            .filter(|c| c.tracked || estimate.kind().determines_force())
             .map(|c| c.force.norm()),
         true_link: nearest_truth.map(|(k, _)| k).or(truth.first().map(|t| t.0)),
         error: nearest_truth.map(|(_, e)| e),
