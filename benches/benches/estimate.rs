@@ -19,7 +19,7 @@ fn estimate(c: &mut Criterion) {
                     method,
                     history_length: 0,
                     tracking: false,
-                    ..Config::default()
+                    ..contact_core::presets::iiwa::config()
                 },
             )
             .unwrap();
@@ -44,7 +44,7 @@ fn batch(c: &mut Criterion) {
         method: Method::Approach1,
         history_length: 0,
         tracking: false,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let mut group = c.benchmark_group("approach1_256_cases");
     group.sample_size(10);

@@ -1,10 +1,10 @@
 //! Criterion bench of the Soft/Hard network on one 64-sample window (once per contact, when its window is
 //! complete) and of the classifier's per-sample update while no window is being collected.
 
+use contact_core::RobotModel;
 use contact_core::handling::nature::NatureWorkspace;
 use contact_core::handling::{NatureClassifier, NatureNetwork};
 use contact_core::interaction_episodes::{EpisodeOptions, simulate_episode};
-use contact_core::{Config, RobotModel};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn soft_hard(c: &mut Criterion) {
@@ -24,7 +24,7 @@ fn soft_hard(c: &mut Criterion) {
             )
         })
     });
-    let thresholds = Config::default().detection_thresholds();
+    let thresholds = contact_core::presets::iiwa::config().detection_thresholds();
     let mut classifier = NatureClassifier::new(network, &thresholds, 50).unwrap();
     let quiet = [0.0; 7];
     c.bench_function("soft_hard/update_without_contact", |b| {

@@ -85,7 +85,7 @@ fn time_series(
         Config {
             tracking,
             search_every,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
     )
     .expect("valid config");
@@ -121,7 +121,7 @@ fn run(mesh: &str, label: &str, model: &RobotModel, cases: &[Case], method: Meth
             method,
             history_length: 0,
             tracking: false,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
     )
     .expect("valid config");

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use contact_core::evaluation::{
     COVERAGE_RADIUS, Evaluation, Family, LinkSummary, Protocol, evaluate,
 };
-use contact_core::{Config, IIWA_TORQUE_SIGMA, Method, RobotModel, assets};
+use contact_core::{IIWA_TORQUE_SIGMA, Method, RobotModel, assets};
 
 use crate::MethodArg;
 use crate::inspect::load_robot;
@@ -182,8 +182,14 @@ pub fn run(options: &Options) -> Result<(), String> {
         seed: options.seed,
     };
     let methods: Vec<Method> = options.methods.iter().map(|&m| m.into()).collect();
-    let evaluation = evaluate(&model, &truth, &Config::default(), &methods, &protocol)
-        .map_err(|e| e.to_string())?;
+    let evaluation = evaluate(
+        &model,
+        &truth,
+        &contact_core::presets::iiwa::config(),
+        &methods,
+        &protocol,
+    )
+    .map_err(|e| e.to_string())?;
     let out = report(options, &evaluation);
     let mut csv = format!("{CSV_HEADER}\n");
     for r in &evaluation.rows {

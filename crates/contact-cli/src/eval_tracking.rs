@@ -45,7 +45,7 @@ pub fn run(options: &Options) -> Result<(), String> {
     };
     let config = Config {
         search_every: options.search_every,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     if options.two_contacts {
         let rows =

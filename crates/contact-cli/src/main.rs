@@ -547,7 +547,7 @@ fn main() -> ExitCode {
                     multiple_contacts,
                     tracking: !no_tracking,
                     search_every,
-                    ..contact_core::Config::default()
+                    ..contact_core::presets::iiwa::config()
                 },
                 copy_inputs,
                 rosbag2,

@@ -117,7 +117,7 @@ mod tests {
         for method in [Method::Enhanced, Method::Approach1] {
             let config = Config {
                 method,
-                ..Config::default()
+                ..crate::presets::iiwa::config()
             };
             let batch = estimate_batch(&model, &config, &q, &tau).expect("valid batch");
             assert_eq!(batch.len(), 150);
@@ -148,12 +148,17 @@ mod tests {
             ));
         }
         assert!(matches!(
-            estimate_batch(&model, &Config::default(), &q[..10], &tau[..10]),
+            estimate_batch(
+                &model,
+                &crate::presets::iiwa::config(),
+                &q[..10],
+                &tau[..10]
+            ),
             Err(BatchError::Shape { .. })
         ));
         let bad = Config {
             friction: -1.0,
-            ..Config::default()
+            ..crate::presets::iiwa::config()
         };
         assert!(matches!(
             estimate_batch(&model, &bad, &q, &tau),

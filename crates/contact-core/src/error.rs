@@ -66,14 +66,15 @@ pub enum Error {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Config, Estimator, RobotModel};
+    use crate::{Estimator, RobotModel};
 
     /// `?` lifts a module's error into [`Error`] with its message, and the file behind a model that failed
     /// to load stays reachable through the source chain.
     #[test]
     fn module_errors_convert_with_their_message_and_source() {
         fn estimate(model: &RobotModel) -> Result<(), Error> {
-            Estimator::new(model, Config::default())?.estimate(&[0.0; 6], &[0.0; 7])?;
+            Estimator::new(model, crate::presets::iiwa::config())?
+                .estimate(&[0.0; 6], &[0.0; 7])?;
             Ok(())
         }
         let model = RobotModel::iiwa14_2k().unwrap();

@@ -626,7 +626,7 @@ mod tests {
         let exact = evaluate(
             &model,
             &model,
-            &Config::default(),
+            &crate::presets::iiwa::config(),
             &methods,
             &protocol(vec![5, 6, 7], None),
         )
@@ -635,7 +635,7 @@ mod tests {
         let noisy = evaluate(
             &model,
             &model,
-            &Config::default(),
+            &crate::presets::iiwa::config(),
             &methods,
             &protocol(vec![5, 6, 7], Some(sigma)),
         )
@@ -709,8 +709,15 @@ mod tests {
     #[test]
     fn bad_protocols_are_rejected() {
         let model = RobotModel::iiwa14_2k().expect("bundled model");
-        let run =
-            |p: &Protocol| evaluate(&model, &model, &Config::default(), &[Method::Enhanced], p);
+        let run = |p: &Protocol| {
+            evaluate(
+                &model,
+                &model,
+                &crate::presets::iiwa::config(),
+                &[Method::Enhanced],
+                p,
+            )
+        };
         let base = Protocol {
             cases: 1,
             ..protocol(vec![7], Some(vec![0.1; 3]))

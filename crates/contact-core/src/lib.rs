@@ -8,9 +8,9 @@
 //! J_k(q, p)ᵀ F = τ (1.11), p ∈ Ω_k (1.14) and F inside the friction cone (1.17).
 //!
 //! ```no_run
-//! use contact_core::{Config, Estimator, RobotModel};
+//! use contact_core::{Estimator, RobotModel, presets};
 //! let model = RobotModel::iiwa14_2k()?;
-//! let mut estimator = Estimator::new(&model, Config::default())?;
+//! let mut estimator = Estimator::new(&model, presets::iiwa::config())?;
 //! let estimate = estimator.estimate(&[0.1, 0.5, 0.0, -1.2, 0.3, 0.8, 0.0], &[0.0; 7])?;
 //! println!("{:?}", estimate.kind());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -37,6 +37,7 @@ mod linearised;
 pub mod model;
 mod numerics;
 pub mod observer;
+pub mod presets;
 mod refine;
 pub mod sim;
 mod solution_set;
@@ -50,10 +51,11 @@ pub use estimate::{
     Candidate, Estimate, FaceMember, Hypothesis, Kind, MAX_CANDIDATES, MAX_FACES, MAX_HYPOTHESES,
     MAX_SEGMENTS, Origin, Reported, Segment,
 };
-pub use estimator::{Config, ConfigError, Estimator, IIWA_TORQUE_SIGMA, Method};
+pub use estimator::{Config, ConfigError, Estimator, Method};
 pub use history::MAX_HISTORY;
 pub use kinematics::Kinematics;
 pub use model::{Inertia, ModelError, ModelOptions, RobotModel};
 pub use observer::{
     DirectEstimate, ExternalTorqueSource, JointFriction, MomentumObserver, ObserverError,
 };
+pub use presets::iiwa::TORQUE_SIGMA as IIWA_TORQUE_SIGMA;

@@ -50,7 +50,7 @@ static GLOBAL: Counting = Counting;
 fn estimate_never_allocates() {
     let model = common::iiwa_2k();
     let mut sim = Simulator::new(model, 11);
-    let sigma = Config::default().torque_sigma;
+    let sigma = contact_core::presets::iiwa::config().torque_sigma;
     // Inputs are prepared first: only the estimator calls are counted.
     let mut cases = Vec::new();
     for i in 0..10_000usize {
@@ -84,7 +84,7 @@ fn estimate_never_allocates() {
             Config {
                 method,
                 multiple_contacts: true,
-                ..Config::default()
+                ..contact_core::presets::iiwa::config()
             },
         )
         .unwrap();
@@ -173,7 +173,7 @@ fn the_soft_hard_classifier_never_allocates() {
         .filter_map(|seed| simulate_episode(model, &options, seed).unwrap())
         .map(|w| w.torques)
         .collect();
-    let thresholds = Config::default().detection_thresholds();
+    let thresholds = contact_core::presets::iiwa::config().detection_thresholds();
     let mut classifier = NatureClassifier::new(network, &thresholds, 50).unwrap();
     let (quiet, invalid) = ([0.0; 7], [f64::NAN; 7]);
     let mut verdicts = 0;

@@ -10,8 +10,13 @@ use contact_core::tracking_evaluation::{
 };
 
 fn rows(truth: &contact_core::RobotModel, protocol: &TrackingProtocol) -> Vec<TrackingRow> {
-    evaluate_tracking(truth, common::iiwa_2k(), &Config::default(), protocol)
-        .expect("valid protocol")
+    evaluate_tracking(
+        truth,
+        common::iiwa_2k(),
+        &contact_core::presets::iiwa::config(),
+        protocol,
+    )
+    .expect("valid protocol")
 }
 
 fn pushes(links: Vec<usize>, still: bool, noise: bool) -> TrackingProtocol {
@@ -89,7 +94,7 @@ fn tracking_off_reports_no_hypotheses() {
     for tracking in [false, true] {
         let config = Config {
             tracking,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         };
         let mut estimator = contact_core::Estimator::new(model, config).unwrap();
         let estimate = estimator.estimate(&q, &tau).unwrap();
@@ -122,7 +127,7 @@ fn a_settled_contact_is_searched_every_32nd_call_and_followed_alone_between() {
     for search_every in [1, 32] {
         let config = Config {
             search_every,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         };
         let mut estimator = contact_core::Estimator::new(common::iiwa_2k(), config).unwrap();
         let mut searched = 0;
@@ -163,7 +168,7 @@ fn a_second_push_on_another_link_is_tracked_while_the_first_is_held() {
     let rows = evaluate_two_contacts(
         common::iiwa_full(),
         common::iiwa_2k(),
-        &Config::default(),
+        &contact_core::presets::iiwa::config(),
         &protocol,
     )
     .expect("valid protocol");

@@ -14,7 +14,7 @@ fn noisy_lines_that_miss_still_give_feasible_surface_points() {
         method: Method::Conventional,
         history_length: 0,
         tracking: false,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let (mu, sigma) = (config.friction, config.torque_sigma.clone());
     let mut estimator = Estimator::new(model, config).unwrap();

@@ -5,11 +5,11 @@
 
 mod common;
 
+use contact_core::Estimator;
 use contact_core::handling::{
     Context, Handler, HandlerConfig, Intent, Mode, Nature, Sensed, StateMachine,
 };
 use contact_core::sim::{ForceDirection, Simulator};
-use contact_core::{Config, Estimator};
 use nalgebra::Point3;
 use proptest::prelude::*;
 
@@ -270,7 +270,7 @@ fn real_estimates_drive_the_handler() {
     let q = sim.random_configuration(0.3);
     let contact = sim.contact(&q, 4, 40.0, ForceDirection::Normal).unwrap();
     let tau = sim.torques(&q, &contact);
-    let mut estimator = Estimator::new(model, Config::default()).unwrap();
+    let mut estimator = Estimator::new(model, contact_core::presets::iiwa::config()).unwrap();
     let mut handler = Handler::new(StateMachine::thesis(), HandlerConfig::iiwa());
     let mut context = Context {
         time: 0.0,

@@ -92,7 +92,7 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
     // Hypothesis 8 as the thesis has it: the tracker (which replaces its prior) off.
     let thesis = Config {
         tracking: false,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let (with_history, _) = errors(thesis.clone(), &path, &local, &local_force, None);
     let (without, _) = errors(common::independent(), &path, &local, &local_force, None);
@@ -169,13 +169,13 @@ fn a_series_cut_where_no_contact_is_felt_estimates_the_same_in_pieces() {
             )
         })
     };
-    let mut one_pass = Estimator::new(model, Config::default()).unwrap();
+    let mut one_pass = Estimator::new(model, contact_core::presets::iiwa::config()).unwrap();
     let expected: Vec<_> = series
         .iter()
         .map(|(q, tau)| summary(one_pass.estimate(q, tau)))
         .collect();
     let mut cuts = 0;
-    let probe = Estimator::new(model, Config::default()).unwrap();
+    let probe = Estimator::new(model, contact_core::presets::iiwa::config()).unwrap();
     for (i, (q, tau)) in series.iter().enumerate() {
         let ends = probe.ends_contact(q, tau);
         let undetected = expected[i]
@@ -186,7 +186,7 @@ fn a_series_cut_where_no_contact_is_felt_estimates_the_same_in_pieces() {
             continue;
         }
         cuts += 1;
-        let mut piece = Estimator::new(model, Config::default()).unwrap();
+        let mut piece = Estimator::new(model, contact_core::presets::iiwa::config()).unwrap();
         for (j, (q, tau)) in series.iter().enumerate().skip(i).take(60) {
             assert_eq!(
                 summary(piece.estimate(q, tau)),
@@ -198,7 +198,7 @@ fn a_series_cut_where_no_contact_is_felt_estimates_the_same_in_pieces() {
     assert!(cuts > 20 && cuts < 300, "{cuts} cuts");
     // Without the cut rule the pieces differ: the tracker does carry information across samples.
     let differs = (1..series.len()).any(|i| {
-        let mut piece = Estimator::new(model, Config::default()).unwrap();
+        let mut piece = Estimator::new(model, contact_core::presets::iiwa::config()).unwrap();
         summary(piece.estimate(&series[i].0, &series[i].1)) != expected[i]
     });
     assert!(

@@ -29,7 +29,7 @@ fn a_second_contact_is_found_while_the_first_is_held() {
     let config = Config {
         multiple_contacts: true,
         tracking: false,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let (mut tried, mut found, mut one_fits) = (0, 0, 0);
     while tried < 60 {
@@ -106,7 +106,7 @@ fn without_the_option_the_sum_is_one_unexplained_contact() {
         model,
         Config {
             tracking: false,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
     )
     .unwrap();
@@ -126,7 +126,7 @@ fn the_tracker_holds_a_settled_contact_and_follows_the_second() {
     let mut kin = Kinematics::new(model);
     let config = Config {
         multiple_contacts: true,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let direction = ForceDirection::FrictionCone { mu: 0.3 };
     let (mut settled, mut held_right, mut second_right, mut first_again) = (0, 0, 0, 0);

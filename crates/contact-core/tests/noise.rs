@@ -49,7 +49,7 @@ fn conventional_sigma_p(model: &RobotModel, q: &[f64], contact: &Contact, tau: &
         method: Method::Conventional,
         history_length: 0,
         tracking: false,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let mut estimator = Estimator::new(model, config).unwrap();
     candidate_near(estimator.estimate(q, tau).unwrap().candidates(), contact)
@@ -75,7 +75,7 @@ fn spreads(
         friction: f64::INFINITY,
         history_length: 0,
         tracking: false,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let sigma = config.torque_sigma.clone();
     let mut estimator = Estimator::new(model, config).unwrap();

@@ -41,7 +41,7 @@ fn recovers_truth(method: Method) {
         method,
         history_length: 0,
         tracking: false,
-        ..Config::default()
+        ..contact_core::presets::iiwa::config()
     };
     let mut estimator = Estimator::new(model, config.clone()).unwrap();
     let mut sim = Simulator::new(model, 2024);

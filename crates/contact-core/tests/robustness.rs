@@ -27,7 +27,7 @@ proptest! {
     ) {
         let model = common::iiwa_2k();
         for method in Method::ALL {
-            let mut estimator = Estimator::new(model, Config { method, ..Config::default() }).unwrap();
+            let mut estimator = Estimator::new(model, Config { method, ..contact_core::presets::iiwa::config() }).unwrap();
             match estimator.estimate(&q, &tau) {
                 Ok(e) => {
                     prop_assert_eq!(q.len(), 7);
@@ -58,7 +58,7 @@ proptest! {
     #[test]
     fn all_zero_torques_are_no_contact(q in prop::collection::vec(-2.0f64..2.0, 7)) {
         let model = common::iiwa_2k();
-        let mut estimator = Estimator::new(model, Config::default()).unwrap();
+        let mut estimator = Estimator::new(model, contact_core::presets::iiwa::config()).unwrap();
         let e = estimator.estimate(&q, &[0.0; 7]).unwrap();
         prop_assert_eq!(e.kind(), Kind::NoContact);
     }
@@ -70,23 +70,23 @@ fn invalid_configs_are_rejected() {
     for config in [
         Config {
             torque_sigma: vec![0.1; 6],
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
         Config {
             torque_sigma: vec![0.0; 7],
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
         Config {
             friction: f64::NAN,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
         Config {
             friction: -1.0,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
         Config {
             refine_tolerance: 0.0,
-            ..Config::default()
+            ..contact_core::presets::iiwa::config()
         },
     ] {
         assert!(Estimator::new(model, config).is_err());

@@ -4,7 +4,6 @@
 
 mod common;
 
-use contact_core::Config;
 use contact_core::handling::nature::{NatureWorkspace, RESTART_AFTER, network_input};
 use contact_core::handling::{
     Nature, NatureClassifier, NatureError, NatureNetwork, NetworkFileError, OnsetWindow,
@@ -211,7 +210,7 @@ fn episodes_are_labelled_by_their_stiffness_and_felt_after_they_begin() {
         assert!(w.delay >= 0.0 && w.delay < 1.0);
         assert_eq!(w.torques.len(), 64 * 7);
         // The window opens on a torque at its threshold (4σ, Table 4.8).
-        let thresholds = Config::default().detection_thresholds();
+        let thresholds = contact_core::presets::iiwa::config().detection_thresholds();
         assert!(
             w.torques[..7]
                 .iter()

@@ -59,27 +59,26 @@ impl PyEstimator {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
-        let defaults = Config::default();
+        let iiwa = contact_core::presets::iiwa::TORQUE_SIGMA;
         let torque_sigma = match torque_sigma {
             Some(s) => vector("torque_sigma", &s)?,
-            None if defaults.torque_sigma.len() == n => defaults.torque_sigma.clone(),
+            None if iiwa.len() == n => iiwa.to_vec(),
             None => {
                 return Err(PyValueError::new_err(format!(
                     "torque_sigma is required for a robot with {n} joints (the default is the iiwa's \
                      Table 4.8, {} joints)",
-                    defaults.torque_sigma.len()
+                    iiwa.len()
                 )));
             }
         };
         let config = Config {
-            torque_sigma,
             friction,
             method,
             history_length: history,
             multiple_contacts,
             tracking,
             search_every,
-            ..defaults
+            ..Config::new(torque_sigma)
         };
         let cell =
             EstimatorCell::try_new(model, |m| Estimator::new(m, config)).map_err(py_error)?;

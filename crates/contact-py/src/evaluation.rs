@@ -69,9 +69,8 @@ pub(crate) fn evaluate<'py>(
         seed,
     };
     let config = Config {
-        torque_sigma: sigma,
         friction,
-        ..Config::default()
+        ..Config::new(sigma)
     };
     let evaluation = py
         .detach(|| contact_core::evaluation::evaluate(model, truth, &config, &methods, &protocol))

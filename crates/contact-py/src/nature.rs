@@ -42,12 +42,11 @@ impl PyNatureClassifier {
     ) -> PyResult<Self> {
         let network = NatureNetwork::from_file(&path).map_err(py_error)?;
         let config = Config {
-            torque_sigma: match torque_sigma {
+            detection_sigmas,
+            ..Config::new(match torque_sigma {
                 Some(s) => vector("torque_sigma", &s)?,
                 None => IIWA_TORQUE_SIGMA.to_vec(),
-            },
-            detection_sigmas,
-            ..Config::default()
+            })
         };
         let classifier = NatureClassifier::new(network, &config.detection_thresholds(), release)
             .map_err(py_error)?;

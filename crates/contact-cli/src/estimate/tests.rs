@@ -16,7 +16,7 @@ pub fn options() -> Options {
         friction: (0.0, 0.0),
         truth_topic: "/contact/truth".into(),
         tolerance: 1_000_000,
-        config: Config::default(),
+        config: contact_core::presets::iiwa::config(),
         copy_inputs: false,
         rosbag2: false,
         full_sets: false,

@@ -93,13 +93,13 @@ pub struct Config {
     pub search_every: usize,
 }
 
-/// Table 4.8: torque sensor noise of the iiwa [N·m].
-pub const IIWA_TORQUE_SIGMA: [f64; 7] = [0.8, 0.8, 0.5, 0.5, 0.1, 0.1, 0.1];
-
-impl Default for Config {
-    fn default() -> Self {
+impl Config {
+    /// The settings for a robot whose joint torque sensors have the noise `torque_sigma` \[N·m\], one σ per
+    /// joint; the rest as the thesis sets them (friction μ = 0.6 of §5.3.1, detection at 4σ (1.12), the
+    /// enhanced method, tracking on). The iiwa's are [`presets::iiwa::config`](crate::presets::iiwa::config).
+    pub fn new(torque_sigma: Vec<f64>) -> Self {
         Self {
-            torque_sigma: IIWA_TORQUE_SIGMA.to_vec(),
+            torque_sigma,
             friction: 0.6,
             detection_sigmas: 4.0,
             method: Method::Enhanced,
@@ -113,9 +113,7 @@ impl Default for Config {
             search_every: 1,
         }
     }
-}
 
-impl Config {
     /// δ_τ,i = `detection_sigmas` · σ_i of (1.12), one per joint.
     pub fn detection_thresholds(&self) -> Vec<f64> {
         self.torque_sigma

@@ -658,7 +658,7 @@ mod tests {
     use std::time::Instant;
 
     use crate::RobotModel;
-    use crate::estimator::{Config, Estimator};
+    use crate::estimator::Estimator;
     use crate::tracking_evaluation::{TrackingProtocol, push_series};
 
     /// The tracker's own cost per call, apart from the single-sample search it is fed by: every call of 1 kHz
@@ -677,7 +677,8 @@ mod tests {
             seeds: vec![1],
             ..TrackingProtocol::default()
         };
-        let mut estimator = Estimator::new(&model, Config::default()).expect("valid config");
+        let mut estimator =
+            Estimator::new(&model, crate::presets::iiwa::config()).expect("valid config");
         let mut micros = Vec::new();
         for push in push_series(&truth, &protocol) {
             estimator.reset();

@@ -51,7 +51,7 @@ mod tracked_call;
 mod two_contacts;
 
 pub use crate::error::EstimateError;
-pub use config::{Config, ConfigError, IIWA_TORQUE_SIGMA, Method};
+pub use config::{Config, ConfigError, Method};
 
 /// Spread of the history prior (Hypothesis 8) when the previous estimate has no covariance (a solution-set
 /// member): loose enough that any point the torques determine overrides it, tight enough to pick one member

@@ -21,6 +21,6 @@ pub fn independent() -> contact_core::Config {
     contact_core::Config {
         history_length: 0,
         tracking: false,
-        ..contact_core::Config::default()
+        ..contact_core::presets::iiwa::config()
     }
 }
