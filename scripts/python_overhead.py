@@ -7,9 +7,13 @@ kept where the estimate is a unique point. Per call, in one process and one run:
 - Rust: `Estimator.time_estimates`, the core's `estimate` timed inside Rust;
 - Python: `Estimator.estimate` timed around the call from Python (argument conversion, GIL release, the
   result snapshot), and the same plus reading `.point` and `.force`;
-- batch: `estimate_batch(Q, TAU)` (independent rows, rayon on every core) against the serial Rust time.
+- batch: `estimate_batch(Q, TAU)` (independent rows, rayon on every core) against the serial Rust time;
+- series: `estimate_batch(Q, TAU, independent=False)` on a time series of held contacts with quiet gaps
+  between them (`contact_series`), against one pass of the same estimator in order (`time_estimates`,
+  which is what the series batch ran before it was cut into pieces on all cores).
 
-Run: `python scripts/python_overhead.py [CASES]` (after `pip install .`). Prints a Markdown table.
+Run: `python scripts/python_overhead.py [CASES [SERIES_CONTACTS]]` (after `pip install .`). Prints a
+Markdown table.
 """
 
 from __future__ import annotations
@@ -44,7 +48,27 @@ def non_singular_cases(robot: contactid.Robot, count: int, seed: int = 3):
     return np.array(q_rows), np.array(tau_rows)
 
 
-def measure(count: int) -> dict[str, float]:
+def contact_series(robot: contactid.Robot, contacts: int, rows: int = 1000, gap: int = 30, seed: int = 4):
+    """(Q, TAU) of a 1 kHz time series: `contacts` touches of `rows` samples each, 80 N along the inward normal at
+    a point held fixed on one of links 3–7 while the arm drifts, Table 4.8 noise, with `gap` samples without
+    any torque after each (where the series may be cut)."""
+    rng = np.random.default_rng(seed)
+    sigma = np.array(contactid.IIWA_TORQUE_SIGMA)
+    q_rows, tau_rows = [], []
+    for c in range(contacts):
+        q0 = rng.uniform(robot.joint_limits[:, 0] + 0.3, robot.joint_limits[:, 1] - 0.3)
+        q = q0 + np.cumsum(rng.normal(0.0, 0.002, (rows, 7)), axis=0)
+        k, u = 3 + c % 5, rng.uniform(0, 1, 3)
+        for row in q:
+            point, inward = robot.sample_surface_point(row, k, *u)
+            q_rows.append(row)
+            tau_rows.append(robot.point_jacobian(row, k, point).T @ (80.0 * inward) + rng.normal(0.0, sigma))
+        q_rows.extend([q[-1]] * gap)
+        tau_rows.extend([np.zeros(7)] * gap)
+    return np.array(q_rows), np.array(tau_rows)
+
+
+def measure(count: int, series_contacts: int = 12) -> dict[str, float]:
     robot = contactid.Robot.iiwa14_2k()
     q, tau = non_singular_cases(robot, count)
     # Unrelated rows: neither history nor a track links them, as in estimate_batch.
@@ -65,6 +89,11 @@ def measure(count: int) -> dict[str, float]:
     start = time.perf_counter()
     est.estimate_batch(q, tau)
     batch = time.perf_counter() - start
+    series_q, series_tau = contact_series(robot, series_contacts)
+    one_pass = contactid.Estimator(robot).time_estimates(series_q, series_tau).sum()
+    start = time.perf_counter()
+    contactid.Estimator(robot).estimate_batch(series_q, series_tau, independent=False)
+    series = time.perf_counter() - start
     return {
         "cases": float(len(q)),
         "rust_us": 1e6 * rust,
@@ -72,12 +101,16 @@ def measure(count: int) -> dict[str, float]:
         "python_read_us": 1e-3 * float(np.median(read)),
         "serial_rows_per_s": len(q) / serial,
         "batch_rows_per_s": len(q) / batch,
+        "series_rows": float(len(series_q)),
+        "one_pass_rows_per_s": len(series_q) / one_pass,
+        "series_rows_per_s": len(series_q) / series,
     }
 
 
 def main() -> None:
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 5000
-    m = measure(count)
+    contacts = int(sys.argv[2]) if len(sys.argv) > 2 else 12
+    m = measure(count, contacts)
     print(f"{int(m['cases'])} non-singular cases (iiwa links 6–7, 2k mesh, Table 4.8 noise), {os.cpu_count()} cores\n")
     print("| figure | value |")
     print("|---|---|")
@@ -91,6 +124,11 @@ def main() -> None:
     print(
         f"| `estimate_batch` throughput | {m['batch_rows_per_s']:.0f} rows/s "
         f"({m['batch_rows_per_s'] / m['serial_rows_per_s']:.2f}×) |"
+    )
+    print(f"| time series ({int(m['series_rows'])} rows), one pass in Rust | {m['one_pass_rows_per_s']:.0f} rows/s |")
+    print(
+        f"| `estimate_batch(independent=False)` on it | {m['series_rows_per_s']:.0f} rows/s "
+        f"({m['series_rows_per_s'] / m['one_pass_rows_per_s']:.2f}×) |"
     )
 
 

@@ -221,8 +221,9 @@ class Estimator:
 
         ``independent=True``: the rows are unrelated contacts, estimated without history on all cores (the GIL
         is released); this estimator's history is neither used nor changed. ``independent=False``: the rows
-        are a time series, estimated in order by this estimator with its history, as a loop of ``estimate``
-        would.
+        are a time series, estimated with this estimator's history exactly as a loop of ``estimate`` in order
+        would, and leaving the estimator as that loop would; the series is cut where no contact is felt
+        and its pieces run on all cores.
 
         Returns ``{"point": (N, 3), "force": (N, 3)`` (NaN rows where nothing was selected), ``"link": (N,)``
         int64 (0 where none), ``"kind": (N,)`` str, ``"n_candidates": (N,)`` int64 (``len`` of each

@@ -93,6 +93,35 @@ def test_sequential_batch_equals_a_loop_with_history(iiwa):
     assert_rows_equal(batch, [loop.estimate(a, b) for a, b in zip(q, tau)])
 
 
+def overhead_script():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "python_overhead.py"
+    spec = importlib.util.spec_from_file_location("python_overhead", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_long_series_on_all_cores_equals_one_pass(iiwa):
+    # Five held contacts with quiet gaps, 5150 rows: the core cuts the series where no contact is felt into
+    # pieces of at least 2048 rows and estimates them in parallel; every row, and the estimator after the
+    # series (carried in from a call before it, left as one pass leaves it), must be what one pass gives.
+    q, tau = overhead_script().contact_series(iiwa, 5, rows=1000, gap=30)
+    end = len(q) - 30 - 500  # the series ends in the middle of the last contact
+    parallel, one_pass = contactid.Estimator(iiwa), contactid.Estimator(iiwa)
+    for est in (parallel, one_pass):
+        est.estimate(q[0], tau[0])
+    batch = parallel.estimate_batch(q[1:end], tau[1:end], independent=False)
+    assert_rows_equal(batch, [one_pass.estimate(a, b) for a, b in zip(q[1:end], tau[1:end])])
+    assert (batch["tracked_link"] > 0).mean() > 0.6  # mostly tracked contacts, not quiet rows
+    after, want = parallel.estimate(q[end], tau[end]), one_pass.estimate(q[end], tau[end])
+    assert want.tracked is not None and want.tracked.age > 100
+    np.testing.assert_array_equal(after.tracked.point, want.tracked.point)
+    assert after.tracked.age == want.tracked.age
+
+
 def test_batch_rejects_bad_shapes_and_names_the_bad_row(iiwa):
     est = contactid.Estimator(iiwa)
     q, tau = noisy_cases(iiwa, 10, seed=1)
@@ -173,15 +202,8 @@ def test_time_estimates_measures_each_call(iiwa):
 
 
 def test_overhead_script_measures_both_sides():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[2] / "scripts" / "python_overhead.py"
-    spec = importlib.util.spec_from_file_location("python_overhead", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
     # 200 cases: with 40 a busy second core once flipped the comparison below.
-    m = module.measure(200)
+    m = overhead_script().measure(200, series_contacts=2)
     assert m["cases"] == 200
     # The Python call contains the Rust one.
     assert m["python_us"] > 0.8 * m["rust_us"] > 0.0

@@ -555,7 +555,7 @@ fn main() -> ExitCode {
                 scene_rate: scene_rate.max(0.0),
                 episode_gap: milliseconds(episode_gap_ms),
                 min_episode: milliseconds(min_episode_ms),
-                piece_samples: estimate::PIECE_SAMPLES,
+                piece_samples: contact_core::series::PIECE_ROWS,
                 window_samples: estimate::WINDOW_SAMPLES,
                 handling: None,
                 force,

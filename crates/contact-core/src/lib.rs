@@ -39,6 +39,7 @@ mod numerics;
 pub mod observer;
 pub mod presets;
 mod refine;
+pub mod series;
 pub mod sim;
 mod solution_set;
 pub mod tracking_evaluation;

@@ -2,6 +2,7 @@
 
 use std::sync::{Arc, Mutex, PoisonError};
 
+use contact_core::series::{PIECE_ROWS, estimate_series_map};
 use contact_core::{
     BatchError, Config, EstimateError, Estimator, Method, RobotModel, estimate_batch_map,
 };
@@ -178,19 +179,11 @@ impl PyEstimator {
                 let model = &self.robot.get().model;
                 return estimate_batch_map(model, &config, &q, &tau, |_, r| r.map(RowSummary::of));
             }
-            // In order, stopping at the first bad row: the history has seen the rows before it only.
+            // A time series: on all cores in pieces cut where no contact is felt, as one pass of this
+            // estimator in order would, stopping at the first bad row.
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
             cell.with_dependent_mut(|_, estimator| {
-                let mut results = Vec::with_capacity(q.len() / n);
-                for (q, tau) in q.chunks(n).zip(tau.chunks(n)) {
-                    let result = estimator.estimate(q, tau).map(RowSummary::of);
-                    let failed = result.is_err();
-                    results.push(result);
-                    if failed {
-                        break;
-                    }
-                }
-                Ok(results)
+                estimate_series_map(estimator, &q, &tau, PIECE_ROWS, |_, e| RowSummary::of(e))
             })
         });
         let results = results.map_err(|e| PyValueError::new_err(e.to_string()))?;

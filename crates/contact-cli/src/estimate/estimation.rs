@@ -9,6 +9,7 @@ use std::sync::{Mutex, mpsc};
 
 use contact_core::handling::{Context, Handler, Mode, NatureClassifier, Sensed};
 use contact_core::interaction_episodes::nature_of_stiffness;
+use contact_core::series::contact_pieces;
 use contact_core::{EstimateError, Estimator, RobotModel};
 use indicatif::ProgressBar;
 use nalgebra::Point3;
@@ -127,18 +128,9 @@ impl<'m> Estimation<'m> {
         if self.previous_time.is_none() {
             report.pieces += 1;
         }
-        let mut pieces = Vec::new();
-        let mut start = 0;
-        for (i, &ends) in ends.iter().enumerate() {
-            if ends && self.open_samples >= self.options.piece_samples.max(1) {
-                pieces.push(start..i);
-                report.pieces += 1;
-                start = i;
-                self.open_samples = 0;
-            }
-            self.open_samples += 1;
-        }
-        pieces.push(start..samples.len());
+        let (pieces, open) = contact_pieces(&ends, self.open_samples, self.options.piece_samples);
+        report.pieces += pieces.len() - 1;
+        self.open_samples = open;
         pieces
     }
 

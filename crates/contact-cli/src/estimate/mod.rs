@@ -63,12 +63,10 @@ fn ours() -> BTreeMap<String, String> {
     BTreeMap::from([("writer".to_string(), "contactid estimate".to_string())])
 }
 
-/// Samples per piece of a log estimated on one thread (pieces start where no contact is felt, so a long
-/// contact makes a longer piece).
-pub const PIECE_SAMPLES: usize = 2048;
-
-/// Paired samples estimated and written at a time: 16 pieces, a few megabytes of samples and messages.
-pub const WINDOW_SAMPLES: usize = 16 * PIECE_SAMPLES;
+/// Paired samples estimated and written at a time: 16 pieces of the core's `series::PIECE_ROWS` (pieces start
+/// where no contact is felt, so a long contact makes a longer piece), a few megabytes of samples and
+/// messages.
+pub const WINDOW_SAMPLES: usize = 16 * contact_core::series::PIECE_ROWS;
 
 /// Where the external torques come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -116,7 +114,8 @@ pub struct Options {
     /// Episodes shorter than this are counted as brief detections, not listed [ns]: at the 4σ threshold
     /// of Table 4.4 the noise alone crosses it about once per 2000 samples.
     pub min_episode: u64,
-    /// Samples per piece estimated on one thread ([`PIECE_SAMPLES`]; `usize::MAX`: one pass).
+    /// Samples per piece estimated on one thread (`contact_core::series::PIECE_ROWS`; `usize::MAX`: one
+    /// pass).
     pub piece_samples: usize,
     /// Paired samples estimated at a time ([`WINDOW_SAMPLES`]): what is held of the log.
     pub window_samples: usize,

@@ -23,7 +23,7 @@ pub fn options() -> Options {
         scene_rate: 50.0,
         episode_gap: 50_000_000,
         min_episode: 5_000_000,
-        piece_samples: PIECE_SAMPLES,
+        piece_samples: contact_core::series::PIECE_ROWS,
         window_samples: WINDOW_SAMPLES,
         handling: None,
         force: false,

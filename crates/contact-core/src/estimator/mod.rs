@@ -562,7 +562,8 @@ impl<'m> Estimator<'m> {
         }
     }
 
-    fn validate(&self, q: &[f64], tau: &[f64]) -> Result<(), EstimateError> {
+    /// The call's input checked: q within the joint limits, n finite torques.
+    pub(crate) fn validate(&self, q: &[f64], tau: &[f64]) -> Result<(), EstimateError> {
         self.model
             .check_configuration(q, self.config.joint_limit_tolerance)?;
         let n = self.model.n_joints();
