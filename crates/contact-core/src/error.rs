@@ -1,5 +1,6 @@
-//! The errors of the crate: the input errors shared by the model, the dynamics and the estimator, and
-//! [`Error`], into which every module's error converts, for callers that handle them alike.
+//! The errors of the crate: the input error of a configuration and its torques, which the model and the
+//! estimator share, and [`Error`], into which every module's error converts, for callers that handle them
+//! alike.
 
 use crate::BatchError;
 use crate::dynamics::DynamicsError;

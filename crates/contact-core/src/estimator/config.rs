@@ -1,4 +1,4 @@
-//! Estimator settings and the errors of a bad configuration or a bad call.
+//! Estimator settings and the errors of a bad configuration.
 
 use crate::history::MAX_HISTORY;
 
