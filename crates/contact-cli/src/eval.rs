@@ -13,15 +13,17 @@ use std::path::PathBuf;
 use contact_core::evaluation::{
     COVERAGE_RADIUS, Evaluation, Family, LinkSummary, Protocol, evaluate,
 };
-use contact_core::{IIWA_TORQUE_SIGMA, Method, RobotModel, assets};
+use contact_core::{Method, RobotModel, assets};
 
 use crate::MethodArg;
-use crate::inspect::load_robot;
+use crate::inspect::{load_robot, torque_sigma};
 use crate::{output_files, reliability_plot};
 
 pub struct Options {
     pub robot: Option<PathBuf>,
     pub truth: Option<PathBuf>,
+    /// `--torque-sigma` as given (see [`inspect::torque_sigma`](crate::inspect::torque_sigma)).
+    pub torque_sigma: Vec<f64>,
     pub cases: usize,
     pub links: Vec<usize>,
     pub families: Vec<Family>,
@@ -151,32 +153,34 @@ pub fn link_label(link: usize) -> String {
 }
 
 /// The estimator's model (default: the bundled 2k iiwa) and the truth's (default: the full-resolution one)
-/// of an evaluation named `command`, which needs the 7 joints of Table 4.8's noise.
+/// of an evaluation.
 pub fn load_models(
     robot: &Option<PathBuf>,
     truth: &Option<PathBuf>,
-    command: &str,
 ) -> Result<(RobotModel, RobotModel), String> {
     let load = |path: &Option<PathBuf>, default: PathBuf| {
         load_robot(Some(path.as_deref().unwrap_or(&default)))
     };
     let model = load(robot, assets::iiwa14_2k_urdf())?;
     let truth = load(truth, assets::iiwa14_urdf())?;
-    if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
+    if truth.n_joints() != model.n_joints() {
         return Err(format!(
-            "{command} uses the iiwa noise of Table 4.8 and needs a 7-joint arm"
+            "the truth's robot has {} joints and the estimator's {}: they must be the same arm",
+            truth.n_joints(),
+            model.n_joints()
         ));
     }
     Ok((model, truth))
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
-    let (model, truth) = load_models(&options.robot, &options.truth, "eval")?;
+    let (model, truth) = load_models(&options.robot, &options.truth)?;
+    let sigma = torque_sigma(&model, &options.torque_sigma)?;
     let protocol = Protocol {
         cases: options.cases,
         links: options.links.clone(),
         families: options.families.clone(),
-        noise: (!options.noise_free).then(|| IIWA_TORQUE_SIGMA.to_vec()),
+        noise: (!options.noise_free).then(|| sigma.clone()),
         force: 100.0,
         mu: options.friction,
         seed: options.seed,
@@ -185,7 +189,7 @@ pub fn run(options: &Options) -> Result<(), String> {
     let evaluation = evaluate(
         &model,
         &truth,
-        &contact_core::presets::iiwa::config(),
+        &contact_core::Config::new(sigma),
         &methods,
         &protocol,
     )
@@ -225,6 +229,7 @@ mod tests {
         let dir = scratch("eval");
         let (csv, png) = (dir.join("eval.csv"), dir.join("reliability.png"));
         run(&Options {
+            torque_sigma: Vec::new(),
             robot: None,
             truth: Some(assets::iiwa14_2k_urdf()),
             cases: 8,

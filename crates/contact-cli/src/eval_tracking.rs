@@ -28,7 +28,12 @@ pub struct Options {
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
-    let (model, truth) = load_models(&options.robot, &options.truth, "eval-tracking")?;
+    let (model, truth) = load_models(&options.robot, &options.truth)?;
+    if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
+        return Err(
+            "eval-tracking uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into(),
+        );
+    }
     let base = if options.two_contacts {
         TrackingProtocol::two_contacts()
     } else {

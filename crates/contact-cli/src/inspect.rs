@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use contact_core::{ModelOptions, RobotModel};
+use contact_core::{ModelOptions, RobotModel, presets};
 
 use mcap::records::Record;
 use serde_json::{Value, json};
@@ -176,6 +176,39 @@ pub fn load_robot(target: Option<&Path>) -> Result<RobotModel, String> {
     };
     RobotModel::from_urdf(&urdf, &ModelOptions::default())
         .map_err(|e| format!("{}: {e}", urdf.display()))
+}
+
+/// The noise σ \[N·m\] of `model`'s joint torque sensors from `--torque-sigma`: one value for every joint,
+/// or one per joint; without it, the iiwa's Table 4.8 for a 7-joint arm.
+pub fn torque_sigma(model: &RobotModel, given: &[f64]) -> Result<Vec<f64>, String> {
+    let n = model.n_joints();
+    let iiwa = presets::iiwa::TORQUE_SIGMA;
+    let sigma = match given {
+        [] if n == iiwa.len() => iiwa.to_vec(),
+        [] => {
+            return Err(format!(
+                "--torque-sigma is required for a robot with {n} joints: one value [N·m] for every joint, \
+                 or {n} comma-separated (the default is the iiwa's Table 4.8, for 7 joints)"
+            ));
+        }
+        [one] => vec![*one; n],
+        values if values.len() == n => values.to_vec(),
+        values => {
+            return Err(format!(
+                "--torque-sigma has {} values: give one for every joint, or one per joint ({n})",
+                values.len()
+            ));
+        }
+    };
+    match sigma.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
+        Some(j) => Err(format!(
+            "--torque-sigma for joint {} ({}) is {}: each σ must be finite and > 0",
+            j + 1,
+            model.joints()[j].name,
+            sigma[j]
+        )),
+        None => Ok(sigma),
+    }
 }
 
 /// `model` with the body inertias of the URDF fragment at `path` (see [`RobotModel::override_inertias`]).

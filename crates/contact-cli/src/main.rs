@@ -96,6 +96,10 @@ enum Command {
         /// URDF the ground truth is sampled on (default: bundled full-resolution iiwa 14).
         #[arg(long)]
         truth: Option<PathBuf>,
+        /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
+        /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
+        #[arg(long, value_delimiter = ',')]
+        torque_sigma: Vec<f64>,
         /// Number of simulated contacts.
         #[arg(long, default_value_t = 1000)]
         cases: usize,
@@ -209,6 +213,10 @@ enum Command {
         /// URDF, or a folder holding exactly one (default: the bundled full-resolution iiwa 14).
         #[arg(long)]
         robot: Option<PathBuf>,
+        /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
+        /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
+        #[arg(long, value_delimiter = ',')]
+        torque_sigma: Vec<f64>,
         #[arg(long, value_enum, default_value_t = simulate::Scenario::Random)]
         scenario: simulate::Scenario,
         /// Links the episodes of random, push, grasp, slide and multi touch, 1-based.
@@ -266,6 +274,10 @@ enum Command {
         /// URDF, or a folder holding exactly one (default: the bundled iiwa 14 with 2k-triangle meshes).
         #[arg(long)]
         robot: Option<PathBuf>,
+        /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
+        /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
+        #[arg(long, value_delimiter = ',')]
+        torque_sigma: Vec<f64>,
         #[arg(long, default_value = "/joint_states")]
         joint_topic: String,
         #[arg(long, default_value = "/external_torque")]
@@ -396,6 +408,7 @@ fn main() -> ExitCode {
         Command::Eval {
             robot,
             truth,
+            torque_sigma,
             cases,
             links,
             families,
@@ -425,6 +438,7 @@ fn main() -> ExitCode {
             eval::run(&eval::Options {
                 robot,
                 truth,
+                torque_sigma,
                 cases,
                 links,
                 families,
@@ -500,6 +514,7 @@ fn main() -> ExitCode {
             inputs,
             output,
             robot,
+            torque_sigma,
             joint_topic,
             torque_topic,
             truth_topic,
@@ -563,8 +578,9 @@ fn main() -> ExitCode {
             let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
             let model = inspect::load_robot(Some(&robot))
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()));
-            let config = options.config.clone();
-            let handling = |model: &contact_core::RobotModel| -> Result<_, String> {
+            let handling = |model: &contact_core::RobotModel,
+                            config: &contact_core::Config|
+             -> Result<_, String> {
                 if !handle {
                     return Ok(None);
                 }
@@ -589,7 +605,7 @@ fn main() -> ExitCode {
                         };
                         let path = soft_hard_network.clone().unwrap_or(bundled);
                         let release_after = HandlerConfig::iiwa().release_after;
-                        Some(estimate::nature_classifier(&path, &config, release_after)?)
+                        Some(estimate::nature_classifier(&path, config, release_after)?)
                     }
                 };
                 Ok(Some(estimate::Handling {
@@ -649,8 +665,13 @@ fn main() -> ExitCode {
             checked
                 .and_then(|outputs| model.map(|model| (outputs, model)))
                 .and_then(|(outputs, model)| {
+                    let config = contact_core::Config {
+                        torque_sigma: inspect::torque_sigma(&model, &torque_sigma)?,
+                        ..options.config.clone()
+                    };
                     let options = estimate::Options {
-                        handling: handling(&model)?,
+                        handling: handling(&model, &config)?,
+                        config,
                         ..options
                     };
                     let progress = progress_bar(quiet, "samples estimated");
@@ -662,6 +683,7 @@ fn main() -> ExitCode {
         Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
         Command::Simulate {
             robot,
+            torque_sigma,
             scenario,
             links,
             dynamics,
@@ -675,6 +697,7 @@ fn main() -> ExitCode {
             quiet,
         } => {
             let options = simulate::Options {
+                torque_sigma,
                 scenario,
                 duration,
                 rate,

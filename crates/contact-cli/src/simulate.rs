@@ -34,7 +34,7 @@ use contact_core::arm_simulation::{
 use contact_core::friction::turn_into_friction_cone;
 use contact_core::interaction_episodes::HARD_STIFFNESS;
 use contact_core::sim::{ForceDirection, Simulator};
-use contact_core::{IIWA_TORQUE_SIGMA, Kinematics, RobotModel};
+use contact_core::{Kinematics, RobotModel};
 use indicatif::ProgressBar;
 use nalgebra::{Point3, Vector3};
 
@@ -53,6 +53,8 @@ pub enum Scenario {
 }
 
 pub struct Options {
+    /// `--torque-sigma` as given (see [`inspect::torque_sigma`](crate::inspect::torque_sigma)).
+    pub torque_sigma: Vec<f64>,
     pub scenario: Scenario,
     pub duration: f64,
     pub rate: f64,
@@ -187,8 +189,12 @@ pub fn run(
             "duration and rate must be positive (and their product a sane sample count)".into(),
         );
     }
-    if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
-        return Err("simulate uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into());
+    let sigma = crate::inspect::torque_sigma(model, &options.torque_sigma)?;
+    if options.dynamics && model.n_joints() != Impedance::iiwa().stiffness.len() {
+        return Err(
+            "simulate --dynamics uses the iiwa's joint impedance gains and needs a 7-joint arm"
+                .into(),
+        );
     }
     let n = model.n_joints();
     if options.links.is_empty() || options.links.iter().any(|&k| !(1..=n).contains(&k)) {
@@ -245,7 +251,7 @@ pub fn run(
         let sensors = MeasurementNoise {
             position: POSITION_NOISE,
             velocity: VELOCITY_NOISE,
-            torque: IIWA_TORQUE_SIGMA.to_vec(),
+            torque: sigma.clone(),
         };
         let period = 1.0 / options.rate;
         let mut arm = ArmSimulator::new(model, Impedance::iiwa(), q0, period, SUBSTEPS)
@@ -278,7 +284,7 @@ pub fn run(
                     kin.joint_torques(*k, point, force, &mut one);
                     tau.iter_mut().zip(&one).for_each(|(t, o)| *t += o);
                 }
-                sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
+                sim.add_noise(&mut tau, &sigma);
                 let joint_states = JointState {
                     header: header(t),
                     name: names.clone(),
@@ -309,7 +315,7 @@ pub fn run(
                 };
                 // What a torque-sensing arm would report besides: the true τ_ext with Table 4.8 noise.
                 let mut tau_ext = sample.tau_external;
-                sim.add_noise(&mut tau_ext, &IIWA_TORQUE_SIGMA);
+                sim.add_noise(&mut tau_ext, &sigma);
                 let external = JointState {
                     header: header(sample.time),
                     name: names.clone(),
@@ -537,6 +543,7 @@ mod tests {
     use super::*;
     use crate::mcap_file::summarize;
     use crate::test_support::{iiwa_2k, messages, scratch};
+    use contact_core::IIWA_TORQUE_SIGMA;
 
     #[test]
     fn the_singular_crossing_swings_q4_through_zero_and_back() {
@@ -544,6 +551,7 @@ mod tests {
         let dir = scratch("crossing");
         let out = dir.join("crossing.mcap");
         let options = Options {
+            torque_sigma: Vec::new(),
             scenario: Scenario::SingularCrossing,
             duration: 4.0,
             rate: 100.0,
@@ -602,6 +610,7 @@ mod tests {
         ] {
             let out = dir.join("sim.mcap");
             let options = Options {
+                torque_sigma: Vec::new(),
                 scenario,
                 duration: 6.0,
                 rate: 200.0,

@@ -32,6 +32,7 @@ pub fn options() -> Options {
 
 fn simulate_options(scenario: Scenario, duration: f64, seed: u64) -> simulate::Options {
     simulate::Options {
+        torque_sigma: Vec::new(),
         scenario,
         duration,
         rate: 500.0,
@@ -261,6 +262,7 @@ fn raw_joint_measurements_are_estimated_through_the_observer() {
     let dir = scratch("observer");
     let log = dir.join("dynamics.mcap");
     let sim = simulate::Options {
+        torque_sigma: Vec::new(),
         scenario: Scenario::Random,
         duration: 20.0,
         rate: 1000.0,
@@ -330,6 +332,7 @@ fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
     let dir = scratch("classify");
     let log = dir.join("closed-loop.mcap");
     let sim = simulate::Options {
+        torque_sigma: Vec::new(),
         rate: 1000.0,
         dynamics: true,
         obstacles: true,
@@ -416,6 +419,7 @@ fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
 
     let slow = dir.join("slow.mcap");
     let sim = simulate::Options {
+        torque_sigma: Vec::new(),
         duration: 2.0,
         ..simulate_options(Scenario::Random, 2.0, 4)
     };
@@ -439,6 +443,7 @@ fn the_handler_pauses_for_accidental_contacts_until_they_end() {
     let dir = scratch("handle");
     let log = dir.join("tool.mcap");
     let sim = simulate::Options {
+        torque_sigma: Vec::new(),
         links: vec![7],
         ..simulate_options(Scenario::Random, 12.0, 9)
     };

@@ -1,0 +1,126 @@
+//! Robots other than the iiwa from the command line: `--torque-sigma` gives their sensors' noise to
+//! `simulate`, `estimate` and `eval`, and without it a robot that is not a 7-joint arm is refused with a
+//! message that says what to give.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn contactid(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_contactid"))
+        .args(args)
+        .output()
+        .expect("the contactid binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("contactid-robots-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn text(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// The bundled UR10e with its 2k-triangle meshes (6 joints).
+fn ur10e_2k() -> PathBuf {
+    contact_core::assets::dir().join("ur10e/ur10e_2k.urdf")
+}
+
+fn refused(run: &Output, why: &str) {
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "exit 0: {stderr}");
+    assert!(stderr.contains(why), "{stderr}");
+}
+
+/// The median selected-point error of `estimate`'s report against the truth [mm].
+fn median_error(report: &str) -> f64 {
+    let line = report
+        .lines()
+        .find(|l| l.starts_with("against the truth:"))
+        .unwrap_or_else(|| panic!("no accuracy in the report:\n{report}"));
+    let after = line.split("median ").nth(1).expect("a median");
+    after
+        .split(' ')
+        .next()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"))
+}
+
+#[test]
+fn a_six_joint_arm_is_simulated_and_estimated_with_its_own_noise() {
+    let dir = scratch("ur10e");
+    let (urdf, log, out) = (ur10e_2k(), dir.join("sim.mcap"), dir.join("est.mcap"));
+    let simulate = |extra: &[&str]| {
+        let args = [
+            &["simulate", "--robot", text(&urdf), "--links", "4,5,6"][..],
+            &["--duration", "8", "--quiet", "-o", text(&log)],
+            extra,
+        ]
+        .concat();
+        contactid(&args)
+    };
+    // Without its noise the run is refused before anything is written.
+    refused(
+        &simulate(&[]),
+        "--torque-sigma is required for a robot with 6 joints",
+    );
+    assert!(!log.exists());
+    refused(
+        &simulate(&["--torque-sigma", "0.5,0.5"]),
+        "--torque-sigma has 2 values",
+    );
+    refused(
+        &simulate(&["--torque-sigma", "0.5,0.5,0.5,0,0.5,0.5"]),
+        "--torque-sigma for joint 4 (wrist_1_joint) is 0",
+    );
+    let run = simulate(&["--torque-sigma", "0.5"]);
+    assert!(run.status.success(), "{run:?}");
+    let estimate = |extra: &[&str]| {
+        let args = [
+            &[
+                "estimate",
+                text(&log),
+                "-o",
+                text(&out),
+                "--robot",
+                text(&urdf),
+            ][..],
+            &["--force"],
+            extra,
+        ]
+        .concat();
+        contactid(&args)
+    };
+    refused(&estimate(&[]), "--torque-sigma is required");
+    let run = estimate(&["--torque-sigma", "0.5"]);
+    assert!(run.status.success(), "{run:?}");
+    let report = String::from_utf8_lossy(&run.stdout).into_owned();
+    // Links 4–6 of the UR10e fix a contact's point from one sample: a few millimetres.
+    let median = median_error(&report);
+    assert!(median < 15.0, "median {median} mm:\n{report}");
+}
+
+#[test]
+fn eval_runs_on_a_six_joint_arm() {
+    let urdf = ur10e_2k();
+    let args = [
+        "eval",
+        "--robot",
+        text(&urdf),
+        "--truth",
+        text(&urdf),
+        "--links",
+        "5,6",
+        "--cases",
+        "20",
+        "--methods",
+        "enhanced",
+    ];
+    refused(&contactid(&args), "--torque-sigma is required");
+    let run = contactid(&[&args[..], &["--torque-sigma", "0.5"]].concat());
+    assert!(run.status.success(), "{run:?}");
+    let table = String::from_utf8_lossy(&run.stdout);
+    assert!(table.contains("| enhanced | 6 | 10 |"), "{table}");
+}
