@@ -124,3 +124,33 @@ fn eval_runs_on_a_six_joint_arm() {
     let table = String::from_utf8_lossy(&run.stdout);
     assert!(table.contains("| enhanced | 6 | 10 |"), "{table}");
 }
+
+#[test]
+fn a_log_of_another_robot_names_the_joints_it_lacks_and_those_it_has() {
+    let dir = scratch("names");
+    let (log, out) = (dir.join("iiwa.mcap"), dir.join("est.mcap"));
+    let run = contactid(&["simulate", "--duration", "1", "--quiet", "-o", text(&log)]);
+    assert!(run.status.success(), "{run:?}");
+    let urdf = ur10e_2k();
+    let args = [
+        "estimate",
+        text(&log),
+        "-o",
+        text(&out),
+        "--robot",
+        text(&urdf),
+        "--torque-sigma",
+        "0.5",
+    ];
+    let iiwa = contact_core::RobotModel::iiwa14_2k().unwrap();
+    let names: Vec<&str> = iiwa.joints().iter().map(|j| j.name.as_str()).collect();
+    refused(
+        &contactid(&args),
+        &format!(
+            "the model's joints shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, \
+             wrist_2_joint, wrist_3_joint are not in the message, whose joints are [{}]",
+            names.join(", ")
+        ),
+    );
+    assert!(!out.exists());
+}

@@ -60,6 +60,24 @@ impl<'a> JointOrder<'a> {
         }
         true
     }
+
+    /// Why the last message did not fit the model: the model's joints it does not name and the names it
+    /// has (`None` when it names them all, and only a value was missing).
+    fn mismatch(&self) -> Option<String> {
+        self.index.is_none().then(|| {
+            let missing: Vec<&str> = self
+                .model
+                .iter()
+                .copied()
+                .filter(|joint| !self.names.iter().any(|n| n == joint))
+                .collect();
+            format!(
+                "the model's joints {} are not in the message, whose joints are [{}]",
+                missing.join(", "),
+                self.names.join(", ")
+            )
+        })
+    }
 }
 
 /// Joint-state and torque messages decoded per rayon task.
@@ -170,7 +188,12 @@ pub(super) fn decode_batch(
                 match decode_sample(encoding, data, field, order, &mut series.values) {
                     Ok(true) => series.times.push(header.log_time),
                     Ok(false) => {
-                        let why = format!("a model joint missing from a message on {topic}");
+                        let why = match order.mismatch() {
+                            Some(mismatch) => format!("on {topic}: {mismatch}"),
+                            None => {
+                                format!("a model joint without a value in a message on {topic}")
+                            }
+                        };
                         skip(&mut decoded.skipped, why, 1)
                     }
                     Err(_) => skip(&mut decoded.skipped, format!("undecodable on {topic}"), 1),

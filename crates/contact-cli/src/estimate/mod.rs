@@ -271,8 +271,13 @@ pub fn run(
         ));
     }
     if unusable {
+        let skipped: String = report
+            .skipped
+            .iter()
+            .map(|(why, count)| format!("; skipped {count}: {why}"))
+            .collect();
         return Err(format!(
-            "{}: no usable channels: {} joint states on {}, {} torque samples on {}",
+            "{}: no usable channels: {} joint states on {}, {} torque samples on {}{skipped}",
             input.display(),
             report.joint_states,
             options.joint_topic,
