@@ -200,8 +200,8 @@ enum Command {
         #[arg(long, requires = "json")]
         joint_states: bool,
     },
-    /// A simulated log: joint states and external torques (Table 4.8 noise) of the moving arm with contact
-    /// episodes, and their truth on /contact/truth.
+    /// A simulated log: joint states and external torques (the sensors' noise: --torque-sigma, Table 4.8
+    /// for the iiwa) of the moving arm with contact episodes, and their truth on /contact/truth.
     ///
     /// Scenarios: random (contacts of 0.5–3 s on links 3–7, 1–3 s apart), track (one contact on link 6
     /// throughout), singular-crossing (link 5 held while q4 swings through 0), multi (the random episodes,

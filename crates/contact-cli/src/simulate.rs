@@ -1,5 +1,6 @@
 //! `contactid simulate`: a log as a torque-sensing arm would record it — joint states and external joint
-//! torques (Table 4.8 noise) at a fixed rate while the arm moves, with contact episodes and their truth.
+//! torques (the sensors' noise, `--torque-sigma`: Table 4.8 for the iiwa) at a fixed rate while the arm
+//! moves, with contact episodes and their truth.
 //!
 //! The arm follows q(t) = q₀ + a ⊙ sin(2π f t + φ) (amplitudes ≤ 0.25 rad, 0.05–0.2 Hz, inside the joint
 //! limits), or holds q₀ (`still`). A contact's magnitude ramps up and down over 0.1 s; τ_ext = Σ J_k(q, p)ᵀ F
@@ -21,7 +22,7 @@
 //! torque in `effort` — for the momentum observer.
 //!
 //! Channels: `/joint_states` and `/external_torque` as `sensor_msgs/msg/JointState` in CDR (positions and
-//! velocities; τ_ext with Table 4.8 noise in `effort`), `/contact/truth` as JSON (time, active, contacts:
+//! velocities; τ_ext with the sensors' noise in `effort`), `/contact/truth` as JSON (time, active, contacts:
 //! link, point, force) with a JSON schema. The file is written next to its destination and renamed when
 //! complete ([`McapOutput`]).
 
@@ -313,7 +314,7 @@ pub fn run(
                     velocity: sample.v_measured,
                     effort: sample.tau_measured,
                 };
-                // What a torque-sensing arm would report besides: the true τ_ext with Table 4.8 noise.
+                // What a torque-sensing arm would report besides: the true τ_ext with the sensors' noise.
                 let mut tau_ext = sample.tau_external;
                 sim.add_noise(&mut tau_ext, &sigma);
                 let external = JointState {
