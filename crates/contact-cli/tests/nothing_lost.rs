@@ -4,26 +4,11 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn contactid(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_contactid"))
-        .args(args)
-        .output()
-        .expect("the contactid binary runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("contactid-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn text(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+mod common;
+use common::{contactid, refused, scratch, text};
 
 /// A one-second simulated log in `dir`.
 fn simulated_log(dir: &Path) -> PathBuf {
@@ -64,12 +49,6 @@ fn estimate_with_summary<'a>(
     ];
     args.extend(extra);
     args
-}
-
-fn refused(run: &Output, why: &str) {
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(!run.status.success(), "exit 0: {stderr}");
-    assert!(stderr.contains(why), "{stderr}");
 }
 
 #[test]

@@ -3,35 +3,28 @@
 //! message that says what to give.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn contactid(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_contactid"))
-        .args(args)
-        .output()
-        .expect("the contactid binary runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("contactid-robots-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn text(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+mod common;
+use common::{contactid, refused, scratch, text};
 
 /// The bundled UR10e with its 2k-triangle meshes (6 joints).
 fn ur10e_2k() -> PathBuf {
     contact_core::assets::dir().join("ur10e/ur10e_2k.urdf")
 }
 
-fn refused(run: &Output, why: &str) {
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(!run.status.success(), "exit 0: {stderr}");
-    assert!(stderr.contains(why), "{stderr}");
+/// `contactid estimate LOG -o OUT --robot URDF --force` and `extra`.
+fn estimate(urdf: &Path, log: &Path, out: &Path, extra: &[&str]) -> Output {
+    let args = [
+        "estimate",
+        text(log),
+        "-o",
+        text(out),
+        "--robot",
+        text(urdf),
+        "--force",
+    ];
+    contactid(&[&args[..], extra].concat())
 }
 
 /// The median selected-point error of `estimate`'s report against the truth [mm].
@@ -77,24 +70,11 @@ fn a_six_joint_arm_is_simulated_and_estimated_with_its_own_noise() {
     );
     let run = simulate(&["--torque-sigma", "0.5"]);
     assert!(run.status.success(), "{run:?}");
-    let estimate = |extra: &[&str]| {
-        let args = [
-            &[
-                "estimate",
-                text(&log),
-                "-o",
-                text(&out),
-                "--robot",
-                text(&urdf),
-            ][..],
-            &["--force"],
-            extra,
-        ]
-        .concat();
-        contactid(&args)
-    };
-    refused(&estimate(&[]), "--torque-sigma is required");
-    let run = estimate(&["--torque-sigma", "0.5"]);
+    refused(
+        &estimate(&urdf, &log, &out, &[]),
+        "--torque-sigma is required",
+    );
+    let run = estimate(&urdf, &log, &out, &["--torque-sigma", "0.5"]);
     assert!(run.status.success(), "{run:?}");
     let report = String::from_utf8_lossy(&run.stdout).into_owned();
     // Links 4–6 of the UR10e fix a contact's point from one sample: a few millimetres.
@@ -131,21 +111,10 @@ fn a_log_of_another_robot_names_the_joints_it_lacks_and_those_it_has() {
     let (log, out) = (dir.join("iiwa.mcap"), dir.join("est.mcap"));
     let run = contactid(&["simulate", "--duration", "1", "--quiet", "-o", text(&log)]);
     assert!(run.status.success(), "{run:?}");
-    let urdf = ur10e_2k();
-    let args = [
-        "estimate",
-        text(&log),
-        "-o",
-        text(&out),
-        "--robot",
-        text(&urdf),
-        "--torque-sigma",
-        "0.5",
-    ];
     let iiwa = contact_core::RobotModel::iiwa14_2k().unwrap();
     let names: Vec<&str> = iiwa.joints().iter().map(|j| j.name.as_str()).collect();
     refused(
-        &contactid(&args),
+        &estimate(&ur10e_2k(), &log, &out, &["--torque-sigma", "0.5"]),
         &format!(
             "the model's joints shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, \
              wrist_2_joint, wrist_3_joint are not in the message, whose joints are [{}]",
