@@ -339,7 +339,7 @@ fn estimate_row(
     if let Err(e) = estimator.estimate(samples.q(i), samples.tau(i)) {
         return Row {
             time,
-            outcome: Err(rejection(&e)),
+            outcome: Err(rejection(&e, estimator.model())),
             sensed: None,
             estimate: None,
             wrench: None,
@@ -408,17 +408,56 @@ fn estimate_row(
     }
 }
 
-/// The skip reason of a sample the estimator rejects, without the values (one line per kind of fault).
-fn rejection(e: &EstimateError) -> String {
+/// The skip reason of a sample the estimator rejects, without the values (one line per kind of fault),
+/// the joint named and counted from 1.
+fn rejection(e: &EstimateError, model: &RobotModel) -> String {
+    let joint = |index: usize| {
+        let name = model.joints().get(index).map_or("?", |j| j.name.as_str());
+        format!("joint {} ({name})", index + 1)
+    };
     let what = match e {
         EstimateError::QLength { .. } | EstimateError::TauLength { .. } => {
             "wrong number of joints".to_string()
         }
-        EstimateError::QNotFinite { index, .. } => format!("q[{index}] not finite"),
-        EstimateError::TauNotFinite { index, .. } => format!("tau_ext[{index}] not finite"),
+        EstimateError::QNotFinite { index, .. } => {
+            format!("the position of {} not finite", joint(*index))
+        }
+        EstimateError::TauNotFinite { index, .. } => {
+            format!("the torque of {} not finite", joint(*index))
+        }
         EstimateError::JointLimit { index, .. } => {
-            format!("q[{index}] outside the joint limits")
+            format!("the position of {} outside its limits", joint(*index))
         }
     };
     format!("rejected by the estimator: {what}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::iiwa_2k;
+
+    /// A log's user reads joints by their names and counts them from 1, as the URDF lists them.
+    #[test]
+    fn a_rejected_sample_names_its_joint_counting_from_one() {
+        let model = iiwa_2k();
+        let limit = EstimateError::JointLimit {
+            index: 1,
+            value: 2.2,
+            lower: -2.09,
+            upper: 2.09,
+        };
+        assert_eq!(
+            rejection(&limit, &model),
+            "rejected by the estimator: the position of joint 2 (iiwa_joint_2) outside its limits"
+        );
+        let torque = EstimateError::TauNotFinite {
+            index: 6,
+            value: f64::NAN,
+        };
+        assert_eq!(
+            rejection(&torque, &model),
+            "rejected by the estimator: the torque of joint 7 (iiwa_joint_7) not finite"
+        );
+    }
 }
