@@ -74,3 +74,12 @@ def test_identified_inertias_replace_the_urdf_ones(iiwa):
     assert abs(extra[1]) > 1.0
     with pytest.raises(ValueError, match="not a moving link"):
         iiwa.with_inertias('<robot name="x"><link name="nowhere"/></robot>')
+    # The bare fragment, as the docs give it, applies too; one that changes nothing is refused.
+    bare = (
+        '<link name="iiwa_link_7"><inertial><origin xyz="0 0 0.05"/>'
+        '<mass value="1.3"/><inertia ixx="0.002" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.001"/>'
+        "</inertial></link>"
+    )
+    assert iiwa.with_inertias(bare).body_inertia(7)[0] == 1.3
+    with pytest.raises(ValueError, match="changes nothing"):
+        heavier.with_inertias(bare)

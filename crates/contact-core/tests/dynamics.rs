@@ -212,6 +212,49 @@ fn inertias_come_from_the_urdf_and_can_be_overridden() {
     assert!(copy.set_inertia(9, Inertia::ZERO).is_err());
 }
 
+/// The fragment `--inertias` documents: bare `<link>` elements, one or several, as well as inside a
+/// `<robot>`; a fragment that would change nothing is refused instead of being silently ignored.
+#[test]
+fn bare_inertia_fragments_apply_and_empty_ones_are_refused() {
+    let model = common::iiwa_2k();
+    let link = |name: &str, mass: f64| {
+        format!(
+            r#"<link name="{name}"><inertial><origin xyz="0 0 0.03"/><mass value="{mass}"/>
+            <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.0015"/></inertial></link>"#
+        )
+    };
+    let mut tuned = model.clone();
+    tuned
+        .override_inertias(&format!(
+            "<?xml version=\"1.0\"?>\n<!-- identified -->\n{}",
+            link("iiwa_link_7", 0.5)
+        ))
+        .unwrap();
+    assert_eq!(tuned.inertia(7).unwrap().mass, 0.5);
+    // Several bare links: not one XML document, but what a user pastes.
+    let mut two = model.clone();
+    two.override_inertias(&format!(
+        "{}\n{}",
+        link("iiwa_link_6", 2.0),
+        link("iiwa_link_7", 0.5)
+    ))
+    .unwrap();
+    assert_eq!(
+        (two.inertia(6).unwrap().mass, two.inertia(7).unwrap().mass),
+        (2.0, 0.5)
+    );
+    let message = |xml: &str| {
+        let mut copy = tuned.clone();
+        let error = copy.override_inertias(xml).unwrap_err().to_string();
+        assert_eq!(copy.inertia(7), tuned.inertia(7), "{xml}");
+        error
+    };
+    assert!(message(&link("nowhere", -1.0)).contains("not a moving link"));
+    assert!(message(&link("iiwa_link_7", -1.0)).contains("mass"));
+    assert!(message(r#"<robot name="x"></robot>"#).contains("names no link"));
+    assert!(message(&link("iiwa_link_7", 0.5)).contains("changes nothing"));
+}
+
 #[test]
 fn gravity_follows_the_mounting() {
     // An arm hanging from the ceiling: gravity along +z of its base reverses every gravity torque.

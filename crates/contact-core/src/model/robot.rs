@@ -179,11 +179,13 @@ impl RobotModel {
     }
 
     /// Replaces the inertias of the bodies named in `xml`, a URDF fragment whose `<link name="…">` elements
-    /// carry `<inertial>` only: each names a moving link of the chain and gives the whole body's inertia
-    /// (everything rigidly attached to it) in that link's frame. Unknown link names are an error; bodies
-    /// not named keep their inertia. On error the model is unchanged.
+    /// carry `<inertial>` only, bare or inside a `<robot>`: each names a moving link of the chain and gives
+    /// the whole body's inertia (everything rigidly attached to it) in that link's frame. Unknown link
+    /// names, non-physical inertias and a fragment that changes no inertia (no link, or each the model's
+    /// own already) are errors; bodies not named keep their inertia. On error the model is unchanged.
     pub fn override_inertias(&mut self, xml: &str) -> Result<(), ModelError> {
-        let robot = urdf_rs::read_from_string(xml).map_err(|e| ModelError::Urdf(e.to_string()))?;
+        let robot = urdf_rs::read_from_string(&as_robot(xml))
+            .map_err(|e| ModelError::Urdf(e.to_string()))?;
         // All checked before any is set, so that an error leaves the model as it was.
         let mut updates = Vec::with_capacity(robot.links.len());
         for link in &robot.links {
@@ -203,6 +205,18 @@ impl RobotModel {
                 source,
             })?;
             updates.push((k, inertia));
+        }
+        if updates
+            .iter()
+            .all(|&(k, inertia)| self.inertias[k] == inertia)
+        {
+            return Err(ModelError::Urdf(match updates.len() {
+                0 => "the inertia fragment names no link: give <link name=\"…\"><inertial>…</inertial></link> \
+                      elements, bare or inside <robot>"
+                    .to_string(),
+                _ => "the inertia fragment changes nothing: every inertia it gives is the model's already"
+                    .to_string(),
+            }));
         }
         for (k, inertia) in updates {
             self.inertias[k] = inertia;
@@ -238,5 +252,29 @@ impl RobotModel {
             }
         }
         Ok(())
+    }
+}
+
+/// `xml` with a `<robot>` root: bare `<link>` elements (the fragment `--inertias` documents, one or several)
+/// are wrapped in one, which the URDF reader needs to see them; a `<robot>` document is left as it is.
+fn as_robot(xml: &str) -> std::borrow::Cow<'_, str> {
+    let mut rest = xml.trim_start();
+    // Past the XML declaration and comments to the first element.
+    loop {
+        let skipped = [("<?", "?>"), ("<!--", "-->")]
+            .iter()
+            .find_map(|(open, close)| {
+                rest.strip_prefix(open)
+                    .and_then(|r| r.find(close).map(|end| &r[end + close.len()..]))
+            });
+        match skipped {
+            Some(after) => rest = after.trim_start(),
+            None => break,
+        }
+    }
+    if rest.starts_with("<robot") {
+        std::borrow::Cow::Borrowed(xml)
+    } else {
+        std::borrow::Cow::Owned(format!("<robot name=\"inertias\">{rest}</robot>"))
     }
 }
