@@ -27,6 +27,9 @@ pub enum ModelError {
     },
     #[error("malformed URDF: {0}")]
     Urdf(String),
+    /// An inertia fragment (`RobotModel::override_inertias`) that does not fit the model.
+    #[error("inertia fragment: {0}")]
+    InertiaFragment(String),
     #[error("mesh URI '{uri}' uses package '{package}', which is not in the package path map")]
     UnknownPackage { package: String, uri: String },
     #[error("the chain has {found} moving joints; at most {max} are supported")]

@@ -194,8 +194,8 @@ impl RobotModel {
                 .iter()
                 .position(|name| *name == link.name)
                 .ok_or_else(|| {
-                    ModelError::Urdf(format!(
-                        "inertia override for '{}', which is not a moving link of the chain",
+                    ModelError::InertiaFragment(format!(
+                        "'{}' is not a moving link of the chain",
                         link.name
                     ))
                 })?;
@@ -210,12 +210,11 @@ impl RobotModel {
             .iter()
             .all(|&(k, inertia)| self.inertias[k] == inertia)
         {
-            return Err(ModelError::Urdf(match updates.len() {
-                0 => "the inertia fragment names no link: give <link name=\"…\"><inertial>…</inertial></link> \
-                      elements, bare or inside <robot>"
+            return Err(ModelError::InertiaFragment(match updates.len() {
+                0 => "it names no link: give <link name=\"…\"><inertial>…</inertial></link> elements, \
+                      bare or inside <robot>"
                     .to_string(),
-                _ => "the inertia fragment changes nothing: every inertia it gives is the model's already"
-                    .to_string(),
+                _ => "it changes nothing: every inertia it gives is the model's already".to_string(),
             }));
         }
         for (k, inertia) in updates {
