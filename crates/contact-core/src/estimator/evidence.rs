@@ -173,7 +173,7 @@ impl LinkEvidence {
     /// is within `enough`: a feasible force that explains the torques that well decides the test, and the
     /// boundary is not searched for the best one. Otherwise `worth` is asked of a tighter lower bound first
     /// (the unconstrained least plus [`cone_separation`](Self::cone_separation)), so that a point the
-    /// search could not save is not searched (7 % of the estimator's instructions on `contactid eval`'s mix,
+    /// search could not save is not searched (6.7 % of the estimator's instructions on the protocol's mix,
     /// its output unchanged).
     pub fn fit_within(
         &self,
