@@ -163,13 +163,6 @@ pub fn load_models(
     };
     let model = load(robot, assets::iiwa14_2k_urdf())?;
     let truth = load(truth, assets::iiwa14_urdf())?;
-    if truth.n_joints() != model.n_joints() {
-        return Err(format!(
-            "the truth's robot has {} joints and the estimator's {}: they must be the same arm",
-            truth.n_joints(),
-            model.n_joints()
-        ));
-    }
     Ok((model, truth))
 }
 

@@ -182,15 +182,16 @@ pub fn load_robot(target: Option<&Path>) -> Result<RobotModel, String> {
 /// or one per joint; without it, the iiwa's Table 4.8 for a 7-joint arm.
 pub fn torque_sigma(model: &RobotModel, given: &[f64]) -> Result<Vec<f64>, String> {
     let n = model.n_joints();
-    let iiwa = presets::iiwa::TORQUE_SIGMA;
     let sigma = match given {
-        [] if n == iiwa.len() => iiwa.to_vec(),
-        [] => {
-            return Err(format!(
-                "--torque-sigma is required for a robot with {n} joints: one value [N·m] for every joint, \
-                 or {n} comma-separated (the default is the iiwa's Table 4.8, for 7 joints)"
-            ));
-        }
+        [] => match presets::iiwa::torque_sigma_for(n) {
+            Some(iiwa) => iiwa,
+            None => {
+                return Err(format!(
+                    "--torque-sigma is required for a robot with {n} joints: one value [N·m] for every \
+                     joint, or {n} comma-separated (the default is the iiwa's Table 4.8, for 7 joints)"
+                ));
+            }
+        },
         [one] => vec![*one; n],
         values if values.len() == n => values.to_vec(),
         values => {

@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use contact_core::evaluation::Family;
 use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -83,6 +83,15 @@ pub enum NatureArg {
     Hard,
 }
 
+/// The robot's joint torque sensors, for the commands that simulate or estimate from them.
+#[derive(Args)]
+struct SensorNoise {
+    /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
+    /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
+    #[arg(long, value_delimiter = ',')]
+    torque_sigma: Vec<f64>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Accuracy and timing on simulated contacts (thesis §4.4 protocol: |F| = 100 N inside the friction cone,
@@ -96,10 +105,8 @@ enum Command {
         /// URDF the ground truth is sampled on (default: bundled full-resolution iiwa 14).
         #[arg(long)]
         truth: Option<PathBuf>,
-        /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
-        /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
-        #[arg(long, value_delimiter = ',')]
-        torque_sigma: Vec<f64>,
+        #[command(flatten)]
+        noise: SensorNoise,
         /// Number of simulated contacts.
         #[arg(long, default_value_t = 1000)]
         cases: usize,
@@ -213,10 +220,8 @@ enum Command {
         /// URDF, or a folder holding exactly one (default: the bundled full-resolution iiwa 14).
         #[arg(long)]
         robot: Option<PathBuf>,
-        /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
-        /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
-        #[arg(long, value_delimiter = ',')]
-        torque_sigma: Vec<f64>,
+        #[command(flatten)]
+        noise: SensorNoise,
         #[arg(long, value_enum, default_value_t = simulate::Scenario::Random)]
         scenario: simulate::Scenario,
         /// Links the episodes of random, push, grasp, slide and multi touch, 1-based.
@@ -274,10 +279,8 @@ enum Command {
         /// URDF, or a folder holding exactly one (default: the bundled iiwa 14 with 2k-triangle meshes).
         #[arg(long)]
         robot: Option<PathBuf>,
-        /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
-        /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
-        #[arg(long, value_delimiter = ',')]
-        torque_sigma: Vec<f64>,
+        #[command(flatten)]
+        noise: SensorNoise,
         #[arg(long, default_value = "/joint_states")]
         joint_topic: String,
         #[arg(long, default_value = "/external_torque")]
@@ -408,7 +411,7 @@ fn main() -> ExitCode {
         Command::Eval {
             robot,
             truth,
-            torque_sigma,
+            noise,
             cases,
             links,
             families,
@@ -438,7 +441,7 @@ fn main() -> ExitCode {
             eval::run(&eval::Options {
                 robot,
                 truth,
-                torque_sigma,
+                torque_sigma: noise.torque_sigma,
                 cases,
                 links,
                 families,
@@ -514,7 +517,7 @@ fn main() -> ExitCode {
             inputs,
             output,
             robot,
-            torque_sigma,
+            noise,
             joint_topic,
             torque_topic,
             truth_topic,
@@ -666,7 +669,7 @@ fn main() -> ExitCode {
                 .and_then(|outputs| model.map(|model| (outputs, model)))
                 .and_then(|(outputs, model)| {
                     let config = contact_core::Config {
-                        torque_sigma: inspect::torque_sigma(&model, &torque_sigma)?,
+                        torque_sigma: inspect::torque_sigma(&model, &noise.torque_sigma)?,
                         ..options.config.clone()
                     };
                     let options = estimate::Options {
@@ -683,7 +686,7 @@ fn main() -> ExitCode {
         Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
         Command::Simulate {
             robot,
-            torque_sigma,
+            noise,
             scenario,
             links,
             dynamics,
@@ -697,7 +700,7 @@ fn main() -> ExitCode {
             quiet,
         } => {
             let options = simulate::Options {
-                torque_sigma,
+                torque_sigma: noise.torque_sigma,
                 scenario,
                 duration,
                 rate,

@@ -8,8 +8,9 @@
 
 use rayon::prelude::*;
 
+use crate::error::EstimateError;
 use crate::estimate::Estimate;
-use crate::estimator::{Config, ConfigError, EstimateError, Estimator};
+use crate::estimator::{Config, ConfigError, Estimator};
 use crate::model::RobotModel;
 
 /// Rows per rayon task: enough to amortise one estimator's set-up (its ~70 KB workspace).

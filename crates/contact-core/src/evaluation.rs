@@ -23,8 +23,9 @@ use std::time::Instant;
 
 use nalgebra::{Point3, Vector3};
 
+use crate::error::EstimateError;
 use crate::estimate::{Estimate, Kind};
-use crate::estimator::{Config, ConfigError, EstimateError, Estimator, Method};
+use crate::estimator::{Config, ConfigError, Estimator, Method};
 use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
 use crate::sim::{Contact, ForceDirection, Simulator};

@@ -12,8 +12,9 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use crate::batch::BatchError;
+use crate::error::EstimateError;
 use crate::estimate::Estimate;
-use crate::estimator::{EstimateError, Estimator};
+use crate::estimator::Estimator;
 
 /// Rows a piece holds at least before it is cut at the next row without contact, unless told otherwise:
 /// enough to amortise a fresh estimator (a quarter megabyte of workspace). A long contact makes a longer
@@ -174,24 +175,21 @@ mod tests {
             .iter()
             .flat_map(|(q, t)| q.iter().copied().zip(t.iter().copied()))
             .unzip();
+        let config = crate::presets::iiwa::config();
         let piece_rows = 500;
         let pieces = {
-            let ends: Vec<bool> = rows
-                .iter()
-                .map(|(_, t)| t.iter().all(|&x| x == 0.0))
-                .collect();
+            let probe = Estimator::new(&model, config.clone()).unwrap();
+            let ends: Vec<bool> = rows.iter().map(|(q, t)| probe.ends_contact(q, t)).collect();
             contact_pieces(&ends, 0, piece_rows).0.len()
         };
         assert!(pieces >= 4, "{pieces} pieces");
-        let summary = |e: &Estimator<'_>, estimate: &Estimate| {
-            let _ = e;
+        let summary = |_: &Estimator<'_>, estimate: &Estimate| {
             (
                 estimate.kind(),
                 estimate.selected().map(|c| (c.link, c.point, c.force)),
                 estimate.tracked().map(|h| (h.link, h.point, h.probability)),
             )
         };
-        let config = crate::presets::iiwa::config();
         let mut one_pass = Estimator::new(&model, config.clone()).unwrap();
         let mut parallel = Estimator::new(&model, config).unwrap();
         for (q, t) in carried_in {

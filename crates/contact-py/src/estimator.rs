@@ -60,15 +60,14 @@ impl PyEstimator {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
-        let iiwa = contact_core::presets::iiwa::TORQUE_SIGMA;
-        let torque_sigma = match torque_sigma {
-            Some(s) => vector("torque_sigma", &s)?,
-            None if iiwa.len() == n => iiwa.to_vec(),
-            None => {
+        let default = contact_core::presets::iiwa::torque_sigma_for(n);
+        let torque_sigma = match (torque_sigma, default) {
+            (Some(s), _) => vector("torque_sigma", &s)?,
+            (None, Some(iiwa)) => iiwa,
+            (None, None) => {
                 return Err(PyValueError::new_err(format!(
                     "torque_sigma is required for a robot with {n} joints (the default is the iiwa's \
-                     Table 4.8, {} joints)",
-                    iiwa.len()
+                     Table 4.8, 7 joints)"
                 )));
             }
         };

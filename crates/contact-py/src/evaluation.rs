@@ -33,12 +33,11 @@ pub(crate) fn evaluate<'py>(
     let model = &robot.model;
     let truth = truth.map_or(model, |t| &t.model);
     let n = model.n_joints();
-    let sigma = match torque_sigma {
-        Some(s) => vector("torque_sigma", &s)?,
-        None if n == contact_core::IIWA_TORQUE_SIGMA.len() => {
-            contact_core::IIWA_TORQUE_SIGMA.to_vec()
-        }
-        None => {
+    let default = contact_core::presets::iiwa::torque_sigma_for(n);
+    let sigma = match (torque_sigma, default) {
+        (Some(s), _) => vector("torque_sigma", &s)?,
+        (None, Some(iiwa)) => iiwa,
+        (None, None) => {
             return Err(PyValueError::new_err(format!(
                 "torque_sigma is required for a robot with {n} joints"
             )));

@@ -30,13 +30,19 @@ impl PyRobot {
     /// Validates q (length n, finite; kinematics is defined outside the limits too) and runs forward
     /// kinematics at it.
     pub(crate) fn kinematics(&self, q: &ArrayArg<'_>) -> PyResult<Kinematics> {
+        let q = self.configuration(q)?;
+        let mut kin = Kinematics::new(&self.model);
+        kin.update(&self.model, &q);
+        Ok(kin)
+    }
+
+    /// q as n finite values (kinematics is defined outside the limits too).
+    pub(crate) fn configuration(&self, q: &ArrayArg<'_>) -> PyResult<Vec<f64>> {
         let q = self.joints("q", q)?;
         self.model
             .check_configuration(&q, f64::INFINITY)
             .map_err(py_error)?;
-        let mut kin = Kinematics::new(&self.model);
-        kin.update(&self.model, &q);
-        Ok(kin)
+        Ok(q)
     }
 
     /// One value per joint of this robot, from the argument `name`.

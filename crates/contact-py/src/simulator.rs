@@ -60,7 +60,7 @@ impl PySimulator {
     ) -> PyResult<PySimulatedContact> {
         let robot = self.robot.get();
         let k = robot.link_index(k)?;
-        robot.kinematics(&q)?; // q: n finite values
+        let q = robot.configuration(&q)?;
         let direction = match direction {
             "normal" => ForceDirection::Normal,
             "cone" if friction >= 0.0 => ForceDirection::FrictionCone { mu: friction },
@@ -78,7 +78,6 @@ impl PySimulator {
         if !force.is_finite() {
             return Err(PyValueError::new_err("force must be finite"));
         }
-        let q = robot.joints("q", &q)?;
         self.with(|sim| sim.contact(&q, k, force, direction))
             .map(|inner| PySimulatedContact { inner })
             .ok_or_else(|| PyValueError::new_err(format!("link {k} has no surface")))
@@ -92,8 +91,7 @@ impl PySimulator {
         contact: &PySimulatedContact,
     ) -> PyResult<Out1<'py>> {
         let robot = self.robot.get();
-        robot.kinematics(&q)?; // q: n finite values
-        let q = robot.joints("q", &q)?;
+        let q = robot.configuration(&q)?;
         let tau = self.with(|sim| sim.torques(&q, &contact.inner));
         Ok(PyArray1::from_vec(py, tau))
     }
@@ -107,14 +105,6 @@ impl PySimulator {
     ) -> PyResult<Out1<'py>> {
         let robot = self.robot.get();
         let (mut tau, sigma) = (robot.joints("tau", &tau)?, robot.joints("sigma", &sigma)?);
-        let n = robot.n();
-        if tau.len() != n || sigma.len() != n {
-            return Err(PyValueError::new_err(format!(
-                "tau has {} and sigma {} entries: both need {n}",
-                tau.len(),
-                sigma.len()
-            )));
-        }
         if !sigma.iter().all(|s| s.is_finite() && *s >= 0.0) {
             return Err(PyValueError::new_err("sigma must be finite and ≥ 0"));
         }

@@ -168,7 +168,8 @@ impl LinkEvidence {
 
     /// [`fit`](Self::fit) for a membership test. `worth(penalised)` of the unconstrained force — a lower
     /// bound of the fit's penalised residual — says whether the point can matter at all (`None` if not,
-    /// without the cone's boundary search nor the likelihood's determinant), and is asked again of the fit. Where the unconstrained force leaves the cone, the force turned into the cone (its
+    /// without the cone's boundary search nor the likelihood's determinant), and is asked again of the
+    /// fit. Where the unconstrained force leaves the cone, the force turned into the cone (its
     /// nearest direction there, at its best magnitude) is tried first and kept when its penalised residual
     /// is within `enough`: a feasible force that explains the torques that well decides the test, and the
     /// boundary is not searched for the best one. Otherwise `worth` is asked of a tighter lower bound first
@@ -684,7 +685,7 @@ mod tests {
                 continue;
             }
             outside += 1;
-            let least = evidence.total - system.rhs.dot(&system.force);
+            let least = evidence.unconstrained(&local).unwrap().penalised;
             let floor = least + evidence.cone_separation(&system.cholesky, &inward, &system.force);
             let fit = evidence.fit(&local, &inward).unwrap();
             assert!(

@@ -50,7 +50,7 @@ mod thick_set;
 mod tracked_call;
 mod two_contacts;
 
-pub use crate::error::EstimateError;
+use crate::error::EstimateError;
 pub use config::{Config, ConfigError, Method};
 
 /// Spread of the history prior (Hypothesis 8) when the previous estimate has no covariance (a solution-set
