@@ -64,13 +64,19 @@ class Robot:
     ) -> Robot:
         """Load a URDF. Fixed joints fold into the body they hang from; only revolute joints move.
 
-        Relative mesh paths resolve against the URDF's folder, ``package://NAME/...`` through
-        ``package_paths`` (NAME → folder holding the package). ``base_link`` defaults to the URDF's root,
-        ``tip_link`` to the unique leaf below the base. ``mesh_source`` picks the ``<visual>`` or the
-        ``<collision>`` meshes as the touchable surface.
+        ``tip_link`` defaults to the end of the one chain of moving joints from the base: branches of fixed or
+        prismatic joints only (frames, fingers, tool points) are not the arm and fold into its last body at
+        zero displacement. Two branches with moving joints are a choice, and the ValueError lists the tips.
+        ``base_link`` defaults to the URDF's root.
+
+        Relative mesh paths and ``file://`` URIs resolve against the URDF's folder; ``package://NAME/...``
+        through ``package_paths`` (NAME → folder holding the package), then ``ROS_PACKAGE_PATH``, then beside
+        the URDF. ``mesh_source`` picks the ``<visual>`` or the ``<collision>`` meshes as the touchable
+        surface.
 
         Raises FileNotFoundError if the URDF or a mesh file is missing, ValueError if the URDF is malformed,
-        names an unknown package, link or too many joints, or a mesh cannot become a surface.
+        names a package found nowhere (with the paths tried), an unknown link or too many joints, has several
+        arms and no tip link, or a mesh cannot become a surface.
         """
     @staticmethod
     def iiwa14() -> Robot:

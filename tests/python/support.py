@@ -47,18 +47,28 @@ class PinTwin:
         self.model = pin.buildModelFromUrdf(str(urdf))
         self.data = self.model.createData()
         names = list(self.model.names)
-        assert self.model.njoints - 1 == robot.n_joints, "pinocchio sees other moving joints than we do"
         self.ids = [names.index(n) for n in robot.joint_names]
+        # Joints pinocchio moves and we do not may only be prismatic ones (a gripper's fingers), which we fold
+        # into the last body at zero displacement: pinocchio's neutral configuration.
+        for jid in set(range(1, self.model.njoints)) - set(self.ids):
+            kind = self.model.joints[jid].shortname()
+            assert kind.startswith("JointModelP"), f"pinocchio moves {names[jid]} ({kind}), which we do not"
         for jid in self.ids:
             joint = self.model.joints[jid]
-            assert joint.nq == 1 and joint.nv == 1, f"joint {names[jid]}: {joint.shortname()} is not revolute"
+            assert joint.shortname().startswith("JointModelR"), f"joint {names[jid]}: {joint.shortname()} is not revolute"
         self.idx_q = [self.model.joints[j].idx_q for j in self.ids]
+        # Continuous joints are pinocchio's unbounded revolute ones, configured by (cos q, sin q).
+        self.unbounded = [self.model.joints[j].nq == 2 for j in self.ids]
         self.idx_v = [self.model.joints[j].idx_v for j in self.ids]
 
     def update(self, q: np.ndarray) -> None:
         """Forward kinematics and joint Jacobians at our q."""
         qp = self.pin.neutral(self.model)
-        qp[self.idx_q] = q
+        for index, unbounded, value in zip(self.idx_q, self.unbounded, q):
+            if unbounded:
+                qp[index : index + 2] = np.cos(value), np.sin(value)
+            else:
+                qp[index] = value
         self.pin.forwardKinematics(self.model, self.data, qp)
         self.pin.computeJointJacobians(self.model, self.data, qp)
         self.pin.updateFramePlacements(self.model, self.data)

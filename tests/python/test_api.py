@@ -217,12 +217,12 @@ def est(iiwa):
         (np.zeros(8), np.zeros(7), "q has 8 entries"),
         (np.zeros(7), np.zeros(6), "tau_ext has 6 entries"),
         (np.zeros(7), [], "tau_ext has 0 entries"),
-        ([0, 0, math.nan, 0, 0, 0, 0], np.zeros(7), r"q\[2\] = NaN is not finite"),
-        ([0, 0, 0, 0, 0, 0, math.inf], np.zeros(7), r"q\[6\] = inf is not finite"),
-        (np.zeros(7), [0, 0, 0, 0, 0, -math.inf, 0], r"tau_ext\[5\] = -inf is not finite"),
-        (np.zeros(7), [math.nan] * 7, r"tau_ext\[0\] = NaN is not finite"),
-        ([0, 2.2, 0, 0, 0, 0, 0], np.zeros(7), r"q\[1\] = 2.2 is outside the joint limits"),
-        ([0, 0, 0, 0, 0, 0, -3.1], np.zeros(7), r"q\[6\] = -3.1 is outside the joint limits"),
+        ([0, 0, math.nan, 0, 0, 0, 0], np.zeros(7), r"q\[2\] \(joint 3, iiwa_joint_3\) = NaN is not finite"),
+        ([0, 0, 0, 0, 0, 0, math.inf], np.zeros(7), r"q\[6\] \(joint 7, iiwa_joint_7\) = inf is not finite"),
+        (np.zeros(7), [0, 0, 0, 0, 0, -math.inf, 0], r"tau_ext\[5\] \(joint 6, iiwa_joint_6\) = -inf is not finite"),
+        (np.zeros(7), [math.nan] * 7, r"tau_ext\[0\] \(joint 1, iiwa_joint_1\) = NaN is not finite"),
+        ([0, 2.2, 0, 0, 0, 0, 0], np.zeros(7), r"q\[1\] \(joint 2, iiwa_joint_2\) = 2.2 is outside its limits"),
+        ([0, 0, 0, 0, 0, 0, -3.1], np.zeros(7), r"q\[6\] \(joint 7, iiwa_joint_7\) = -3.1 is outside its limits"),
     ],
 )
 def test_bad_estimate_input_raises_value_error(est, q, tau, message):

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use contact_core::evaluation::{
     COVERAGE_RADIUS, Evaluation, Family, LinkSummary, Protocol, evaluate,
 };
-use contact_core::{Method, RobotModel, assets};
+use contact_core::{Method, ModelOptions, RobotModel, assets};
 
 use crate::MethodArg;
 use crate::inspect::{load_robot, torque_sigma};
@@ -22,6 +22,8 @@ use crate::{output_files, reliability_plot};
 pub struct Options {
     pub robot: Option<PathBuf>,
     pub truth: Option<PathBuf>,
+    /// How both URDFs are read (`--package-path`, `--tip-link`).
+    pub model_options: ModelOptions,
     /// `--torque-sigma` as given (see [`inspect::torque_sigma`](crate::inspect::torque_sigma)).
     pub torque_sigma: Vec<f64>,
     pub cases: usize,
@@ -157,9 +159,10 @@ pub fn link_label(link: usize) -> String {
 pub fn load_models(
     robot: &Option<PathBuf>,
     truth: &Option<PathBuf>,
+    options: &ModelOptions,
 ) -> Result<(RobotModel, RobotModel), String> {
     let load = |path: &Option<PathBuf>, default: PathBuf| {
-        load_robot(Some(path.as_deref().unwrap_or(&default)))
+        load_robot(Some(path.as_deref().unwrap_or(&default)), options)
     };
     let model = load(robot, assets::iiwa14_2k_urdf())?;
     let truth = load(truth, assets::iiwa14_urdf())?;
@@ -167,7 +170,7 @@ pub fn load_models(
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
-    let (model, truth) = load_models(&options.robot, &options.truth)?;
+    let (model, truth) = load_models(&options.robot, &options.truth, &options.model_options)?;
     let sigma = torque_sigma(&model, &options.torque_sigma)?;
     let protocol = Protocol {
         cases: options.cases,
@@ -225,6 +228,7 @@ mod tests {
             torque_sigma: Vec::new(),
             robot: None,
             truth: Some(assets::iiwa14_2k_urdf()),
+            model_options: ModelOptions::default(),
             cases: 8,
             links: vec![6, 7],
             families: vec![Family::Random, Family::Stretched],

@@ -10,13 +10,15 @@ use std::path::PathBuf;
 use contact_core::tracking_evaluation::{
     TrackingProtocol, TwoContactRow, evaluate_tracking, evaluate_two_contacts,
 };
-use contact_core::{Config, IIWA_TORQUE_SIGMA};
+use contact_core::{Config, IIWA_TORQUE_SIGMA, ModelOptions};
 
 use crate::eval::{link_label, load_models};
 
 pub struct Options {
     pub robot: Option<PathBuf>,
     pub truth: Option<PathBuf>,
+    /// How both URDFs are read (`--package-path`, `--tip-link`).
+    pub model_options: ModelOptions,
     pub links: Vec<usize>,
     pub contacts: usize,
     pub seeds: Vec<u64>,
@@ -28,7 +30,7 @@ pub struct Options {
 }
 
 pub fn run(options: &Options) -> Result<(), String> {
-    let (model, truth) = load_models(&options.robot, &options.truth)?;
+    let (model, truth) = load_models(&options.robot, &options.truth, &options.model_options)?;
     if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
         return Err(
             "eval-tracking uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into(),

@@ -168,14 +168,14 @@ fn report(path: &Path, size: u64, s: &Summary) -> String {
     out
 }
 
-/// The robot at `target` (a URDF, or a folder holding exactly one), or the bundled full-resolution iiwa 14.
-pub fn load_robot(target: Option<&Path>) -> Result<RobotModel, String> {
+/// The robot at `target` (a URDF, or a folder holding exactly one), or the bundled full-resolution iiwa 14,
+/// read with `options` (`--package-path`, `--tip-link`).
+pub fn load_robot(target: Option<&Path>, options: &ModelOptions) -> Result<RobotModel, String> {
     let urdf = match target {
         Some(target) => urdf_in(target)?,
         None => contact_core::assets::iiwa14_urdf(),
     };
-    RobotModel::from_urdf(&urdf, &ModelOptions::default())
-        .map_err(|e| format!("{}: {e}", urdf.display()))
+    RobotModel::from_urdf(&urdf, options).map_err(|e| format!("{}: {e}", urdf.display()))
 }
 
 /// The noise σ \[N·m\] of `model`'s joint torque sensors from `--torque-sigma`: one value for every joint,
@@ -224,9 +224,9 @@ pub fn with_inertias(mut model: RobotModel, path: Option<&Path>) -> Result<Robot
 }
 
 /// The report of a robot: `target` is a URDF, or a folder holding exactly one.
-pub fn robot(target: &Path) -> Result<String, String> {
+pub fn robot(target: &Path, options: &ModelOptions) -> Result<String, String> {
     let urdf = urdf_in(target)?;
-    let model = load_robot(Some(&urdf))?;
+    let model = load_robot(Some(&urdf), options)?;
     let mut out = String::new();
     let _ = writeln!(
         out,

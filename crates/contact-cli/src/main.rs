@@ -83,6 +83,39 @@ pub enum NatureArg {
     Hard,
 }
 
+/// How to read the user's URDF, for every command that takes one.
+#[derive(Args)]
+struct UrdfReading {
+    /// Where `package://NAME/…` meshes are, as NAME=DIR (repeatable). A package not given is looked for
+    /// on ROS_PACKAGE_PATH, then beside the URDF.
+    #[arg(long = "package-path", value_name = "NAME=DIR", value_parser = parse_package_path)]
+    package_paths: Vec<(String, PathBuf)>,
+    /// The link the arm ends at (default: the end of the one chain of moving joints from the base).
+    #[arg(long)]
+    tip_link: Option<String>,
+}
+
+impl UrdfReading {
+    fn options(self) -> contact_core::ModelOptions {
+        contact_core::ModelOptions {
+            tip_link: self.tip_link,
+            package_paths: self.package_paths.into_iter().collect(),
+            ..contact_core::ModelOptions::default()
+        }
+    }
+}
+
+fn parse_package_path(s: &str) -> Result<(String, PathBuf), String> {
+    match s.split_once('=') {
+        Some((name, dir)) if !name.is_empty() && !dir.is_empty() => {
+            Ok((name.to_owned(), PathBuf::from(dir)))
+        }
+        _ => Err(format!(
+            "'{s}' is not NAME=DIR (e.g. --package-path ur_description=/opt/ros/share/ur_description)"
+        )),
+    }
+}
+
 /// The robot's joint torque sensors, for the commands that simulate or estimate from them.
 #[derive(Args)]
 struct SensorNoise {
@@ -105,6 +138,8 @@ enum Command {
         /// URDF the ground truth is sampled on (default: bundled full-resolution iiwa 14).
         #[arg(long)]
         truth: Option<PathBuf>,
+        #[command(flatten)]
+        urdf: UrdfReading,
         #[command(flatten)]
         noise: SensorNoise,
         /// Number of simulated contacts.
@@ -150,6 +185,8 @@ enum Command {
         /// URDF the ground truth is sampled on (default: bundled full-resolution iiwa 14).
         #[arg(long)]
         truth: Option<PathBuf>,
+        #[command(flatten)]
+        urdf: UrdfReading,
         /// Links to push, 1-based.
         #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
         links: Vec<usize>,
@@ -221,6 +258,8 @@ enum Command {
         #[arg(long)]
         robot: Option<PathBuf>,
         #[command(flatten)]
+        urdf: UrdfReading,
+        #[command(flatten)]
         noise: SensorNoise,
         #[arg(long, value_enum, default_value_t = simulate::Scenario::Random)]
         scenario: simulate::Scenario,
@@ -280,7 +319,12 @@ enum Command {
         #[arg(long)]
         robot: Option<PathBuf>,
         #[command(flatten)]
+        urdf: UrdfReading,
+        #[command(flatten)]
         noise: SensorNoise,
+        /// Friction coefficient μ of the estimator's cone (1.17): forces outside it are no solution.
+        #[arg(long, default_value_t = 0.6)]
+        friction: f64,
         #[arg(long, default_value = "/joint_states")]
         joint_topic: String,
         #[arg(long, default_value = "/external_torque")]
@@ -397,6 +441,8 @@ enum Command {
     Robot {
         /// A URDF, or a folder holding exactly one.
         target: PathBuf,
+        #[command(flatten)]
+        urdf: UrdfReading,
     },
 }
 
@@ -411,6 +457,7 @@ fn main() -> ExitCode {
         Command::Eval {
             robot,
             truth,
+            urdf,
             noise,
             cases,
             links,
@@ -441,6 +488,7 @@ fn main() -> ExitCode {
             eval::run(&eval::Options {
                 robot,
                 truth,
+                model_options: urdf.options(),
                 torque_sigma: noise.torque_sigma,
                 cases,
                 links,
@@ -458,6 +506,7 @@ fn main() -> ExitCode {
         Command::EvalTracking {
             robot,
             truth,
+            urdf,
             links,
             contacts,
             seeds,
@@ -469,6 +518,7 @@ fn main() -> ExitCode {
         } => eval_tracking::run(&eval_tracking::Options {
             robot,
             truth,
+            model_options: urdf.options(),
             links,
             contacts,
             seeds,
@@ -517,7 +567,9 @@ fn main() -> ExitCode {
             inputs,
             output,
             robot,
+            urdf,
             noise,
+            friction: estimator_friction,
             joint_topic,
             torque_topic,
             truth_topic,
@@ -565,6 +617,7 @@ fn main() -> ExitCode {
                     multiple_contacts,
                     tracking: !no_tracking,
                     search_every,
+                    friction: estimator_friction,
                     ..contact_core::presets::iiwa::config()
                 },
                 copy_inputs,
@@ -579,7 +632,7 @@ fn main() -> ExitCode {
                 force,
             };
             let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
-            let model = inspect::load_robot(Some(&robot))
+            let model = inspect::load_robot(Some(&robot), &urdf.options())
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()));
             let handling = |model: &contact_core::RobotModel,
                             config: &contact_core::Config|
@@ -683,9 +736,12 @@ fn main() -> ExitCode {
                     report_estimates(&inputs, &results, summary.as_deref(), quiet, force)
                 })
         }
-        Command::Robot { target } => inspect::robot(&target).map(|report| print!("{report}")),
+        Command::Robot { target, urdf } => {
+            inspect::robot(&target, &urdf.options()).map(|report| print!("{report}"))
+        }
         Command::Simulate {
             robot,
+            urdf,
             noise,
             scenario,
             links,
@@ -717,7 +773,7 @@ fn main() -> ExitCode {
                 .map(PathBuf::as_path)
                 .collect();
             output_files::check_outputs(&read, &[Output::file("-o", &output)], force)
-                .and_then(|()| inspect::load_robot(robot.as_deref()))
+                .and_then(|()| inspect::load_robot(robot.as_deref(), &urdf.options()))
                 .and_then(|model| inspect::with_inertias(model, inertias.as_deref()))
                 .and_then(|model| {
                     let progress = progress_bar(quiet, "samples simulated");

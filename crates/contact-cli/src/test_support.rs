@@ -8,7 +8,11 @@ use mcap::records::Record;
 
 /// The bundled iiwa 14 with its 2k-triangle meshes.
 pub fn iiwa_2k() -> RobotModel {
-    crate::inspect::load_robot(Some(&assets::iiwa14_2k_urdf())).expect("bundled model")
+    crate::inspect::load_robot(
+        Some(&assets::iiwa14_2k_urdf()),
+        &contact_core::ModelOptions::default(),
+    )
+    .expect("bundled model")
 }
 
 /// A fresh scratch folder for one test, named after it and this process.

@@ -123,3 +123,95 @@ fn a_log_of_another_robot_names_the_joints_it_lacks_and_those_it_has() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn the_panda_is_simulated_and_estimated_with_its_own_noise() {
+    let dir = scratch("panda");
+    let urdf = contact_core::assets::dir().join("panda/panda_2k.urdf");
+    let (log, out) = (dir.join("sim.mcap"), dir.join("est.mcap"));
+    let run = contactid(&[
+        "simulate",
+        "--robot",
+        text(&urdf),
+        "--links",
+        "5,6,7",
+        "--duration",
+        "8",
+        "--torque-sigma",
+        "0.5",
+        "--quiet",
+        "-o",
+        text(&log),
+    ]);
+    assert!(run.status.success(), "{run:?}");
+    let run = estimate(&urdf, &log, &out, &["--torque-sigma", "0.5"]);
+    assert!(run.status.success(), "{run:?}");
+    let report = String::from_utf8_lossy(&run.stdout).into_owned();
+    let median = median_error(&report);
+    assert!(median < 15.0, "median {median} mm:\n{report}");
+}
+
+/// The bundled 2k iiwa written as a ROS description package would have it: meshes by `package://`, the
+/// URDF in a folder of its own, and `extra` before `</robot>`.
+fn iiwa_as_a_package(dir: &Path, extra: &str) -> PathBuf {
+    let xml = std::fs::read_to_string(contact_core::assets::iiwa14_2k_urdf())
+        .unwrap()
+        .replace("meshes_2k/", "package://iiwa_description/meshes_2k/")
+        .replace("</robot>", &format!("{extra}</robot>"));
+    let urdf = dir.join("urdf/iiwa.urdf");
+    std::fs::create_dir_all(urdf.parent().unwrap()).unwrap();
+    std::fs::write(&urdf, xml).unwrap();
+    urdf
+}
+
+#[test]
+fn package_paths_and_the_tip_link_are_given_on_the_command_line() {
+    let dir = scratch("package");
+    let urdf = iiwa_as_a_package(&dir, "");
+    let package = contact_core::assets::dir().join("iiwa");
+    refused(
+        &contactid(&["robot", text(&urdf)]),
+        &format!(
+            "uses package 'iiwa_description', which is neither in the package paths nor found at '{}'",
+            dir.join("urdf/iiwa_description/meshes_2k/link_1.stl")
+                .display()
+        ),
+    );
+    let mapping = format!("iiwa_description={}", package.display());
+    let run = contactid(&["robot", text(&urdf), "--package-path", &mapping]);
+    assert!(run.status.success(), "{run:?}");
+    let report = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        report.contains("7 moving joints from iiwa_link_0 to iiwa_link_ee"),
+        "{report}"
+    );
+    refused(
+        &contactid(&["robot", text(&urdf), "--package-path", "iiwa_description"]),
+        "'iiwa_description' is not NAME=DIR",
+    );
+
+    // A second arm on the base: the choice is the user's, and the error lists the tips.
+    let two_arms = iiwa_as_a_package(
+        &scratch("two-arms"),
+        r#"<link name="second_arm"/>
+  <joint name="second_joint" type="continuous"><parent link="iiwa_link_0"/><child link="second_arm"/><axis xyz="0 0 1"/></joint>
+"#,
+    );
+    let robot = |extra: &[&str]| {
+        contactid(
+            &[
+                &["robot", text(&two_arms), "--package-path", &mapping][..],
+                extra,
+            ]
+            .concat(),
+        )
+    };
+    refused(
+        &robot(&[]),
+        "link 'iiwa_link_0' branches into several chains of moving joints, ending at 'iiwa_link_7', \
+         'second_arm'; give the tip link",
+    );
+    let run = robot(&["--tip-link", "iiwa_link_7"]);
+    assert!(run.status.success(), "{run:?}");
+    assert!(String::from_utf8_lossy(&run.stdout).contains("7 moving joints"));
+}

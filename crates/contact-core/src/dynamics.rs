@@ -124,7 +124,7 @@ pub enum DynamicsError {
         expected: usize,
         got: usize,
     },
-    #[error("{what}[{index}] = {value} is not finite")]
+    #[error("{what}[{index}] (joint {}) = {value} is not finite", .index + 1)]
     NotFinite {
         what: &'static str,
         index: usize,

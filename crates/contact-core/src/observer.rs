@@ -42,7 +42,9 @@ pub enum ObserverError {
         got: usize,
     },
     #[error(
-        "gain[{index}] = {value}: gains must be finite and positive, and gain · dt < 1 for stability"
+        "gain[{index}] (joint {}) = {value}: gains must be finite and positive, and gain · dt < 1 for \
+         stability",
+        .index + 1
     )]
     Gain { index: usize, value: f64 },
     #[error("dt = {0}: the sample period must be finite and positive")]

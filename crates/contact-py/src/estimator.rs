@@ -150,7 +150,9 @@ impl PyEstimator {
         py.detach(|| {
             let mut cell = self.cell.lock().unwrap_or_else(PoisonError::into_inner);
             cell.with_dependent_mut(|model, estimator| {
-                estimator.estimate(&q, &tau).map_err(py_error)?;
+                estimator
+                    .estimate(&q, &tau)
+                    .map_err(|e| PyValueError::new_err(e.naming_joints(model).to_string()))?;
                 Ok(PyEstimate::new(
                     estimator.last_estimate(),
                     model,
@@ -186,11 +188,12 @@ impl PyEstimator {
             })
         });
         let results = results.map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let model = &self.robot.get().model;
         let mut summaries = Vec::with_capacity(results.len());
         for (i, result) in results.into_iter().enumerate() {
-            summaries.push(
-                result.map_err(|e| PyValueError::new_err(format!("row {i}: {}", py_error(e))))?,
-            );
+            summaries.push(result.map_err(|e| {
+                PyValueError::new_err(format!("row {i}: {}", e.naming_joints(model)))
+            })?);
         }
         RowSummary::into_dict(py, &summaries)
     }
@@ -219,8 +222,10 @@ impl PyEstimator {
                     .collect()
             })
         });
-        let seconds = seconds
-            .map_err(|(row, e)| PyValueError::new_err(format!("row {row}: {}", py_error(e))))?;
+        let model = &self.robot.get().model;
+        let seconds = seconds.map_err(|(row, e)| {
+            PyValueError::new_err(format!("row {row}: {}", e.naming_joints(model)))
+        })?;
         Ok(PyArray1::from_vec(py, seconds))
     }
 

@@ -97,7 +97,8 @@ pub(crate) fn bundled_iiwa_file(py: Python<'_>, name: &str) -> PyResult<PathBuf>
 
 #[pymethods]
 impl PyRobot {
-    /// Loads a URDF; relative mesh paths resolve against its folder, `package://NAME/…` through `package_paths`.
+    /// Loads a URDF; relative mesh paths resolve against its folder, `package://NAME/…` through
+    /// `package_paths`, `ROS_PACKAGE_PATH`, then beside the URDF; the tip defaults to the arm's end.
     #[staticmethod]
     #[pyo3(signature = (path, package_paths=None, base_link=None, tip_link=None, mesh_source="visual"))]
     fn from_urdf(

@@ -128,7 +128,7 @@ impl Config {
 pub enum ConfigError {
     #[error("torque_sigma has {got} entries, the robot has {expected} joints")]
     SigmaLength { expected: usize, got: usize },
-    #[error("torque_sigma[{index}] = {value}: each σ must be finite and > 0")]
+    #[error("torque_sigma[{index}] (joint {}) = {value}: each σ must be finite and > 0", .index + 1)]
     SigmaValue { index: usize, value: f64 },
     #[error("friction = {0}: μ must be ≥ 0 (use f64::INFINITY for a 180° cone)")]
     Friction(f64),

@@ -30,8 +30,23 @@ pub enum ModelError {
     /// An inertia fragment (`RobotModel::override_inertias`) that does not fit the model.
     #[error("inertia fragment: {0}")]
     InertiaFragment(String),
-    #[error("mesh URI '{uri}' uses package '{package}', which is not in the package path map")]
-    UnknownPackage { package: String, uri: String },
+    #[error(
+        "mesh URI '{uri}' uses package '{package}', which is neither in the package paths nor found at {}; \
+         give the folder holding '{package}' as a package path",
+        tried.iter().map(|p| format!("'{}'", p.display())).collect::<Vec<_>>().join(", ")
+    )]
+    UnknownPackage {
+        package: String,
+        uri: String,
+        /// The paths tried, in order.
+        tried: Vec<PathBuf>,
+    },
+    /// No tip was given and the URDF has several chains of moving joints.
+    #[error(
+        "link '{link}' branches into several chains of moving joints, ending at {}; give the tip link",
+        tips.iter().map(|t| format!("'{t}'")).collect::<Vec<_>>().join(", ")
+    )]
+    AmbiguousTip { link: String, tips: Vec<String> },
     #[error("the chain has {found} moving joints; at most {max} are supported")]
     TooManyJoints { found: usize, max: usize },
     #[error("surface of link '{link}': {source}")]

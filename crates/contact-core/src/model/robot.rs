@@ -4,6 +4,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Vector3};
+use rayon::prelude::*;
 
 use super::ModelError;
 use super::inertia::Inertia;
@@ -32,7 +33,8 @@ pub struct Joint {
 pub struct ModelOptions {
     /// Root of the chain; default: the URDF's unique root link.
     pub base_link: Option<String>,
-    /// End of the chain; default: the unique leaf below the base.
+    /// End of the chain; default: the end of the one chain of moving joints from the base (see
+    /// [`ModelError::AmbiguousTip`] for a URDF with several).
     pub tip_link: Option<String>,
     /// `package://NAME/…` → folder holding package NAME.
     pub package_paths: HashMap<String, PathBuf>,
@@ -64,18 +66,23 @@ impl RobotModel {
         Self::from_urdf_str(&xml, base_dir, options)
     }
 
-    /// Parse URDF text; relative mesh paths resolve against `base_dir`.
+    /// Parse URDF text; relative mesh paths resolve against `base_dir`, and `package://` URIs of packages
+    /// `options` does not map through the environment's `ROS_PACKAGE_PATH`, then against `base_dir`.
     pub fn from_urdf_str(
         xml: &str,
         base_dir: &Path,
         options: &ModelOptions,
     ) -> Result<Self, ModelError> {
+        let ros_package_path: Vec<PathBuf> = std::env::var_os("ROS_PACKAGE_PATH")
+            .map(|folders| std::env::split_paths(&folders).collect())
+            .unwrap_or_default();
         let chain = urdf::parse_chain(
             xml,
             &ChainRequest {
                 base_link: options.base_link.as_deref(),
                 tip_link: options.tip_link.as_deref(),
                 package_paths: &options.package_paths,
+                ros_package_path: &ros_package_path,
                 base_dir,
                 mesh_source: options.mesh_source,
             },
@@ -86,23 +93,27 @@ impl RobotModel {
                 max: MAX_JOINTS,
             });
         }
-        let mut surfaces = Vec::with_capacity(chain.joints.len());
-        for (joint, meshes) in chain.joints.iter().zip(&chain.meshes) {
-            let surface = match meshes.as_slice() {
-                [] => None,
-                parts => Some(
-                    LinkSurface::load_parts(
-                        parts.iter().map(|m| (m.path.as_path(), &m.origin, m.scale)),
-                        &options.surface,
-                    )
-                    .map_err(|source| ModelError::Surface {
-                        link: joint.child_link.clone(),
-                        source,
-                    })?,
-                ),
-            };
-            surfaces.push(surface);
-        }
+        // Links are independent, and their surfaces (the visibility test's rays) are most of the load time.
+        let surfaces = chain
+            .joints
+            .par_iter()
+            .zip(&chain.meshes)
+            .map(|(joint, meshes)| match meshes.as_slice() {
+                [] => Ok(None),
+                parts => LinkSurface::load_parts(
+                    parts.iter().map(|m| (m.path.as_path(), &m.origin, m.scale)),
+                    &options.surface,
+                )
+                .map(Some)
+                .map_err(|source| ModelError::Surface {
+                    link: joint.child_link.clone(),
+                    source,
+                }),
+            })
+            .collect::<Vec<_>>()
+            // The first failing link in chain order, whichever thread finished first.
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             name: chain.robot_name,
             base_link: chain.base_link,

@@ -3,7 +3,14 @@
 //!
 //! Fixed joints are folded into the body they hang from, so the chain only holds moving joints; every URDF
 //! link rigidly attached to moving body k contributes its visual meshes to the surface Ω_k (1.14).
-//! `package://` URIs are resolved through a caller-given map: urdf-rs's own resolver shells out to ROS.
+//!
+//! Without a tip the arm is found: the one chain of moving (revolute or continuous) joints from the base.
+//! Branches of fixed or prismatic joints only — frames, fingers, tool points — are not the arm; they fold
+//! into the last body at zero displacement, so a gripper stays touchable. Two branches that both hold moving
+//! joints are a real choice, which the caller makes ([`ModelError::AmbiguousTip`]).
+//!
+//! `package://NAME/…` URIs resolve as ROS users and pybullet expect: through the caller's map, then through
+//! `ROS_PACKAGE_PATH`, then relative to the URDF's folder; urdf-rs's own resolver shells out to ROS.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -61,6 +68,8 @@ pub(crate) struct ChainRequest<'a> {
     pub base_link: Option<&'a str>,
     pub tip_link: Option<&'a str>,
     pub package_paths: &'a HashMap<String, PathBuf>,
+    /// The folders of `ROS_PACKAGE_PATH`, searched for a package the map does not name.
+    pub ros_package_path: &'a [PathBuf],
     pub base_dir: &'a Path,
     pub mesh_source: MeshSource,
 }
@@ -92,11 +101,16 @@ pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelE
     let robot = urdf_rs::read_from_string(xml).map_err(|e| ModelError::Urdf(e.to_string()))?;
     let links: HashMap<&str, &urdf_rs::Link> =
         robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
-    let parent_joint: HashMap<&str, &urdf_rs::Joint> = robot
-        .joints
-        .iter()
-        .map(|j| (j.child.link.as_str(), j))
-        .collect();
+    let mut parent_joint: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
+    for j in &robot.joints {
+        // A tree: the walks below rely on one parent per link.
+        if let Some(other) = parent_joint.insert(j.child.link.as_str(), j) {
+            return Err(ModelError::Urdf(format!(
+                "link '{}' is the child of two joints, '{}' and '{}'",
+                j.child.link, other.name, j.name
+            )));
+        }
+    }
     for j in &robot.joints {
         for end in [&j.parent.link, &j.child.link] {
             if !links.contains_key(end.as_str()) {
@@ -129,7 +143,7 @@ pub(crate) fn parse_chain(xml: &str, req: &ChainRequest) -> Result<Chain, ModelE
     };
     let tip = match req.tip_link {
         Some(t) => known_link(&links, t)?,
-        None => unique_leaf(&robot, base)?,
+        None => JointTree::new(&robot).arm_tip(base)?,
     };
 
     // Walk tip → base through parents, then reverse.
@@ -232,34 +246,102 @@ fn known_link<'a>(
         .ok_or_else(|| ModelError::Urdf(format!("no link named '{name}'")))
 }
 
-/// Follow child joints from `base`; the chain must not branch through moving joints.
-fn unique_leaf<'a>(robot: &'a urdf_rs::Robot, base: &'a str) -> Result<&'a str, ModelError> {
-    let mut cursor = base;
-    loop {
-        let children: Vec<&urdf_rs::Joint> = robot
-            .joints
-            .iter()
-            .filter(|j| j.parent.link == cursor)
-            .collect();
-        match children.as_slice() {
-            [] => return Ok(cursor),
-            [only] => cursor = only.child.link.as_str(),
-            many => {
-                return Err(ModelError::Urdf(format!(
-                    "link '{cursor}' has {} children ({}); choose the tip link",
-                    many.len(),
-                    many.iter()
-                        .map(|j| j.child.link.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )));
+fn moves(joint: &urdf_rs::Joint) -> bool {
+    matches!(
+        joint.joint_type,
+        urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous
+    )
+}
+
+/// The joints hanging below each link. Walks are bounded by the joint count, so that a cyclic joint graph
+/// stays finite (the walk from the tip then reports the cycle).
+struct JointTree<'a> {
+    children: HashMap<&'a str, Vec<&'a urdf_rs::Joint>>,
+    depth: usize,
+}
+
+impl<'a> JointTree<'a> {
+    fn new(robot: &'a urdf_rs::Robot) -> Self {
+        let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+        for j in &robot.joints {
+            children.entry(j.parent.link.as_str()).or_default().push(j);
+        }
+        Self {
+            children,
+            depth: robot.joints.len(),
+        }
+    }
+
+    fn below(&self, link: &str) -> &[&'a urdf_rs::Joint] {
+        self.children.get(link).map_or(&[], Vec::as_slice)
+    }
+
+    /// The joint moves, or a moving joint hangs below it.
+    fn leads_to_moving(&self, joint: &urdf_rs::Joint, depth: usize) -> bool {
+        moves(joint)
+            || (depth > 0
+                && self
+                    .below(&joint.child.link)
+                    .iter()
+                    .any(|j| self.leads_to_moving(j, depth - 1)))
+    }
+
+    /// The tip of the one chain of moving joints from `base`: where the arm's last moving joint leaves
+    /// its link, followed down any unbranched fixed links after it (flange, tool frame), so that the iiwa
+    /// ends at `iiwa_link_ee` and a Panda with its hand at `panda_hand`.
+    fn arm_tip(&self, base: &'a str) -> Result<&'a str, ModelError> {
+        let mut cursor = base;
+        for _ in 0..=self.depth {
+            let branches: Vec<&urdf_rs::Joint> = self
+                .below(cursor)
+                .iter()
+                .copied()
+                .filter(|j| self.leads_to_moving(j, self.depth))
+                .collect();
+            match branches.as_slice() {
+                [only] => cursor = only.child.link.as_str(),
+                [] => {
+                    for _ in 0..self.depth {
+                        match self.below(cursor) {
+                            [only] if only.joint_type == urdf_rs::JointType::Fixed => {
+                                cursor = only.child.link.as_str();
+                            }
+                            _ => break,
+                        }
+                    }
+                    return Ok(cursor);
+                }
+                many => {
+                    let mut tips = Vec::new();
+                    for j in many {
+                        self.last_moving_links(j, self.depth, &mut tips);
+                    }
+                    return Err(ModelError::AmbiguousTip {
+                        link: cursor.to_owned(),
+                        tips,
+                    });
+                }
             }
+        }
+        Err(ModelError::Urdf("the joint graph has a cycle".into()))
+    }
+
+    /// The links where a chain of moving joints through `joint` ends: the candidate tips of its branch.
+    fn last_moving_links(&self, joint: &urdf_rs::Joint, depth: usize, tips: &mut Vec<String>) {
+        let before = tips.len();
+        if depth > 0 {
+            for j in self.below(&joint.child.link) {
+                self.last_moving_links(j, depth - 1, tips);
+            }
+        }
+        if tips.len() == before && moves(joint) {
+            tips.push(joint.child.link.clone());
         }
     }
 }
 
 /// What rigidly belongs to a moving body: a link and every link hanging from it through fixed joints that
-/// are not on the chain path.
+/// are not on the chain path, and through prismatic ones at zero displacement (a gripper's fingers).
 struct RigidParts<'a> {
     robot: &'a urdf_rs::Robot,
     links: &'a HashMap<&'a str, &'a urdf_rs::Link>,
@@ -307,7 +389,10 @@ impl RigidParts<'_> {
         *inertia = inertia.combined(&own.transformed(link_in_body));
         for j in self.robot.joints.iter().filter(|j| {
             j.parent.link == link
-                && j.joint_type == urdf_rs::JointType::Fixed
+                && matches!(
+                    j.joint_type,
+                    urdf_rs::JointType::Fixed | urdf_rs::JointType::Prismatic
+                )
                 && !self.on_path.contains(j.name.as_str())
         }) {
             let child_in_body = link_in_body * pose_to_isometry(&j.origin);
@@ -317,7 +402,11 @@ impl RigidParts<'_> {
     }
 }
 
-/// `package://pkg/rest` → `<package_paths[pkg]>/rest`; `file://` and relative paths against the URDF folder.
+/// Where a mesh URI points. `package://NAME/rest` is `<package_paths[NAME]>/rest` when the caller names the
+/// package; else the first that exists of `<dir>/NAME/rest` (or `<dir>/rest` for a `dir` that is the package
+/// itself) over the `ROS_PACKAGE_PATH` folders, then `NAME/rest` and `rest` in the URDF's folder (pybullet's
+/// and MuJoCo's reading). `file://` URIs (percent-encoded) and plain paths are taken against the URDF's
+/// folder when relative.
 pub(crate) fn resolve_mesh_path(filename: &str, req: &ChainRequest) -> Result<PathBuf, ModelError> {
     if let Some(rest) = filename.strip_prefix("package://") {
         let (package, inner) = rest.split_once('/').ok_or_else(|| {
@@ -325,20 +414,127 @@ pub(crate) fn resolve_mesh_path(filename: &str, req: &ChainRequest) -> Result<Pa
                 "mesh URI '{filename}' has no path after the package"
             ))
         })?;
-        let root = req
-            .package_paths
-            .get(package)
-            .ok_or_else(|| ModelError::UnknownPackage {
+        if let Some(root) = req.package_paths.get(package) {
+            return Ok(root.join(inner));
+        }
+        let mut tried = Vec::new();
+        for dir in req.ros_package_path {
+            tried.push(dir.join(package).join(inner));
+            if dir.file_name() == Some(std::ffi::OsStr::new(package)) {
+                tried.push(dir.join(inner));
+            }
+        }
+        tried.push(req.base_dir.join(rest));
+        tried.push(req.base_dir.join(inner));
+        return match tried.iter().position(|p| p.is_file()) {
+            Some(found) => Ok(tried.swap_remove(found)),
+            None => Err(ModelError::UnknownPackage {
                 package: package.to_owned(),
                 uri: filename.to_owned(),
-            })?;
-        return Ok(root.join(inner));
+                tried,
+            }),
+        };
     }
-    let plain = filename.strip_prefix("file://").unwrap_or(filename);
-    let path = Path::new(plain);
+    let plain = match filename.strip_prefix("file://") {
+        Some(uri) => percent_decoded(uri.strip_prefix("localhost").unwrap_or(uri)),
+        None => filename.to_owned(),
+    };
+    let path = Path::new(&plain);
     Ok(if path.is_absolute() {
         path.to_path_buf()
     } else {
         req.base_dir.join(path)
     })
+}
+
+/// `%XX` escapes of a URI path decoded (`%20` → space); a malformed escape is kept as written.
+fn percent_decoded(uri: &str) -> String {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let escaped = (bytes[i] == b'%')
+            .then(|| uri.get(i + 1..i + 3))
+            .flatten()
+            .and_then(|hex| u8::from_str_radix(hex, 16).ok());
+        match escaped {
+            Some(byte) => {
+                out.push(byte);
+                i += 3;
+            }
+            None => {
+                out.push(bytes[i]);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packages_resolve_through_the_map_then_ros_package_path_then_the_urdf_folder() {
+        let root = std::env::temp_dir().join(format!("contactid-packages-{}", std::process::id()));
+        let share = root.join("share");
+        let mesh = share.join("arm_description/meshes/link.stl");
+        std::fs::create_dir_all(mesh.parent().unwrap()).unwrap();
+        std::fs::write(&mesh, b"").unwrap();
+        let urdf_dir = root.join("urdf");
+        let uri = "package://arm_description/meshes/link.stl";
+        let resolve = |map: &HashMap<String, PathBuf>, ros: &[PathBuf]| {
+            resolve_mesh_path(
+                uri,
+                &ChainRequest {
+                    base_link: None,
+                    tip_link: None,
+                    package_paths: map,
+                    ros_package_path: ros,
+                    base_dir: &urdf_dir,
+                    mesh_source: MeshSource::Visual,
+                },
+            )
+        };
+        let none = HashMap::new();
+        // A folder of packages, or the package's own folder, on ROS_PACKAGE_PATH.
+        assert_eq!(
+            resolve(&none, &[root.join("x"), share.clone()]).unwrap(),
+            mesh
+        );
+        assert_eq!(
+            resolve(&none, &[share.join("arm_description")]).unwrap(),
+            mesh
+        );
+        // The caller's map wins, and is taken as given.
+        let map = HashMap::from([("arm_description".to_owned(), root.join("mine"))]);
+        assert_eq!(
+            resolve(&map, std::slice::from_ref(&share)).unwrap(),
+            root.join("mine/meshes/link.stl")
+        );
+        // Nowhere: every path tried is named, in order.
+        match resolve(&none, &[root.join("x")]) {
+            Err(ModelError::UnknownPackage { package, tried, .. }) => {
+                assert_eq!(package, "arm_description");
+                assert_eq!(
+                    tried,
+                    [
+                        root.join("x/arm_description/meshes/link.stl"),
+                        urdf_dir.join("arm_description/meshes/link.stl"),
+                        urdf_dir.join("meshes/link.stl"),
+                    ]
+                );
+            }
+            other => panic!("expected UnknownPackage, got {other:?}"),
+        }
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn percent_escapes_decode_and_malformed_ones_stay() {
+        assert_eq!(percent_decoded("/a%20b/c%2Fd"), "/a b/c/d");
+        assert_eq!(percent_decoded("/100%/x%zz%4"), "/100%/x%zz%4");
+        assert_eq!(percent_decoded("/é%C3%A9"), "/éé");
+    }
 }

@@ -12,8 +12,10 @@ use super::super::normal_bins::NormalBins;
 use super::super::seed_faces::seed_faces;
 use super::{LinkSurface, MeshInput, SurfaceError, SurfaceOptions, to_glam, to_point, to_vector};
 use parry3d_f64::math::Vector as GVec;
+use parry3d_f64::partitioning::TraversalAction;
 use parry3d_f64::query::{Ray, RayCast};
 use parry3d_f64::shape::TriMesh;
+use rayon::prelude::*;
 
 /// Padding of BVH boxes in line queries, relative to the mesh bounding-box diagonal. It must
 /// exceed `BARY_TOL` times the largest face so that pruning never drops a hit the face test
@@ -361,12 +363,17 @@ fn touchable_faces(positions: &[GVec], faces: &[[u32; 3]], rays: usize) -> Vec<b
         big_edge: BIG_FACE_REL * diag,
         occluders,
     };
+    // Faces are independent, and their rays are most of a model's load time. Each thread remembers, per
+    // direction, the face that last stopped a ray (see `Probe::point_sees_out`).
     faces
-        .iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|i| positions[i as usize]);
-            probe.sees_out(a, b, c)
-        })
+        .par_iter()
+        .map_init(
+            || vec![None; probe.directions.len()],
+            |stoppers, f| {
+                let [a, b, c] = f.map(|i| positions[i as usize]);
+                probe.sees_out(a, b, c, stoppers)
+            },
+        )
         .collect()
 }
 
@@ -382,12 +389,13 @@ struct Probe {
 
 impl Probe {
     /// Whether some probe point of the face sees the outside. The centroid is tried first; big
-    /// faces are also tried halfway between centroid and each vertex.
-    fn sees_out(&self, a: GVec, b: GVec, c: GVec) -> bool {
+    /// faces are also tried halfway between centroid and each vertex. `stoppers[i]`: the face that last
+    /// stopped a ray along direction i.
+    fn sees_out(&self, a: GVec, b: GVec, c: GVec, stoppers: &mut [Option<u32>]) -> bool {
         let normal = (b - a).cross(c - a).normalize();
         let frame = tangent_frame(normal);
         let centroid = (a + b + c) / 3.0;
-        if self.point_sees_out(centroid, frame) {
+        if self.point_sees_out(centroid, frame, stoppers) {
             return true;
         }
         let longest_sq = (b - a)
@@ -397,19 +405,88 @@ impl Probe {
         longest_sq > self.big_edge * self.big_edge
             && [a, b, c]
                 .into_iter()
-                .any(|v| self.point_sees_out(0.5 * (centroid + v), frame))
+                .any(|v| self.point_sees_out(0.5 * (centroid + v), frame, stoppers))
     }
 
     /// Whether a ray from just above `p` along one of the directions leaves the mesh's bounding
     /// box without hitting any face.
-    fn point_sees_out(&self, p: GVec, [t1, t2, n]: [GVec; 3]) -> bool {
+    ///
+    /// A ray that a face stopped from one probe point is most often stopped by the same face from the
+    /// next (the same face's other probe points, the next face of the mesh): that face is tried first,
+    /// before the walk through the tree. A hit is a hit, so the answer is the same.
+    fn point_sees_out(
+        &self,
+        p: GVec,
+        [t1, t2, n]: [GVec; 3],
+        stoppers: &mut [Option<u32>],
+    ) -> bool {
         let origin = p + n * self.offset;
-        self.directions.iter().any(|d| {
+        self.directions.iter().zip(stoppers).any(|(d, last)| {
             let ray = Ray::new(origin, t1 * d.x + t2 * d.y + n * d.z);
-            self.occluders
-                .cast_local_ray(&ray, self.reach, false)
-                .is_none()
+            if last.is_some_and(|face| self.stops(face, &ray)) {
+                return false;
+            }
+            *last = self.first_stopper(&ray);
+            last.is_none()
         })
+    }
+
+    fn stops(&self, face: u32, ray: &Ray) -> bool {
+        self.occluders
+            .triangle(face)
+            .cast_local_ray(ray, self.reach, false)
+            .is_some()
+    }
+
+    /// A face the ray meets within `reach`: the first one the walk finds, where the nearest hit would
+    /// search on.
+    fn first_stopper(&self, ray: &Ray) -> Option<u32> {
+        let slab = SlabRay::new(ray, self.reach);
+        let mut stopper = None;
+        self.occluders.bvh().traverse(|node| {
+            if !slab.meets(node.mins(), node.maxs()) {
+                return TraversalAction::Prune;
+            }
+            if let Some(face) = node.leaf_data().filter(|&face| self.stops(face, ray)) {
+                stopper = Some(face);
+                return TraversalAction::EarlyExit;
+            }
+            TraversalAction::Continue
+        });
+        stopper
+    }
+}
+
+/// A ray segment `origin + t·dir`, 0 ≤ t ≤ reach, tested against boxes by slabs with its reciprocal
+/// direction taken once (Williams et al. 2005), where a box test per node would divide three times.
+struct SlabRay {
+    origin: GVec,
+    inverse: GVec,
+    reach: f64,
+}
+
+impl SlabRay {
+    fn new(ray: &Ray, reach: f64) -> Self {
+        // A zero component gets a huge finite reciprocal: its slab is then all or nothing, and no 0·∞ = NaN
+        // can arise to let a box be pruned that the ray touches.
+        let reciprocal = |d: f64| if d == 0.0 { 1e300 } else { 1.0 / d };
+        Self {
+            origin: ray.origin,
+            inverse: GVec::new(
+                reciprocal(ray.dir.x),
+                reciprocal(ray.dir.y),
+                reciprocal(ray.dir.z),
+            ),
+            reach,
+        }
+    }
+
+    /// Whether the segment meets the box `[mins, maxs]` (boundary included).
+    fn meets(&self, mins: GVec, maxs: GVec) -> bool {
+        let a = (mins - self.origin) * self.inverse;
+        let b = (maxs - self.origin) * self.inverse;
+        let (near, far) = (a.min(b), a.max(b));
+        near.max_element().max(0.0) <= far.min_element().min(self.reach)
     }
 }
 
