@@ -37,6 +37,7 @@ mod linearised;
 pub mod model;
 mod numerics;
 pub mod observer;
+pub mod planar;
 pub mod presets;
 mod refine;
 pub mod series;

@@ -1,0 +1,261 @@
+//! The general solution of the static equilibrium of link k, ignoring the surface and the cone (§3.2.1,
+//! §3.3.1), and the range of links the torques can come from (§3.3.2).
+//!
+//! With the wrench W = [F; M_z] about a reference point p⁰ the k equations τ_i = (p⁰ − O_i) × F + M_z are the
+//! extended system (3.1)–(3.2), linear in W. About the centroid p⁰ = Ō of O_1 … O_k (3.10)–(3.11) its normal
+//! equations decouple (3.12), and with S_xx = Σ(x⁰ − x_i)², S_yy, S_xy, S_xτ = Σ(x⁰ − x_i)τ_i, S_yτ, S_τ = Στ_i
+//!
+//! ```text
+//! F_x = (S_xτ S_xy − S_yτ S_xx)/D_F,   F_y = (S_xτ S_yy − S_yτ S_xy)/D_F,   M_z = S_τ/k,
+//! D_F = S_xx S_yy − S_xy²                                                                 (3.13)–(3.14)
+//! ```
+//!
+//! and the action line is p × F = p⁰ × F + M_z (3.8). The rank of J^w_k is 3 unless D_F = 0, which happens
+//! exactly when the joints are collinear (Statement 4: k = 2, or a stretched arm), and it is 1 when they
+//! coincide, i.e. k = 1 (Statement 3; the arm's links have positive length).
+//!
+//! **Rank 2.** With the joints on the line O_i = Ō + s_i u (Σ s_i = 0), τ_i = A − s_i B with A = (p − Ō) × F
+//! and B = u × F. A and B are the least-squares line through (s_i, τ_i); every force with u × F = B whose line
+//! passes through the vertex M = Ō + (A/B) u (3.28) fits, so F(p) = B (p − M)/(u × (p − M)) at any p off the
+//! joints' line: the pencil (3.29)–(3.30). When B = 0 the vertex is at infinity and the pencil is the
+//! family of lines parallel to u with F(p) = A u/((p − Ō) × u).
+//!
+//! **Rank 1.** τ_1 = (p − O_1) × F: at any p, every F with that moment, a half-plane of directions (3.24).
+//!
+//! Both pencils are stored as F(p) = N(p)/w(p) with N(p) = n₀ + β p and w(p) = w₀ + w·p affine in p, which is
+//! what the surface intersection of the singular sets needs (see `singular`).
+
+use nalgebra::{Point2, Vector2};
+
+use super::arm::LinkFrame;
+
+/// D_F below this fraction of (S_xx + S_yy)² is rank 2: collinear joints up to rounding. A configuration
+/// that far from collinear would turn torque noise into forces 10⁴·|τ|/reach and worse.
+const RANK_TOLERANCE: f64 = 1e-9;
+/// A pencil vertex farther than this many reaches is at infinity: the parallel-line form is used.
+const VERTEX_AT_INFINITY: f64 = 1e6;
+
+/// The action line p × F = c (3.8): the unique force of a rank-3 link and where it acts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ActionLine {
+    pub force: Vector2<f64>,
+    pub constant: f64,
+}
+
+impl ActionLine {
+    /// The same line in a link's frame: F' = Rᵀ F, c' = c − O × F.
+    pub fn in_frame(&self, frame: &LinkFrame) -> Self {
+        Self {
+            force: frame.unrotate(&self.force),
+            constant: self.constant - cross(&frame.origin.coords, &self.force),
+        }
+    }
+
+    /// p × F − c: |F| times the signed distance of p from the line.
+    pub fn side(&self, p: &Point2<f64>) -> f64 {
+        cross(&p.coords, &self.force) - self.constant
+    }
+}
+
+/// The rank-2 pencil F(p) = (n₀ + β p)/(w₀ + w·p).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Pencil {
+    pub n0: Vector2<f64>,
+    pub beta: f64,
+    pub w: Vector2<f64>,
+    pub w0: f64,
+}
+
+impl Pencil {
+    pub fn in_frame(&self, frame: &LinkFrame) -> Self {
+        let o = frame.origin.coords;
+        Self {
+            n0: frame.unrotate(&(self.n0 + self.beta * o)),
+            beta: self.beta,
+            w: frame.unrotate(&self.w),
+            w0: self.w0 + self.w.dot(&o),
+        }
+    }
+
+    /// The numerator N(p) and denominator w(p) of F(p).
+    pub fn parts(&self, p: &Point2<f64>) -> (Vector2<f64>, f64) {
+        (
+            self.n0 + self.beta * p.coords,
+            self.w0 + self.w.dot(&p.coords),
+        )
+    }
+
+    /// F(p), `None` on the joints' line where no finite force has that action line.
+    pub fn force_at(&self, p: &Point2<f64>) -> Option<Vector2<f64>> {
+        let (n, w) = self.parts(p);
+        let force = n / w;
+        (w != 0.0 && force.iter().all(|c| c.is_finite())).then_some(force)
+    }
+}
+
+/// The rank-1 set: the moment `torque` of F about `joint` (3.23)–(3.24).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct JointPencils {
+    pub joint: Point2<f64>,
+    pub torque: f64,
+}
+
+impl JointPencils {
+    pub fn in_frame(&self, frame: &LinkFrame) -> Self {
+        Self {
+            joint: frame.to_local(&self.joint),
+            torque: self.torque,
+        }
+    }
+}
+
+/// The general solution of link k's equilibrium, by the rank of J^w_k (Table 3.1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Solution {
+    Line(ActionLine),
+    Pencil(Pencil),
+    Pencils(JointPencils),
+}
+
+impl Solution {
+    pub fn rank(&self) -> u8 {
+        match self {
+            Self::Line(_) => 3,
+            Self::Pencil(_) => 2,
+            Self::Pencils(_) => 1,
+        }
+    }
+}
+
+/// The least-squares solution of the extended system of joints 1 … k and its residual ‖A A^# τ − τ‖ (3.35).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ExtendedFit {
+    pub solution: Solution,
+    pub residual: f64,
+}
+
+/// The extended fit (3.9)–(3.14) of joints at `joints` with torques `tau` (the same length k ≥ 1); `reach`
+/// is the arm's length scale. `None` when the torques are so large that the sums overflow.
+pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> Option<ExtendedFit> {
+    let k = joints.len().min(tau.len());
+    let (joints, tau) = (joints.get(..k)?, tau.get(..k)?);
+    let first = *joints.first()?;
+    let kf = k as f64;
+    let centroid = joints.iter().fold(Vector2::zeros(), |s, o| s + o.coords) / kf;
+    let centroid = Point2::from(centroid);
+    let (mut sxx, mut syy, mut sxy, mut sxt, mut syt, mut st) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for (o, &t) in joints.iter().zip(tau) {
+        let d = centroid - o;
+        sxx += d.x * d.x;
+        syy += d.y * d.y;
+        sxy += d.x * d.y;
+        sxt += d.x * t;
+        syt += d.y * t;
+        st += t;
+    }
+    let moment = st / kf;
+    let spread = sxx + syy;
+    let determinant = sxx * syy - sxy * sxy;
+    let (solution, squared_residual) = if k == 1 {
+        let pencils = JointPencils {
+            joint: first,
+            torque: tau[0],
+        };
+        (Solution::Pencils(pencils), 0.0)
+    } else if determinant > RANK_TOLERANCE * spread * spread {
+        let force = Vector2::new(sxt * sxy - syt * sxx, sxt * syy - syt * sxy) / determinant;
+        let line = ActionLine {
+            force,
+            constant: cross(&centroid.coords, &force) + moment,
+        };
+        // τ_i = (p − O_i) × F for p on the line: c − O_i × F.
+        let r = squared_residual(joints, tau, |o| line.constant - cross(&o.coords, &force));
+        (Solution::Line(line), r)
+    } else {
+        // The joints' line: the principal axis of their scatter.
+        let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        let u = Vector2::new(angle.cos(), angle.sin());
+        let along = |o: &Point2<f64>| (o - centroid).dot(&u);
+        let (mut ss, mut sst) = (0.0, 0.0);
+        for (o, &t) in joints.iter().zip(tau) {
+            ss += along(o) * along(o);
+            sst += along(o) * t;
+        }
+        let slope = -sst / ss;
+        let left = Vector2::new(-u.y, u.x);
+        let pencil = if moment.abs() < VERTEX_AT_INFINITY * reach * slope.abs() {
+            // F(p) = B (p − M)/(u × (p − M)), and u × v = left·v.
+            let vertex = centroid + (moment / slope) * u;
+            Pencil {
+                n0: -slope * vertex.coords,
+                beta: slope,
+                w: left,
+                w0: -left.dot(&vertex.coords),
+            }
+        } else {
+            // F(p) = A u/((p − Ō) × u), and (p − Ō) × u = −left·(p − Ō).
+            Pencil {
+                n0: moment * u,
+                beta: 0.0,
+                w: -left,
+                w0: left.dot(&centroid.coords),
+            }
+        };
+        let r = squared_residual(joints, tau, |o| moment - along(o) * slope);
+        (Solution::Pencil(pencil), r)
+    };
+    let residual = squared_residual.sqrt();
+    let finite = match &solution {
+        Solution::Line(line) => {
+            line.force.iter().all(|c| c.is_finite()) && line.constant.is_finite()
+        }
+        Solution::Pencil(p) => {
+            p.n0.iter().chain(p.w.iter()).all(|c| c.is_finite()) && p.w0.is_finite()
+        }
+        Solution::Pencils(p) => p.torque.is_finite(),
+    };
+    (finite && residual.is_finite()).then_some(ExtendedFit { solution, residual })
+}
+
+/// Σ_i (τ_i − fitted(O_i))².
+fn squared_residual(
+    joints: &[Point2<f64>],
+    tau: &[f64],
+    fitted: impl Fn(&Point2<f64>) -> f64,
+) -> f64 {
+    joints
+        .iter()
+        .zip(tau)
+        .map(|(o, &t)| (t - fitted(o)).powi(2))
+        .sum()
+}
+
+/// The range k_min … k_max of links whose equilibrium the torques satisfy (3.35)–(3.36): k_min is the last
+/// joint with |τ_i| ≥ δ_τ, and k_max the last i from there on whose extended fit of joints 1 … i leaves a
+/// residual ≤ δ_w (the residual only grows with i). The fits of links k_min … k_max are written to
+/// `fits[k − 1]`. `None` when no torque reaches δ_τ (no contact detected, Table 3.2 1.b).
+pub(crate) fn link_range(
+    joints: &[Point2<f64>],
+    tau: &[f64],
+    reach: f64,
+    torque_tolerance: f64,
+    residual_tolerance: f64,
+    fits: &mut [Option<ExtendedFit>],
+) -> Option<(usize, usize)> {
+    let k_min = tau.iter().rposition(|t| t.abs() >= torque_tolerance)? + 1;
+    let mut k_max = k_min;
+    for k in k_min..=tau.len().min(fits.len()) {
+        let fit = extended_fit(joints.get(..k)?, &tau[..k], reach);
+        let consistent = fit.is_some_and(|f| f.residual <= residual_tolerance);
+        if k > k_min && !consistent {
+            break;
+        }
+        fits[k - 1] = fit;
+        k_max = k;
+    }
+    Some((k_min, k_max))
+}
+
+pub(crate) fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    a.x * b.y - a.y * b.x
+}
