@@ -10,14 +10,15 @@ The estimator runs in Rust (crate ``contact-core``); this package is its thin Py
     if result.point is not None:
         print(result.kind, result.link, result.point, result.force)
 
-``contactid.sim`` simulates contacts and ``contactid.evaluate`` runs the thesis's accuracy protocol on them.
+``contactid.sim`` simulates contacts and ``contactid.evaluate`` runs the thesis's accuracy protocol on them;
+``contactid.planar`` is the planar estimator of ch. 3.
 ``Robot.inverse_dynamics``, ``gravity``, ``mass_matrix`` and ``coriolis`` give the rigid-body dynamics and
 ``contactid.MomentumObserver`` the external torques from raw joint measurements. ``contactid.Handler`` runs
 the interaction handling of thesis ch. 5 and ``contactid.NatureClassifier`` tells soft contacts from hard
 ones.
 """
 
-from contactid import sim
+from contactid import planar, sim
 from contactid._core import (
     IIWA_TORQUE_SIGMA,
     MAX_CANDIDATES,
@@ -51,6 +52,7 @@ __all__ = [
     "__version__",
     "evaluate",
     "nature_input",
+    "planar",
     "sim",
     "simulate_nature_episodes",
 ]

@@ -30,6 +30,10 @@ __all__ = [
     "Handler",
     "MomentumObserver",
     "NatureClassifier",
+    "PlanarArm",
+    "PlanarCandidate",
+    "PlanarEstimate",
+    "PlanarEstimator",
     "Robot",
     "SimulatedContact",
     "Simulator",
@@ -623,3 +627,180 @@ def evaluate(
     method or family, empty links, a bad force, a link without surface or a torque_sigma of the wrong
     length.
     """
+
+# The planar estimator of chapter 3 (``contactid.planar``). Planar conventions: points and forces are (x, y)
+# in the arm's base frame; joint i sits at O_i, link i spans O_i → O_{i+1} along its frame's x axis with
+# θ_i = Σ_{j≤i} (q_j + q⁰_j) (1.8); joint i feels τ_i = (p − O_i) × F (z component) for i ≤ k, nothing past k.
+
+_PlanarKind = Literal[
+    "unique",
+    "several_points",
+    "link_ambiguous",
+    "pencil",
+    "pencils",
+    "nearest",
+    "undetected",
+    "no_solution",
+]
+
+@final
+class PlanarArm:
+    """A planar serial arm with revolute joints (thesis §1.3.1): link lengths, joint offsets and one surface
+    polyline per link in its frame. Immutable; share one between estimators."""
+
+    def __new__(
+        cls,
+        link_lengths: _Vector,
+        surfaces: Sequence[_Matrix],
+        joint_offsets: Optional[_Vector] = None,
+        *,
+        closed: Union[bool, Sequence[bool]] = True,
+    ) -> PlanarArm:
+        """
+        link_lengths: L_1 … L_n [m], n ≥ 1, each finite and positive.
+        surfaces: per link an (m, 2) array of polyline nodes [x, y] [m] in the link frame (x along the link
+            from its joint, y to its left), at most 64 segments per link.
+        joint_offsets: q⁰_1 … q⁰_n [rad], added to q (zero when None).
+        closed: True (every link) or one bool per link. A closed polyline (≥ 3 nodes) is the link's outline,
+            its last node joined to the first; its inside is found from its area's sign, so either node order
+            works. An open one (≥ 2 nodes) is a piece of surface listed counter-clockwise around the link:
+            the inside is on the left of travel.
+
+        Raises ValueError naming the argument: a bad length or offset, offsets or surfaces not one per link,
+        a surface not (m, 2), too few or too many nodes, a non-finite node, a repeated node, a closed outline
+        without area.
+        """
+    @staticmethod
+    def iiwa() -> PlanarArm:
+        """The planar KUKA iiwa 14 of Fig. 3.7: four joints (a pivot at the base, A2, A4, A6; links of 0.36,
+        0.42, 0.40 and 0.126 m), q = 0 upright, each link's outline cut from the bundled meshes in the plane of
+        motion (closed, at most 20 segments)."""
+    @property
+    def joint_count(self) -> int:
+        """Number of joints n (= links)."""
+    @property
+    def link_lengths(self) -> _F64:
+        """L_1 … L_n [m], (n,)."""
+    @property
+    def joint_offsets(self) -> _F64:
+        """q⁰_1 … q⁰_n [rad], (n,)."""
+    @property
+    def surfaces(self) -> list[_F64]:
+        """Each link's polyline nodes [m] in its frame, (m, 2) each, as given."""
+    @property
+    def closed(self) -> list[bool]:
+        """Per link, whether its polyline is closed."""
+
+@final
+class PlanarEstimator:
+    """The planar estimator of chapter 3 over one arm: the closed form of §3.2, the singular sets of §3.3 and
+    the resolution of §3.4. Allocates its workspace once; safe to share between threads (calls are
+    serialised); the GIL is released while it runs."""
+
+    def __new__(
+        cls,
+        arm: PlanarArm,
+        *,
+        friction: float = 0.5,
+        torque_sigma: Optional[float] = None,
+        history: Literal[0, 1, 2] = 2,
+    ) -> PlanarEstimator:
+        """
+        friction: Coulomb coefficient μ of the friction cone (1.9), ≥ 0; ``math.inf`` accepts any pushing
+            force.
+        torque_sigma: None for exact (noise-free) torques: a joint counts as loaded, and a link as explaining
+            the torques, to within 1e-9 N·m. A float σ [N·m] > 0 for torques with noise of that standard
+            deviation: both tolerances of (3.35) are then 3σ.
+        history: 2 keeps the two-sample history of §3.4 (Hypothesis 4) between calls: each estimate with a
+            contact joins it, and the next chooses the member of its set nearest what the last one or two
+            predict; an ``undetected`` or ``no_solution`` estimate and ``clear_history()`` clear it. 0 or 1:
+            the history is cleared before every call, so each estimate stands alone (Hypotheses 1–3). 1 is
+            the same as 0: the core keeps two samples or none.
+
+        Raises ValueError naming the argument: a negative or NaN friction, a torque_sigma that is not finite
+        and positive, a history outside 0–2.
+        """
+    @property
+    def arm(self) -> PlanarArm:
+        """The arm this estimator works on."""
+    @property
+    def friction(self) -> float:
+        """Coulomb coefficient μ of the friction cone."""
+    @property
+    def torque_sigma(self) -> Optional[float]:
+        """The torque noise σ [N·m] the tolerances are 3σ of, or None for exact torques."""
+    @property
+    def history(self) -> int:
+        """2: the history is kept between calls; 0 or 1: it is cleared before every call."""
+    def clear_history(self) -> None:
+        """Forgets the history: the next estimate starts afresh (Algorithm 7)."""
+    def estimate(self, q: _Vector, tau_ext: _Vector) -> PlanarEstimate:
+        """The contact from joint positions ``q`` [rad] and external joint torques ``tau_ext`` [N·m], (n,) each,
+        and the solution set it was chosen from.
+
+        Raises ValueError if q or tau_ext does not have n entries or holds NaN or inf; a refused call leaves
+        the history as it was.
+        """
+    def estimate_batch(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike) -> dict[str, npt.NDArray[Any]]:
+        """Estimate every row of ``q`` and ``tau_ext`` (both (N, n)) in row order with this estimator's
+        history, exactly as a loop of ``estimate`` would, and leaving the estimator as that loop would.
+
+        Returns ``{"kind": (N,)`` str, ``"point": (N, 2)`` [m] and ``"force": (N, 2)`` [N] (NaN rows where no
+        contact was chosen), ``"link": (N,)`` int64 (0 where none)``}``. Raises ValueError for other shapes or
+        naming the first row that ``estimate`` would reject (the rows before it have advanced the history).
+        """
+
+@final
+class PlanarEstimate:
+    """The result of one ``PlanarEstimator.estimate`` call: the chosen contact and its solution set, an
+    immutable snapshot. Base frame; points [m], forces [N]."""
+
+    @property
+    def kind(self) -> _PlanarKind:
+        """What the solution set looks like: "unique" (one point, one force, §3.2); "several_points" (one
+        link, its unique force, several points of its action line on the surface); "link_ambiguous" (several
+        links of ``links`` explain the torques, §3.3.2); "pencil" (the chosen link's extended Jacobian has
+        rank 2: a pencil of forces through a vertex, with intervals of the surface); "pencils" (rank 1, k = 1:
+        pencils at every point of intervals); "nearest" (no link has a member: with noise the action line
+        missed its link or left its cone; the point of a full-rank link's surface nearest its line, with that
+        link's force); "undetected" (every torque within tolerance); "no_solution" (detected, nothing to report).
+        When several apply the first of rank, then several links, then several points is reported."""
+    @property
+    def point(self) -> Optional[_F64]:
+        """The application point p [m], (2,), or None."""
+    @property
+    def force(self) -> Optional[_F64]:
+        """The force F [N] the link feels, (2,), or None."""
+    @property
+    def link(self) -> Optional[int]:
+        """The touched link k, 1..n, or None."""
+    @property
+    def candidates(self) -> list[PlanarCandidate]:
+        """The solution set on every link of ``links``: points and intervals of the surfaces."""
+    @property
+    def links(self) -> Optional[Tuple[int, int]]:
+        """(k_min, k_max) of (3.35): the links that may carry the contact; None when undetected."""
+    def __len__(self) -> int:
+        """Number of candidates."""
+
+@final
+class PlanarCandidate:
+    """One piece of a planar solution set, base frame: a point (``start`` equal to ``end``, rank 3) or an
+    interval of one surface segment (rank 2 or 1)."""
+
+    @property
+    def link(self) -> int:
+        """The link, 1..n."""
+    @property
+    def segment(self) -> int:
+        """The segment of the link's polyline, from 1 (segment i joins nodes i and i + 1)."""
+    @property
+    def start(self) -> _F64:
+        """The piece's first end [m], (2,)."""
+    @property
+    def end(self) -> _F64:
+        """The piece's last end [m], (2,)."""
+    @property
+    def rank(self) -> int:
+        """rank(J^w_k) of the link hypothesis it belongs to: 3 (the link's unique force), 2 (a piece of the
+        pencil through a vertex) or 1 (pencils at every point)."""

@@ -12,6 +12,7 @@ use crate::handling::{NatureError, NetworkFileError};
 use crate::interaction_episodes::EpisodeError;
 use crate::model::{InertiaError, ModelError, RobotModel, SurfaceError};
 use crate::observer::ObserverError;
+use crate::planar::{PlanarArmError, PlanarConfigError, PlanarIiwaError};
 use crate::tracking_evaluation::TrackingEvaluationError;
 
 /// What is wrong with a configuration or its torques: what `RobotModel::check_configuration` and one call
@@ -140,6 +141,12 @@ pub enum Error {
     Evaluation(#[from] EvaluationError),
     #[error(transparent)]
     TrackingEvaluation(#[from] TrackingEvaluationError),
+    #[error(transparent)]
+    PlanarArm(#[from] PlanarArmError),
+    #[error(transparent)]
+    PlanarConfig(#[from] PlanarConfigError),
+    #[error(transparent)]
+    PlanarIiwa(#[from] PlanarIiwaError),
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@ use contact_core::{FaceMember, Segment};
 use nalgebra::{Point3, Vector3};
 use pyo3::prelude::*;
 
-use crate::convert::{Out1, Out2, matrix, rows3, vector3};
+use crate::convert::{Out1, Out2, matrix, rows_array, vector3};
 
 /// What one Python `Candidate` stands for: a point hypothesis, a solution-set segment, or a face of a surface
 /// region (with its world-frame vertices, which the core does not store).
@@ -79,7 +79,7 @@ impl PyCandidate {
     #[getter]
     #[pyo3(name = "points")]
     fn py_points<'py>(&self, py: Python<'py>) -> Out2<'py> {
-        rows3(py, self.points().iter().map(|p| p.coords.into()))
+        rows_array(py, self.points().iter().map(|p| p.coords.into()))
     }
     /// Force F [N], shape (3,), pushing into the link: for a segment the mean of its end forces.
     #[getter]
@@ -95,7 +95,7 @@ impl PyCandidate {
     #[getter]
     #[pyo3(name = "forces")]
     fn py_forces<'py>(&self, py: Python<'py>) -> Out2<'py> {
-        rows3(py, self.forces().iter().map(|f| (*f).into()))
+        rows_array(py, self.forces().iter().map(|f| (*f).into()))
     }
     /// Index of the surface triangle holding the point.
     #[getter]

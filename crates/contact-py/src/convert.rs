@@ -2,7 +2,7 @@
 //! and the shape each refused with a ValueError that names the argument and the shape expected — and the
 //! arrays returned.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Point2, Point3, Vector2, Vector3};
 use numpy::ndarray::Array2;
 use numpy::{
     AllowTypeChange, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray,
@@ -91,11 +91,23 @@ pub(crate) fn vector3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Out1<'py> {
     PyArray1::from_slice(py, &[v.x, v.y, v.z])
 }
 
-pub(crate) fn rows3<'py>(py: Python<'py>, rows: impl Iterator<Item = [f64; 3]>) -> Out2<'py> {
+pub(crate) fn point2<'py>(py: Python<'py>, p: &Point2<f64>) -> Out1<'py> {
+    PyArray1::from_slice(py, &[p.x, p.y])
+}
+
+pub(crate) fn vector2<'py>(py: Python<'py>, v: &Vector2<f64>) -> Out1<'py> {
+    PyArray1::from_slice(py, &[v.x, v.y])
+}
+
+/// An (N, D) array of the rows.
+pub(crate) fn rows_array<'py, const D: usize>(
+    py: Python<'py>,
+    rows: impl Iterator<Item = [f64; D]>,
+) -> Out2<'py> {
     let flat: Vec<f64> = rows.flatten().collect();
-    let n = flat.len() / 3;
-    // Infallible: `flat` holds exactly n·3 entries.
-    let array = Array2::from_shape_vec((n, 3), flat).unwrap_or_else(|_| Array2::zeros((n, 3)));
+    let n = flat.len() / D;
+    // Infallible: `flat` holds exactly n·D entries.
+    let array = Array2::from_shape_vec((n, D), flat).unwrap_or_else(|_| Array2::zeros((n, D)));
     PyArray2::from_owned_array(py, array)
 }
 
@@ -118,6 +130,25 @@ pub(crate) fn finite3(name: &str, value: &ArrayArg<'_>) -> PyResult<[f64; 3]> {
             values.len()
         ))),
     }
+}
+
+/// The rows of an (m, 2) argument as points of the plane; `expected` says what they are.
+pub(crate) fn points2(
+    name: &str,
+    value: &ArrayArg<'_>,
+    expected: &str,
+) -> PyResult<Vec<Point2<f64>>> {
+    let (values, shape) = numeric(name, value, 2, expected)?;
+    if shape[1] != 2 {
+        return Err(PyValueError::new_err(format!(
+            "{name} must be {expected}; got an array of shape {}",
+            shape_text(&shape)
+        )));
+    }
+    Ok(values
+        .chunks_exact(2)
+        .map(|p| Point2::new(p[0], p[1]))
+        .collect())
 }
 
 /// The rows of an (N, n) argument, row-major.

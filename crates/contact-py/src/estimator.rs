@@ -11,7 +11,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{ArrayArg, Out1, paired_rows, rows3, vector};
+use crate::convert::{ArrayArg, Out1, paired_rows, rows_array, vector};
 use crate::errors::py_error;
 use crate::estimate::PyEstimate;
 use crate::robot::PyRobot;
@@ -268,8 +268,8 @@ impl RowSummary {
 
     pub(crate) fn into_dict<'py>(py: Python<'py>, rows: &[Self]) -> PyResult<Bound<'py, PyDict>> {
         let dict = PyDict::new(py);
-        dict.set_item("point", rows3(py, rows.iter().map(|r| r.point)))?;
-        dict.set_item("force", rows3(py, rows.iter().map(|r| r.force)))?;
+        dict.set_item("point", rows_array(py, rows.iter().map(|r| r.point)))?;
+        dict.set_item("force", rows_array(py, rows.iter().map(|r| r.force)))?;
         let links: Vec<i64> = rows.iter().map(|r| r.link).collect();
         dict.set_item("link", PyArray1::from_vec(py, links))?;
         let kinds: Vec<&str> = rows.iter().map(|r| r.kind).collect();
@@ -279,7 +279,7 @@ impl RowSummary {
         let probability: Vec<f64> = rows.iter().map(|r| r.probability).collect();
         dict.set_item("probability", PyArray1::from_vec(py, probability))?;
         let tracked = |f: &dyn Fn(&contact_core::Hypothesis) -> [f64; 3]| {
-            rows3(
+            rows_array(
                 py,
                 rows.iter()
                     .map(|r| r.tracked.as_ref().map_or([f64::NAN; 3], f)),

@@ -13,7 +13,9 @@ use numpy::{PyArray1, PyArray2, PyArray3};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::convert::{ArrayArg, Out1, Out2, finite3, joint_values, matrix, point3, rows3, vector3};
+use crate::convert::{
+    ArrayArg, Out1, Out2, finite3, joint_values, matrix, point3, rows_array, vector3,
+};
 use crate::errors::py_error;
 
 /// An immutable robot model: an n-dof revolute serial chain with one triangle-mesh surface per link.
@@ -199,8 +201,8 @@ impl PyRobot {
     ) -> PyResult<(Out2<'py>, Out2<'py>)> {
         let kin = self.kinematics(&q)?;
         let n = self.n();
-        let origins = rows3(py, (1..=n).map(|i| kin.joint_origin(i).coords.into()));
-        let axes = rows3(py, (1..=n).map(|i| kin.joint_axis(i).into()));
+        let origins = rows_array(py, (1..=n).map(|i| kin.joint_origin(i).coords.into()));
+        let axes = rows_array(py, (1..=n).map(|i| kin.joint_axis(i).into()));
         Ok((origins, axes))
     }
 

@@ -132,6 +132,22 @@ pub enum PlanarKind {
     NoSolution,
 }
 
+impl PlanarKind {
+    /// The kind's name in snake case (`unique`, `several_points`, …), as Python and logs write it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Unique => "unique",
+            Self::SeveralPoints => "several_points",
+            Self::LinkAmbiguous => "link_ambiguous",
+            Self::Pencil => "pencil",
+            Self::Pencils => "pencils",
+            Self::Nearest => "nearest",
+            Self::Undetected => "undetected",
+            Self::NoSolution => "no_solution",
+        }
+    }
+}
+
 /// The chosen contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarContact {
