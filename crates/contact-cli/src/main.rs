@@ -5,6 +5,7 @@ mod episodes;
 mod error_distribution;
 mod estimate;
 mod eval;
+mod eval_planar;
 mod eval_tracking;
 mod inspect;
 mod mcap_chunk;
@@ -131,6 +132,7 @@ enum Command {
     /// Table 4.8 noise, ground truth on the full-resolution mesh).
     ///
     /// Example: contactid eval --cases 1000 --links 3,4,5,6,7
+    /// Example: contactid eval --planar --cases 10000
     Eval {
         /// URDF the estimator uses (default: bundled iiwa 14 with 2k-triangle meshes).
         #[arg(long)]
@@ -142,9 +144,14 @@ enum Command {
         urdf: UrdfReading,
         #[command(flatten)]
         noise: SensorNoise,
-        /// Number of simulated contacts.
-        #[arg(long, default_value_t = 1000)]
-        cases: usize,
+        /// The planar estimator of chapter 3 instead, on the planar iiwa of Fig. 3.7: Tables 3.8 and 3.7
+        /// (noise σ = 0, 0.1, 0.5, 1.0, 2.0 N·m, |F| = 100 N in the --friction cone, links 3–4, no history),
+        /// ours beside the thesis's.
+        #[arg(long, conflicts_with_all = ["robot", "truth", "package_paths", "tip_link", "torque_sigma", "links", "families", "methods", "noise_free", "reliability"])]
+        planar: bool,
+        /// Number of simulated contacts [default: 1000; with --planar 10000 per noise level].
+        #[arg(long)]
+        cases: Option<usize>,
         /// Links to touch, 1-based.
         #[arg(long, value_delimiter = ',', default_values_t = [3, 4, 5, 6, 7])]
         links: Vec<usize>,
@@ -158,7 +165,8 @@ enum Command {
         /// Turn off the torque noise.
         #[arg(long)]
         noise_free: bool,
-        /// Friction coefficient of the cone the true forces are drawn from (the estimator keeps its μ = 0.6).
+        /// Friction coefficient of the cone the true forces are drawn from (the estimator keeps its μ = 0.6;
+        /// with --planar it takes this one).
         #[arg(long, default_value_t = 0.5)]
         friction: f64,
         #[arg(long, default_value_t = 1)]
@@ -282,6 +290,9 @@ enum Command {
         /// The arm holds its pose (push, grasp and slide alike; with --dynamics the controller holds it).
         #[arg(long)]
         still: bool,
+        /// Friction coefficient μ of the cone the simulated forces stay in (1.17).
+        #[arg(long, default_value_t = simulate::FRICTION)]
+        friction: f64,
         /// Log length [s].
         #[arg(long, default_value_t = 60.0)]
         duration: f64,
@@ -455,6 +466,36 @@ fn main() -> ExitCode {
     let force = cli.force;
     let result = match cli.command {
         Command::Eval {
+            planar: true,
+            cases,
+            friction,
+            seed,
+            markdown,
+            csv,
+            ..
+        } => output_files::check_outputs(
+            &[contact_core::assets::iiwa14_2k_urdf().as_path()],
+            &[
+                ("--markdown", markdown.as_deref()),
+                ("--csv", csv.as_deref()),
+            ]
+            .into_iter()
+            .filter_map(|(option, path)| Some(Output::file(option, path?)))
+            .collect::<Vec<_>>(),
+            force,
+        )
+        .and_then(|()| {
+            eval_planar::run(&eval_planar::Options {
+                cases: cases.unwrap_or(10_000),
+                friction,
+                seed,
+                markdown,
+                csv,
+                force,
+            })
+        }),
+        Command::Eval {
+            planar: false,
             robot,
             truth,
             urdf,
@@ -490,7 +531,7 @@ fn main() -> ExitCode {
                 truth,
                 model_options: urdf.options(),
                 torque_sigma: noise.torque_sigma,
-                cases,
+                cases: cases.unwrap_or(1000),
                 links,
                 families,
                 methods,
@@ -749,6 +790,7 @@ fn main() -> ExitCode {
             inertias,
             obstacles,
             still,
+            friction,
             duration,
             rate,
             seed,
@@ -765,6 +807,7 @@ fn main() -> ExitCode {
                 dynamics,
                 obstacles,
                 still,
+                friction,
                 force,
             };
             let read: Vec<&Path> = [&robot, &inertias]

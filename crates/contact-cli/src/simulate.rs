@@ -69,6 +69,8 @@ pub struct Options {
     pub obstacles: bool,
     /// The arm holds its pose q₀.
     pub still: bool,
+    /// Friction coefficient μ of the cone the simulated forces stay in.
+    pub friction: f64,
     /// Replace a partial file left by a killed run (the output itself is checked before the run).
     pub force: bool,
 }
@@ -103,6 +105,8 @@ struct Episode {
     stiffness: f64,
     /// Under `--dynamics --obstacles`, a hard contact is an obstacle in the path of the link point.
     obstacle: bool,
+    /// Friction coefficient of the cone the force stays in.
+    friction: f64,
 }
 
 impl Episode {
@@ -156,17 +160,17 @@ impl Episode {
             Kind::Grasp | Kind::Slide { .. } => pose.rotation * self.direction_local,
         };
         let inward = -(pose.rotation * normal);
-        let force = turn_into_friction_cone(&inward, &direction, MU) * self.magnitude(t);
+        let force = turn_into_friction_cone(&inward, &direction, self.friction) * self.magnitude(t);
         (self.link, pose * point, force)
     }
 }
 
 /// Rise and fall time of a contact \[s\].
 const RAMP: f64 = 0.1;
+/// Friction coefficient of the cone the simulated forces stay in, unless `--friction` says otherwise.
+pub const FRICTION: f64 = 0.6;
 /// Time between the points of a slide's path \[s\] (the point moves at most 0.3 mm between them).
 const SLIDE_STEP: f64 = 0.01;
-/// Friction coefficient of the cone the simulated forces stay in.
-const MU: f64 = 0.6;
 
 /// Sensor noise of the closed-loop arm: encoder positions, velocities, and Table 4.8 on the torques.
 const POSITION_NOISE: f64 = 1e-6;
@@ -200,6 +204,12 @@ pub fn run(
     let n = model.n_joints();
     if options.links.is_empty() || options.links.iter().any(|&k| !(1..=n).contains(&k)) {
         return Err(format!("--links must name links among 1..={n}"));
+    }
+    if !(options.friction.is_finite() && options.friction >= 0.0) {
+        return Err(format!(
+            "--friction is {}: the friction coefficient must be finite and ≥ 0",
+            options.friction
+        ));
     }
     if options.scenario == Scenario::Multi && options.links.len() < 2 {
         return Err("the multi scenario needs two links or more (--links)".into());
@@ -391,7 +401,8 @@ fn episodes(
 ) -> Vec<Episode> {
     kin.update(model, q0);
     let draw = |sim: &mut Simulator<'_>, link: usize, peak: f64, start: f64, end: f64| {
-        let contact = sim.contact(q0, link, 1.0, ForceDirection::FrictionCone { mu: 0.6 })?;
+        let mu = options.friction;
+        let contact = sim.contact(q0, link, 1.0, ForceDirection::FrictionCone { mu })?;
         let pose = kin.link_pose(link);
         // Soft (human-like, 1–10 kN/m) and hard (100–300 kN/m) contacts alike; drawn only for the
         // closed-loop arm, so that kinematic logs stay what they were for a seed.
@@ -413,6 +424,7 @@ fn episodes(
             end,
             stiffness,
             obstacle: false,
+            friction: options.friction,
         })
     };
     match options.scenario {
@@ -561,6 +573,7 @@ mod tests {
             dynamics: false,
             obstacles: false,
             still: false,
+            friction: FRICTION,
             force: false,
         };
         run(&model, &options, &out, &ProgressBar::hidden()).unwrap();
@@ -595,6 +608,82 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// `--friction` bounds the angle of every simulated force to the surface's inward normal by atan μ, and
+    /// a wider cone lets the forces lean further.
+    #[test]
+    fn the_simulated_forces_stay_in_the_friction_cone_given() {
+        let model = iiwa_2k();
+        let dir = scratch("friction");
+        let out = dir.join("sim.mcap");
+        let mut kin = Kinematics::new(&model);
+        let mut widest = Vec::new();
+        // Pushes and grasps hold their face, whose normal the closest point gives back (a slide's point
+        // moves across faces between the points of its path).
+        for (friction, scenario) in [
+            (0.1, Scenario::Push),
+            (0.1, Scenario::Grasp),
+            (1.0, Scenario::Push),
+        ] {
+            let options = Options {
+                torque_sigma: Vec::new(),
+                scenario,
+                duration: 20.0,
+                rate: 50.0,
+                seed: 3,
+                links: vec![3, 4, 5, 6, 7],
+                dynamics: false,
+                obstacles: false,
+                still: false,
+                friction,
+                force: true,
+            };
+            run(&model, &options, &out, &ProgressBar::hidden()).unwrap();
+            let all = messages(&std::fs::read(&out).unwrap());
+            let mut largest: f64 = 0.0;
+            for (state, truth) in all["/joint_states"].iter().zip(&all["/contact/truth"]) {
+                kin.update(
+                    &model,
+                    &ros_messages::decode("cdr", state).unwrap().position,
+                );
+                let truth: serde_json::Value = serde_json::from_slice(truth).unwrap();
+                for contact in truth["contacts"].as_array().unwrap() {
+                    let link = contact["link"].as_u64().unwrap() as usize;
+                    let xyz = |key: &str| {
+                        let v: Vec<f64> = serde_json::from_value(contact[key].clone()).unwrap();
+                        Vector3::new(v[0], v[1], v[2])
+                    };
+                    let (point, force) = (xyz("point"), xyz("force"));
+                    let pose = kin.link_pose(link);
+                    let surface = model.surface(link).unwrap();
+                    let (face, _, _) =
+                        surface.closest_point(&(pose.inverse() * Point3::from(point)));
+                    let inward = -(pose.rotation * surface.normal(face));
+                    let angle = force.angle(&inward);
+                    assert!(angle <= friction.atan() + 1e-6, "μ {friction}: {angle} rad");
+                    largest = largest.max(angle);
+                }
+            }
+            widest.push(largest);
+        }
+        assert!(widest[2] > 0.1_f64.atan() + 0.05, "{widest:?}");
+        let refused = Options {
+            torque_sigma: Vec::new(),
+            scenario: Scenario::Random,
+            duration: 1.0,
+            rate: 50.0,
+            seed: 3,
+            links: vec![5],
+            dynamics: false,
+            obstacles: false,
+            still: false,
+            friction: -0.5,
+            force: true,
+        };
+        let error = run(&model, &refused, &out, &ProgressBar::hidden()).unwrap_err();
+        assert!(error.contains("--friction is -0.5"), "{error}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn the_log_holds_the_torques_of_its_truth() {
         let model = iiwa_2k();
@@ -620,6 +709,7 @@ mod tests {
                 dynamics,
                 obstacles,
                 still: false,
+                friction: FRICTION,
                 force: false,
             };
             let progress = ProgressBar::hidden();

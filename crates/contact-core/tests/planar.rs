@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use contact_core::EstimateError;
 use contact_core::planar::{
-    PlanarArm, PlanarConfig, PlanarContact, PlanarEstimator, PlanarKind, Polyline,
+    PlanarArm, PlanarConfig, PlanarContact, PlanarEstimator, PlanarKind, PlanarProtocol, PlanarRow,
+    Polyline, evaluate_planar,
 };
 use nalgebra::{Point2, Vector2};
 use proptest::prelude::*;
@@ -420,68 +421,6 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
 }
 
-/// Mean errors of `cases` noisy estimates on links 3–4 (Table 3.8's protocol): force amplitude (N), direction
-/// (deg), position (cm), and the rates (%) of fallbacks to the nearest point (no member inside the cone:
-/// the thesis's non-intersections), of torques all below δ_τ = 3σ (undetected) and of detected contacts
-/// left without an estimate.
-struct NoiseRow {
-    force: f64,
-    direction: f64,
-    position: f64,
-    nearest: f64,
-    undetected: f64,
-    missing: f64,
-}
-
-fn noise_row(arm: &PlanarArm, sigma: f64, cases: usize, seed: u64) -> NoiseRow {
-    let config = if sigma > 0.0 {
-        PlanarConfig::new(MU)
-            .unwrap()
-            .with_torque_sigma(sigma)
-            .unwrap()
-    } else {
-        PlanarConfig::new(MU).unwrap()
-    };
-    let mut estimator = PlanarEstimator::new(arm, config);
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let n = arm.joint_count();
-    let (mut force, mut direction, mut position) = (0.0, 0.0, 0.0);
-    let (mut nearest, mut undetected, mut missing) = (0, 0, 0);
-    for case in 0..cases {
-        let q = random_configuration(&mut rng);
-        let truth = random_contact(&mut rng, arm, &q, 3 + case % 2, 1.0);
-        let (joints, _) = kinematics(arm, &q);
-        let mut tau = torques(&joints, n, &truth);
-        tau.iter_mut()
-            .for_each(|t| *t += sigma * gaussian(&mut rng));
-        estimator.clear_history();
-        let estimate = estimator.estimate(&q, &tau).unwrap();
-        nearest += usize::from(estimate.kind == PlanarKind::Nearest);
-        let Some(contact) = estimate.contact else {
-            match estimate.kind {
-                PlanarKind::Undetected => undetected += 1,
-                _ => missing += 1,
-            }
-            continue;
-        };
-        force += (contact.force.norm() - truth.force.norm()).abs();
-        direction += cross(&truth.force, &contact.force)
-            .atan2(truth.force.dot(&contact.force))
-            .abs()
-            .to_degrees();
-        position += 100.0 * (contact.point - truth.point).norm();
-    }
-    let found = (cases - missing - undetected).max(1) as f64;
-    NoiseRow {
-        force: force / found,
-        direction: direction / found,
-        position: position / found,
-        nearest: 100.0 * nearest as f64 / cases as f64,
-        undetected: 100.0 * undetected as f64 / cases as f64,
-        missing: 100.0 * missing as f64 / cases as f64,
-    }
-}
-
 /// Table 3.8: (σ N·m, force N, direction deg, position cm, non-intersection %).
 const TABLE_3_8: [(f64, f64, f64, f64, f64); 5] = [
     (0.0, 1e-13, 1e-14, 1e-13, 0.0),
@@ -491,29 +430,40 @@ const TABLE_3_8: [(f64, f64, f64, f64, f64); 5] = [
     (2.0, 8.31, 5.96, 12.42, 25.51),
 ];
 
-fn print_noise_table(name: &str, arm: &PlanarArm, cases: usize) -> Vec<NoiseRow> {
+/// Table 3.8's protocol ([`evaluate_planar`]) with `cases` per level, printed with the thesis's figures.
+fn print_noise_table(name: &str, arm: &PlanarArm, cases: usize) -> Vec<PlanarRow> {
+    let protocol = PlanarProtocol {
+        cases,
+        ..PlanarProtocol::thesis(10)
+    };
+    assert_eq!(protocol.sigmas, TABLE_3_8.map(|row| row.0));
+    let rows = evaluate_planar(arm, &protocol).unwrap();
     println!("{name}: {cases} cases per level, |F| = {FORCE} N, μ = {MU}, links 3–4");
     println!(
-        "σ N·m | force N (thesis) | direction ° (thesis) | position cm (thesis) | nearest % (thesis non-int.) | undetected % | none %"
+        "σ N·m | force N (thesis) | direction ° (thesis) | position cm (thesis) | non-int. % (thesis) | fallback % | undetected % | none %"
     );
-    TABLE_3_8
-        .iter()
-        .enumerate()
-        .map(|(i, &(sigma, f, d, p, miss))| {
-            let row = noise_row(arm, sigma, cases, 10 + i as u64);
-            println!(
-                "{sigma:5.1} | {:7.3e} ({f:5.2}) | {:7.3e} ({d:5.2}) | {:7.3e} ({p:5.2}) | {:6.2} ({miss:5.2}) | {:.3} | {:.2}",
-                row.force, row.direction, row.position, row.nearest, row.undetected, row.missing
-            );
-            row
-        })
-        .collect()
+    for (row, &(sigma, f, d, p, miss)) in rows.iter().zip(&TABLE_3_8) {
+        let e = &row.errors;
+        println!(
+            "{sigma:5.1} | {:7.3e} ({f:5.2}) | {:7.3e} ({d:5.2}) | {:7.3e} ({p:5.2}) | {:6.2} ({miss:5.2}) | {:.2} | {:.3} | {:.2}",
+            e.force,
+            e.direction,
+            100.0 * e.position,
+            100.0 * row.non_intersection,
+            100.0 * row.fallback,
+            100.0 * row.undetected,
+            100.0 * row.missing
+        );
+    }
+    rows
 }
 
 /// With noise: every detected contact gets an estimate (the non-intersection rate becomes 0), the direction
 /// and position errors are no worse than Table 3.8's at every level, and the force amplitude error stays
 /// within 25 % of it: it is the same closed form (3.13), whose conditioning depends on the configurations
-/// and arm, which the thesis does not give (here 16–20 % above it).
+/// and arm, which the thesis does not give. The cases and torques are [`evaluate_planar`]'s; the physics it
+/// draws them from is checked against this file's own by the noise-free row, exact as in
+/// `planar_non_singular_cases_are_exact`.
 #[test]
 fn planar_noise_against_table_3_8_and_no_misses() {
     for (name, arm) in [
@@ -527,20 +477,23 @@ fn planar_noise_against_table_3_8_and_no_misses() {
 fn noise_against_table_3_8(name: &str, arm: &PlanarArm) {
     let rows = print_noise_table(name, arm, 4000);
     for (row, &(sigma, force, direction, position, _)) in rows.iter().zip(&TABLE_3_8).skip(1) {
+        let e = &row.errors;
         assert_eq!(
             row.missing, 0.0,
             "σ = {sigma}: detected contacts without an estimate"
         );
+        assert!(e.direction <= direction, "σ = {sigma}: {} °", e.direction);
         assert!(
-            row.direction <= direction,
-            "σ = {sigma}: {} °",
-            row.direction
+            100.0 * e.position <= position,
+            "σ = {sigma}: {} m",
+            e.position
         );
-        assert!(row.position <= position, "σ = {sigma}: {} cm", row.position);
-        assert!(row.force <= 1.25 * force, "σ = {sigma}: {} N", row.force);
+        assert!(e.force <= 1.25 * force, "σ = {sigma}: {} N", e.force);
     }
-    assert!(rows[2].undetected == 0.0 && rows[1].nearest < rows[2].nearest);
-    assert!(rows[0].position < 1e-9 && rows[0].force < 1e-9 && rows[0].nearest == 0.0);
+    assert!(rows[2].undetected == 0.0 && rows[1].fallback < rows[2].fallback);
+    let exact = &rows[0];
+    assert!(exact.errors.cases == exact.cases && exact.fallback == 0.0);
+    assert!(exact.errors.position < 1e-9 && exact.errors.force < 1e-9);
 }
 
 /// Fig. 3.8: a grasped point on link 4 whose action line passes through joint 4 (k ∈ {3, 4}) in three

@@ -41,6 +41,7 @@ fn simulate_options(scenario: Scenario, duration: f64, seed: u64) -> simulate::O
         dynamics: false,
         obstacles: false,
         still: false,
+        friction: simulate::FRICTION,
         force: false,
     }
 }
@@ -271,6 +272,7 @@ fn raw_joint_measurements_are_estimated_through_the_observer() {
         dynamics: true,
         obstacles: false,
         still: false,
+        friction: simulate::FRICTION,
         force: false,
     };
     simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
