@@ -32,6 +32,8 @@ pub struct Options {
     pub methods: Vec<MethodArg>,
     pub noise_free: bool,
     pub friction: f64,
+    /// μ of the estimator's cone (`--estimator-friction`).
+    pub estimator_friction: f64,
     pub seed: u64,
     pub markdown: Option<PathBuf>,
     pub csv: Option<PathBuf>,
@@ -73,7 +75,7 @@ fn report(options: &Options, evaluation: &Evaluation) -> String {
     let _ = writeln!(
         out,
         "{} contacts on links {:?}, families {}, |F| = 100 N in the μ = {} cone, noise: {}, seed {}; \
-         estimator μ = 0.6; approach1 is the brute force (every face centre of the k-range)",
+         estimator μ = {}; approach1 is the brute force (every face centre of the k-range)",
         options.cases,
         options.links,
         families.join(", "),
@@ -83,7 +85,8 @@ fn report(options: &Options, evaluation: &Evaluation) -> String {
         } else {
             "Table 4.8"
         },
-        options.seed
+        options.seed,
+        options.estimator_friction
     );
     let _ = writeln!(
         out,
@@ -185,7 +188,10 @@ pub fn run(options: &Options) -> Result<(), String> {
     let evaluation = evaluate(
         &model,
         &truth,
-        &contact_core::Config::new(sigma),
+        &contact_core::Config {
+            friction: options.estimator_friction,
+            ..contact_core::Config::new(sigma)
+        },
         &methods,
         &protocol,
     )
@@ -235,6 +241,7 @@ mod tests {
             methods: vec![MethodArg::Conventional, MethodArg::Enhanced],
             noise_free: true,
             friction: 0.5,
+            estimator_friction: 0.6,
             seed: 3,
             markdown: None,
             csv: Some(csv.clone()),

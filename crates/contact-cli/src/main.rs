@@ -169,6 +169,9 @@ enum Command {
         /// with --planar it takes this one).
         #[arg(long, default_value_t = 0.5)]
         friction: f64,
+        /// Friction coefficient μ of the estimator's cone (with --planar the estimator takes --friction).
+        #[arg(long, default_value_t = 0.6, conflicts_with = "planar")]
+        estimator_friction: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Write the reliability diagram of the candidates' probabilities to this PNG file.
@@ -506,6 +509,7 @@ fn main() -> ExitCode {
             methods,
             noise_free,
             friction,
+            estimator_friction,
             seed,
             reliability,
             markdown,
@@ -537,6 +541,7 @@ fn main() -> ExitCode {
                 methods,
                 noise_free,
                 friction,
+                estimator_friction,
                 seed,
                 markdown,
                 csv,

@@ -215,3 +215,42 @@ fn package_paths_and_the_tip_link_are_given_on_the_command_line() {
     assert!(run.status.success(), "{run:?}");
     assert!(String::from_utf8_lossy(&run.stdout).contains("7 moving joints"));
 }
+
+/// `eval --estimator-friction` is the estimator's cone: one far narrower than the true forces' (μ = 0.5)
+/// cannot hold their exact solutions, and the reported set's nearest force moves off the truth.
+#[test]
+fn eval_takes_the_estimators_friction() {
+    let urdf = contact_core::assets::iiwa14_2k_urdf();
+    let nearest_force = |mu: &str| {
+        let run = contactid(&[
+            "eval",
+            "--robot",
+            text(&urdf),
+            "--truth",
+            text(&urdf),
+            "--links",
+            "7",
+            "--cases",
+            "20",
+            "--families",
+            "random",
+            "--methods",
+            "enhanced",
+            "--noise-free",
+            "--estimator-friction",
+            mu,
+        ]);
+        assert!(run.status.success(), "{run:?}");
+        let table = String::from_utf8_lossy(&run.stdout).into_owned();
+        assert!(table.contains(&format!("estimator μ = {mu};")), "{table}");
+        let row = table
+            .lines()
+            .find(|l| l.starts_with("| enhanced | 7 |"))
+            .unwrap_or_else(|| panic!("{table}"));
+        let cells: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+        cells[7].parse::<f64>().unwrap()
+    };
+    let (wide, narrow) = (nearest_force("0.6"), nearest_force("0.01"));
+    assert!(wide < 1e-3, "μ 0.6: nearest |ΔF| {wide} N");
+    assert!(narrow > 1.0, "μ 0.01: nearest |ΔF| {narrow} N");
+}
