@@ -45,7 +45,7 @@ __all__ = [
 
 __version__: str
 IIWA_TORQUE_SIGMA: list[float]
-"""Table 4.8: per-joint torque noise σ of the KUKA iiwa [N·m], the default ``torque_sigma`` for 7 joints."""
+"""Table 4.8: per-joint torque noise σ of the KUKA iiwa [N·m], the default ``torque_sigma`` for the iiwa."""
 MAX_CANDIDATES: int
 """Most candidates one estimate holds; further ones are counted in ``Estimate.dropped``."""
 MAX_JOINTS: int
@@ -177,7 +177,8 @@ class Estimator:
         """
         friction: Coulomb coefficient μ of the friction cone (1.17); ``math.inf`` accepts any pushing force.
         torque_sigma: per-joint torque noise σ_i [N·m], n entries; weights the fit and sets the detection
-            thresholds 4σ_i. Defaults to the iiwa's Table 4.8 when the robot has 7 joints; required otherwise.
+            thresholds 4σ_i. Defaults to the iiwa's Table 4.8 for the iiwa (7 joints named as an iiwa's);
+            required for any other robot.
         method: "conventional" = action line ∩ mesh (Algorithm 9); "enhanced" = that, refined by the
             face-constrained Gauss–Newton (Algorithm 13), with the solution sets of singular links (enhanced
             Approach 2, Algorithm 15; "approach2" is an alias); "approach1" = every face centre of the k-range
@@ -615,7 +616,7 @@ def evaluate(
     turn (random: F in the ``friction`` cone; normal: along the normal; through-axis: aimed at the link's own
     axis; stretched: q2 = q4 = q6 = 0), sampled on ``truth`` (default: ``robot`` itself) and estimated on
     ``robot`` without history, with N(0, σ²) torque noise when ``noise`` (σ = ``torque_sigma``, default
-    Table 4.8 for 7 joints). The GIL is released while it runs.
+    Table 4.8 for the iiwa; required for any other robot). The GIL is released while it runs.
 
     One dict per method and link, then one per method over all links (``link`` 0): ``method``, ``link``,
     ``cases``; ``{point,force}_{nearest,selected}_{mean,std,median,p99,max}`` [m, N] — nearest: from the

@@ -77,6 +77,16 @@ def test_from_urdf_sub_chain():
     contactid.Estimator(robot, torque_sigma=[0.5, 0.5, 0.1])
 
 
+def test_seven_joints_other_than_the_iiwa_need_their_own_noise():
+    """The Panda has seven joints too, but not the iiwa's sensors: Table 4.8 is not assumed for it."""
+    panda = load_robot("panda")
+    with pytest.raises(ValueError, match=r"torque_sigma is required for a robot with 7 joints other than the iiwa \("):
+        contactid.Estimator(panda)
+    with pytest.raises(ValueError, match="other than the iiwa"):
+        contactid.evaluate(panda, cases=1)
+    assert contactid.Estimator(panda, torque_sigma=[0.5] * 7).torque_sigma.tolist() == [0.5] * 7
+
+
 # --- Estimator -----------------------------------------------------------------------------------------------
 
 

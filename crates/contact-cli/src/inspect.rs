@@ -179,16 +179,19 @@ pub fn load_robot(target: Option<&Path>, options: &ModelOptions) -> Result<Robot
 }
 
 /// The noise σ \[N·m\] of `model`'s joint torque sensors from `--torque-sigma`: one value for every joint,
-/// or one per joint; without it, the iiwa's Table 4.8 for a 7-joint arm.
+/// or one per joint; without it, the iiwa's Table 4.8 for the iiwa
+/// ([`presets::iiwa::torque_sigma_for`]).
 pub fn torque_sigma(model: &RobotModel, given: &[f64]) -> Result<Vec<f64>, String> {
     let n = model.n_joints();
     let sigma = match given {
-        [] => match presets::iiwa::torque_sigma_for(n) {
+        [] => match presets::iiwa::torque_sigma_for(model) {
             Some(iiwa) => iiwa,
             None => {
                 return Err(format!(
-                    "--torque-sigma is required for a robot with {n} joints: one value [N·m] for every \
-                     joint, or {n} comma-separated (the default is the iiwa's Table 4.8, for 7 joints)"
+                    "--torque-sigma is required for a robot with {n} joints other than the iiwa ('{}'): \
+                     one value [N·m] for every joint, or {n} comma-separated (the default is the iiwa's \
+                     Table 4.8)",
+                    model.name()
                 ));
             }
         },

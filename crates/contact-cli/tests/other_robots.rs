@@ -129,20 +129,22 @@ fn the_panda_is_simulated_and_estimated_with_its_own_noise() {
     let dir = scratch("panda");
     let urdf = contact_core::assets::dir().join("panda/panda_2k.urdf");
     let (log, out) = (dir.join("sim.mcap"), dir.join("est.mcap"));
-    let run = contactid(&[
-        "simulate",
-        "--robot",
-        text(&urdf),
-        "--links",
-        "5,6,7",
-        "--duration",
-        "8",
-        "--torque-sigma",
-        "0.5",
-        "--quiet",
-        "-o",
-        text(&log),
-    ]);
+    let simulate = |extra: &[&str]| {
+        let args = [
+            &["simulate", "--robot", text(&urdf), "--links", "5,6,7"][..],
+            &["--duration", "8", "--quiet", "-o", text(&log)],
+            extra,
+        ]
+        .concat();
+        contactid(&args)
+    };
+    // Seven joints, but not the iiwa's: its Table 4.8 is not assumed.
+    refused(
+        &simulate(&[]),
+        "--torque-sigma is required for a robot with 7 joints other than the iiwa ('panda')",
+    );
+    assert!(!log.exists());
+    let run = simulate(&["--torque-sigma", "0.5"]);
     assert!(run.status.success(), "{run:?}");
     let run = estimate(&urdf, &log, &out, &["--torque-sigma", "0.5"]);
     assert!(run.status.success(), "{run:?}");

@@ -60,14 +60,16 @@ impl PyEstimator {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
-        let default = contact_core::presets::iiwa::torque_sigma_for(n);
+        let default = contact_core::presets::iiwa::torque_sigma_for(&model);
         let torque_sigma = match (torque_sigma, default) {
             (Some(s), _) => vector("torque_sigma", &s)?,
             (None, Some(iiwa)) => iiwa,
             (None, None) => {
                 return Err(PyValueError::new_err(format!(
-                    "torque_sigma is required for a robot with {n} joints (the default is the iiwa's \
-                     Table 4.8, 7 joints)"
+                    "torque_sigma is required for a robot with {n} joints other than the iiwa ({:?}): \
+                     its sensors' noise [N·m], one value or one per joint (the default is the iiwa's \
+                     Table 4.8)",
+                    model.name()
                 )));
             }
         };

@@ -33,13 +33,14 @@ pub(crate) fn evaluate<'py>(
     let model = &robot.model;
     let truth = truth.map_or(model, |t| &t.model);
     let n = model.n_joints();
-    let default = contact_core::presets::iiwa::torque_sigma_for(n);
+    let default = contact_core::presets::iiwa::torque_sigma_for(model);
     let sigma = match (torque_sigma, default) {
         (Some(s), _) => vector("torque_sigma", &s)?,
         (None, Some(iiwa)) => iiwa,
         (None, None) => {
             return Err(PyValueError::new_err(format!(
-                "torque_sigma is required for a robot with {n} joints"
+                "torque_sigma is required for a robot with {n} joints other than the iiwa ({:?})",
+                model.name()
             )));
         }
     };
