@@ -27,6 +27,17 @@ fn estimate(urdf: &Path, log: &Path, out: &Path, extra: &[&str]) -> Output {
     contactid(&[&args[..], extra].concat())
 }
 
+/// `contactid simulate --robot URDF --links LINKS --duration 8 --quiet -o LOG` and `extra`.
+fn simulate(urdf: &Path, links: &str, log: &Path, extra: &[&str]) -> Output {
+    let args = [
+        &["simulate", "--robot", text(urdf), "--links", links][..],
+        &["--duration", "8", "--quiet", "-o", text(log)],
+        extra,
+    ]
+    .concat();
+    contactid(&args)
+}
+
 /// The median selected-point error of `estimate`'s report against the truth [mm].
 fn median_error(report: &str) -> f64 {
     let line = report
@@ -45,15 +56,7 @@ fn median_error(report: &str) -> f64 {
 fn a_six_joint_arm_is_simulated_and_estimated_with_its_own_noise() {
     let dir = scratch("ur10e");
     let (urdf, log, out) = (ur10e_2k(), dir.join("sim.mcap"), dir.join("est.mcap"));
-    let simulate = |extra: &[&str]| {
-        let args = [
-            &["simulate", "--robot", text(&urdf), "--links", "4,5,6"][..],
-            &["--duration", "8", "--quiet", "-o", text(&log)],
-            extra,
-        ]
-        .concat();
-        contactid(&args)
-    };
+    let simulate = |extra: &[&str]| simulate(&urdf, "4,5,6", &log, extra);
     // Without its noise the run is refused before anything is written.
     refused(
         &simulate(&[]),
@@ -129,15 +132,7 @@ fn the_panda_is_simulated_and_estimated_with_its_own_noise() {
     let dir = scratch("panda");
     let urdf = contact_core::assets::dir().join("panda/panda_2k.urdf");
     let (log, out) = (dir.join("sim.mcap"), dir.join("est.mcap"));
-    let simulate = |extra: &[&str]| {
-        let args = [
-            &["simulate", "--robot", text(&urdf), "--links", "5,6,7"][..],
-            &["--duration", "8", "--quiet", "-o", text(&log)],
-            extra,
-        ]
-        .concat();
-        contactid(&args)
-    };
+    let simulate = |extra: &[&str]| simulate(&urdf, "5,6,7", &log, extra);
     // Seven joints, but not the iiwa's: its Table 4.8 is not assumed.
     refused(
         &simulate(&[]),

@@ -9,9 +9,15 @@ mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+use common::planar::{
+    MU, bar_arm, gaussian, kinematics, random_configuration, random_contact, torques,
+};
 use contact_core::ExternalTorqueSource;
+use contact_core::planar::{PlanarConfig, PlanarEstimator};
 use contact_core::sim::{ForceDirection, Simulator};
 use contact_core::{Config, Estimator, Method};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 struct Counting;
 
@@ -193,4 +199,49 @@ fn the_soft_hard_classifier_never_allocates() {
     assert_eq!(verdicts, windows.len());
     assert_eq!(classifier.nature(), None);
     assert_eq!(allocated, 0, "{allocated} allocations in the classifier");
+}
+
+/// No estimate allocates: 10⁴ calls over unique, singular (all three kinds), noisy, undetected and refused
+/// inputs, with and without history.
+#[test]
+fn planar_estimate_never_allocates() {
+    let arm = bar_arm();
+    let mut estimator = PlanarEstimator::new(
+        &arm,
+        PlanarConfig::new(MU)
+            .unwrap()
+            .with_torque_sigma(0.5)
+            .unwrap(),
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut inputs = Vec::new();
+    for i in 0..10_000 {
+        let mut q = random_configuration(&mut rng);
+        if i % 5 == 1 {
+            (q[1], q[2]) = (0.0, 0.0);
+        }
+        let truth = random_contact(&mut rng, &arm, &q, 1 + i % 4, 1.0);
+        let (joints, _) = kinematics(&arm, &q);
+        let mut tau = torques(&joints, 4, &truth);
+        match i % 7 {
+            0 => tau.iter_mut().for_each(|t| *t += 0.5 * gaussian(&mut rng)),
+            1 => tau = vec![0.0; 4],
+            2 => tau[1] = f64::NAN,
+            3 => tau.push(1.0),
+            _ => {}
+        }
+        inputs.push((q, tau));
+    }
+    let before = allocations();
+    let mut contacts = 0;
+    for (i, (q, tau)) in inputs.iter().enumerate() {
+        if i % 11 == 0 {
+            estimator.clear_history();
+        }
+        if let Ok(estimate) = estimator.estimate(q, tau) {
+            contacts += usize::from(estimate.contact.is_some());
+        }
+    }
+    assert_eq!(allocations() - before, 0);
+    assert!(contacts > 5000, "{contacts}");
 }

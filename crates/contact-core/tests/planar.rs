@@ -1,196 +1,20 @@
-//! The planar estimator of chapter 3 against physics computed here, independently of the crate: joint
-//! positions from (1.8), torques τ_i = (p − O_i) × F (1.5)–(1.7), inward normals from each outline's
-//! orientation, and the friction cone (1.9).
+//! The planar estimator of chapter 3 against physics computed here, independently of the crate
+//! (`common::planar`): exact recovery, the singular sets of §3.3, the history of Fig. 3.8, noise against
+//! Table 3.8 and the time of Table 3.7. Its allocations are counted in `allocations.rs`, arbitrary input in
+//! `robustness.rs`.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+mod common;
+
 use std::time::Instant;
 
-use contact_core::EstimateError;
+use common::planar::*;
 use contact_core::planar::{
     PlanarArm, PlanarConfig, PlanarContact, PlanarEstimator, PlanarKind, PlanarProtocol, PlanarRow,
-    Polyline, evaluate_planar,
+    evaluate_planar,
 };
 use nalgebra::{Point2, Vector2};
-use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-struct Counting;
-
-thread_local! {
-    /// Allocations made by this thread: the tests run on parallel threads and must not count each other's.
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-const MU: f64 = 0.5;
-const FORCE: f64 = 100.0;
-
-/// A convex stadium around the segment [0, L] of radius r, counter-clockwise, 2·(half + 1) nodes.
-fn stadium(length: f64, radius: f64, half: usize) -> Polyline {
-    let mut nodes = Vec::new();
-    for (centre, start) in [(length, -0.5), (0.0, 0.5)] {
-        for i in 0..=half {
-            let a = std::f64::consts::PI * (start + i as f64 / half as f64);
-            nodes.push(Point2::new(centre + radius * a.cos(), radius * a.sin()));
-        }
-    }
-    Polyline::closed(nodes)
-}
-
-/// Four links of the iiwa's planar proportions, stadium outlines of 16 segments.
-fn bar_arm() -> PlanarArm {
-    let lengths = [0.36, 0.42, 0.40, 0.126];
-    let surfaces = lengths.iter().map(|&l| stadium(l, 0.07, 7)).collect();
-    PlanarArm::new(&lengths, surfaces, None).unwrap()
-}
-
-fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
-    a.x * b.y - a.y * b.x
-}
-
-fn rotate(theta: f64, v: &Vector2<f64>) -> Vector2<f64> {
-    let (s, c) = theta.sin_cos();
-    Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
-}
-
-/// O_1 … O_{n+1} and θ_1 … θ_n (1.8).
-fn kinematics(arm: &PlanarArm, q: &[f64]) -> (Vec<Point2<f64>>, Vec<f64>) {
-    let (mut joints, mut thetas) = (vec![Point2::origin()], Vec::new());
-    let mut theta = 0.0;
-    for ((qi, offset), length) in q.iter().zip(arm.joint_offsets()).zip(arm.link_lengths()) {
-        theta += qi + offset;
-        let last = *joints.last().unwrap();
-        joints.push(last + rotate(theta, &Vector2::new(*length, 0.0)));
-        thetas.push(theta);
-    }
-    (joints, thetas)
-}
-
-/// τ = J_kᵀ(p) F (1.5)–(1.7), zero past k.
-fn torques(joints: &[Point2<f64>], n: usize, truth: &Truth) -> Vec<f64> {
-    (0..n)
-        .map(|i| {
-            if i < truth.link {
-                cross(&(truth.point - joints[i]), &truth.force)
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Truth {
-    link: usize,
-    point: Point2<f64>,
-    force: Vector2<f64>,
-}
-
-/// A contact on `link` (from 1), uniform along its outline, with a force of |F| = 100 N whose angle to the
-/// inward normal is uniform within `cone_fraction` of atan μ.
-fn random_contact(
-    rng: &mut ChaCha8Rng,
-    arm: &PlanarArm,
-    q: &[f64],
-    link: usize,
-    cone_fraction: f64,
-) -> Truth {
-    let nodes = arm.surface(link).unwrap().nodes();
-    let m = nodes.len();
-    let area: f64 = (0..m)
-        .map(|i| cross(&nodes[i].coords, &nodes[(i + 1) % m].coords))
-        .sum();
-    let lengths: Vec<f64> = (0..m)
-        .map(|i| (nodes[(i + 1) % m] - nodes[i]).norm())
-        .collect();
-    let mut u = rng.random_range(0.0..lengths.iter().sum::<f64>());
-    let mut i = 0;
-    while u > lengths[i] {
-        u -= lengths[i];
-        i += 1;
-    }
-    let (a, b) = (nodes[i], nodes[(i + 1) % m]);
-    let local = a + (b - a) * (u / lengths[i]).clamp(0.02, 0.98);
-    let d = (b - a).normalize();
-    let inward = Vector2::new(-d.y, d.x) * area.signum();
-    let (joints, thetas) = kinematics(arm, q);
-    let angle = cone_fraction * MU.atan() * rng.random_range(-1.0..1.0);
-    Truth {
-        link,
-        point: joints[link - 1] + rotate(thetas[link - 1], &local.coords),
-        force: FORCE * rotate(thetas[link - 1] + angle, &inward),
-    }
-}
-
-/// Where the line through `a` along `d` enters link `link`'s outline at `q` (the crossing whose inward
-/// normal has d·n > 0).
-fn entry_point(
-    arm: &PlanarArm,
-    q: &[f64],
-    link: usize,
-    a: &Point2<f64>,
-    d: &Vector2<f64>,
-) -> Point2<f64> {
-    let (joints, thetas) = kinematics(arm, q);
-    let nodes: Vec<Point2<f64>> = arm
-        .surface(link)
-        .unwrap()
-        .nodes()
-        .iter()
-        .map(|s| joints[link - 1] + rotate(thetas[link - 1], &s.coords))
-        .collect();
-    let m = nodes.len();
-    let area: f64 = (0..m)
-        .map(|i| cross(&nodes[i].coords, &nodes[(i + 1) % m].coords))
-        .sum();
-    (0..m)
-        .find_map(|i| {
-            let (s, e) = (nodes[i], nodes[(i + 1) % m]);
-            let inward = Vector2::new(-(e - s).y, (e - s).x) * area.signum();
-            // s + u (e − s) = a + t d.
-            let denominator = cross(&(e - s), d);
-            let u = cross(&(a - s), d) / denominator;
-            ((0.0..=1.0).contains(&u) && d.dot(&inward) > 0.0).then(|| s + u * (e - s))
-        })
-        .unwrap()
-}
-
-/// A configuration whose first three joints are never within 0.1 rad of collinear, so links 3 and 4 have
-/// rank(J^w_k) = 3.
-fn random_configuration(rng: &mut ChaCha8Rng) -> Vec<f64> {
-    (0..4)
-        .map(|i| {
-            loop {
-                let q: f64 = rng.random_range(-2.0..2.0);
-                if i != 1 || q.sin().abs() > 0.1 {
-                    break q;
-                }
-            }
-        })
-        .collect()
-}
 
 /// Noise-free, every non-singular case on links 3 and 4 is recovered exactly.
 #[test]
@@ -415,12 +239,6 @@ fn planar_action_line_through_joint_axes_holds_the_truth() {
     }
 }
 
-fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
-    // Box–Muller.
-    let (u, v): (f64, f64) = (rng.random_range(f64::EPSILON..1.0), rng.random());
-    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-}
-
 /// Table 3.8: (σ N·m, force N, direction deg, position cm, non-intersection %).
 const TABLE_3_8: [(f64, f64, f64, f64, f64); 5] = [
     (0.0, 1e-13, 1e-14, 1e-13, 0.0),
@@ -562,51 +380,6 @@ fn planar_figure_3_8_history_crosses_the_singularity() {
     );
 }
 
-/// No estimate allocates: 10⁴ calls over unique, singular (all three kinds), noisy, undetected and refused
-/// inputs, with and without history.
-#[test]
-fn planar_estimate_never_allocates() {
-    let arm = bar_arm();
-    let mut estimator = PlanarEstimator::new(
-        &arm,
-        PlanarConfig::new(MU)
-            .unwrap()
-            .with_torque_sigma(0.5)
-            .unwrap(),
-    );
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut inputs = Vec::new();
-    for i in 0..10_000 {
-        let mut q = random_configuration(&mut rng);
-        if i % 5 == 1 {
-            (q[1], q[2]) = (0.0, 0.0);
-        }
-        let truth = random_contact(&mut rng, &arm, &q, 1 + i % 4, 1.0);
-        let (joints, _) = kinematics(&arm, &q);
-        let mut tau = torques(&joints, 4, &truth);
-        match i % 7 {
-            0 => tau.iter_mut().for_each(|t| *t += 0.5 * gaussian(&mut rng)),
-            1 => tau = vec![0.0; 4],
-            2 => tau[1] = f64::NAN,
-            3 => tau.push(1.0),
-            _ => {}
-        }
-        inputs.push((q, tau));
-    }
-    let before = allocations();
-    let mut contacts = 0;
-    for (i, (q, tau)) in inputs.iter().enumerate() {
-        if i % 11 == 0 {
-            estimator.clear_history();
-        }
-        if let Ok(estimate) = estimator.estimate(q, tau) {
-            contacts += usize::from(estimate.contact.is_some());
-        }
-    }
-    assert_eq!(allocations() - before, 0);
-    assert!(contacts > 5000, "{contacts}");
-}
-
 /// The time of one estimate on the planar iiwa (links 3–4, no history), exact and with 0.5 N·m noise:
 /// Table 3.7 reports 0.19 / 0.21 / 0.78 µs (min / mean / max) for the thesis's implementation. Printed with
 /// `--nocapture`; the bound only catches a gross regression (the machine is shared).
@@ -667,58 +440,5 @@ fn planar_estimate_time() {
             quantile(1.0),
         );
         assert!(mean < 10e-6);
-    }
-}
-
-fn any_f64() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        4 => -5.0f64..5.0,
-        2 => -500.0f64..500.0,
-        1 => Just(f64::NAN),
-        1 => Just(f64::INFINITY),
-        1 => Just(f64::NEG_INFINITY),
-        1 => Just(0.0),
-        1 => Just(1e300),
-        1 => Just(-1e300),
-        1 => any::<f64>(),
-    ]
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
-
-    /// Any input gives a typed error or a well-formed estimate, never a panic; the history carries on.
-    #[test]
-    fn planar_any_input_gives_error_or_estimate(
-        q in prop::collection::vec(any_f64(), 0..7),
-        tau in prop::collection::vec(any_f64(), 0..7),
-        noisy in any::<bool>(),
-    ) {
-        let arm = bar_arm();
-        let config = if noisy { PlanarConfig::new(MU).unwrap().with_torque_sigma(0.5).unwrap() } else { PlanarConfig::default() };
-        let mut estimator = PlanarEstimator::new(&arm, config);
-        for _ in 0..3 {
-            match estimator.estimate(&q, &tau) {
-                Ok(e) => {
-                    prop_assert!(q.len() == 4 && tau.len() == 4);
-                    prop_assert!(q.iter().chain(&tau).all(|v| v.is_finite()));
-                    if let Some((k_min, k_max)) = e.links {
-                        prop_assert!(1 <= k_min && k_min <= k_max && k_max <= 4);
-                    }
-                    if let Some(c) = e.contact {
-                        prop_assert!((1..=4).contains(&c.link) && (1..=3).contains(&c.rank));
-                    }
-                    prop_assert!(estimator.candidates().iter().all(|c| (1..=4).contains(&c.link)));
-                }
-                Err(EstimateError::QLength { expected: 4, got }) => prop_assert_eq!(got, q.len()),
-                Err(EstimateError::TauLength { expected: 4, got }) => {
-                    prop_assert_eq!(q.len(), 4);
-                    prop_assert_eq!(got, tau.len());
-                }
-                Err(EstimateError::QNotFinite { index, .. }) => prop_assert!(!q[index].is_finite()),
-                Err(EstimateError::TauNotFinite { index, .. }) => prop_assert!(!tau[index].is_finite()),
-                Err(e) => prop_assert!(false, "unexpected {e:?}"),
-            }
-        }
     }
 }

@@ -2,6 +2,8 @@
 
 mod common;
 
+use common::planar::{MU, bar_arm};
+use contact_core::planar::{PlanarConfig, PlanarEstimator};
 use contact_core::{Config, EstimateError, Estimator, Kind, Method};
 use proptest::prelude::*;
 
@@ -13,6 +15,8 @@ fn any_f64() -> impl Strategy<Value = f64> {
         1 => Just(f64::INFINITY),
         1 => Just(f64::NEG_INFINITY),
         1 => Just(0.0),
+        1 => Just(1e300),
+        1 => Just(-1e300),
         1 => any::<f64>(),
     ]
 }
@@ -90,5 +94,44 @@ fn invalid_configs_are_rejected() {
         },
     ] {
         assert!(Estimator::new(model, config).is_err());
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    /// Any input gives a typed error or a well-formed estimate, never a panic; the history carries on.
+    #[test]
+    fn planar_any_input_gives_error_or_estimate(
+        q in prop::collection::vec(any_f64(), 0..7),
+        tau in prop::collection::vec(any_f64(), 0..7),
+        noisy in any::<bool>(),
+    ) {
+        let arm = bar_arm();
+        let config = if noisy { PlanarConfig::new(MU).unwrap().with_torque_sigma(0.5).unwrap() } else { PlanarConfig::default() };
+        let mut estimator = PlanarEstimator::new(&arm, config);
+        for _ in 0..3 {
+            match estimator.estimate(&q, &tau) {
+                Ok(e) => {
+                    prop_assert!(q.len() == 4 && tau.len() == 4);
+                    prop_assert!(q.iter().chain(&tau).all(|v| v.is_finite()));
+                    if let Some((k_min, k_max)) = e.links {
+                        prop_assert!(1 <= k_min && k_min <= k_max && k_max <= 4);
+                    }
+                    if let Some(c) = e.contact {
+                        prop_assert!((1..=4).contains(&c.link) && (1..=3).contains(&c.rank));
+                    }
+                    prop_assert!(estimator.candidates().iter().all(|c| (1..=4).contains(&c.link)));
+                }
+                Err(EstimateError::QLength { expected: 4, got }) => prop_assert_eq!(got, q.len()),
+                Err(EstimateError::TauLength { expected: 4, got }) => {
+                    prop_assert_eq!(q.len(), 4);
+                    prop_assert_eq!(got, tau.len());
+                }
+                Err(EstimateError::QNotFinite { index, .. }) => prop_assert!(!q[index].is_finite()),
+                Err(EstimateError::TauNotFinite { index, .. }) => prop_assert!(!tau[index].is_finite()),
+                Err(e) => prop_assert!(false, "unexpected {e:?}"),
+            }
+        }
     }
 }

@@ -1,6 +1,8 @@
 //! Shared fixtures of the integration tests.
 #![allow(dead_code)] // each test binary uses a different subset
 
+pub mod planar;
+
 use std::sync::OnceLock;
 
 use contact_core::RobotModel;
