@@ -11,14 +11,15 @@ The estimator runs in Rust (crate ``contact-core``); this package is its thin Py
         print(result.kind, result.link, result.point, result.force)
 
 ``contactid.sim`` simulates contacts and ``contactid.evaluate`` runs the thesis's accuracy protocol on them;
-``contactid.planar`` is the planar estimator of ch. 3.
+``contactid.planar`` is the planar estimator of ch. 3, ``contactid.logs`` the log pipeline of ``contactid estimate``
+(MCAP logs in, estimates and their report out).
 ``Robot.inverse_dynamics``, ``gravity``, ``mass_matrix`` and ``coriolis`` give the rigid-body dynamics and
 ``contactid.MomentumObserver`` the external torques from raw joint measurements. ``contactid.Handler`` runs
 the interaction handling of thesis ch. 5 and ``contactid.NatureClassifier`` tells soft contacts from hard
 ones.
 """
 
-from contactid import planar, sim
+from contactid import logs, planar, sim
 from contactid._core import (
     IIWA_TORQUE_SIGMA,
     MAX_CANDIDATES,
@@ -51,6 +52,7 @@ __all__ = [
     "Robot",
     "__version__",
     "evaluate",
+    "logs",
     "nature_input",
     "planar",
     "sim",

@@ -38,6 +38,8 @@ __all__ = [
     "SimulatedContact",
     "Simulator",
     "__version__",
+    "episodes",
+    "estimate_mcap",
     "evaluate",
     "nature_input",
     "simulate_nature_episodes",
@@ -805,3 +807,28 @@ class PlanarCandidate:
     def rank(self) -> int:
         """rank(J^w_k) of the link hypothesis it belongs to: 3 (the link's unique force), 2 (a piece of the
         pencil through a vertex) or 1 (pencils at every point)."""
+
+def estimate_mcap(
+    input: Union[_Path, bytes], output: _Path, *, force: bool = False, **options: Any
+) -> dict[str, Any]:
+    """Estimates the MCAP log ``input`` (a path, or the file's bytes) into ``output`` exactly as
+    ``contactid estimate INPUT -o OUTPUT`` does (the same code, GIL released). ``options`` are the
+    command's long options with ``_`` for ``-``: ``True`` for a switch, a list or tuple for a repeatable or
+    comma-separated one, a dict for ``package_path``, None for the default; an existing output is replaced
+    only with ``force``.
+
+    Returns the report: ``joint_states``, ``torques``, ``paired``, ``estimated``, ``skipped`` ({reason:
+    count}), ``copied``, ``not_copied``, ``pieces``, ``damage`` (None, or where a damaged input broke off:
+    what came before it is estimated and written), ``brief_detections``, ``missed``, ``emergency_stops``,
+    ``emergency_stops_past_limit``, ``accuracy`` (None without a truth in the log, else ``samples`` in true
+    contact, ``selected``, ``median_m``, ``p90_m``, ``mean_m``, ``settle_s`` and ``by_link`` {link:
+    {``selected``, ``median_m``, ``p90_m``}}) and ``episodes``: one dict per contact episode under the
+    ``--summary`` CSV columns (``file`` the input's path, None for bytes), typed, an empty field None.
+
+    Raises TypeError for an unknown keyword, ValueError for a bad value, a refused output or a log that
+    cannot be estimated (the command's message, in keywords), OSError for an input that cannot be opened."""
+
+def episodes(output: _Path) -> list[dict[str, Any]]:
+    """The episode table stored in an output of ``estimate_mcap`` or ``contactid estimate`` (its MCAP
+    metadata record ``contactid.episodes``; a rosbag2 bag's storage file), as ``estimate_mcap`` reports it,
+    ``file`` being ``output``."""

@@ -1,4 +1,5 @@
-"""Helpers of the Python test suite: bundled robots, their pinocchio twins and random configurations."""
+"""Helpers of the Python test suite: the contactid binary, bundled robots, their pinocchio twins and random
+configurations."""
 
 from __future__ import annotations
 
@@ -18,6 +19,13 @@ URDFS = {
     "panda": ASSETS / "panda" / "panda.urdf",
     "ur10e": ASSETS / "ur10e" / "ur10e.urdf",
 }
+
+
+def contactid_binary() -> Path:
+    """The release binary `scripts/test-all` builds (or $CONTACTID_BIN)."""
+    path = Path(os.environ.get("CONTACTID_BIN", ROOT / "target" / "release" / "contactid"))
+    assert path.exists(), f"{path} missing: build it with `cargo build --release -p contact-cli`"
+    return path
 
 
 def import_pinocchio():

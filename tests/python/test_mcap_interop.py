@@ -5,7 +5,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 from collections import defaultdict
 from pathlib import Path
@@ -18,7 +17,7 @@ from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer
 
 import contactid
-from support import ROOT, URDFS, PinTwin, load_robot
+from support import ROOT, URDFS, PinTwin, contactid_binary, load_robot
 
 JOINT_STATE = """std_msgs/Header header
 string[] name
@@ -30,13 +29,6 @@ MSG: std_msgs/Header
 builtin_interfaces/Time stamp
 string frame_id
 """
-
-
-def contactid_binary() -> Path:
-    """The release binary `scripts/test-all` builds (or $CONTACTID_BIN)."""
-    path = Path(os.environ.get("CONTACTID_BIN", ROOT / "target" / "release" / "contactid"))
-    assert path.exists(), f"{path} missing: build it with `cargo build --release -p contact-cli`"
-    return path
 
 
 def write_ros2_log(
@@ -151,11 +143,20 @@ def test_copy_inputs_keeps_attachments_and_metadata(tmp_path: Path):
     assert [(a.name, a.media_type, a.create_time, a.log_time, a.data) for a in attachments] == [
         ("calibration.yaml", "application/yaml", 7, 5, b"k_o: 50\n")
     ]
-    assert [(m.name, m.metadata) for m in metadata] == [("robot", {"serial": "R-17", "site": "cell 3"})]
+    # The input's metadata copied, then the output's own episode table, which the official reader reads too.
+    assert [(m.name, m.metadata) for m in metadata[:1]] == [("robot", {"serial": "R-17", "site": "cell 3"})]
+    assert [m.name for m in metadata[1:]] == ["contactid.episodes"]
+    table = metadata[1].metadata["csv"].splitlines()
+    assert table[0] == "episode,start_s,end_s,samples,link,peak_force_n,kind,true_link,median_error_mm,nature,true_nature"
+    stored = contactid.logs.episodes(out)
+    assert len(stored) == len(table) - 1 >= 1
+    assert [(e["episode"], e["samples"], e["kind"]) for e in stored] == [
+        (int(fields[0]), int(fields[3]), fields[6]) for fields in (row.split(",") for row in table[1:])
+    ]
     assert {"/joint_states", "/external_torque", "/contact/estimate"} <= topics
 
 
-FOXGLOVE_SCENE_SCHEMA = ROOT / "crates" / "contact-cli" / "schemas" / "foxglove" / "SceneUpdate.json"
+FOXGLOVE_SCENE_SCHEMA = ROOT / "crates" / "contact-logs" / "schemas" / "foxglove" / "SceneUpdate.json"
 
 
 @pytest.mark.parametrize(

@@ -15,16 +15,17 @@ use contact_core::evaluation::{
 };
 use contact_core::{Method, ModelOptions, RobotModel, assets};
 
-use crate::MethodArg;
-use crate::inspect::{load_robot, torque_sigma};
-use crate::{output_files, reliability_plot};
+use crate::reliability_plot;
+use contact_logs::estimate::MethodArg;
+use contact_logs::output_files;
+use contact_logs::robot_files::{load_robot, torque_sigma};
 
 pub struct Options {
     pub robot: Option<PathBuf>,
     pub truth: Option<PathBuf>,
     /// How both URDFs are read (`--package-path`, `--tip-link`).
     pub model_options: ModelOptions,
-    /// `--torque-sigma` as given (see [`inspect::torque_sigma`](crate::inspect::torque_sigma)).
+    /// `--torque-sigma` as given (see [`torque_sigma`](contact_logs::robot_files::torque_sigma)).
     pub torque_sigma: Vec<f64>,
     pub cases: usize,
     pub links: Vec<usize>,
@@ -224,7 +225,7 @@ pub fn run(options: &Options) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::scratch;
+    use contact_logs::test_support::scratch;
 
     #[test]
     fn the_csv_has_a_row_per_method_and_link_under_its_header_and_the_plot_is_a_png() {

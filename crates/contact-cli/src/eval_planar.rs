@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use contact_core::planar::{PlanarArm, PlanarProtocol, PlanarRow, evaluate_planar};
 
-use crate::output_files;
+use contact_logs::output_files;
 
 pub struct Options {
     /// Cases per noise level.

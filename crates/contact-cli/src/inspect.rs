@@ -1,16 +1,15 @@
 //! `contactid inspect` (what an MCAP file holds) and `contactid robot` (what a robot model holds).
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use contact_core::{ModelOptions, RobotModel, presets};
-
+use contact_core::ModelOptions;
+use contact_logs::mcap_file::{Summary, for_each_record, summarize};
+use contact_logs::mcap_source::McapBytes;
+use contact_logs::robot_files::{load_robot, urdf_in};
+use contact_logs::ros_messages;
 use mcap::records::Record;
 use serde_json::{Value, json};
-
-use crate::mcap_file::{Summary, for_each_record, summarize};
-use crate::mcap_source::McapBytes;
-use crate::ros_messages;
 
 /// The report of one file: its summary, then the error that cut the reading short, if any.
 pub fn inspect(path: &Path) -> Result<String, String> {
@@ -85,7 +84,7 @@ pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
 /// The file at `path`, its size and its bytes to read.
 fn open(path: &Path) -> Result<(u64, McapBytes<'static>), String> {
     let bytes = McapBytes::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok((bytes.len(), bytes))
+    Ok((bytes.size(), bytes))
 }
 
 /// Every message of the JointState channels of `s`, decoded.
@@ -168,64 +167,6 @@ fn report(path: &Path, size: u64, s: &Summary) -> String {
     out
 }
 
-/// The robot at `target` (a URDF, or a folder holding exactly one), or the bundled full-resolution iiwa 14,
-/// read with `options` (`--package-path`, `--tip-link`).
-pub fn load_robot(target: Option<&Path>, options: &ModelOptions) -> Result<RobotModel, String> {
-    let urdf = match target {
-        Some(target) => urdf_in(target)?,
-        None => contact_core::assets::iiwa14_urdf(),
-    };
-    RobotModel::from_urdf(&urdf, options).map_err(|e| format!("{}: {e}", urdf.display()))
-}
-
-/// The noise σ \[N·m\] of `model`'s joint torque sensors from `--torque-sigma`: one value for every joint,
-/// or one per joint; without it, the iiwa's Table 4.8 for the iiwa
-/// ([`presets::iiwa::torque_sigma_for`]).
-pub fn torque_sigma(model: &RobotModel, given: &[f64]) -> Result<Vec<f64>, String> {
-    let n = model.n_joints();
-    let sigma = match given {
-        [] => match presets::iiwa::torque_sigma_for(model) {
-            Some(iiwa) => iiwa,
-            None => {
-                return Err(format!(
-                    "--torque-sigma is required for a robot with {n} joints other than the iiwa ('{}'): \
-                     one value [N·m] for every joint, or {n} comma-separated (the default is the iiwa's \
-                     Table 4.8)",
-                    model.name()
-                ));
-            }
-        },
-        [one] => vec![*one; n],
-        values if values.len() == n => values.to_vec(),
-        values => {
-            return Err(format!(
-                "--torque-sigma has {} values: give one for every joint, or one per joint ({n})",
-                values.len()
-            ));
-        }
-    };
-    match sigma.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
-        Some(j) => Err(format!(
-            "--torque-sigma for joint {} ({}) is {}: each σ must be finite and > 0",
-            j + 1,
-            model.joints()[j].name,
-            sigma[j]
-        )),
-        None => Ok(sigma),
-    }
-}
-
-/// `model` with the body inertias of the URDF fragment at `path` (see [`RobotModel::override_inertias`]).
-pub fn with_inertias(mut model: RobotModel, path: Option<&Path>) -> Result<RobotModel, String> {
-    if let Some(path) = path {
-        let xml = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        model
-            .override_inertias(&xml)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-    }
-    Ok(model)
-}
-
 /// The report of a robot: `target` is a URDF, or a folder holding exactly one.
 pub fn robot(target: &Path, options: &ModelOptions) -> Result<String, String> {
     let urdf = urdf_in(target)?;
@@ -257,65 +198,4 @@ pub fn robot(target: &Path, options: &ModelOptions) -> Result<String, String> {
         );
     }
     Ok(out)
-}
-
-fn urdf_in(target: &Path) -> Result<PathBuf, String> {
-    if !target.is_dir() {
-        return Ok(target.to_path_buf());
-    }
-    let mut urdfs: Vec<PathBuf> = std::fs::read_dir(target)
-        .map_err(|e| format!("{}: {e}", target.display()))?
-        .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "urdf"))
-        .collect();
-    urdfs.sort();
-    match urdfs.as_slice() {
-        [one] => Ok(one.clone()),
-        [] => Err(format!(
-            "{}: no .urdf file in this folder",
-            target.display()
-        )),
-        many => Err(format!(
-            "{}: {} URDFs here, name one: {}",
-            target.display(),
-            many.len(),
-            many.iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::test_support::{iiwa_2k, scratch};
-
-    #[test]
-    fn inertias_come_from_a_urdf_fragment_file() {
-        let dir = scratch("inertias");
-        let file = dir.join("identified.urdf");
-        std::fs::write(
-            &file,
-            r#"<robot name="identified"><link name="iiwa_link_6"><inertial><mass value="2.5"/>
-            <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link></robot>"#,
-        )
-        .unwrap();
-        let model = with_inertias(iiwa_2k(), Some(&file)).unwrap();
-        assert_eq!(model.inertia(6).unwrap().mass, 2.5);
-        assert_eq!(
-            with_inertias(iiwa_2k(), None)
-                .unwrap()
-                .inertia(6)
-                .unwrap()
-                .mass,
-            1.8
-        );
-        let missing = with_inertias(iiwa_2k(), Some(&dir.join("none.urdf"))).unwrap_err();
-        assert!(missing.contains("none.urdf"), "{missing}");
-        std::fs::write(&file, "<robot").unwrap();
-        assert!(with_inertias(iiwa_2k(), Some(&file)).is_err());
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
 }

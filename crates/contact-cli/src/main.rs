@@ -1,38 +1,27 @@
 //! `contactid`: command-line front of contact-core.
 
-mod contact_messages;
-mod episodes;
-mod error_distribution;
-mod estimate;
+#[cfg(test)]
+mod estimate_tests;
 mod eval;
 mod eval_planar;
 mod eval_tracking;
 mod inspect;
-mod mcap_chunk;
-mod mcap_file;
-#[cfg(test)]
-mod mcap_mutation_tests;
-mod mcap_output;
-mod mcap_source;
-mod output_files;
-mod paired_samples;
 mod reliability_plot;
-mod ros_messages;
-mod rosbag2;
 mod simulate;
 mod soft_hard;
-#[cfg(test)]
-mod test_support;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use contact_core::evaluation::Family;
-use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
+use contact_logs::episodes;
+use contact_logs::estimate::{self, EstimateArgs, MethodArg};
+use contact_logs::output_files::{self, Output};
+use contact_logs::progress::Progress;
+use contact_logs::robot_files::{self, SensorNoise, UrdfReading};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use output_files::Output;
 
 #[derive(Parser)]
 #[command(
@@ -50,80 +39,9 @@ struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum MethodArg {
-    Conventional,
-    Enhanced,
-    Approach1,
-}
-
 /// `--families` values, by the core's names.
 fn parse_family(s: &str) -> Result<Family, String> {
     s.parse()
-}
-
-impl From<MethodArg> for contact_core::Method {
-    fn from(m: MethodArg) -> Self {
-        match m {
-            MethodArg::Conventional => contact_core::Method::Conventional,
-            MethodArg::Enhanced => contact_core::Method::Enhanced,
-            MethodArg::Approach1 => contact_core::Method::Approach1,
-        }
-    }
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum IntentArg {
-    Accidental,
-    Intentional,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum NatureArg {
-    Soft,
-    Hard,
-}
-
-/// How to read the user's URDF, for every command that takes one.
-#[derive(Args)]
-struct UrdfReading {
-    /// Where `package://NAME/…` meshes are, as NAME=DIR (repeatable). A package not given is looked for
-    /// on ROS_PACKAGE_PATH, then beside the URDF.
-    #[arg(long = "package-path", value_name = "NAME=DIR", value_parser = parse_package_path)]
-    package_paths: Vec<(String, PathBuf)>,
-    /// The link the arm ends at (default: the end of the one chain of moving joints from the base).
-    #[arg(long)]
-    tip_link: Option<String>,
-}
-
-impl UrdfReading {
-    fn options(self) -> contact_core::ModelOptions {
-        contact_core::ModelOptions {
-            tip_link: self.tip_link,
-            package_paths: self.package_paths.into_iter().collect(),
-            ..contact_core::ModelOptions::default()
-        }
-    }
-}
-
-fn parse_package_path(s: &str) -> Result<(String, PathBuf), String> {
-    match s.split_once('=') {
-        Some((name, dir)) if !name.is_empty() && !dir.is_empty() => {
-            Ok((name.to_owned(), PathBuf::from(dir)))
-        }
-        _ => Err(format!(
-            "'{s}' is not NAME=DIR (e.g. --package-path ur_description=/opt/ros/share/ur_description)"
-        )),
-    }
-}
-
-/// The robot's joint torque sensors, for the commands that simulate or estimate from them.
-#[derive(Args)]
-struct SensorNoise {
-    /// Noise σ of the joint torque sensors [N·m]: one value for every joint, or one per joint,
-    /// comma-separated (default: the iiwa's Table 4.8, for a 7-joint arm).
-    #[arg(long, value_delimiter = ',')]
-    torque_sigma: Vec<f64>,
 }
 
 #[derive(Subcommand)]
@@ -316,7 +234,8 @@ enum Command {
     /// is felt), in parallel across files and across the contact episodes of a file. Written: /contact/estimate
     /// (JSON: kind, selection, candidate points, the sizes of segment and face sets), /contact/wrench (geometry_msgs/msg/WrenchStamped,
     /// CDR: F and p × F in the base frame), /tf (the link frames) and /contact/scene (foxglove.SceneUpdate JSON: force arrow,
-    /// candidates), with the input channels if asked. Reports what was read, paired, estimated and skipped,
+    /// candidates), with the input channels if asked, and the episode table (the --summary columns but the
+    /// file) as the metadata record contactid.episodes. Reports what was read, paired, estimated and skipped,
     /// the contact episodes, and the accuracy against /contact/truth when the log has it. A damaged input
     /// keeps what was read before the damage and exits non-zero.
     #[command(
@@ -325,126 +244,11 @@ enum Command {
     Estimate {
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
-        /// The MCAP file to write for one input (written as OUT.mcap.partial and renamed when complete);
-        /// for several, a folder that receives INPUT_STEM.contact.mcap for each.
-        #[arg(short, long)]
-        output: PathBuf,
-        /// URDF, or a folder holding exactly one (default: the bundled iiwa 14 with 2k-triangle meshes).
-        #[arg(long)]
-        robot: Option<PathBuf>,
         #[command(flatten)]
-        urdf: UrdfReading,
-        #[command(flatten)]
-        noise: SensorNoise,
-        /// Friction coefficient μ of the estimator's cone (1.17): forces outside it are no solution.
-        #[arg(long, default_value_t = 0.6)]
-        friction: f64,
-        #[arg(long, default_value = "/joint_states")]
-        joint_topic: String,
-        #[arg(long, default_value = "/external_torque")]
-        torque_topic: String,
-        #[arg(long, default_value = "/contact/truth")]
-        truth_topic: String,
-        /// The JointState array of the torque topic that holds the external torques.
-        #[arg(long, value_enum, default_value_t = estimate::TorqueField::Effort)]
-        torque_field: estimate::TorqueField,
-        /// Where τ_ext comes from: the torque topic, or computed from the joint topic's position, velocity
-        /// and effort (the measured motor torque) by the momentum observer or the direct model estimate
-        /// (rigid-body dynamics from the URDF inertials).
-        #[arg(long, value_enum, default_value_t = estimate::TorqueSource::Topic)]
-        torque_source: estimate::TorqueSource,
-        /// Gain K_O of the momentum observer, every joint [1/s] (time constant 1/K_O).
-        #[arg(long, default_value_t = 50.0)]
-        observer_gain: f64,
-        /// Joint friction the observer subtracts from the measured torque: viscous [N·m·s/rad] and Coulomb
-        /// [N·m], every joint.
-        #[arg(long, default_value_t = 0.0)]
-        viscous_friction: f64,
-        #[arg(long, default_value_t = 0.0)]
-        coulomb_friction: f64,
-        /// Body inertias replacing the URDF's (often rough) ones: a URDF fragment whose <link> elements carry
-        /// <inertial> only, each naming a moving link and giving its whole body's inertia in its frame.
-        #[arg(long)]
-        inertias: Option<PathBuf>,
-        /// Largest log-time difference of a paired joint-state and torque sample [ms].
-        #[arg(long, default_value_t = 1.0)]
-        tolerance_ms: f64,
-        #[arg(long, value_enum, default_value_t = MethodArg::Enhanced)]
-        method: MethodArg,
-        /// Algorithm 16: a second contact while the first is held.
-        #[arg(long)]
-        multiple_contacts: bool,
-        /// Judge each sample alone, with Hypothesis 8's history, instead of tracking each contact over its
-        /// samples (`selected` is then the sample's own selection).
-        #[arg(long)]
-        no_tracking: bool,
-        /// While a tracked contact is settled, run the single-sample search (candidates, sets) on every
-        /// N-th sample only, the tracker alone on the others (1: every sample). 32 estimates a log of held
-        /// contacts about 10× faster; between searches the force limits of --handle see the tracked force
-        /// alone.
-        #[arg(long, default_value_t = 1)]
-        search_every: usize,
-        /// Copy every input channel into the output.
-        #[arg(long)]
-        copy_inputs: bool,
-        /// Write a rosbag2 bag: -o names a folder, which gets metadata.yaml and OUT_0.mcap (profile ros2),
-        /// for `ros2 bag` and rosbags. Every channel is then a ROS 2 message: /contact/estimate (and
-        /// /contact/mode) as std_msgs/msg/String holding the JSON, /contact/wrench, /tf; no /contact/scene
-        /// (Foxglove's scene is JSON: use the plain MCAP output for it); --copy-inputs copies the CDR channels.
-        #[arg(long)]
-        rosbag2: bool,
-        /// Write every candidate (not only those of probability ≥ 0.1 %) and every segment of a solution
-        /// set in each /contact/estimate, not only their number (the scene draws them either way).
-        #[arg(long)]
-        full_sets: bool,
-        /// /contact/scene updates per second of log time (0: none).
-        #[arg(long, default_value_t = 50.0)]
-        scene_rate: f64,
-        /// Contacts closer in time than this are one episode of the summary [ms].
-        #[arg(long, default_value_t = 50.0)]
-        episode_gap_ms: f64,
-        /// Shorter episodes are counted as brief detections, not listed in the summary [ms].
-        #[arg(long, default_value_t = 5.0)]
-        min_episode_ms: f64,
+        args: EstimateArgs,
         /// Write the contact episodes (start, end, link, peak force, kind) of every file as CSV.
         #[arg(long)]
         summary: Option<PathBuf>,
-        /// Run the interaction handler (thesis ch. 5) over the estimates and write /contact/mode: the
-        /// behaviour state, the reaction and the interaction classes at every sample.
-        #[arg(long)]
-        handle: bool,
-        /// The handler's state machine in the text form of contact_core::handling::machine (default: the
-        /// thesis's, Fig. 5.1).
-        #[arg(long)]
-        machine: Option<PathBuf>,
-        /// What the program declares for the contacts of the log.
-        #[arg(long, value_enum, default_value_t = IntentArg::Accidental)]
-        intent: IntentArg,
-        /// Soft or hard for every contact, if known; without it the Soft/Hard network classifies each
-        /// contact from the first 64 ms of its external torques.
-        #[arg(long, value_enum)]
-        nature: Option<NatureArg>,
-        /// The Soft/Hard network (default: the bundled one trained on simulated iiwa contacts at 1 kHz as
-        /// the torque source reports them — joint torque sensors for the topic and the direct estimate,
-        /// the momentum observer at K_O = 50/s for the observer).
-        #[arg(long)]
-        soft_hard_network: Option<PathBuf>,
-        /// Act as an operator who acknowledges every emergency stop once the force has stayed under the
-        /// limit for 0.5 s (without it the first stop lasts to the end of the log).
-        #[arg(long)]
-        operator_clears: bool,
-        /// A contact lasting this long is Long [ms].
-        #[arg(long, default_value_t = 500.0)]
-        long_after_ms: f64,
-        /// Force of a soft contact that guides the robot [N].
-        #[arg(long, default_value_t = 30.0)]
-        guiding_force: f64,
-        /// Force above which the robot stops for an operator [N].
-        #[arg(long, default_value_t = 150.0)]
-        force_limit: f64,
-        /// First link that counts as the tool (default: the last link).
-        #[arg(long)]
-        tool_link: Option<usize>,
         /// No progress bar and no report on standard output (errors still go to standard error).
         #[arg(short, long)]
         quiet: bool,
@@ -462,7 +266,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Err(e) = output_files::remove_partials_on_signal() {
+    if let Err(e) = remove_partials_on_signal() {
         eprintln!("contactid: {e}");
         return ExitCode::FAILURE;
     }
@@ -611,177 +415,23 @@ fn main() -> ExitCode {
         }
         Command::Estimate {
             inputs,
-            output,
-            robot,
-            urdf,
-            noise,
-            friction: estimator_friction,
-            joint_topic,
-            torque_topic,
-            truth_topic,
-            torque_field,
-            torque_source,
-            observer_gain,
-            viscous_friction,
-            coulomb_friction,
-            inertias,
-            tolerance_ms,
-            method,
-            multiple_contacts,
-            no_tracking,
-            search_every,
-            copy_inputs,
-            rosbag2,
-            full_sets,
-            scene_rate,
-            episode_gap_ms,
-            min_episode_ms,
+            args,
             summary,
-            handle,
-            machine,
-            intent,
-            nature,
-            soft_hard_network,
-            operator_clears,
-            long_after_ms,
-            guiding_force,
-            force_limit,
-            tool_link,
             quiet,
-        } => {
-            let options = estimate::Options {
-                joint_topic,
-                torque_topic,
-                torque_field,
-                torque_source,
-                observer_gain,
-                friction: (viscous_friction, coulomb_friction),
-                truth_topic,
-                tolerance: milliseconds(tolerance_ms),
-                config: contact_core::Config {
-                    method: method.into(),
-                    multiple_contacts,
-                    tracking: !no_tracking,
-                    search_every,
-                    friction: estimator_friction,
-                    ..contact_core::presets::iiwa::config()
-                },
-                copy_inputs,
-                rosbag2,
-                full_sets,
-                scene_rate: scene_rate.max(0.0),
-                episode_gap: milliseconds(episode_gap_ms),
-                min_episode: milliseconds(min_episode_ms),
-                piece_samples: contact_core::series::PIECE_ROWS,
-                window_samples: estimate::WINDOW_SAMPLES,
-                handling: None,
-                force,
-            };
-            let robot = robot.unwrap_or_else(contact_core::assets::iiwa14_2k_urdf);
-            let model = inspect::load_robot(Some(&robot), &urdf.options())
-                .and_then(|model| inspect::with_inertias(model, inertias.as_deref()));
-            let handling = |model: &contact_core::RobotModel,
-                            config: &contact_core::Config|
-             -> Result<_, String> {
-                if !handle {
-                    return Ok(None);
-                }
-                let machine = match &machine {
-                    Some(path) => {
-                        let text = std::fs::read_to_string(path)
-                            .map_err(|e| format!("{}: {e}", path.display()))?;
-                        StateMachine::parse(&text)
-                            .map_err(|e| format!("{}: {e}", path.display()))?
-                    }
-                    None => StateMachine::thesis(),
-                };
-                let classifier = match nature {
-                    Some(_) => None,
-                    None => {
-                        // The bundled network trained on the torques this run estimates from.
-                        let bundled = match torque_source {
-                            estimate::TorqueSource::Observer => {
-                                contact_core::assets::iiwa14_nature_network_observer()
-                            }
-                            _ => contact_core::assets::iiwa14_nature_network(),
-                        };
-                        let path = soft_hard_network.clone().unwrap_or(bundled);
-                        let release_after = HandlerConfig::iiwa().release_after;
-                        Some(estimate::nature_classifier(&path, config, release_after)?)
-                    }
-                };
-                Ok(Some(estimate::Handling {
-                    machine,
-                    config: HandlerConfig {
-                        long_after: long_after_ms.max(0.0) * 1e-3,
-                        guiding_force,
-                        force_limit,
-                        tool_link: tool_link.unwrap_or(model.n_joints()),
-                        ..HandlerConfig::iiwa()
-                    },
-                    intent: match intent {
-                        IntentArg::Accidental => Intent::Accidental,
-                        IntentArg::Intentional => Intent::Intentional,
-                    },
-                    nature: nature.map(|n| match n {
-                        NatureArg::Soft => Nature::Soft,
-                        NatureArg::Hard => Nature::Hard,
-                    }),
-                    classifier,
-                    operator_clears,
-                }))
-            };
-            let read: Vec<&Path> = inputs
-                .iter()
-                .map(PathBuf::as_path)
-                .chain(
-                    [
-                        Some(&robot),
-                        inertias.as_ref(),
-                        machine.as_ref(),
-                        soft_hard_network.as_ref(),
-                    ]
-                    .into_iter()
-                    .flatten()
-                    .map(PathBuf::as_path),
-                )
-                .collect();
-            let outputs = output_paths(&inputs, &output, rosbag2);
-            let checked = outputs.and_then(|outputs| {
-                let mut written: Vec<Output> = outputs
-                    .iter()
-                    .map(|o| Output {
-                        option: "-o",
-                        path: o,
-                        bag: rosbag2,
-                    })
-                    .collect();
-                written.extend(summary.as_deref().map(|s| Output::file("--summary", s)));
-                output_files::check_outputs(&read, &written, force)?;
-                if inputs.len() > 1 {
-                    std::fs::create_dir_all(&output)
-                        .map_err(|e| format!("{}: {e}", output.display()))?;
-                }
-                Ok(outputs)
-            });
-            checked
-                .and_then(|outputs| model.map(|model| (outputs, model)))
-                .and_then(|(outputs, model)| {
-                    let config = contact_core::Config {
-                        torque_sigma: inspect::torque_sigma(&model, &noise.torque_sigma)?,
-                        ..options.config.clone()
-                    };
-                    let options = estimate::Options {
-                        handling: handling(&model, &config)?,
-                        config,
-                        ..options
-                    };
-                    let progress = progress_bar(quiet, "samples estimated");
-                    let results = estimate::run_all(&model, &options, &inputs, &outputs, &progress);
-                    progress.finish_and_clear();
-                    report_estimates(&inputs, &results, summary.as_deref(), quiet, force)
-                })
-        }
+        } => args.outputs(&inputs).and_then(|outputs| {
+            let read: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+            let mut written = args.written(&outputs);
+            written.extend(summary.as_deref().map(|s| Output::file("--summary", s)));
+            let (model, options) = args.prepare(&read, &written, force)?;
+            if inputs.len() > 1 {
+                std::fs::create_dir_all(&args.output)
+                    .map_err(|e| format!("{}: {e}", args.output.display()))?;
+            }
+            let progress = progress_bar(quiet, "samples estimated");
+            let results = estimate::run_all(&model, &options, &inputs, &outputs, &Bar(&progress));
+            progress.finish_and_clear();
+            report_estimates(&inputs, &results, summary.as_deref(), quiet, force)
+        }),
         Command::Robot { target, urdf } => {
             inspect::robot(&target, &urdf.options()).map(|report| print!("{report}"))
         }
@@ -821,8 +471,8 @@ fn main() -> ExitCode {
                 .map(PathBuf::as_path)
                 .collect();
             output_files::check_outputs(&read, &[Output::file("-o", &output)], force)
-                .and_then(|()| inspect::load_robot(robot.as_deref(), &urdf.options()))
-                .and_then(|model| inspect::with_inertias(model, inertias.as_deref()))
+                .and_then(|()| robot_files::load_robot(robot.as_deref(), &urdf.options()))
+                .and_then(|model| robot_files::with_inertias(model, inertias.as_deref()))
                 .and_then(|model| {
                     let progress = progress_bar(quiet, "samples simulated");
                     let samples = simulate::run(&model, &options, &output, &progress);
@@ -841,9 +491,17 @@ fn main() -> ExitCode {
     }
 }
 
-/// `ms` milliseconds in nanoseconds (negative: 0).
-fn milliseconds(ms: f64) -> u64 {
-    (ms.max(0.0) * 1e6) as u64
+/// On Ctrl-C, SIGTERM or SIGHUP: removes every partial file and exits with status 130.
+fn remove_partials_on_signal() -> Result<(), String> {
+    ctrlc::set_handler(|| {
+        output_files::remove_partials_then(|removed| {
+            eprintln!(
+                "contactid: interrupted; {removed} partial output file(s) removed, earlier outputs left as they were"
+            );
+            std::process::exit(130);
+        })
+    })
+    .map_err(|e| format!("cannot handle Ctrl-C and SIGTERM: {e}"))
 }
 
 /// A progress bar with rate and ETA on standard error; hidden with `quiet` (and by indicatif when standard
@@ -863,33 +521,16 @@ fn progress_bar(quiet: bool, what: &str) -> ProgressBar {
     bar
 }
 
-/// Where each input's estimates go: `output` itself for one input, `output/STEM.contact.mcap` (a bag:
-/// `output/STEM.contact`) for several (the caller creates the folder once the outputs are checked; two
-/// inputs with one stem are refused rather than overwritten).
-fn output_paths(inputs: &[PathBuf], output: &Path, bags: bool) -> Result<Vec<PathBuf>, String> {
-    if let [_] = inputs {
-        return Ok(vec![output.to_path_buf()]);
+/// The library's progress on a progress bar.
+struct Bar<'a>(&'a ProgressBar);
+
+impl Progress for Bar<'_> {
+    fn add_work(&self, samples: u64) {
+        self.0.inc_length(samples);
     }
-    if output.exists() && !output.is_dir() {
-        return Err(format!(
-            "-o {} is a file: several inputs need a folder for their estimates",
-            output.display()
-        ));
+    fn done(&self, samples: u64) {
+        self.0.inc(samples);
     }
-    let mut paths: Vec<PathBuf> = Vec::new();
-    for input in inputs {
-        let stem = input.file_stem().unwrap_or(input.as_os_str());
-        let extension = if bags { "" } else { ".mcap" };
-        let path = output.join(format!("{}.contact{extension}", stem.to_string_lossy()));
-        if paths.contains(&path) {
-            return Err(format!(
-                "two inputs would write {}: give them distinct names",
-                path.display()
-            ));
-        }
-        paths.push(path);
-    }
-    Ok(paths)
 }
 
 /// Prints each file's report (unless `quiet`), writes the episode summary, and fails if any file failed

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use contact_core::evaluation::Reliability;
 
-use crate::output_files;
+use contact_logs::output_files;
 
 const SIZE: usize = 480;
 const MARGIN: usize = 60;

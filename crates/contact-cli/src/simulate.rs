@@ -39,8 +39,8 @@ use contact_core::{Kinematics, RobotModel};
 use indicatif::ProgressBar;
 use nalgebra::{Point3, Vector3};
 
-use crate::mcap_output::McapOutput;
-use crate::ros_messages::{self, Header, JointState, Time};
+use contact_logs::mcap_output::McapOutput;
+use contact_logs::ros_messages::{self, Header, JointState, Time};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Scenario {
@@ -54,7 +54,7 @@ pub enum Scenario {
 }
 
 pub struct Options {
-    /// `--torque-sigma` as given (see [`inspect::torque_sigma`](crate::inspect::torque_sigma)).
+    /// `--torque-sigma` as given (see [`torque_sigma`](contact_logs::robot_files::torque_sigma)).
     pub torque_sigma: Vec<f64>,
     pub scenario: Scenario,
     pub duration: f64,
@@ -194,7 +194,7 @@ pub fn run(
             "duration and rate must be positive (and their product a sane sample count)".into(),
         );
     }
-    let sigma = crate::inspect::torque_sigma(model, &options.torque_sigma)?;
+    let sigma = contact_logs::robot_files::torque_sigma(model, &options.torque_sigma)?;
     if options.dynamics && model.n_joints() != Impedance::iiwa().stiffness.len() {
         return Err(
             "simulate --dynamics uses the iiwa's joint impedance gains and needs a 7-joint arm"
@@ -554,9 +554,9 @@ fn truth_json(t: f64, contacts: &[TrueContact], stiffness: &[Option<f64>]) -> St
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mcap_file::summarize;
-    use crate::test_support::{iiwa_2k, messages, scratch};
     use contact_core::IIWA_TORQUE_SIGMA;
+    use contact_logs::mcap_file::summarize;
+    use contact_logs::test_support::{iiwa_2k, messages, scratch};
 
     #[test]
     fn the_singular_crossing_swings_q4_through_zero_and_back() {

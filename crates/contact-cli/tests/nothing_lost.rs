@@ -238,5 +238,8 @@ fn copy_inputs_keeps_attachments_and_metadata() {
     );
     assert_eq!(header.media_type, "application/yaml");
     assert_eq!(data, b"k_o: 50\n");
-    assert_eq!(metadatas, vec![metadata]);
+    // The input's metadata copied, then the output's own episode table.
+    assert_eq!(metadatas[..1], [metadata]);
+    assert_eq!(metadatas.len(), 2);
+    assert_eq!(metadatas[1].name, "contactid.episodes");
 }

@@ -2,7 +2,8 @@
 //!
 //! Translation only — argument checking, NumPy conversion and error mapping. Every computation is the core
 //! crate's: kinematics come from [`contact_core::Kinematics`], estimates from [`contact_core::Estimator`],
-//! surface samples from [`contact_core::model::LinkSurface`].
+//! surface samples from [`contact_core::model::LinkSurface`], the log pipeline of `contactid estimate` from
+//! [`contact_logs`].
 //!
 //! Threading: `Robot` is immutable and shared through an `Arc`; `Estimator` guards its preallocated workspace
 //! with a `Mutex`, so one estimator may be used from several Python threads (calls are serialised) and the
@@ -16,6 +17,7 @@ mod estimator;
 mod evaluation;
 mod handler;
 mod hypothesis;
+mod logs;
 mod nature;
 mod observer;
 mod planar;
@@ -31,6 +33,7 @@ use crate::estimator::PyEstimator;
 use crate::evaluation::evaluate;
 use crate::handler::PyHandler;
 use crate::hypothesis::PyHypothesis;
+use crate::logs::{episodes, estimate_mcap};
 use crate::nature::{PyNatureClassifier, nature_input, simulate_nature_episodes};
 use crate::observer::PyMomentumObserver;
 use crate::planar::{PyPlanarArm, PyPlanarCandidate, PyPlanarEstimate, PyPlanarEstimator};
@@ -57,6 +60,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(nature_input, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_nature_episodes, m)?)?;
+    m.add_function(wrap_pyfunction!(estimate_mcap, m)?)?;
+    m.add_function(wrap_pyfunction!(episodes, m)?)?;
     m.add(
         "IIWA_TORQUE_SIGMA",
         contact_core::IIWA_TORQUE_SIGMA.to_vec(),

@@ -6,7 +6,7 @@
 //! - Every output is written as `OUT.partial` beside its destination and renamed onto it when complete
 //!   ([`PartialFile`]), so an earlier output stays whole until the new one replaces it, and a reader never
 //!   sees a half-written file under the final name. A run that fails, or is interrupted by Ctrl-C, SIGTERM or
-//!   SIGHUP ([`remove_partials_on_signal`]), removes its partial files and leaves every destination as it was.
+//!   SIGHUP ([`remove_partials_then`] from the CLI's signal handler), removes its partial files and leaves every destination as it was.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, ErrorKind, Write};
@@ -32,20 +32,15 @@ fn remove(path: &Path) {
     };
 }
 
-/// On Ctrl-C, SIGTERM or SIGHUP: removes every partial file and exits with status 130.
-pub fn remove_partials_on_signal() -> Result<(), String> {
-    ctrlc::set_handler(|| {
-        let partials = partials();
-        for path in partials.iter() {
-            remove(path);
-        }
-        eprintln!(
-            "contactid: interrupted; {} partial output file(s) removed, earlier outputs left as they were",
-            partials.len()
-        );
-        std::process::exit(130);
-    })
-    .map_err(|e| format!("cannot handle Ctrl-C and SIGTERM: {e}"))
+/// Removes every partial file being written, then calls `exit` with their number, the list still locked
+/// so that no rename happens after the removal: for a signal handler (the CLI's, on Ctrl-C, SIGTERM or
+/// SIGHUP) that ends the process in `exit`.
+pub fn remove_partials_then(exit: impl FnOnce(usize)) {
+    let partials = partials();
+    for path in partials.iter() {
+        remove(path);
+    }
+    exit(partials.len());
 }
 
 /// One file (or rosbag2 bag folder) a command writes.

@@ -174,7 +174,7 @@ pub fn for_each_batch<'a>(
     data_crc.update(magic);
     let mut summary_crc = None::<crc32fast::Hasher>;
     loop {
-        let offset = bytes.len() - bytes.remaining();
+        let offset = bytes.size() - bytes.remaining();
         if bytes.remaining() < RECORD_PREFIX as u64 {
             let _ = flush(&mut pending)?;
             return Err(McapFileError::Truncated {
@@ -262,7 +262,7 @@ pub fn for_each_batch<'a>(
             if flush(&mut pending)?.is_break() {
                 return Ok(());
             }
-            let end = bytes.len() - bytes.remaining();
+            let end = bytes.size() - bytes.remaining();
             let rest = bytes
                 .take(magic.len() as u64 + 1)
                 .map_err(|e| read_error(end, e))?;

@@ -1,5 +1,5 @@
 //! `--copy-inputs`: the input's schemas, channels, messages, attachments and metadata records written into
-//! the output as they are read.
+//! the output as they are read (but an episode table, which the output writes its own of).
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use mcap::records::Record;
 
 use super::{ESTIMATE_TOPIC, MODE_TOPIC, SCENE_TOPIC, TF_TOPIC, WRENCH_TOPIC, ours};
+use crate::episodes::EPISODES_METADATA;
 use crate::mcap_output::McapOutput;
 
 /// Copies input schemas, channels, messages, attachments and metadata records into the output as they are
@@ -80,6 +81,8 @@ impl Copier {
                 media_type: header.media_type.clone(),
                 data: Cow::Borrowed(&data[..]),
             }),
+            // An input that is itself an output keeps its episode table out: the output's own replaces it.
+            Record::Metadata(metadata) if metadata.name == EPISODES_METADATA => Ok(()),
             Record::Metadata(metadata) => out.metadata(metadata),
             _ => Ok(()),
         };

@@ -1,4 +1,4 @@
-//! `contactid estimate`: contact estimates over MCAP logs.
+//! The pipeline of `contactid estimate`: contact estimates over MCAP logs.
 //!
 //! Joint positions and external torques come as `sensor_msgs/msg/JointState` (CDR or JSON) on two topics,
 //! the joints taken by name in the model's order; each torque sample is paired with the joint-state sample
@@ -12,17 +12,21 @@
 //!
 //! Out, in a new MCAP file written as `.partial` and renamed when complete: `/contact/estimate`,
 //! `/contact/wrench` and `/contact/scene` ([`contact_messages`](crate::contact_messages)), optionally the
-//! input channels copied through; and a [`Report`] of what was read, paired, estimated and skipped — with the accuracy against
+//! input channels copied through, and the episode table as the metadata record
+//! [`EPISODES_METADATA`](crate::episodes::EPISODES_METADATA) (an output carries its episodes wherever it
+//! goes: the metadata record is written once, after the estimates, from the same episodes as the report,
+//! and no reader needs to re-derive them from the messages); and a [`Report`] of what was read, paired, estimated and skipped — with the accuracy against
 //! `/contact/truth` when the log carries it (as `contactid simulate` writes it) — and the contact episodes.
 //! A damaged input keeps what was read before the damage: it is estimated and written, and the damage
 //! reported.
 
+mod arguments;
 mod copy_inputs;
 mod decode;
 mod estimation;
 mod output_channels;
-#[cfg(test)]
-mod tests;
+
+pub use arguments::{EstimateArgs, IntentArg, MethodArg, NatureArg};
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -35,28 +39,28 @@ use contact_core::handling::{
 use contact_core::{
     Config, DirectEstimate, ExternalTorqueSource, JointFriction, MomentumObserver, RobotModel,
 };
-use indicatif::ProgressBar;
 use rayon::prelude::*;
 
-use crate::episodes::Episode;
+use crate::episodes::{self, Episode};
 use crate::error_distribution::ErrorDistribution;
 use crate::mcap_file::for_each_batch;
 use crate::mcap_output::McapOutput;
 use crate::mcap_source::McapBytes;
 use crate::paired_samples::{ObserverFactory, PairedSamples};
+use crate::progress::Progress;
 use copy_inputs::Copier;
 use decode::decode_batch;
 use estimation::Estimation;
 
 /// Topics this command writes; input channels on them are not copied through.
-const ESTIMATE_TOPIC: &str = "/contact/estimate";
-const WRENCH_TOPIC: &str = "/contact/wrench";
-const SCENE_TOPIC: &str = "/contact/scene";
+pub const ESTIMATE_TOPIC: &str = "/contact/estimate";
+pub const WRENCH_TOPIC: &str = "/contact/wrench";
+pub const SCENE_TOPIC: &str = "/contact/scene";
 /// The link frames, on the topic ROS 2 tools read them from; the channel carries [`ours`] as metadata, so
 /// that a log's own `/tf` is copied and ours is not copied twice.
-const TF_TOPIC: &str = "/tf";
+pub const TF_TOPIC: &str = "/tf";
 
-const MODE_TOPIC: &str = "/contact/mode";
+pub const MODE_TOPIC: &str = "/contact/mode";
 
 /// The metadata of channels this command writes on topics it shares with other writers.
 fn ours() -> BTreeMap<String, String> {
@@ -207,9 +211,28 @@ pub fn run(
     options: &Options,
     input: &Path,
     output: &Path,
-    progress: &ProgressBar,
+    progress: &dyn Progress,
 ) -> Result<Report, String> {
     let bytes = McapBytes::open(input).map_err(|e| format!("{}: {e}", input.display()))?;
+    run_on(
+        model,
+        options,
+        &input.display().to_string(),
+        bytes,
+        output,
+        progress,
+    )
+}
+
+/// [`run`] on the log `bytes` (a file, or a buffer already in memory), named `input` in the messages.
+pub fn run_on(
+    model: &RobotModel,
+    options: &Options,
+    input: &str,
+    bytes: McapBytes<'_>,
+    output: &Path,
+    progress: &dyn Progress,
+) -> Result<Report, String> {
     let joints: Vec<&str> = model.joints().iter().map(|j| j.name.as_str()).collect();
     let mut report = Report {
         settle: match options.torque_source {
@@ -253,7 +276,7 @@ pub fn run(
         }
     });
     if let Some(e) = failure {
-        return Err(format!("{}: {e}", input.display()));
+        return Err(format!("{}: {e}", input));
     }
     if let Some(copier) = copier {
         report.copied = copier.copied;
@@ -267,7 +290,7 @@ pub fn run(
     if let (Err(e), true) = (&read, unusable) {
         return Err(format!(
             "{}: {e}; no joint states and torques before it",
-            input.display()
+            input
         ));
     }
     if unusable {
@@ -278,25 +301,28 @@ pub fn run(
             .collect();
         return Err(format!(
             "{}: no usable channels: {} joint states on {}, {} torque samples on {}{skipped}",
-            input.display(),
-            report.joint_states,
-            options.joint_topic,
-            report.torques,
-            options.torque_topic
+            input, report.joint_states, options.joint_topic, report.torques, options.torque_topic
         ));
     }
     samples
         .advance(true, &mut report.skipped)
         .and_then(|()| estimation.window(&mut samples.ready, &mut out, &mut report))
-        .map_err(|e| format!("{}: {e}", input.display()))?;
+        .map_err(|e| format!("{}: {e}", input))?;
     report.torques = samples.torque_samples;
     report.paired = samples.paired;
     estimation.finish(&mut report);
+    out.metadata(&mcap::records::Metadata {
+        name: episodes::EPISODES_METADATA.into(),
+        metadata: BTreeMap::from([(
+            episodes::EPISODES_KEY.into(),
+            episodes::log_table(&report.episodes),
+        )]),
+    })?;
     out.finish()?;
     if let Err(e) = read {
         report.damage = Some(format!(
             "{}: {e} — the {} estimates made from the records before it are in {}",
-            input.display(),
+            input,
             report.estimated,
             output.display()
         ));
@@ -340,7 +366,7 @@ pub fn run_all(
     options: &Options,
     inputs: &[PathBuf],
     outputs: &[PathBuf],
-    progress: &ProgressBar,
+    progress: &dyn Progress,
 ) -> Vec<Result<Report, String>> {
     inputs
         .par_iter()

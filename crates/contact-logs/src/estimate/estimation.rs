@@ -7,11 +7,11 @@ use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, mpsc};
 
+use crate::progress::Progress;
 use contact_core::handling::{Context, Handler, Mode, NatureClassifier, Sensed};
 use contact_core::interaction_episodes::nature_of_stiffness;
 use contact_core::series::contact_pieces;
 use contact_core::{EstimateError, Estimator, RobotModel};
-use indicatif::ProgressBar;
 use nalgebra::Point3;
 use rayon::prelude::*;
 
@@ -57,7 +57,7 @@ pub(super) struct Estimation<'m> {
     episodes: EpisodeFinder,
     /// The handler's mode at the last estimated sample (`None` before the first).
     previous_mode: Option<Option<Mode>>,
-    progress: &'m ProgressBar,
+    progress: &'m dyn Progress,
 }
 
 impl<'m> Estimation<'m> {
@@ -65,7 +65,7 @@ impl<'m> Estimation<'m> {
         model: &'m RobotModel,
         options: &'m Options,
         out: &mut McapOutput,
-        progress: &'m ProgressBar,
+        progress: &'m dyn Progress,
     ) -> Result<Self, String> {
         let probe =
             Box::new(Estimator::new(model, options.config.clone()).map_err(|e| e.to_string())?);
@@ -145,7 +145,7 @@ impl<'m> Estimation<'m> {
             return Ok(());
         }
         self.check_period(&samples.times)?;
-        self.progress.inc_length(samples.len() as u64);
+        self.progress.add_work(samples.len() as u64);
         let mut pieces = self.cut(samples, report);
         // A piece cut at the window's first sample ends the open one there.
         // The first piece's estimator, when it continues the open piece.
@@ -200,7 +200,7 @@ impl<'m> Estimation<'m> {
                                 )
                             })
                             .collect();
-                        progress.inc(piece.len() as u64);
+                        progress.done(piece.len() as u64);
                         // The last piece goes on in the next window.
                         let open = (k + 1 == pieces.len()).then_some(estimator);
                         // A closed channel: the writer stopped on an error.

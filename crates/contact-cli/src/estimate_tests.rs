@@ -1,10 +1,19 @@
-//! The `estimate` command on simulated logs, against one sequential pass and the simulated truth.
+//! The `estimate` pipeline ([`contact_logs::estimate`]) on logs `simulate` writes, against one sequential
+//! pass and the simulated truth (here, beside `simulate`, which the library does not hold).
 
-use super::*;
-use crate::mcap_file::summarize;
-use crate::ros_messages;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
+use contact_logs::episodes::Episode;
+use contact_logs::estimate::*;
+use contact_logs::mcap_file::summarize;
+use contact_logs::ros_messages;
+use contact_logs::test_support::{iiwa_2k, messages, scratch};
+
+use indicatif::ProgressBar;
+
 use crate::simulate::{self, Scenario};
-use crate::test_support::{iiwa_2k, messages, scratch};
 
 pub fn options() -> Options {
     Options {
@@ -59,7 +68,7 @@ fn a_simulated_contact_is_tracked_through_the_log_and_damage_keeps_what_came_bef
     let dir = scratch("estimate");
     let log = simulated(&dir, Scenario::Track, 2.0, 4);
     let out = dir.join("estimates.mcap");
-    let hidden = ProgressBar::hidden();
+    let hidden = ();
     let report = run(&model, &options(), &log, &out, &hidden).unwrap();
     assert_eq!((report.joint_states, report.torques), (1000, 1000));
     assert_eq!((report.paired, report.estimated), (1000, 1000));
@@ -135,7 +144,7 @@ fn pieces_in_parallel_and_files_in_parallel_equal_one_sequential_pass() {
         simulated(&dir, Scenario::Random, 12.0, 7),
         simulated(&dir, Scenario::Multi, 12.0, 8),
     ];
-    let hidden = ProgressBar::hidden();
+    let hidden = ();
     let one_pass = Options {
         piece_samples: usize::MAX,
         window_samples: usize::MAX,
@@ -192,7 +201,7 @@ fn outputs_carry_the_estimate_the_wrench_and_the_scene_and_inputs_are_copied() {
         full_sets: true,
         ..options()
     };
-    let report = run(&model, &copy, &log, &out, &ProgressBar::hidden()).unwrap();
+    let report = run(&model, &copy, &log, &out, &()).unwrap();
     assert_eq!(report.copied, 3 * 3000);
     let written = all_messages(&out);
     let input = all_messages(&log);
@@ -249,7 +258,7 @@ fn outputs_carry_the_estimate_the_wrench_and_the_scene_and_inputs_are_copied() {
     );
     // Re-estimating the output copies its inputs but not its own estimate topics.
     let again = dir.join("again.mcap");
-    let report = run(&model, &copy, &out, &again, &ProgressBar::hidden()).unwrap();
+    let report = run(&model, &copy, &out, &again, &()).unwrap();
     assert_eq!(report.copied, 3 * 3000);
     assert_eq!(all_messages(&again), written);
     std::fs::remove_dir_all(&dir).unwrap();
@@ -293,7 +302,7 @@ fn raw_joint_measurements_are_estimated_through_the_observer() {
             ..options()
         };
         let out = dir.join(format!("{source:?}.mcap"));
-        let report = run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+        let report = run(&model, &options, &log, &out, &()).unwrap();
         assert_eq!(
             (report.joint_states, report.torques),
             (20000, 20000),
@@ -358,7 +367,7 @@ fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
         ..options()
     };
     let out = dir.join("classified.mcap");
-    let report = run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+    let report = run(&model, &options, &log, &out, &()).unwrap();
     // The summary's episodes carry the verdict and the truth's class.
     let labelled: Vec<&Episode> = report
         .episodes
@@ -426,13 +435,7 @@ fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
         ..simulate_options(Scenario::Random, 2.0, 4)
     };
     simulate::run(&model, &sim, &slow, &ProgressBar::hidden()).unwrap();
-    let refused = run(
-        &model,
-        &options,
-        &slow,
-        &dir.join("no.mcap"),
-        &ProgressBar::hidden(),
-    );
+    let refused = run(&model, &options, &slow, &dir.join("no.mcap"), &());
     assert!(refused.unwrap_err().contains("Soft/Hard network"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -463,7 +466,7 @@ fn the_handler_pauses_for_accidental_contacts_until_they_end() {
         ..options()
     };
     let out = dir.join("handled.mcap");
-    run(&model, &options, &log, &out, &ProgressBar::hidden()).unwrap();
+    run(&model, &options, &log, &out, &()).unwrap();
     let written = all_messages(&out);
     let modes: Vec<serde_json::Value> = written[MODE_TOPIC]
         .iter()
@@ -496,7 +499,7 @@ fn the_handler_pauses_for_accidental_contacts_until_they_end() {
     // Mostly placed on the tool (link 7); noise moves some estimates to link 6.
     assert!(tool > paused / 2, "{tool} of {paused} on the tool");
     let again = dir.join("again.mcap");
-    run(&model, &options, &out, &again, &ProgressBar::hidden()).unwrap();
+    run(&model, &options, &out, &again, &()).unwrap();
     assert_eq!(all_messages(&again)[MODE_TOPIC], written[MODE_TOPIC]);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -50,7 +50,7 @@ impl McapBytes<'static> {
 
 impl<'a> McapBytes<'a> {
     /// The file's size in bytes.
-    pub fn len(&self) -> u64 {
+    pub fn size(&self) -> u64 {
         match self {
             McapBytes::Buffer { bytes, .. } => bytes.len() as u64,
             McapBytes::File { len, .. } => *len,
@@ -98,7 +98,7 @@ mod tests {
         std::fs::write(&path, &bytes).unwrap();
         let mut file = McapBytes::open(&path).unwrap();
         let mut buffer = McapBytes::from(&bytes);
-        assert_eq!((file.len(), buffer.len()), (3000, 3000));
+        assert_eq!((file.size(), buffer.size()), (3000, 3000));
         for count in [0, 1, 8, 1000, 2500] {
             let (a, b) = (file.take(count).unwrap(), buffer.take(count).unwrap());
             assert_eq!(a, b);

@@ -8,7 +8,7 @@ use mcap::records::Record;
 
 /// The bundled iiwa 14 with its 2k-triangle meshes.
 pub fn iiwa_2k() -> RobotModel {
-    crate::inspect::load_robot(
+    crate::robot_files::load_robot(
         Some(&assets::iiwa14_2k_urdf()),
         &contact_core::ModelOptions::default(),
     )

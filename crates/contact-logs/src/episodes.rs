@@ -4,11 +4,13 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 use contact_core::Kind;
 use contact_core::handling::{Mode, Nature};
 
 use crate::error_distribution::ErrorDistribution;
+use crate::mcap_source::McapBytes;
 
 /// What one estimated sample contributes to the summary.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -165,34 +167,140 @@ impl Running {
     }
 }
 
+/// The columns of the summary table (`--summary`): the file, then [`LOG_COLUMNS`].
+pub const COLUMNS: [&str; 12] = [
+    "file",
+    "episode",
+    "start_s",
+    "end_s",
+    "samples",
+    "link",
+    "peak_force_n",
+    "kind",
+    "true_link",
+    "median_error_mm",
+    "nature",
+    "true_nature",
+];
+
+/// The columns of one log's episode table, the one stored in its output ([`EPISODES_METADATA`]): the
+/// summary's but the file, which the output does not know (a log given as bytes has none, and an output
+/// must not depend on where its input was read from).
+pub const LOG_COLUMNS: [&str; 11] = [
+    "episode",
+    "start_s",
+    "end_s",
+    "samples",
+    "link",
+    "peak_force_n",
+    "kind",
+    "true_link",
+    "median_error_mm",
+    "nature",
+    "true_nature",
+];
+
+/// The name of the output's MCAP metadata record that holds its episode table, as CSV under the key
+/// [`EPISODES_KEY`].
+pub const EPISODES_METADATA: &str = "contactid.episodes";
+pub const EPISODES_KEY: &str = "csv";
+
+/// The fields of the `number`-th (1-based) episode under [`LOG_COLUMNS`], as the summary writes them: times
+/// in s to the ms, force in N to 0.1 N, error in mm to 0.1 mm, absent values empty.
+pub fn fields(number: usize, e: &Episode) -> [String; 11] {
+    let optional = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
+    [
+        number.to_string(),
+        format!("{:.3}", e.start as f64 * 1e-9),
+        format!("{:.3}", e.end as f64 * 1e-9),
+        e.samples.to_string(),
+        optional(e.link),
+        e.peak_force.map_or(String::new(), |f| format!("{f:.1}")),
+        e.kind.to_string(),
+        optional(e.true_link),
+        e.median_error
+            .map_or(String::new(), |m| format!("{:.1}", 1e3 * m)),
+        e.nature.map_or("", Nature::as_str).to_string(),
+        e.true_nature.map_or("", Nature::as_str).to_string(),
+    ]
+}
+
 /// The summary table as CSV: one row per episode of each file.
 pub fn csv(files: &[(String, Vec<Episode>)]) -> String {
-    let mut out = String::from(
-        "file,episode,start_s,end_s,samples,link,peak_force_n,kind,true_link,median_error_mm,nature,true_nature\n",
-    );
-    let optional = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
+    let mut out = COLUMNS.join(",") + "\n";
     for (file, episodes) in files {
         for (i, e) in episodes.iter().enumerate() {
-            let _ = writeln!(
-                out,
-                "{},{},{:.3},{:.3},{},{},{},{},{},{},{},{}",
-                csv_field(file),
-                i + 1,
-                e.start as f64 * 1e-9,
-                e.end as f64 * 1e-9,
-                e.samples,
-                optional(e.link),
-                e.peak_force.map_or(String::new(), |f| format!("{f:.1}")),
-                e.kind,
-                optional(e.true_link),
-                e.median_error
-                    .map_or(String::new(), |m| format!("{:.1}", 1e3 * m)),
-                e.nature.map_or("", Nature::as_str),
-                e.true_nature.map_or("", Nature::as_str),
-            );
+            let _ = writeln!(out, "{},{}", csv_field(file), fields(i + 1, e).join(","));
         }
     }
     out
+}
+
+/// One log's episode table as CSV under [`LOG_COLUMNS`] (no field needs quoting: numbers and plain words).
+pub fn log_table(episodes: &[Episode]) -> String {
+    let mut out = LOG_COLUMNS.join(",") + "\n";
+    for (i, e) in episodes.iter().enumerate() {
+        let _ = writeln!(out, "{}", fields(i + 1, e).join(","));
+    }
+    out
+}
+
+/// The episode table stored in the output at `path` (an MCAP file, or a rosbag2 bag folder), as rows of
+/// fields under [`LOG_COLUMNS`]: `Err` when it cannot be read or holds no table (not an output of
+/// `contactid estimate`).
+pub fn stored_table(path: &Path) -> Result<Vec<Vec<String>>, String> {
+    let file = match path.is_dir() {
+        true => bag_storage(path)?,
+        false => path.to_path_buf(),
+    };
+    let bytes = McapBytes::open(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let mut table = None;
+    crate::mcap_file::for_each_record(bytes, |record| {
+        if let mcap::records::Record::Metadata(m) = record
+            && m.name == EPISODES_METADATA
+        {
+            table = m.metadata.get(EPISODES_KEY).cloned();
+        }
+    })
+    .map_err(|e| format!("{}: {e}", file.display()))?;
+    let table = table.ok_or(format!(
+        "{}: no episode table (metadata record {EPISODES_METADATA}): not an output of contactid estimate",
+        file.display()
+    ))?;
+    parse_log_table(&table).map_err(|e| format!("{}: {EPISODES_METADATA}: {e}", file.display()))
+}
+
+/// The one MCAP storage file of a rosbag2 bag folder.
+fn bag_storage(bag: &Path) -> Result<PathBuf, String> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(bag)
+        .map_err(|e| format!("{}: {e}", bag.display()))?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    match (files.pop(), files.is_empty()) {
+        (Some(file), true) => Ok(file),
+        _ => Err(format!(
+            "{}: not a bag of one MCAP storage file",
+            bag.display()
+        )),
+    }
+}
+
+/// Rows of a table written by [`log_table`].
+fn parse_log_table(table: &str) -> Result<Vec<Vec<String>>, String> {
+    let mut lines = table.lines();
+    if lines.next() != Some(LOG_COLUMNS.join(",").as_str()) {
+        return Err(format!("not the columns {}", LOG_COLUMNS.join(",")));
+    }
+    lines
+        .map(|line| {
+            let row: Vec<String> = line.split(',').map(str::to_string).collect();
+            match row.len() == LOG_COLUMNS.len() {
+                true => Ok(row),
+                false => Err(format!("a row of {} fields: {line}", row.len())),
+            }
+        })
+        .collect()
 }
 
 /// `s` quoted when it holds a comma, quote or line break (RFC 4180).
@@ -268,7 +376,7 @@ mod tests {
         assert_eq!(episodes(&outcomes, 1_000_000).len(), 3);
         assert!(episodes(&[none(0), none(1)], 10).is_empty());
 
-        let table = csv(&[("a,b.mcap".into(), found)]);
+        let table = csv(&[("a,b.mcap".into(), found.clone())]);
         let lines: Vec<&str> = table.lines().collect();
         assert_eq!(lines.len(), 3);
         assert_eq!(
@@ -276,5 +384,15 @@ mod tests {
             "\"a,b.mcap\",1,0.001,0.005,4,6,30.0,unique,6,4.0,soft,hard"
         );
         assert_eq!(lines[2], "\"a,b.mcap\",2,0.300,0.300,1,,,plane_pencil,,,,");
+
+        // The table an output stores: the same fields without the file, read back as written.
+        let stored = parse_log_table(&log_table(&found)).unwrap();
+        let expected: Vec<Vec<String>> =
+            (0..2).map(|i| fields(i + 1, &found[i]).to_vec()).collect();
+        assert_eq!(stored, expected);
+        let summary_row = lines[1].strip_prefix("\"a,b.mcap\",").unwrap();
+        assert_eq!(summary_row.split(',').collect::<Vec<_>>(), stored[0]);
+        assert!(parse_log_table("file,episode\n").is_err());
+        assert!(parse_log_table(&(LOG_COLUMNS.join(",") + "\n1,2\n")).is_err());
     }
 }
