@@ -77,14 +77,15 @@ pub fn run(options: &Options) -> Result<(), String> {
     let _ = writeln!(
         out,
         "\n| link | contacts | samples | detected % | tracked: right link % | point median / p90 [mm] | force median [N] \
-         | truth held % | single sample: right link % | point median [mm] | C_p narrowing by 0.5 s |"
+         | truth held % | single sample: right link % | point median [mm] | C_p narrowing by 0.5 s \
+         | moments alone: point median / p90 [mm] |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let link = link_label(r.link);
         let _ = writeln!(
             out,
-            "| {link} | {} | {} | {:.1} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0}× |",
+            "| {link} | {} | {} | {:.1} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0}× | {} |",
             r.contacts,
             r.samples,
             100.0 * r.detected,
@@ -96,8 +97,21 @@ pub fn run(options: &Options) -> Result<(), String> {
             100.0 * r.single_right_link,
             1e3 * r.single_point_median,
             r.narrowing_median,
+            r.moments_alone
+                .map_or("–".to_string(), |(median, p90)| format!(
+                    "{:.1} / {:.1}",
+                    1e3 * median,
+                    1e3 * p90
+                )),
         );
     }
+    let _ = writeln!(
+        out,
+        "\nMoments alone: on links whose single samples leave the point free (3 and 4 of an arm whose first three \
+         axes meet), the face centroids that the moments about the shoulder since the onset allow with the force \
+         free from call to call (χ² within its 99 % quantile of the least), against the truth: a yardstick, not an \
+         estimate."
+    );
     print!("{out}");
     Ok(())
 }

@@ -41,6 +41,7 @@ pub mod planar;
 pub mod presets;
 mod refine;
 pub mod series;
+mod shoulder_information;
 pub mod sim;
 mod solution_set;
 pub mod tracking_evaluation;

@@ -21,10 +21,11 @@ use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
 use crate::arm_simulation::SineTrajectory;
-use crate::estimator::{Config, ConfigError, Estimator};
+use crate::estimator::{Config, ConfigError, Estimator, leaves_the_point_free};
 use crate::friction::turn_into_friction_cone;
 use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
+use crate::shoulder_information::ShoulderInformation;
 use crate::sim::{ForceDirection, Simulator};
 
 /// Rise and fall time of a push \[s\].
@@ -120,6 +121,11 @@ pub struct TrackingRow {
     /// Median over the pushes of trace(C_p) of the tracked contact at its onset (the first call that
     /// detects the push) over that 0.5 s into the push: how much the fused evidence narrowed the point.
     pub narrowing_median: f64,
+    /// The yardstick on links whose single samples leave the point free, for arms with a shoulder point:
+    /// the error \[m\] (median, 90th percentile) of the face centroid that best fits the moments about the
+    /// shoulder since the onset with the force free from call to call (`shoulder_information`); `None`
+    /// elsewhere.
+    pub moments_alone: Option<(f64, f64)>,
 }
 
 /// One touch of a push as drawn.
@@ -157,6 +163,8 @@ struct PushScore {
     single_samples: usize,
     samples: usize,
     narrowing: Option<f64>,
+    /// Per scored sample, where the yardstick applies: its centroid's error \[m\].
+    moments: Vec<f64>,
 }
 
 /// Why a tracking evaluation cannot run.
@@ -524,7 +532,17 @@ fn score(
     let narrowed_at = (0.5 * protocol.rate).round() as usize;
     let mut out = PushScore::default();
     let mut first_trace = None;
+    let link = push.first.link;
+    let mut moments = (link >= 3 && leaves_the_point_free(link))
+        .then(|| model.surface(link))
+        .flatten()
+        .map(|surface| ShoulderInformation::new(link, surface, push.first.point_local));
+    let mut kin = Kinematics::new(model);
     for sample in PushSamples::new(truth, protocol, push) {
+        if let Some(information) = &mut moments {
+            kin.update(model, &sample.q);
+            information.add(&kin, &sample.tau, &config.torque_sigma);
+        }
         let Ok(estimate) = estimator.estimate(&sample.q, &sample.tau) else {
             continue;
         };
@@ -541,6 +559,9 @@ fn score(
         }
         out.samples += 1;
         out.detected += usize::from(estimate.kind() != crate::Kind::NoContact);
+        if let Some(information) = &moments {
+            out.moments.extend(information.least_error());
+        }
         // The single sample where it was searched (`Config::search_every`).
         if estimate.searched() {
             out.single_samples += 1;
@@ -633,7 +654,9 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut tracked_right, mut held, mut single_right, mut detected) = (0, 0, 0, 0);
     let mut single_samples = 0;
+    let mut moments = Vec::new();
     for s in scores {
+        moments.extend(&s.moments);
         row.contacts += 1;
         row.samples += s.samples;
         tracked_point.extend(&s.tracked_point);
@@ -656,6 +679,8 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
     row.tracked_force_median = quantile(&mut tracked_force, 0.5);
     row.single_point_median = quantile(&mut single_point, 0.5);
     row.narrowing_median = quantile(&mut narrowing, 0.5);
+    row.moments_alone =
+        (!moments.is_empty()).then(|| (quantile(&mut moments, 0.5), quantile(&mut moments, 0.9)));
     row
 }
 

@@ -75,6 +75,30 @@ fn noisy_pushes_on_links_5_to_7_are_tracked_to_millimetres() {
 }
 
 #[test]
+fn the_moments_alone_place_links_3_and_4_and_are_not_asked_beyond() {
+    // Noisy pushes on a swinging arm: as the force turns in the link frame, the centroid that best fits
+    // every call's moment about the shoulder comes within centimetres of the truth, closer than single
+    // samples place it. On link 5 single samples place the point, and the yardstick is not given.
+    let protocol = TrackingProtocol {
+        duration: 1.5,
+        ..pushes(vec![3, 4, 5], false, true)
+    };
+    for row in rows(common::iiwa_full(), &protocol)
+        .iter()
+        .filter(|r| r.link != 0)
+    {
+        match (row.link, row.moments_alone) {
+            (5, moments) => assert_eq!(moments, None),
+            (_, Some((median, p90))) => {
+                assert!(median <= 0.1 && median <= p90, "{row:?}");
+                assert!(median < row.single_point_median, "{row:?}");
+            }
+            (_, None) => panic!("no yardstick on link {}", row.link),
+        }
+    }
+}
+
+#[test]
 fn a_still_push_the_torques_fix_narrows_tenfold_by_half_a_second() {
     let protocol = pushes(vec![7], true, true);
     let row = &rows(common::iiwa_full(), &protocol)[0];

@@ -52,6 +52,7 @@ mod two_contacts;
 
 use crate::error::EstimateError;
 pub use config::{Config, ConfigError, Method};
+pub(crate) use face_evidence::leaves_the_point_free;
 
 /// Spread of the history prior (Hypothesis 8) when the previous estimate has no covariance (a solution-set
 /// member): loose enough that any point the torques determine overrides it, tight enough to pick one member
