@@ -16,7 +16,6 @@ use contact_core::evaluation::{
 use contact_core::{Method, ModelOptions, RobotModel, assets};
 
 use crate::reliability_plot;
-use contact_logs::estimate::MethodArg;
 use contact_logs::output_files;
 use contact_logs::robot_files::{load_robot, torque_sigma};
 
@@ -30,7 +29,7 @@ pub struct Options {
     pub cases: usize,
     pub links: Vec<usize>,
     pub families: Vec<Family>,
-    pub methods: Vec<MethodArg>,
+    pub methods: Vec<Method>,
     pub noise_free: bool,
     pub friction: f64,
     /// μ of the estimator's cone (`--estimator-friction`).
@@ -185,7 +184,6 @@ pub fn run(options: &Options) -> Result<(), String> {
         mu: options.friction,
         seed: options.seed,
     };
-    let methods: Vec<Method> = options.methods.iter().map(|&m| m.into()).collect();
     let evaluation = evaluate(
         &model,
         &truth,
@@ -193,7 +191,7 @@ pub fn run(options: &Options) -> Result<(), String> {
             friction: options.estimator_friction,
             ..contact_core::Config::new(sigma)
         },
-        &methods,
+        &options.methods,
         &protocol,
     )
     .map_err(|e| e.to_string())?;
@@ -239,7 +237,7 @@ mod tests {
             cases: 8,
             links: vec![6, 7],
             families: vec![Family::Random, Family::Stretched],
-            methods: vec![MethodArg::Conventional, MethodArg::Enhanced],
+            methods: vec![Method::Conventional, Method::Enhanced],
             noise_free: true,
             friction: 0.5,
             estimator_friction: 0.6,

@@ -5,19 +5,22 @@ mod estimate_tests;
 mod eval;
 mod eval_planar;
 mod eval_tracking;
+mod fleet;
 mod inspect;
 mod reliability_plot;
 mod simulate;
 mod soft_hard;
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand};
+use contact_core::Method;
 use contact_core::evaluation::Family;
 use contact_logs::episodes;
-use contact_logs::estimate::{self, EstimateArgs, MethodArg};
+use contact_logs::estimate::{self, EstimateArgs, core_names};
 use contact_logs::output_files::{self, Output};
 use contact_logs::progress::Progress;
 use contact_logs::robot_files::{self, SensorNoise, UrdfReading};
@@ -78,8 +81,8 @@ enum Command {
         #[arg(long, value_delimiter = ',', value_parser = parse_family, default_values = ["random", "normal", "through-axis", "stretched"])]
         families: Vec<Family>,
         /// Methods to compare; approach1 is the brute force (every face centre of the k-range, ~10–50× slower).
-        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MethodArg::Conventional, MethodArg::Enhanced, MethodArg::Approach1])]
-        methods: Vec<MethodArg>,
+        #[arg(long, value_delimiter = ',', default_values = ["conventional", "enhanced", "approach1"], value_parser = core_names::<Method>(Method::ALL.map(Method::as_str)))]
+        methods: Vec<Method>,
         /// Turn off the torque noise.
         #[arg(long)]
         noise_free: bool,
@@ -252,6 +255,20 @@ enum Command {
         /// No progress bar and no report on standard output (errors still go to standard error).
         #[arg(short, long)]
         quiet: bool,
+    },
+    /// Contact estimates over many logs on Ray (`contactid.fleet`, Python: pip install 'contactid[fleet]'):
+    /// one task per log on a local Ray or the cluster --ray-address (or RAY_ADDRESS) names, each output as
+    /// `estimate` writes it, the episodes of every log in DIR/episodes.parquet. Runs `python3 -m
+    /// contactid.fleet` ($CONTACTID_PYTHON to choose the interpreter); `contactid fleet --help` lists its
+    /// options, the options of `estimate` following the inputs.
+    #[command(
+        disable_help_flag = true,
+        after_help = "Examples:\n  contactid fleet 'day-*/*.mcap' -o estimates/\n  contactid fleet 's3://cell-3/2026-12/*.mcap' -o /shared/estimates --ray-address head:6379 --torque-source observer"
+    )]
+    Fleet {
+        /// IN… -o DIR [--ray-address ADDR] [--cpus-per-log N] [estimate options…]
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        arguments: Vec<OsString>,
     },
     /// What a robot model holds: joints, limits, links, touchable triangles and excluded internal faces.
     ///
@@ -432,6 +449,7 @@ fn main() -> ExitCode {
             progress.finish_and_clear();
             report_estimates(&inputs, &results, summary.as_deref(), quiet, force)
         }),
+        Command::Fleet { arguments } => return fleet::forward(&arguments, force),
         Command::Robot { target, urdf } => {
             inspect::robot(&target, &urdf.options()).map(|report| print!("{report}"))
         }

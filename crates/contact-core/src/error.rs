@@ -7,12 +7,15 @@ use std::fmt;
 use crate::BatchError;
 use crate::dynamics::DynamicsError;
 use crate::estimator::ConfigError;
+#[cfg(feature = "sim")]
 use crate::evaluation::EvaluationError;
 use crate::handling::{NatureError, NetworkFileError};
+#[cfg(feature = "sim")]
 use crate::interaction_episodes::EpisodeError;
 use crate::model::{InertiaError, ModelError, RobotModel, SurfaceError};
 use crate::observer::ObserverError;
 use crate::planar::{PlanarArmError, PlanarConfigError, PlanarIiwaError};
+#[cfg(feature = "sim")]
 use crate::tracking_evaluation::TrackingEvaluationError;
 
 /// What is wrong with a configuration or its torques: what `RobotModel::check_configuration` and one call
@@ -135,10 +138,13 @@ pub enum Error {
     Nature(#[from] NatureError),
     #[error(transparent)]
     NetworkFile(#[from] NetworkFileError),
+    #[cfg(feature = "sim")]
     #[error(transparent)]
     Episode(#[from] EpisodeError),
+    #[cfg(feature = "sim")]
     #[error(transparent)]
     Evaluation(#[from] EvaluationError),
+    #[cfg(feature = "sim")]
     #[error(transparent)]
     TrackingEvaluation(#[from] TrackingEvaluationError),
     #[error(transparent)]

@@ -26,18 +26,8 @@ use crate::model::RobotModel;
 use crate::observer::{ExternalTorqueSource, MomentumObserver, ObserverError};
 use crate::sim::{ForceDirection, Simulator};
 
-/// Stiffness from which a contact is hard \[N/m\]: the soft ones are 1–10 kN/m (human tissue), the hard
-/// ones 100–500 kN/m.
-pub const HARD_STIFFNESS: f64 = 1e5;
-
-/// The class a simulated contact's stiffness puts it in.
-pub fn nature_of_stiffness(stiffness: f64) -> Nature {
-    if stiffness >= HARD_STIFFNESS {
-        Nature::Hard
-    } else {
-        Nature::Soft
-    }
-}
+// In `handling` (no simulation needed), so that the log pipeline labels its truth without the `sim` feature.
+pub use crate::handling::{HARD_STIFFNESS, nature_of_stiffness};
 
 /// How the contact comes about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

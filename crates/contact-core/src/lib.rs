@@ -18,8 +18,18 @@
 //!
 //! [`RobotModel`] is built once and immutable; [`Estimator`] preallocates its workspace and performs no heap
 //! allocation per call.
+//!
+//! ## Feature `sim`
+//!
+//! Off by default, so that the real-time build (model, kinematics, dynamics, observer, estimator, handling,
+//! the planar estimator) has no `rand`. It gives the simulation: the contact simulator (`sim`), the
+//! closed-loop arm simulator (`arm_simulation`), the simulated Soft/Hard episodes (`interaction_episodes`),
+//! the evaluation protocols (`evaluation`, `tracking_evaluation`) and the planar study
+//! (`planar::evaluate_planar`). The CLI, the Python binding, the benches and this crate's tests enable it:
+//! `contact-core = { version = "0.1", features = ["sim"] }`.
 
 mod approach1;
+#[cfg(feature = "sim")]
 pub mod arm_simulation;
 pub mod assets;
 mod batch;
@@ -27,10 +37,12 @@ pub mod dynamics;
 mod error;
 mod estimate;
 mod estimator;
+#[cfg(feature = "sim")]
 pub mod evaluation;
 pub mod friction;
 pub mod handling;
 mod history;
+#[cfg(feature = "sim")]
 pub mod interaction_episodes;
 pub mod kinematics;
 mod linearised;
@@ -41,9 +53,12 @@ pub mod planar;
 pub mod presets;
 mod refine;
 pub mod series;
+#[cfg(feature = "sim")]
 mod shoulder_information;
+#[cfg(feature = "sim")]
 pub mod sim;
 mod solution_set;
+#[cfg(feature = "sim")]
 pub mod tracking_evaluation;
 mod wrench;
 

@@ -167,21 +167,8 @@ impl Running {
     }
 }
 
-/// The columns of the summary table (`--summary`): the file, then [`LOG_COLUMNS`].
-pub const COLUMNS: [&str; 12] = [
-    "file",
-    "episode",
-    "start_s",
-    "end_s",
-    "samples",
-    "link",
-    "peak_force_n",
-    "kind",
-    "true_link",
-    "median_error_mm",
-    "nature",
-    "true_nature",
-];
+/// The first column of the summary table (`--summary`), before [`LOG_COLUMNS`].
+pub const FILE_COLUMN: &str = "file";
 
 /// The columns of one log's episode table, the one stored in its output ([`EPISODES_METADATA`]): the
 /// summary's but the file, which the output does not know (a log given as bytes has none, and an output
@@ -227,7 +214,7 @@ pub fn fields(number: usize, e: &Episode) -> [String; 11] {
 
 /// The summary table as CSV: one row per episode of each file.
 pub fn csv(files: &[(String, Vec<Episode>)]) -> String {
-    let mut out = COLUMNS.join(",") + "\n";
+    let mut out = format!("{FILE_COLUMN},{}\n", LOG_COLUMNS.join(","));
     for (file, episodes) in files {
         for (i, e) in episodes.iter().enumerate() {
             let _ = writeln!(out, "{},{}", csv_field(file), fields(i + 1, e).join(","));

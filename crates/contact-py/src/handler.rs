@@ -20,24 +20,16 @@ pub struct PyHandler {
 }
 
 pub(crate) fn intent_arg(intent: &str) -> PyResult<Intent> {
-    match intent {
-        "accidental" => Ok(Intent::Accidental),
-        "intentional" => Ok(Intent::Intentional),
-        other => Err(PyValueError::new_err(format!(
-            "intent '{other}': expected 'accidental' or 'intentional'"
-        ))),
-    }
+    intent.parse().map_err(PyValueError::new_err)
 }
 
 pub(crate) fn nature_arg(nature: Option<&str>) -> PyResult<Option<Nature>> {
-    match nature {
-        None => Ok(None),
-        Some("soft") => Ok(Some(Nature::Soft)),
-        Some("hard") => Ok(Some(Nature::Hard)),
-        Some(other) => Err(PyValueError::new_err(format!(
-            "nature '{other}': expected 'soft', 'hard' or None"
-        ))),
-    }
+    nature
+        .map(|n| {
+            n.parse()
+                .map_err(|e: String| PyValueError::new_err(format!("{e} or None")))
+        })
+        .transpose()
 }
 
 #[pymethods]

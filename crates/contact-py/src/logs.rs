@@ -9,7 +9,7 @@ use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
 
 use clap::{ArgAction, Args, FromArgMatches};
-use contact_logs::episodes::{COLUMNS, fields, stored_table};
+use contact_logs::episodes::{FILE_COLUMN, LOG_COLUMNS, fields, stored_table};
 use contact_logs::error_distribution::ErrorDistribution;
 use contact_logs::estimate::{self, EstimateArgs, Report};
 use contact_logs::mcap_source::McapBytes;
@@ -324,8 +324,8 @@ fn episode_dict<'py>(
     fields: &[String],
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item(COLUMNS[0], file)?;
-    for (column, field) in COLUMNS[1..].iter().zip(fields) {
+    d.set_item(FILE_COLUMN, file)?;
+    for (column, field) in LOG_COLUMNS.iter().zip(fields) {
         let value: Option<Bound<'py, PyAny>> = match (*column, field.as_str()) {
             (_, "") => None,
             ("episode" | "samples" | "link" | "true_link", f) => Some(

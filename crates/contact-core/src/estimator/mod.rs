@@ -52,6 +52,7 @@ mod two_contacts;
 
 use crate::error::EstimateError;
 pub use config::{Config, ConfigError, Method};
+#[cfg(feature = "sim")]
 pub(crate) use face_evidence::leaves_the_point_free;
 
 /// Spread of the history prior (Hypothesis 8) when the previous estimate has no covariance (a solution-set

@@ -16,7 +16,7 @@ pub mod nature;
 
 use nalgebra::Point3;
 
-pub use classes::{Duration, Intent, Location, Nature};
+pub use classes::{Duration, HARD_STIFFNESS, Intent, Location, Nature, nature_of_stiffness};
 pub use machine::{Classes, MachineError, Mode, StateMachine, Transition, Trigger};
 pub use nature::{NatureClassifier, NatureError, NatureNetwork, NetworkFileError, OnsetWindow};
 

@@ -23,8 +23,8 @@
 //!
 //! [`PlanarArm::iiwa`] is the planar KUKA iiwa 14 of Fig. 3.7, its outlines cut from the bundled meshes.
 //!
-//! [`evaluate_planar`] runs the simulation study of §3.5.1 (Tables 3.7, 3.8): errors, non-intersection rate
-//! and time of single estimates on random contacts with torque noise.
+//! `evaluate_planar` (feature `sim`) runs the simulation study of §3.5.1 (Tables 3.7, 3.8): errors,
+//! non-intersection rate and time of single estimates on random contacts with torque noise.
 //!
 //! ```
 //! use contact_core::planar::{PlanarArm, PlanarConfig, PlanarEstimator, PlanarKind, Polyline};
@@ -54,6 +54,7 @@ mod application_points;
 mod arm;
 mod closed_form;
 mod estimator;
+#[cfg(feature = "sim")]
 mod evaluation;
 mod history;
 mod iiwa;
@@ -68,6 +69,7 @@ pub use arm::{
 pub use estimator::{
     PlanarConfig, PlanarConfigError, PlanarContact, PlanarEstimate, PlanarEstimator, PlanarKind,
 };
+#[cfg(feature = "sim")]
 pub use evaluation::{
     PlanarCase, PlanarErrors, PlanarEvaluationError, PlanarProtocol, PlanarRow, TABLE_3_8_SIGMAS,
     evaluate_planar,

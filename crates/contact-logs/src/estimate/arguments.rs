@@ -4,41 +4,23 @@
 
 use std::path::{Path, PathBuf};
 
-use clap::ValueEnum;
-use contact_core::RobotModel;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
+use contact_core::{Method, RobotModel};
 
 use super::{Handling, Options, TorqueField, TorqueSource, WINDOW_SAMPLES, nature_classifier};
 use crate::output_files::{self, Output};
 use crate::robot_files::{self, SensorNoise, UrdfReading};
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum MethodArg {
-    Conventional,
-    Enhanced,
-    Approach1,
-}
-
-impl From<MethodArg> for contact_core::Method {
-    fn from(m: MethodArg) -> Self {
-        match m {
-            MethodArg::Conventional => contact_core::Method::Conventional,
-            MethodArg::Enhanced => contact_core::Method::Enhanced,
-            MethodArg::Approach1 => contact_core::Method::Approach1,
-        }
-    }
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum IntentArg {
-    Accidental,
-    Intentional,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum NatureArg {
-    Soft,
-    Hard,
+/// A clap value parser over the core's own names and `FromStr` (`Method`, `Intent`, `Nature`): the
+/// command's help lists the names the core accepts, and the core alone turns them into values.
+pub fn core_names<T>(
+    names: impl IntoIterator<Item = &'static str>,
+) -> impl TypedValueParser<Value = T>
+where
+    T: std::str::FromStr<Err = String> + Clone + Send + Sync + 'static,
+{
+    PossibleValuesParser::new(names).try_map(|s| s.parse::<T>())
 }
 
 /// How to estimate a log, and where to write the estimates: every option of `contactid estimate` but its
@@ -89,8 +71,8 @@ pub struct EstimateArgs {
     /// Largest log-time difference of a paired joint-state and torque sample [ms].
     #[arg(long, default_value_t = 1.0)]
     pub tolerance_ms: f64,
-    #[arg(long, value_enum, default_value_t = MethodArg::Enhanced)]
-    pub method: MethodArg,
+    #[arg(long, default_value = "enhanced", value_parser = core_names::<Method>(Method::ALL.map(Method::as_str)))]
+    pub method: Method,
     /// Algorithm 16: a second contact while the first is held.
     #[arg(long)]
     pub multiple_contacts: bool,
@@ -135,12 +117,12 @@ pub struct EstimateArgs {
     #[arg(long)]
     pub machine: Option<PathBuf>,
     /// What the program declares for the contacts of the log.
-    #[arg(long, value_enum, default_value_t = IntentArg::Accidental)]
-    pub intent: IntentArg,
+    #[arg(long, default_value = "accidental", value_parser = core_names::<Intent>(Intent::ALL.map(Intent::as_str)))]
+    pub intent: Intent,
     /// Soft or hard for every contact, if known; without it the Soft/Hard network classifies each
     /// contact from the first 64 ms of its external torques.
-    #[arg(long, value_enum)]
-    pub nature: Option<NatureArg>,
+    #[arg(long, value_parser = core_names::<Nature>(Nature::ALL.map(Nature::as_str)))]
+    pub nature: Option<Nature>,
     /// The Soft/Hard network (default: the bundled one trained on simulated iiwa contacts at 1 kHz as
     /// the torque source reports them — joint torque sensors for the topic and the direct estimate,
     /// the momentum observer at K_O = 50/s for the observer).
@@ -239,7 +221,7 @@ impl EstimateArgs {
         let model = robot_files::load_robot(Some(&robot), &self.urdf.options())
             .and_then(|model| robot_files::with_inertias(model, self.inertias.as_deref()))?;
         let config = contact_core::Config {
-            method: self.method.into(),
+            method: self.method,
             multiple_contacts: self.multiple_contacts,
             tracking: !self.no_tracking,
             search_every: self.search_every,
@@ -312,14 +294,8 @@ impl EstimateArgs {
                 tool_link: self.tool_link.unwrap_or(model.n_joints()),
                 ..HandlerConfig::iiwa()
             },
-            intent: match self.intent {
-                IntentArg::Accidental => Intent::Accidental,
-                IntentArg::Intentional => Intent::Intentional,
-            },
-            nature: self.nature.map(|n| match n {
-                NatureArg::Soft => Nature::Soft,
-                NatureArg::Hard => Nature::Hard,
-            }),
+            intent: self.intent,
+            nature: self.nature,
             classifier,
             operator_clears: self.operator_clears,
         }))

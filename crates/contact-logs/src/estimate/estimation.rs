@@ -8,8 +8,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, mpsc};
 
 use crate::progress::Progress;
-use contact_core::handling::{Context, Handler, Mode, NatureClassifier, Sensed};
-use contact_core::interaction_episodes::nature_of_stiffness;
+use contact_core::handling::{
+    Context, Handler, Mode, NatureClassifier, Sensed, nature_of_stiffness,
+};
 use contact_core::series::contact_pieces;
 use contact_core::{EstimateError, Estimator, RobotModel};
 use nalgebra::Point3;

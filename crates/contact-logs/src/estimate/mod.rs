@@ -26,7 +26,7 @@ mod decode;
 mod estimation;
 mod output_channels;
 
-pub use arguments::{EstimateArgs, IntentArg, MethodArg, NatureArg};
+pub use arguments::{EstimateArgs, core_names};
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
