@@ -828,6 +828,10 @@ def estimate_mcap(
     Raises TypeError for an unknown keyword, ValueError for a bad value, a refused output or a log that
     cannot be estimated (the command's message, in keywords), OSError for an input that cannot be opened."""
 
+def check_estimate_options(caller: str, **options: Any) -> None:
+    """Reads ``options`` as ``estimate_mcap`` does, without a log: its ``TypeError`` for an unknown keyword
+    (naming ``caller``) or ``ValueError`` for a bad value, before a run over many logs starts."""
+
 def episodes(output: _Path) -> list[dict[str, Any]]:
     """The episode table stored in an output of ``estimate_mcap`` or ``contactid estimate`` (its MCAP
     metadata record ``contactid.episodes``; a rosbag2 bag's storage file), as ``estimate_mcap`` reports it,

@@ -110,11 +110,12 @@ def estimate_logs(
     on ``cpus_per_log`` CPUs, and returns the episode table also written as ``output_dir/episodes.parquet``.
 
     ``options`` are ``contactid estimate``'s long options with ``_`` for ``-`` (``torque_source="observer"``,
-    ``copy_inputs=True``), as for ``contactid.logs.estimate_mcap``; a wrong one fails every log, each with
-    its error row. ``progress`` shows a bar of the logs done. Raises before any task starts — no file
-    changed — when an output exists (without ``force``), two logs would write one output, a glob matches
-    nothing, or ``address`` is given to a process connected to Ray already.
+    ``copy_inputs=True``), as for ``contactid.logs.estimate_mcap``. ``progress`` shows a bar of the logs
+    done. Raises before any task starts — no file changed — for an unknown option or a bad value (as
+    ``estimate_mcap`` would), when an output exists (without ``force``), two logs would write one output, a
+    glob matches nothing, or ``address`` is given to a process connected to Ray already.
     """
+    logs.check_estimate_options("estimate_logs", **options)
     if options.get("rosbag2"):
         raise ValueError(
             "rosbag2 bags are folders, and estimate_logs writes STEM.contact.mcap files: "

@@ -12,6 +12,6 @@ replaces an existing output. What only the command line does with a report (``--
 not an option here: the episodes come back in the report, and from the output with ``episodes``.
 """
 
-from contactid._core import episodes, estimate_mcap
+from contactid._core import check_estimate_options, episodes, estimate_mcap
 
-__all__ = ["episodes", "estimate_mcap"]
+__all__ = ["check_estimate_options", "episodes", "estimate_mcap"]

@@ -342,6 +342,15 @@ def test_two_logs_with_one_name_are_refused(simulated, tmp_path):
     assert not (tmp_path / "fleet").exists()
 
 
+def test_a_wrong_option_is_refused_once_before_any_task(simulated, tmp_path):
+    with pytest.raises(TypeError, match="estimate_logs\\(\\) got an unexpected keyword argument 'torque_sourse'"):
+        fleet.estimate_logs(simulated, tmp_path / "fleet", progress=False, torque_sourse="observer")
+    with pytest.raises(ValueError, match="torque_source"):
+        fleet.estimate_logs(simulated, tmp_path / "fleet", progress=False, torque_source="guess")
+    assert not ray.is_initialized()
+    assert not (tmp_path / "fleet").exists()
+
+
 def test_without_tqdm_the_progress_is_a_line_per_log(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "tqdm", None)
     with fleet.Progress(2, shown=True) as progress:

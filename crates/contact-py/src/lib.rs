@@ -33,7 +33,7 @@ use crate::estimator::PyEstimator;
 use crate::evaluation::evaluate;
 use crate::handler::PyHandler;
 use crate::hypothesis::PyHypothesis;
-use crate::logs::{episodes, estimate_mcap};
+use crate::logs::{check_estimate_options, episodes, estimate_mcap};
 use crate::nature::{PyNatureClassifier, nature_input, simulate_nature_episodes};
 use crate::observer::PyMomentumObserver;
 use crate::planar::{PyPlanarArm, PyPlanarCandidate, PyPlanarEstimate, PyPlanarEstimator};
@@ -62,6 +62,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_nature_episodes, m)?)?;
     m.add_function(wrap_pyfunction!(estimate_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(episodes, m)?)?;
+    m.add_function(wrap_pyfunction!(check_estimate_options, m)?)?;
     m.add(
         "IIWA_TORQUE_SIGMA",
         contact_core::IIWA_TORQUE_SIGMA.to_vec(),

@@ -66,13 +66,21 @@ pub fn estimate_mcap<'py>(
             }
         },
     };
-    let args = parse(&output, options)?;
+    let args = parse("estimate_mcap", &output, options)?;
     let name = match &log {
         Log::File(path) => Some(path.display().to_string()),
         Log::Bytes(_) => None,
     };
     let report = py.detach(|| run(&args, &log, force))?;
     report_dict(py, &report, name.as_deref())
+}
+
+/// Reads `options` as [`estimate_mcap`] does, without a log: the `TypeError` or `ValueError` it would
+/// raise, in the words of `caller`'s keywords, before a run over many logs starts (`contactid.fleet`).
+#[pyfunction]
+#[pyo3(signature = (caller, **options))]
+pub fn check_estimate_options(caller: &str, options: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+    parse(caller, Path::new("output.mcap"), options).map(|_| ())
 }
 
 /// The run of [`estimate_mcap`], without the GIL: outputs checked, robot read, the log estimated.
@@ -123,7 +131,11 @@ fn missing_file(args: &EstimateArgs, message: String) -> Failure {
 /// `flag=True` gives `--flag` (False, and None for any option: nothing, its default), a list or tuple
 /// one occurrence per element, a dict one `NAME=VALUE` per item (`package_path`), anything else its
 /// `str` (a path its `os.fspath`). A keyword is a long option spelt with `_`, never with `-`.
-fn parse(output: &Path, options: Option<&Bound<'_, PyDict>>) -> PyResult<EstimateArgs> {
+fn parse(
+    caller: &str,
+    output: &Path,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<EstimateArgs> {
     let command = EstimateArgs::augment_args(clap::Command::new("estimate_mcap"));
     let mut argv = vec![
         "estimate_mcap".to_string(),
@@ -138,7 +150,7 @@ fn parse(output: &Path, options: Option<&Bound<'_, PyDict>>) -> PyResult<Estimat
             .find(|a| a.get_long() == Some(long.as_str()))
             .ok_or_else(|| {
                 PyTypeError::new_err(format!(
-                    "estimate_mcap() got an unexpected keyword argument '{keyword}'"
+                    "{caller}() got an unexpected keyword argument '{keyword}'"
                 ))
             })?;
         if value.is_none() {
