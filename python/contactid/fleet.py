@@ -49,7 +49,9 @@ from __future__ import annotations
 import argparse
 import glob
 import os
+import signal
 import sys
+import threading
 import uuid
 from collections.abc import Iterable
 from pathlib import Path
@@ -144,6 +146,7 @@ def estimate_logs(
     if connected_here:
         ray.init(address=address)
     run = uuid.uuid4().hex[:12]
+    pending: dict = {}
     try:
         output_dir.mkdir(parents=True, exist_ok=True)
         task = estimate_log.options(num_cpus=cpus_per_log, max_retries=MAX_RETRIES, retry_exceptions=False)
@@ -162,6 +165,12 @@ def estimate_logs(
                     given_up = f"given up after {MAX_RETRIES + 1} attempts: {e}"
                     results[index] = {"episodes": [], "errors": [given_up]}
                 bar.advance()
+    except KeyboardInterrupt:
+        # The logs not estimated yet get no output: their tasks end (a worker of a remote cluster would
+        # otherwise go on and write them after the caller has given up).
+        for unfinished in pending:
+            ray.cancel(unfinished, force=True)
+        raise
     finally:
         for leftover in output_dir.glob(f".*.{run}-*"):
             leftover.unlink(missing_ok=True)
@@ -320,6 +329,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m contactid.fleet")
         options = estimate_options(rest)
     except ValueError as e:
         parser.error(str(e))
+    # SIGTERM ends the run as Ctrl-C does (Python's default would end it at once, skipping the clean-up of
+    # this run's temporary files and of a Ray it started).
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         table = estimate_logs(
             arguments.inputs,
@@ -333,6 +346,12 @@ def main(argv: list[str] | None = None, prog: str = "python -m contactid.fleet")
     except (OSError, ValueError, TypeError, RuntimeError) as e:
         print(f"contactid fleet: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(
+            "contactid fleet: interrupted; every output written is complete, the logs left unfinished have none",
+            file=sys.stderr,
+        )
+        return 130
     failed = [row for row in table.to_pylist() if row["error"] is not None]
     for row in failed:
         named = row["error"].startswith(row["log"])

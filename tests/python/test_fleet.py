@@ -1,7 +1,7 @@
 """`contactid.fleet` on a real Ray cluster of two nodes on this machine — a head and a second node, each its
 own `ray start` with one CPU, so that logs are estimated by workers of two raylets — against `contactid
-estimate` on the same logs: the outputs byte for byte, the episode table row for row, a damaged log among
-good ones, and a worker killed in the middle of a run."""
+estimate` on the same logs: the outputs byte for byte, the episode table row for row, the same through a
+Ray Client (`ray://`) address, a damaged log among good ones, and a worker killed in the middle of a run."""
 
 from __future__ import annotations
 
@@ -64,6 +64,8 @@ class Cluster:
         self.root = Path(tempfile.mkdtemp(prefix="contactid-ray-", dir="/tmp"))
         root = self.root
         self.address = f"127.0.0.1:{free_port()}"
+        # The head also serves Ray Client (`ray://`), the way a laptop reaches a remote cluster.
+        self.client_address = f"ray://127.0.0.1:{free_port()}"
         token = root / "auth_token"
         token.write_text(secrets.token_hex(32))
         # Token authentication is Ray's default; the token stays in this test's folder, not ~/.ray. No
@@ -75,6 +77,7 @@ class Cluster:
             self.start(
                 [ray_cli, "start", "--head", "--port", self.address.split(":")[1], "--temp-dir", root / "ray"]
                 + ["--include-dashboard", "false", "--dashboard-port", str(free_port())]
+                + ["--ray-client-server-port", self.client_address.rsplit(":", 1)[1]]
                 + common
                 + [str(free_port())],
                 "head",
@@ -251,6 +254,18 @@ def test_outputs_and_table_equal_the_cli_on_two_nodes(cluster, simulated, cli_es
     url_as_path = {simulated[0].as_uri(): str(simulated[0])}
     rows = [{**row, "file": url_as_path.get(row["file"], row["file"])} for row in as_summary_rows(table)]
     assert sorted(rows, key=lambda r: r["file"]) == sorted(cli, key=lambda r: r["file"])
+
+
+def test_a_ray_client_address_gives_the_same_outputs(cluster, simulated, cli_estimates, tmp_path):
+    """`address="ray://…"`: the call connects as a Ray Client (the README's way to a remote cluster), and its
+    tasks, run by the cluster's workers, write the same outputs."""
+    cli_dir, cli = cli_estimates
+    logs = simulated[:2]
+    table = fleet.estimate_logs(logs, tmp_path / "fleet", address=cluster.client_address, progress=False)
+
+    assert_same_outputs(tmp_path / "fleet", cli_dir, [log.stem for log in logs])
+    stems = {str(log) for log in logs}
+    assert as_summary_rows(table) == [row for row in cli if row["file"] in stems]
 
 
 def test_a_damaged_log_gives_an_error_row_and_every_other_output(cluster, simulated, tmp_path):

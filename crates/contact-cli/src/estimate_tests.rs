@@ -4,7 +4,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
+use contact_core::handling::{
+    Handler, HandlerConfig, HandlerSession, Intent, Nature, NatureSource, StateMachine,
+};
 use contact_logs::episodes::Episode;
 use contact_logs::estimate::*;
 use contact_logs::mcap_file::summarize;
@@ -126,7 +128,11 @@ fn a_simulated_contact_is_tracked_through_the_log_and_damage_keeps_what_came_bef
     };
     let none = dir.join("none.mcap");
     let error = run(&model, &other, &log, &none, &hidden).unwrap_err();
-    assert!(error.contains("no usable channels"), "{error}");
+    assert!(
+        matches!(error, contact_logs::Error::NoUsableChannels { .. }),
+        "{error}"
+    );
+    assert!(error.to_string().contains("no usable channels"), "{error}");
     assert!(!none.exists() && !none.with_extension("mcap.partial").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -355,14 +361,12 @@ fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
     let network = contact_core::assets::iiwa14_nature_network();
     let classifier = nature_classifier(&network, &config, HandlerConfig::iiwa().release_after);
     let options = Options {
-        handling: Some(Handling {
-            machine: StateMachine::thesis(),
-            config: HandlerConfig::iiwa(),
-            intent: Intent::Accidental,
-            nature: None,
-            classifier: Some(classifier.unwrap()),
-            operator_clears: true,
-        }),
+        handling: Some(HandlerSession::new(
+            Handler::new(StateMachine::thesis(), HandlerConfig::iiwa()),
+            Intent::Accidental,
+            NatureSource::Classified(Box::new(classifier.unwrap())),
+            true,
+        )),
         copy_inputs: true,
         ..options()
     };
@@ -436,7 +440,13 @@ fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
     };
     simulate::run(&model, &sim, &slow, &ProgressBar::hidden()).unwrap();
     let refused = run(&model, &options, &slow, &dir.join("no.mcap"), &());
-    assert!(refused.unwrap_err().contains("Soft/Hard network"));
+    let refused = refused.unwrap_err();
+    assert!(
+        matches!(&refused, contact_logs::Error::InLog { source, .. }
+            if matches!(**source, contact_logs::Error::SampleRate { .. })),
+        "{refused}"
+    );
+    assert!(refused.to_string().contains("Soft/Hard network"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -454,14 +464,12 @@ fn the_handler_pauses_for_accidental_contacts_until_they_end() {
     };
     simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
     let options = Options {
-        handling: Some(Handling {
-            machine: StateMachine::thesis(),
-            config: HandlerConfig::iiwa(),
-            intent: Intent::Accidental,
-            nature: Some(Nature::Soft),
-            classifier: None,
-            operator_clears: false,
-        }),
+        handling: Some(HandlerSession::new(
+            Handler::new(StateMachine::thesis(), HandlerConfig::iiwa()),
+            Intent::Accidental,
+            NatureSource::Given(Nature::Soft),
+            false,
+        )),
         copy_inputs: true,
         ..options()
     };

@@ -15,6 +15,7 @@ use contact_core::evaluation::{
 };
 use contact_core::{Method, ModelOptions, RobotModel, assets};
 
+use crate::error::Error;
 use crate::reliability_plot;
 use contact_logs::output_files;
 use contact_logs::robot_files::{load_robot, torque_sigma};
@@ -163,7 +164,7 @@ pub fn load_models(
     robot: &Option<PathBuf>,
     truth: &Option<PathBuf>,
     options: &ModelOptions,
-) -> Result<(RobotModel, RobotModel), String> {
+) -> Result<(RobotModel, RobotModel), Error> {
     let load = |path: &Option<PathBuf>, default: PathBuf| {
         load_robot(Some(path.as_deref().unwrap_or(&default)), options)
     };
@@ -172,7 +173,7 @@ pub fn load_models(
     Ok((model, truth))
 }
 
-pub fn run(options: &Options) -> Result<(), String> {
+pub fn run(options: &Options) -> Result<(), Error> {
     let (model, truth) = load_models(&options.robot, &options.truth, &options.model_options)?;
     let sigma = torque_sigma(&model, &options.torque_sigma)?;
     let protocol = Protocol {
@@ -194,7 +195,7 @@ pub fn run(options: &Options) -> Result<(), String> {
         &options.methods,
         &protocol,
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(contact_core::Error::from)?;
     let out = report(options, &evaluation);
     let mut csv = format!("{CSV_HEADER}\n");
     for r in &evaluation.rows {

@@ -9,6 +9,8 @@ use contact_core::planar::{PlanarArm, PlanarProtocol, PlanarRow, evaluate_planar
 
 use contact_logs::output_files;
 
+use crate::error::Error;
+
 pub struct Options {
     /// Cases per noise level.
     pub cases: usize,
@@ -65,11 +67,11 @@ fn report(options: &Options, rows: &[PlanarRow]) -> String {
     );
     let _ = writeln!(
         out,
-        "\nTable 3.8, accuracy. \"ours\": means over every case with an estimate, the fallback's (the surface \
-         point nearest the action line) included; \"ours, intersecting\": over the cases whose estimate is a \
+        "\nTable 3.8, accuracy. \"ours\": means over every case with an estimate, the fallback's (the contact on \
+         the link's surface, force in its cone, that fits the torques best) included; \"ours, intersecting\": over the cases whose estimate is a \
          member of the solution set (where the action line enters a surface inside the cone: the cases the \
          thesis's estimator answers). Non-intersection: detected cases whose solution set is empty \
-         (the thesis's estimator has no answer); fallback: estimates that are the nearest point; no \
+         (the thesis's estimator has no answer); fallback: estimates that are that contact; no \
          estimate: detected cases left without one.\n"
     );
     let _ = writeln!(
@@ -167,14 +169,14 @@ fn csv(rows: &[PlanarRow]) -> String {
     csv
 }
 
-pub fn run(options: &Options) -> Result<(), String> {
-    let arm = PlanarArm::iiwa().map_err(|e| e.to_string())?;
+pub fn run(options: &Options) -> Result<(), Error> {
+    let arm = PlanarArm::iiwa().map_err(contact_core::Error::from)?;
     let protocol = PlanarProtocol {
         cases: options.cases,
         mu: options.friction,
         ..PlanarProtocol::thesis(options.seed)
     };
-    let rows = evaluate_planar(&arm, &protocol).map_err(|e| e.to_string())?;
+    let rows = evaluate_planar(&arm, &protocol)?;
     let out = report(options, &rows);
     print!("{out}");
     for (path, text) in [(&options.markdown, &out), (&options.csv, &csv(&rows))] {

@@ -12,6 +12,7 @@ use contact_core::tracking_evaluation::{
 };
 use contact_core::{Config, IIWA_TORQUE_SIGMA, ModelOptions};
 
+use crate::error::Error;
 use crate::eval::{link_label, load_models};
 
 pub struct Options {
@@ -29,12 +30,12 @@ pub struct Options {
     pub search_every: usize,
 }
 
-pub fn run(options: &Options) -> Result<(), String> {
+pub fn run(options: &Options) -> Result<(), Error> {
     let (model, truth) = load_models(&options.robot, &options.truth, &options.model_options)?;
     if model.n_joints() != IIWA_TORQUE_SIGMA.len() {
-        return Err(
-            "eval-tracking uses the iiwa noise of Table 4.8 and needs a 7-joint arm".into(),
-        );
+        return Err(Error::TrackingNeedsIiwa {
+            joints: model.n_joints(),
+        });
     }
     let base = if options.two_contacts {
         TrackingProtocol::two_contacts()
@@ -55,12 +56,13 @@ pub fn run(options: &Options) -> Result<(), String> {
         ..contact_core::presets::iiwa::config()
     };
     if options.two_contacts {
-        let rows =
-            evaluate_two_contacts(&truth, &model, &config, &protocol).map_err(|e| e.to_string())?;
+        let rows = evaluate_two_contacts(&truth, &model, &config, &protocol)
+            .map_err(contact_core::Error::from)?;
         print!("{}", two_contact_report(&protocol, options, &rows));
         return Ok(());
     }
-    let rows = evaluate_tracking(&truth, &model, &config, &protocol).map_err(|e| e.to_string())?;
+    let rows =
+        evaluate_tracking(&truth, &model, &config, &protocol).map_err(contact_core::Error::from)?;
     let mut out = String::new();
     let _ = writeln!(
         out,

@@ -4,22 +4,24 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use contact_core::ModelOptions;
-use contact_logs::mcap_file::{Summary, for_each_record, summarize};
+use contact_logs::mcap_file::{McapFileError, Summary, for_each_record, summarize};
 use contact_logs::mcap_source::McapBytes;
 use contact_logs::robot_files::{load_robot, urdf_in};
 use contact_logs::ros_messages;
 use mcap::records::Record;
 use serde_json::{Value, json};
 
+use crate::error::Error;
+
 /// The report of one file: its summary, then the error that cut the reading short, if any.
-pub fn inspect(path: &Path) -> Result<String, String> {
+pub fn inspect(path: &Path) -> Result<String, Error> {
     let (size, bytes) = open(path)?;
     let (summary, error) = summarize(bytes);
     let mut out = report(path, size, &summary);
     match error {
         None => Ok(out),
         // Nothing was read: no summary to show.
-        Some(e) if e.offset() == 0 => Err(format!("{}: {e}", path.display())),
+        Some(e) if e.offset() == 0 => Err(damaged(path, e)),
         Some(e) => {
             let _ = writeln!(
                 out,
@@ -27,7 +29,7 @@ pub fn inspect(path: &Path) -> Result<String, String> {
                 e.offset()
             );
             print!("{out}");
-            Err(format!("{}: {e}", path.display()))
+            Err(damaged(path, e))
         }
     }
 }
@@ -36,7 +38,7 @@ pub fn inspect(path: &Path) -> Result<String, String> {
 /// encodings, message count, log-time range and joint names, and the damage that cut the reading short
 /// (`null` when the file was read whole); with `joint_states` every JointState message decoded, in file
 /// order (`message` null where it does not decode). A damaged file is printed, then returned as the error.
-pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
+pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, Error> {
     let (size, bytes) = open(path)?;
     let (s, error) = summarize(bytes);
     let channels: Vec<Value> = s
@@ -76,15 +78,26 @@ pub fn inspect_json(path: &Path, joint_states: bool) -> Result<String, String> {
         None => Ok(line),
         Some(e) => {
             print!("{line}");
-            Err(format!("{}: {e}", path.display()))
+            Err(damaged(path, e))
         }
     }
 }
 
 /// The file at `path`, its size and its bytes to read.
-fn open(path: &Path) -> Result<(u64, McapBytes<'static>), String> {
-    let bytes = McapBytes::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn open(path: &Path) -> Result<(u64, McapBytes<'static>), Error> {
+    let bytes = McapBytes::open(path).map_err(|source| contact_logs::Error::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok((bytes.size(), bytes))
+}
+
+/// The damage `e` that cut the reading of `path` short, as the command's error.
+fn damaged(path: &Path, source: McapFileError) -> Error {
+    Error::Mcap {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// Every message of the JointState channels of `s`, decoded.
@@ -168,7 +181,7 @@ fn report(path: &Path, size: u64, s: &Summary) -> String {
 }
 
 /// The report of a robot: `target` is a URDF, or a folder holding exactly one.
-pub fn robot(target: &Path, options: &ModelOptions) -> Result<String, String> {
+pub fn robot(target: &Path, options: &ModelOptions) -> Result<String, Error> {
     let urdf = urdf_in(target)?;
     let model = load_robot(Some(&urdf), options)?;
     let mut out = String::new();

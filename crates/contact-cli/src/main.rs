@@ -1,5 +1,6 @@
 //! `contactid`: command-line front of contact-core.
 
+mod error;
 #[cfg(test)]
 mod estimate_tests;
 mod eval;
@@ -14,6 +15,7 @@ mod soft_hard;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::str::FromStr;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +27,8 @@ use contact_logs::output_files::{self, Output};
 use contact_logs::progress::Progress;
 use contact_logs::robot_files::{self, SensorNoise, UrdfReading};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use error::Error;
 
 #[derive(Parser)]
 #[command(
@@ -40,11 +44,6 @@ struct Cli {
     force: bool,
     #[command(subcommand)]
     command: Command,
-}
-
-/// `--families` values, by the core's names.
-fn parse_family(s: &str) -> Result<Family, String> {
-    s.parse()
 }
 
 #[derive(Subcommand)]
@@ -78,7 +77,7 @@ enum Command {
         links: Vec<usize>,
         /// Families of cases, in turn: random (F in the cone), normal (F along the normal), through-axis (F
         /// aimed at the touched link's axis), stretched (q2 = q4 = q6 = 0).
-        #[arg(long, value_delimiter = ',', value_parser = parse_family, default_values = ["random", "normal", "through-axis", "stretched"])]
+        #[arg(long, value_delimiter = ',', value_parser = Family::from_str, default_values = ["random", "normal", "through-axis", "stretched"])]
         families: Vec<Family>,
         /// Methods to compare; approach1 is the brute force (every face centre of the k-range, ~10–50× slower).
         #[arg(long, value_delimiter = ',', default_values = ["conventional", "enhanced", "approach1"], value_parser = core_names::<Method>(Method::ALL.map(Method::as_str)))]
@@ -308,6 +307,7 @@ fn main() -> ExitCode {
             .collect::<Vec<_>>(),
             force,
         )
+        .map_err(Error::from)
         .and_then(|()| {
             eval_planar::run(&eval_planar::Options {
                 cases: cases.unwrap_or(10_000),
@@ -350,6 +350,7 @@ fn main() -> ExitCode {
             .collect::<Vec<_>>(),
             force,
         )
+        .map_err(Error::from)
         .and_then(|()| {
             eval::run(&eval::Options {
                 robot,
@@ -427,7 +428,7 @@ fn main() -> ExitCode {
             if failed.is_empty() {
                 Ok(())
             } else {
-                Err(failed.join("\n"))
+                Err(Error::Several(failed))
             }
         }
         Command::Estimate {
@@ -435,20 +436,28 @@ fn main() -> ExitCode {
             args,
             summary,
             quiet,
-        } => args.outputs(&inputs).and_then(|outputs| {
-            let read: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-            let mut written = args.written(&outputs);
-            written.extend(summary.as_deref().map(|s| Output::file("--summary", s)));
-            let (model, options) = args.prepare(&read, &written, force)?;
-            if inputs.len() > 1 {
-                std::fs::create_dir_all(&args.output)
-                    .map_err(|e| format!("{}: {e}", args.output.display()))?;
-            }
-            let progress = progress_bar(quiet, "samples estimated");
-            let results = estimate::run_all(&model, &options, &inputs, &outputs, &Bar(&progress));
-            progress.finish_and_clear();
-            report_estimates(&inputs, &results, summary.as_deref(), quiet, force)
-        }),
+        } => args
+            .outputs(&inputs)
+            .map_err(Error::from)
+            .and_then(|outputs| {
+                let read: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+                let mut written = args.written(&outputs);
+                written.extend(summary.as_deref().map(|s| Output::file("--summary", s)));
+                let (model, options) = args.prepare(&read, &written, force)?;
+                if inputs.len() > 1 {
+                    std::fs::create_dir_all(&args.output).map_err(|source| {
+                        contact_logs::Error::Write {
+                            path: args.output.clone(),
+                            source,
+                        }
+                    })?;
+                }
+                let progress = progress_bar(quiet, "samples estimated");
+                let results =
+                    estimate::run_all(&model, &options, &inputs, &outputs, &Bar(&progress));
+                progress.finish_and_clear();
+                report_estimates(&inputs, results, summary.as_deref(), quiet, force)
+            }),
         Command::Fleet { arguments } => return fleet::forward(&arguments, force),
         Command::Robot { target, urdf } => {
             inspect::robot(&target, &urdf.options()).map(|report| print!("{report}"))
@@ -491,6 +500,7 @@ fn main() -> ExitCode {
             output_files::check_outputs(&read, &[Output::file("-o", &output)], force)
                 .and_then(|()| robot_files::load_robot(robot.as_deref(), &urdf.options()))
                 .and_then(|model| robot_files::with_inertias(model, inertias.as_deref()))
+                .map_err(Error::from)
                 .and_then(|model| {
                     let progress = progress_bar(quiet, "samples simulated");
                     let samples = simulate::run(&model, &options, &output, &progress);
@@ -509,9 +519,14 @@ fn main() -> ExitCode {
     }
 }
 
-/// On Ctrl-C, SIGTERM or SIGHUP: removes every partial file and exits with status 130.
-fn remove_partials_on_signal() -> Result<(), String> {
+/// On Ctrl-C, SIGTERM or SIGHUP: removes every partial file and exits with status 130 — or, while
+/// `contactid fleet` runs its Python module, passes the interruption on to it and lets the command end with
+/// it (the module removes its own temporary files).
+fn remove_partials_on_signal() -> Result<(), Error> {
     ctrlc::set_handler(|| {
+        if fleet::interrupt_running() {
+            return;
+        }
         output_files::remove_partials_then(|removed| {
             eprintln!(
                 "contactid: interrupted; {removed} partial output file(s) removed, earlier outputs left as they were"
@@ -519,7 +534,7 @@ fn remove_partials_on_signal() -> Result<(), String> {
             std::process::exit(130);
         })
     })
-    .map_err(|e| format!("cannot handle Ctrl-C and SIGTERM: {e}"))
+    .map_err(Error::Signal)
 }
 
 /// A progress bar with rate and ETA on standard error; hidden with `quiet` (and by indicatif when standard
@@ -557,11 +572,12 @@ impl Progress for Bar<'_> {
 /// not written.
 fn report_estimates(
     inputs: &[PathBuf],
-    results: &[Result<estimate::Report, String>],
+    results: Vec<Result<estimate::Report, contact_logs::Error>>,
     summary: Option<&Path>,
     quiet: bool,
     force: bool,
-) -> Result<(), String> {
+) -> Result<(), Error> {
+    let estimated = results.iter().all(Result::is_ok);
     let mut failures = Vec::new();
     let mut episodes = Vec::new();
     for (input, result) in inputs.iter().zip(results) {
@@ -571,28 +587,24 @@ fn report_estimates(
                     if inputs.len() > 1 {
                         println!("{}:", input.display());
                     }
-                    print!("{}", estimate::describe(report));
+                    print!("{}", estimate::describe(&report));
                 }
-                failures.extend(report.damage.clone());
-                episodes.push((input.display().to_string(), report.episodes.clone()));
+                failures.extend(report.damage.map(Error::Damaged));
+                episodes.push((input.display().to_string(), report.episodes));
             }
-            Err(e) => failures.push(e.clone()),
+            Err(e) => failures.push(Error::from(e)),
         }
     }
-    let estimated = results.iter().all(Result::is_ok);
     match summary {
         Some(path) if estimated => {
             output_files::write_file(path, episodes::csv(&episodes).as_bytes(), force)?
         }
-        Some(path) => failures.push(format!(
-            "--summary {} not written: an input could not be estimated",
-            path.display()
-        )),
+        Some(path) => failures.push(Error::SummaryNotWritten(path.to_path_buf())),
         None => {}
     }
     if failures.is_empty() {
         Ok(())
     } else {
-        Err(failures.join("\n"))
+        Err(Error::Several(failures))
     }
 }

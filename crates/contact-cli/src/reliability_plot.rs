@@ -9,6 +9,8 @@ use contact_core::evaluation::Reliability;
 
 use contact_logs::output_files;
 
+use crate::error::Error;
+
 const SIZE: usize = 480;
 const MARGIN: usize = 60;
 const WHITE: [u8; 3] = [255, 255, 255];
@@ -89,7 +91,7 @@ fn to_pixel(p: f64, q: f64) -> (f64, f64) {
 
 /// Writes the diagram of `methods` to `path` (PNG, RGB), through its partial file; `force` replaces a
 /// partial file left by a killed run.
-pub fn write(path: &Path, methods: &[Reliability], force: bool) -> Result<(), String> {
+pub fn write(path: &Path, methods: &[Reliability], force: bool) -> Result<(), Error> {
     let mut canvas = Canvas::new();
     for tick in 0..=10 {
         let v = tick as f64 / 10.0;
@@ -142,8 +144,11 @@ pub fn write(path: &Path, methods: &[Reliability], force: bool) -> Result<(), St
     encoder
         .write_header()
         .and_then(|mut writer| writer.write_image_data(&canvas.pixels))
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    output_files::write_file(path, &png_bytes, force)
+        .map_err(|source| Error::Png {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    Ok(output_files::write_file(path, &png_bytes, force)?)
 }
 
 /// Rows of the 5×7 glyph of `ch` (bit 4 leftmost), for the characters the diagram writes.

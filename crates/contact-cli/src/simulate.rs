@@ -42,6 +42,8 @@ use nalgebra::{Point3, Vector3};
 use contact_logs::mcap_output::McapOutput;
 use contact_logs::ros_messages::{self, Header, JointState, Time};
 
+use crate::error::Error;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Scenario {
     Random,
@@ -188,31 +190,28 @@ pub fn run(
     options: &Options,
     out: &Path,
     progress: &ProgressBar,
-) -> Result<usize, String> {
+) -> Result<usize, Error> {
     if !(options.duration > 0.0 && options.rate > 0.0 && (options.duration * options.rate) < 1e9) {
-        return Err(
-            "duration and rate must be positive (and their product a sane sample count)".into(),
-        );
+        return Err(Error::SampleCount {
+            duration: options.duration,
+            rate: options.rate,
+        });
     }
     let sigma = contact_logs::robot_files::torque_sigma(model, &options.torque_sigma)?;
     if options.dynamics && model.n_joints() != Impedance::iiwa().stiffness.len() {
-        return Err(
-            "simulate --dynamics uses the iiwa's joint impedance gains and needs a 7-joint arm"
-                .into(),
-        );
+        return Err(Error::DynamicsNeedsIiwa {
+            joints: model.n_joints(),
+        });
     }
     let n = model.n_joints();
     if options.links.is_empty() || options.links.iter().any(|&k| !(1..=n).contains(&k)) {
-        return Err(format!("--links must name links among 1..={n}"));
+        return Err(Error::Links { joints: n });
     }
     if !(options.friction.is_finite() && options.friction >= 0.0) {
-        return Err(format!(
-            "--friction is {}: the friction coefficient must be finite and ≥ 0",
-            options.friction
-        ));
+        return Err(Error::Friction(options.friction));
     }
     if options.scenario == Scenario::Multi && options.links.len() < 2 {
-        return Err("the multi scenario needs two links or more (--links)".into());
+        return Err(Error::MultiNeedsLinks);
     }
     let mut sim = Simulator::new(model, options.seed);
     let mut kin = Kinematics::new(model);
@@ -314,9 +313,7 @@ pub fn run(
             }
             Some(arm) => {
                 // The state at the end of the control period that starts at t.
-                let sample = arm
-                    .step(&q, &v)
-                    .map_err(|e| format!("the arm simulation: {e}"))?;
+                let sample = arm.step(&q, &v).map_err(Error::ArmSimulation)?;
                 let joint_states = JointState {
                     header: header(sample.time),
                     name: names.clone(),
@@ -680,7 +677,8 @@ mod tests {
             force: true,
         };
         let error = run(&model, &refused, &out, &ProgressBar::hidden()).unwrap_err();
-        assert!(error.contains("--friction is -0.5"), "{error}");
+        assert!(matches!(error, Error::Friction(-0.5)), "{error}");
+        assert!(error.to_string().contains("--friction is -0.5"), "{error}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -9,6 +9,8 @@ use contact_core::interaction_episodes::{
     Approach, EpisodeOptions, SoftHardEvaluation, TorqueSensing, accuracy, evaluate_soft_hard,
 };
 
+use crate::error::Error;
+
 pub struct Options {
     /// The network file (default: the bundled iiwa network for the torques evaluated).
     pub network: Option<PathBuf>,
@@ -18,22 +20,21 @@ pub struct Options {
     pub observer_gain: Option<f64>,
 }
 
-pub fn run(options: &Options) -> Result<String, String> {
+pub fn run(options: &Options) -> Result<String, Error> {
     let bundled = match options.observer_gain {
         Some(_) => contact_core::assets::iiwa14_nature_network_observer(),
         None => contact_core::assets::iiwa14_nature_network(),
     };
     let path = options.network.clone().unwrap_or(bundled);
     let path = path.canonicalize().unwrap_or(path);
-    let network = NatureNetwork::from_file(&path).map_err(|e| e.to_string())?;
-    let model = contact_core::RobotModel::iiwa14_2k().map_err(|e| e.to_string())?;
+    let network = NatureNetwork::from_file(&path).map_err(contact_core::Error::from)?;
+    let model = contact_core::RobotModel::iiwa14_2k().map_err(contact_core::Error::from)?;
     if network.joints() != model.n_joints() {
-        return Err(format!(
-            "{}: the network reads {} joints, the iiwa has {}",
-            path.display(),
-            network.joints(),
-            model.n_joints()
-        ));
+        return Err(Error::NetworkJoints {
+            path,
+            network: network.joints(),
+            robot: model.n_joints(),
+        });
     }
     let mut episode_options = EpisodeOptions::iiwa(network.window());
     episode_options.period = network.period();
@@ -44,9 +45,9 @@ pub fn run(options: &Options) -> Result<String, String> {
         ..options
             .first_seed
             .checked_add(options.episodes)
-            .ok_or("--first-seed + --episodes overflows")?;
+            .ok_or(Error::SeedOverflow)?;
     let evaluation = evaluate_soft_hard(&model, &network, &episode_options, seeds.clone())
-        .map_err(|e| e.to_string())?;
+        .map_err(contact_core::Error::from)?;
     Ok(report(&evaluation, options, &seeds, &path, &network))
 }
 

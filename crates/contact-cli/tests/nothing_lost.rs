@@ -243,3 +243,61 @@ fn copy_inputs_keeps_attachments_and_metadata() {
     assert_eq!(metadatas.len(), 2);
     assert_eq!(metadatas[1].name, "contactid.episodes");
 }
+
+/// SIGTERM to `contactid fleet` reaches its Python child as Ctrl-C, and the command ends after the child
+/// has: no module left running on its own.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_fleet_ends_its_python_child_first() {
+    use std::os::unix::fs::PermissionsExt;
+
+    let dir = scratch("fleet-signal");
+    let (started, interrupted) = (dir.join("started"), dir.join("interrupted"));
+    // An interpreter standing for the module: it records its process id, and on Ctrl-C records that it was
+    // interrupted and ends as Python does (status 130).
+    let python = dir.join("python3");
+    std::fs::write(
+        &python,
+        format!(
+            "#!/bin/sh\ntrap 'echo $$ > {interrupted}; exit 130' INT\necho $$ > {started}.tmp\n\
+             mv {started}.tmp {started}\nwhile :; do sleep 0.05; done\n",
+            interrupted = text(&interrupted),
+            started = text(&started),
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&python, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_contactid"))
+        .args(["fleet", "shift-*.mcap", "-o", text(&dir)])
+        .env("CONTACTID_PYTHON", &python)
+        // Not piped: a child left running would hold the pipe open, and reading it would never end.
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !started.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the child never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let sent = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let status = child.wait_with_output().unwrap().status;
+    let pid = std::fs::read_to_string(&started).unwrap();
+    let outlived = Path::new(&format!("/proc/{}", pid.trim())).exists();
+    if outlived {
+        Command::new("kill")
+            .args(["-KILL", pid.trim()])
+            .status()
+            .unwrap();
+    }
+    assert!(!outlived, "the child outlived contactid fleet");
+    assert!(interrupted.exists(), "the child was not interrupted");
+    assert_eq!(status.code(), Some(130));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

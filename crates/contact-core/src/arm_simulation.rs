@@ -22,9 +22,13 @@ use crate::sim::{ForceDirection, Simulator};
 /// A joint trajectory q(t) = q₀ + a ⊙ sin(2π f t + φ).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SineTrajectory {
+    /// q₀, one per joint \[rad\].
     pub center: Vec<f64>,
+    /// a, one per joint \[rad\].
     pub amplitude: Vec<f64>,
+    /// f, one per joint \[Hz\].
     pub frequency: Vec<f64>,
+    /// φ, one per joint \[rad\].
     pub phase: Vec<f64>,
 }
 
@@ -96,7 +100,9 @@ pub fn obstacle_in_path(
 /// Joint impedance gains: stiffness \[N·m/rad\] and damping \[N·m·s/rad\] per joint.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Impedance {
+    /// K, one per joint \[N·m/rad\].
     pub stiffness: Vec<f64>,
+    /// D, one per joint \[N·m·s/rad\].
     pub damping: Vec<f64>,
 }
 
@@ -115,18 +121,24 @@ impl Impedance {
 /// A spring–damper contact on link `link` at the surface point `point_local` (link frame).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SpringContact {
+    /// Link index k, 1..=n.
     pub link: usize,
+    /// The contact point on link k's surface, in the link frame \[m\].
     pub point_local: Point3<f64>,
     /// Unit direction u along which the environment pushes, into the link, in the link frame at the start.
     pub direction_local: Vector3<f64>,
-    /// k \[N/m\] and c \[N·s/m\].
+    /// k \[N/m\].
     pub stiffness: f64,
+    /// c \[N·s/m\].
     pub damping: f64,
     /// Active over [start, end) \[s\]; the indentation ramps 0 → `depth` \[m\] over `ramp` \[s\] at both ends
     /// (a raised cosine).
     pub start: f64,
+    /// End of the active interval, exclusive \[s\].
     pub end: f64,
+    /// The plateau indentation d \[m\] (0 for an obstacle).
     pub depth: f64,
+    /// Duration of each raised-cosine ramp of the indentation \[s\].
     pub ramp: f64,
     /// A fixed obstacle the arm runs into instead of an imposed indentation (`depth`, `ramp` unused).
     pub obstacle: bool,
@@ -202,8 +214,11 @@ impl SpringContact {
 /// Measurement noise: standard deviations of q \[rad\], q̇ \[rad/s\] and the measured torque \[N·m\].
 #[derive(Clone, Debug, PartialEq)]
 pub struct MeasurementNoise {
+    /// σ of each joint position \[rad\].
     pub position: f64,
+    /// σ of each joint velocity \[rad/s\].
     pub velocity: f64,
+    /// σ of the measured torque, one per joint \[N·m\].
     pub torque: Vec<f64>,
 }
 
@@ -212,17 +227,21 @@ pub struct MeasurementNoise {
 pub struct ArmSample {
     /// Time at the end of the period \[s\].
     pub time: f64,
+    /// True joint positions \[rad\].
     pub q: Vec<f64>,
+    /// True joint velocities q̇ \[rad/s\].
     pub v: Vec<f64>,
-    /// The motor torque the controller applied over the period.
+    /// The motor torque the controller applied over the period \[N·m\].
     pub tau_motor: Vec<f64>,
-    /// τ_ext = Σ J_kᵀ F at the end of the period.
+    /// τ_ext = Σ J_kᵀ F at the end of the period \[N·m\].
     pub tau_external: Vec<f64>,
     /// Active contacts at the end of the period: link, world point, world force.
     pub contacts: Vec<(usize, Point3<f64>, Vector3<f64>)>,
-    /// q, q̇ and τ_motor with measurement noise.
+    /// q with measurement noise \[rad\] (the true q without [`ArmSimulator::with_noise`]).
     pub q_measured: Vec<f64>,
+    /// q̇ with measurement noise \[rad/s\].
     pub v_measured: Vec<f64>,
+    /// τ_motor with measurement noise \[N·m\].
     pub tau_measured: Vec<f64>,
 }
 
@@ -270,6 +289,7 @@ impl<'m> ArmSimulator<'m> {
         }
     }
 
+    /// Adds a spring–damper contact; it acts over its own active interval.
     pub fn add_contact(&mut self, contact: SpringContact) {
         self.contacts.push(contact);
         self.anchors.push(None);

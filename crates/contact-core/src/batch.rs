@@ -19,14 +19,19 @@ const ROWS_PER_TASK: usize = 64;
 /// What makes a batch unusable as a whole; a bad row only fails its own entry.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BatchError {
+    /// The configuration cannot drive an estimator.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// `q` and `tau_ext` are not both whole rows of n joints, equally many (or the model has no joint).
     #[error(
         "q has {q_len} values and tau_ext {tau_len}: both must hold the same number of rows of {n} joints"
     )]
     Shape {
+        /// The length of `q`.
         q_len: usize,
+        /// The length of `tau_ext`.
         tau_len: usize,
+        /// The model's number of joints, the row length.
         n: usize,
     },
 }

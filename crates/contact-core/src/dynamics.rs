@@ -118,18 +118,27 @@ impl WorldInertia {
 /// Why a dynamics call was refused.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 pub enum DynamicsError {
+    /// A joint-space argument does not have one entry per joint.
     #[error("{what} has {got} entries, the robot has {expected} joints")]
     Length {
+        /// The argument's name (`q`, `v`, `a`, …).
         what: &'static str,
+        /// The model's number of joints n.
         expected: usize,
+        /// The argument's length.
         got: usize,
     },
+    /// A joint-space argument holds a NaN or infinite value.
     #[error("{what}[{index}] (joint {}) = {value} is not finite", .index + 1)]
     NotFinite {
+        /// The argument's name (`q`, `v`, `a`, …).
         what: &'static str,
+        /// The index of the value (joint `index + 1`).
         index: usize,
+        /// The offending value.
         value: f64,
     },
+    /// The mass matrix M(q) is not positive definite (its Cholesky factorisation failed).
     #[error(
         "the mass matrix is not positive definite (a body without mass and inertia at the chain's end?)"
     )]
@@ -172,6 +181,7 @@ pub struct Dynamics {
 }
 
 impl Dynamics {
+    /// A workspace for `model`, with gravity [`GRAVITY`] and no configuration placed yet.
     pub fn new(model: &RobotModel) -> Self {
         Self {
             n: model.n_joints(),

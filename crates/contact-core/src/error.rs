@@ -9,7 +9,7 @@ use crate::dynamics::DynamicsError;
 use crate::estimator::ConfigError;
 #[cfg(feature = "sim")]
 use crate::evaluation::EvaluationError;
-use crate::handling::{NatureError, NetworkFileError};
+use crate::handling::{NatureError, NetworkFileError, UnknownClass};
 #[cfg(feature = "sim")]
 use crate::interaction_episodes::EpisodeError;
 use crate::model::{InertiaError, ModelError, RobotModel, SurfaceError};
@@ -25,26 +25,43 @@ use crate::tracking_evaluation::TrackingEvaluationError;
 /// finite`); [`naming_joints`](Self::naming_joints) adds the joint's name from the model.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum EstimateError {
+    /// `q` does not have one entry per joint.
     QLength {
+        /// The model's number of joints n.
         expected: usize,
+        /// The length of the `q` passed.
         got: usize,
     },
+    /// `tau_ext` does not have one entry per joint.
     TauLength {
+        /// The model's number of joints n.
         expected: usize,
+        /// The length of the `tau_ext` passed.
         got: usize,
     },
+    /// A joint position is NaN or infinite.
     QNotFinite {
+        /// The index into `q` (joint `index + 1`).
         index: usize,
+        /// The offending value \[rad\].
         value: f64,
     },
+    /// An external joint torque is NaN or infinite.
     TauNotFinite {
+        /// The index into `tau_ext` (joint `index + 1`).
         index: usize,
+        /// The offending value \[N·m\].
         value: f64,
     },
+    /// A joint position lies outside the joint's limits in the model.
     JointLimit {
+        /// The index into `q` (joint `index + 1`).
         index: usize,
+        /// The position given \[rad\].
         value: f64,
+        /// The joint's lower limit \[rad\].
         lower: f64,
+        /// The joint's upper limit \[rad\].
         upper: f64,
     },
 }
@@ -118,39 +135,58 @@ impl fmt::Display for Named<'_> {
 /// Any error of the crate, with the module's own as its source and its message unchanged.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// A robot model could not be built ([`ModelError`]).
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// A mesh could not become a link surface ([`SurfaceError`]).
     #[error(transparent)]
     Surface(#[from] SurfaceError),
+    /// A set of inertial parameters is not physical ([`InertiaError`]).
     #[error(transparent)]
     Inertia(#[from] InertiaError),
+    /// A configuration cannot drive an estimator ([`ConfigError`]).
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A configuration or its torques were refused ([`EstimateError`]).
     #[error(transparent)]
     Estimate(#[from] EstimateError),
+    /// A batch is unusable as a whole ([`BatchError`]).
     #[error(transparent)]
     Batch(#[from] BatchError),
+    /// A dynamics call was refused ([`DynamicsError`]).
     #[error(transparent)]
     Dynamics(#[from] DynamicsError),
+    /// An observer could not be set up ([`ObserverError`]).
     #[error(transparent)]
     Observer(#[from] ObserverError),
+    /// A network file or the torques given to a classifier are wrong ([`NatureError`]).
     #[error(transparent)]
     Nature(#[from] NatureError),
+    /// A network file gave no network ([`NetworkFileError`]).
     #[error(transparent)]
     NetworkFile(#[from] NetworkFileError),
+    /// A name that is none of an interaction class's ([`UnknownClass`]).
+    #[error(transparent)]
+    UnknownClass(#[from] UnknownClass),
+    /// A simulated episode gave no window ([`EpisodeError`]).
     #[cfg(feature = "sim")]
     #[error(transparent)]
     Episode(#[from] EpisodeError),
+    /// An evaluation protocol cannot run ([`EvaluationError`]).
     #[cfg(feature = "sim")]
     #[error(transparent)]
     Evaluation(#[from] EvaluationError),
+    /// A tracking evaluation cannot run ([`TrackingEvaluationError`]).
     #[cfg(feature = "sim")]
     #[error(transparent)]
     TrackingEvaluation(#[from] TrackingEvaluationError),
+    /// A planar arm could not be built ([`PlanarArmError`]).
     #[error(transparent)]
     PlanarArm(#[from] PlanarArmError),
+    /// A planar estimator configuration was refused ([`PlanarConfigError`]).
     #[error(transparent)]
     PlanarConfig(#[from] PlanarConfigError),
+    /// The planar iiwa could not be cut from its URDF ([`PlanarIiwaError`]).
     #[error(transparent)]
     PlanarIiwa(#[from] PlanarIiwaError),
 }

@@ -45,6 +45,7 @@ pub enum Kind {
 }
 
 impl Kind {
+    /// The kind's snake_case name (`"plane_pencil"`), for output and logs.
     pub fn as_str(self) -> &'static str {
         match self {
             Kind::NoContact => "no_contact",
@@ -95,6 +96,7 @@ pub enum Origin {
 }
 
 impl Origin {
+    /// The origin's snake_case name (`"solution_set"`), for output and logs.
     pub fn as_str(self) -> &'static str {
         match self {
             Origin::Conventional => "conventional",
@@ -123,6 +125,7 @@ pub struct Candidate {
     /// Covariance of (F, p) [N, m], 6×6, where the linearisation defines one: (4.32)+(4.34) for the
     /// conventional method, (4.42) for the enhanced one.
     pub covariance: Option<Matrix6<f64>>,
+    /// Which computation produced the candidate.
     pub origin: Origin,
     /// The action line met no feasible surface point; this is the feasible point nearest to it (Fig. 4.12c).
     pub approximate: bool,
@@ -136,7 +139,9 @@ pub struct Candidate {
 /// since it was born, with the force and point that every call since explain best together.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hypothesis {
+    /// Link index k, 1..=n.
     pub link: usize,
+    /// Face of link k's surface holding `point`.
     pub face: usize,
     /// World frame \[m\].
     pub point: Point3<f64>,
@@ -154,12 +159,16 @@ pub struct Hypothesis {
 /// The contact an application acts on ([`Estimate::reported`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reported {
+    /// Link index k, 1..=n.
     pub link: usize,
+    /// Face of link k's surface holding `point`.
     pub face: usize,
     /// World frame \[m\].
     pub point: Point3<f64>,
     /// World frame \[N\].
     pub force: Vector3<f64>,
+    /// The hypothesis's or the candidate's posterior probability ([`Hypothesis::probability`],
+    /// [`Candidate::probability`]).
     pub probability: f64,
     /// The tracked contact (else the single sample's selection).
     pub tracked: bool,
@@ -180,13 +189,21 @@ pub(crate) const EMPTY_HYPOTHESIS: Hypothesis = Hypothesis {
 /// cone admits at the segment's centre (capped at 10 kN where the range is unbounded).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Segment {
+    /// Link index k, 1..=n.
     pub link: usize,
+    /// Face of link k's surface the segment lies on.
     pub face: usize,
+    /// Start point a, world frame \[m\].
     pub a: Point3<f64>,
+    /// End point b, world frame \[m\].
     pub b: Point3<f64>,
+    /// World frame \[N\]: the force at a (d = 2), one extreme force at the centre (d = 3), or the force at
+    /// the centre (d = 1: the noise band of an action line that missed the surface).
     pub force_a: Vector3<f64>,
+    /// World frame \[N\]: the force at b (d = 2), the other extreme force at the centre (d = 3), or
+    /// `force_a` (d = 1).
     pub force_b: Vector3<f64>,
-    /// 2 for a pencil, 3 for a plane of ambiguous forces.
+    /// 2 for a pencil, 3 for a plane of ambiguous forces (1 for the noise band of a missed action line).
     pub rank_deficiency: usize,
 }
 
@@ -197,10 +214,15 @@ pub struct Segment {
 /// surface-region set ([`Kind::SurfaceRegion`]) with probability 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FaceMember {
+    /// Link index k, 1..=n.
     pub link: usize,
+    /// Face of link k's surface.
     pub face: usize,
+    /// The best force inside the friction cone at the face's admitted point, world frame \[N\].
     pub force: Vector3<f64>,
+    /// Σ_τ⁻²-weighted squared torque residual of that force, as [`Candidate::residual`].
     pub residual: f64,
+    /// Posterior mass of the face (enhanced method); 0 for a published method's surface region.
     pub probability: f64,
 }
 
@@ -301,6 +323,7 @@ impl std::fmt::Debug for Estimate {
 }
 
 impl Estimate {
+    /// The kind of answer the torques allow (§4.3.1).
     pub fn kind(&self) -> Kind {
         self.kind
     }
@@ -314,6 +337,7 @@ impl Estimate {
     pub fn rank_deficiency(&self) -> Option<usize> {
         self.rank_deficiency
     }
+    /// The feasible contact hypotheses, at most [`MAX_CANDIDATES`]; empty without a contact.
     pub fn candidates(&self) -> &[Candidate] {
         &self.candidates[..self.len]
     }
@@ -335,6 +359,8 @@ impl Estimate {
     pub fn truncated(&self) -> bool {
         self.truncated
     }
+    /// The candidate the method selects: the most probable for the enhanced method, by Hypotheses 5–8 for
+    /// the published ones; `None` without candidates.
     pub fn selected(&self) -> Option<&Candidate> {
         self.selected.map(|i| &self.candidates[i])
     }

@@ -42,13 +42,19 @@ const AIM_ATTEMPTS: usize = 1000;
 /// How a case is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Family {
+    /// q uniform inside the joint limits, F uniform in the friction cone.
     Random,
+    /// q uniform, F along the inward normal.
     Normal,
+    /// F aimed at the nearest point of the touched link's own axis, so that its joint feels nothing (the
+    /// k-index ambiguity of §4.3.1); redrawn until that direction is inside the cone.
     ThroughAxis,
+    /// q₂ = q₄ = q₆ = 0, the iiwa's candle pose (axes 1, 3, 5, 7 on one line), F in the cone.
     Stretched,
 }
 
 impl Family {
+    /// Every family, in the order of the module docs.
     pub const ALL: [Family; 4] = [
         Family::Random,
         Family::Normal,
@@ -56,6 +62,7 @@ impl Family {
         Family::Stretched,
     ];
 
+    /// The family's name as [`FromStr`](std::str::FromStr) parses it (`"through-axis"`).
     pub fn as_str(self) -> &'static str {
         match self {
             Family::Random => "random",
@@ -81,6 +88,7 @@ impl std::str::FromStr for Family {
 /// What to simulate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Protocol {
+    /// Number of cases in all: case i touches link `links[i mod L]` in family `families[(i / L) mod F]`.
     pub cases: usize,
     /// Links touched in turn, 1-based.
     pub links: Vec<usize>,
@@ -92,16 +100,22 @@ pub struct Protocol {
     pub force: f64,
     /// Friction coefficient of the cone the true force is drawn from.
     pub mu: f64,
+    /// Seed of the [`Simulator`] the cases are drawn from.
     pub seed: u64,
 }
 
 /// Mean, standard deviation and maximum of one error over a link's cases.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ErrorStats {
+    /// Arithmetic mean.
     pub mean: f64,
+    /// Sample standard deviation (n − 1 in the denominator; 0 for fewer than two values).
     pub std: f64,
+    /// Largest value.
     pub max: f64,
+    /// 50 % quantile (nearest rank).
     pub median: f64,
+    /// 99 % quantile (nearest rank).
     pub p99: f64,
 }
 
@@ -137,23 +151,31 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 /// One row of the tables: one method on one link (`link` 0: all links together).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinkSummary {
+    /// The method the row evaluates.
     pub method: Method,
+    /// The touched link, 1..=n, or 0 for the row of all links.
     pub link: usize,
+    /// Number of cases of the row.
     pub cases: usize,
-    /// Nearest |ΔF| \[N\] and |Δp| \[m\] of the reported set, over the cases with a selected candidate.
+    /// Nearest |ΔF| \[N\] of the reported set, over the cases with a selected candidate.
     pub force_nearest: ErrorStats,
+    /// Nearest |Δp| \[m\] of the reported set, over the same cases.
     pub point_nearest: ErrorStats,
-    /// |Δp| \[m\] and |ΔF| \[N\] of the selected candidate.
+    /// |Δp| \[m\] of the selected candidate.
     pub point_selected: ErrorStats,
+    /// |ΔF| \[N\] of the selected candidate.
     pub force_selected: ErrorStats,
-    /// Fractions of the cases (0..=1).
+    /// Fraction of the cases (0..=1) whose selected candidate is on another link than the touched one.
     pub wrong_link: f64,
+    /// Fraction of the cases (0..=1) detected but without a selected candidate.
     pub failed: f64,
+    /// Fraction of the cases (0..=1) with every torque under its detection threshold (Table 4.4).
     pub undetected: f64,
     /// Of the detected cases, those whose truth lies within [`COVERAGE_RADIUS`] of the reported set.
     pub covered: f64,
-    /// Mean members of the reported set (candidates, segments, faces) and mean extent \[m\].
+    /// Mean members of the reported set (candidates, segments, faces), over the detected cases.
     pub set_members: f64,
+    /// Mean extent of the reported set (its bounding box's diagonal) \[m\], over the detected cases.
     pub set_extent: f64,
     /// Of the detected cases, those the work budget truncated.
     pub truncated: f64,
@@ -165,46 +187,76 @@ pub struct LinkSummary {
 /// their mean probability and the fraction within [`CALIBRATION_RADIUS`] of the truth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Reliability {
+    /// The method whose candidates are binned.
     pub method: Method,
+    /// [`CALIBRATION_BINS`] equal bins of probability over [0, 1], in order.
     pub bins: Vec<ReliabilityBin>,
     /// Σ_b (n_b / N) |hit rate_b − mean probability_b|.
     pub expected_calibration_error: f64,
 }
 
+/// One bin of a [`Reliability`] table.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ReliabilityBin {
+    /// n_b, the candidates whose probability falls in the bin.
     pub count: usize,
+    /// Their mean probability (0 for an empty bin).
     pub mean_probability: f64,
+    /// The fraction of them within [`CALIBRATION_RADIUS`] of the truth on the touched link (0 for an empty
+    /// bin).
     pub hit_rate: f64,
 }
 
 /// The rows of every method (per link, then all links) and the reliability of each method.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Evaluation {
+    /// Per method in order: a row per link of the protocol, then the row of all links (link 0).
     pub rows: Vec<LinkSummary>,
+    /// One per method, in order.
     pub reliability: Vec<Reliability>,
 }
 
+/// Why a protocol cannot run, or a case could not be drawn or estimated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EvaluationError {
+    /// The configuration cannot drive an estimator.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// The estimator's model and the truth model differ in their number of joints.
     #[error("the estimator's model has {model} joints and the truth's {truth}")]
-    JointCounts { model: usize, truth: usize },
+    JointCounts {
+        /// Joints of the estimator's model.
+        model: usize,
+        /// Joints of the truth model.
+        truth: usize,
+    },
+    /// A link of the protocol (given) has no surface in the truth model.
     #[error("link {0} has no surface in the truth model")]
     NoSurface(usize),
+    /// [`Protocol::noise`] does not have one σ per joint.
     #[error("noise has {got} entries, the robot has {expected} joints")]
-    NoiseLength { got: usize, expected: usize },
+    NoiseLength {
+        /// The length of the noise given.
+        got: usize,
+        /// The model's number of joints n.
+        expected: usize,
+    },
+    /// [`Protocol::links`] is empty.
     #[error("links must not be empty")]
     NoLinks,
+    /// [`Protocol::families`] is empty.
     #[error("families must not be empty")]
     NoFamilies,
+    /// A through-axis case on the link (given) found no aimed force inside the cone in
+    /// `AIM_ATTEMPTS` (1000) draws.
     #[error(
         "no force aimed at axis {0} fits the friction cone of link {0} in {AIM_ATTEMPTS} draws (through-axis)"
     )]
     NoAim(usize),
+    /// A stretched case on a robot of fewer than 6 joints (its number given).
     #[error("the stretched pose needs joints 2, 4 and 6; the robot has {0}")]
     NoStretchedPose(usize),
+    /// The estimator refused a drawn case.
     #[error(transparent)]
     Estimate(#[from] EstimateError),
 }
@@ -212,8 +264,11 @@ pub enum EvaluationError {
 /// One drawn case: the configuration, the true contact and the (noisy) torques it gives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Case {
+    /// Joint positions \[rad\].
     pub q: Vec<f64>,
+    /// The true contact, world frame.
     pub contact: Contact,
+    /// τ_ext = J_kᵀ F (1.11) with the protocol's noise \[N·m\].
     pub tau: Vec<f64>,
 }
 

@@ -39,6 +39,7 @@ pub enum Approach {
 }
 
 impl Approach {
+    /// The approach's snake_case name (`"pressing"`), for output and logs.
     pub fn as_str(self) -> &'static str {
         match self {
             Approach::Pressing => "pressing",
@@ -51,7 +52,10 @@ impl Approach {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TorqueSensing {
     /// The momentum observer of gain K_O \[1/s\] on every joint, from the noisy q, q̇ and motor torques.
-    Observer { gain: f64 },
+    Observer {
+        /// K_O \[1/s\], the same on every joint.
+        gain: f64,
+    },
     /// Joint torque sensors: the true τ_ext with the sensor noise (as the iiwa reports it, Table 4.8).
     Sensors,
 }
@@ -63,12 +67,15 @@ pub struct EpisodeOptions {
     pub window: usize,
     /// Control and sample period \[s\].
     pub period: f64,
+    /// Where the window's τ̂_ext come from.
     pub sensing: TorqueSensing,
     /// The links a contact may touch (1-based).
     pub links: Vec<usize>,
     /// Detection thresholds δ_τ,i (1.12) that start a window.
     pub thresholds: Vec<f64>,
+    /// Noise on the measured q, q̇ and torques (one torque σ per joint).
     pub noise: MeasurementNoise,
+    /// The arm's joint impedance controller gains (one per joint).
     pub impedance: Impedance,
 }
 
@@ -96,8 +103,11 @@ impl EpisodeOptions {
 /// One observed episode.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LabeledWindow {
+    /// The label, drawn first: the stiffness is then drawn in its class (Soft 1–10 kN/m, Hard 100–500 kN/m).
     pub nature: Nature,
+    /// How the contact came about.
     pub approach: Approach,
+    /// Link index k of the contact, 1..=n.
     pub link: usize,
     /// k \[N/m\].
     pub stiffness: f64,
@@ -112,20 +122,28 @@ pub struct LabeledWindow {
 /// Why an episode gave no window.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum EpisodeError {
+    /// The arm's dynamics failed (a singular mass matrix, a non-finite state).
     #[error(transparent)]
     Dynamics(#[from] DynamicsError),
+    /// The momentum observer of [`TorqueSensing::Observer`] could not be set up.
     #[error(transparent)]
     Observer(#[from] ObserverError),
+    /// The window, or the classifier given it, was refused.
     #[error(transparent)]
     Window(#[from] NatureError),
+    /// The drawn link (given) has no surface mesh.
     #[error("link {0} has no surface to touch")]
     NoSurface(usize),
+    /// [`EpisodeOptions::links`] is empty.
     #[error("the options name no links")]
     NoLinks,
+    /// A link index (first) outside 1..=n (n second).
     #[error("link {0}: the links are 1 to {1}")]
     Link(usize, usize),
+    /// [`EpisodeOptions::period`] \[s\] is not in (0, 0.1].
     #[error("period {0} s: must be finite, positive and at most 0.1 s")]
     Period(f64),
+    /// The thresholds, the torque noise or the impedance gains do not have n entries (n given).
     #[error("the thresholds, torque noise and impedance gains need one entry per joint ({0})")]
     PerJoint(usize),
 }
@@ -297,12 +315,18 @@ pub struct SoftHardEvaluation {
     pub undetected: usize,
 }
 
+/// The classifier's verdict on one episode's window, with the episode's labels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Verdict {
+    /// The episode's label.
     pub truth: Nature,
+    /// The class of `probability_hard` ([`nature_of`]).
     pub predicted: Nature,
+    /// The network's P(Hard | window).
     pub probability_hard: f64,
+    /// How the episode's contact came about.
     pub approach: Approach,
+    /// Link index k of the contact, 1..=n.
     pub link: usize,
     /// Time the network took on this window \[s\].
     pub inference: f64,

@@ -44,6 +44,7 @@ impl Kinematics {
         }
     }
 
+    /// n, the number of joints of the model the workspace was built for.
     pub fn n_joints(&self) -> usize {
         self.n
     }

@@ -28,6 +28,8 @@
 //! (`planar::evaluate_planar`). The CLI, the Python binding, the benches and this crate's tests enable it:
 //! `contact-core = { version = "0.1", features = ["sim"] }`.
 
+#![warn(missing_docs)]
+
 mod approach1;
 #[cfg(feature = "sim")]
 pub mod arm_simulation;

@@ -17,7 +17,9 @@ use crate::model::{MAX_JOINTS, RobotModel};
 /// defined at rest.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JointFriction {
+    /// F_v, one per joint \[N·m·s/rad\].
     pub viscous: Vec<f64>,
+    /// F_c, one per joint \[N·m\].
     pub coulomb: Vec<f64>,
     /// ε \[rad/s\].
     pub smoothing: f64,
@@ -35,20 +37,32 @@ impl JointFriction {
 /// Why an observer could not be set up.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ObserverError {
+    /// A per-joint argument does not have one entry per joint.
     #[error("{what} has {got} entries, the robot has {expected} joints")]
     Length {
+        /// The argument's name (`gain`).
         what: &'static str,
+        /// The model's number of joints n.
         expected: usize,
+        /// The argument's length.
         got: usize,
     },
+    /// A gain K_O,i \[1/s\] is not finite and positive, or K_O,i · dt ≥ 1 (the discrete observer is then unstable).
     #[error(
         "gain[{index}] (joint {}) = {value}: gains must be finite and positive, and gain · dt < 1 for \
          stability",
         .index + 1
     )]
-    Gain { index: usize, value: f64 },
+    Gain {
+        /// The index into `gain` (joint `index + 1`).
+        index: usize,
+        /// The offending gain \[1/s\].
+        value: f64,
+    },
+    /// The sample period dt \[s\] is not finite and positive.
     #[error("dt = {0}: the sample period must be finite and positive")]
     Period(f64),
+    /// A [`JointFriction`] with not one F_v and one F_c per joint, a negative or non-finite one, or ε ≤ 0.
     #[error("friction parameters must be finite and non-negative, the smoothing positive")]
     Friction,
 }
@@ -138,6 +152,7 @@ impl<'m> MomentumObserver<'m> {
         &self.residual[..self.model.n_joints()]
     }
 
+    /// The diagonal gain K_O \[1/s\], one per joint.
     pub fn gain(&self) -> &[f64] {
         &self.gain[..self.model.n_joints()]
     }
@@ -199,6 +214,7 @@ pub struct DirectEstimate<'m> {
 }
 
 impl<'m> DirectEstimate<'m> {
+    /// A direct estimate for `model` with velocities sampled every `dt` \[s\].
     pub fn new(model: &'m RobotModel, dt: f64) -> Result<Self, ObserverError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(ObserverError::Period(dt));

@@ -15,7 +15,10 @@ pub enum ForceDirection {
     /// Along the inward normal.
     Normal,
     /// Uniform over the spherical cap of the friction cone of coefficient μ around the inward normal.
-    FrictionCone { mu: f64 },
+    FrictionCone {
+        /// The friction coefficient μ: the cone's half-angle is atan μ.
+        mu: f64,
+    },
 }
 
 /// A simulated contact with its true parameters, all in the world frame.
@@ -23,9 +26,13 @@ pub enum ForceDirection {
 pub struct Contact {
     /// Link index k, 1..=n.
     pub link: usize,
+    /// Face of link k's surface holding the point.
     pub face: usize,
+    /// Application point p, world frame \[m\].
     pub point: Point3<f64>,
+    /// The same point in the link frame \[m\].
     pub point_local: Point3<f64>,
+    /// Force F, world frame \[N\], pushing into the link.
     pub force: Vector3<f64>,
     /// Inward unit surface normal at the point.
     pub inward_normal: Vector3<f64>,
@@ -64,6 +71,7 @@ pub struct Simulator<'m> {
 }
 
 impl<'m> Simulator<'m> {
+    /// A simulator for `model` whose draws are fixed by `seed` (ChaCha8).
     pub fn new(model: &'m RobotModel, seed: u64) -> Self {
         Self {
             model,

@@ -40,6 +40,7 @@ const SWING_MARGIN: f64 = 0.8;
 pub struct TrackingProtocol {
     /// Links pushed, 1-based; each gets `contacts_per_link` pushes per seed.
     pub links: Vec<usize>,
+    /// Pushes drawn per link and seed.
     pub contacts_per_link: usize,
     /// One draw of pushes per seed, pooled.
     pub seeds: Vec<u64>,
@@ -100,23 +101,28 @@ impl TrackingProtocol {
 /// The figures of one link's pushes (`link` 0: all together), over their scored samples.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TrackingRow {
+    /// The pushed link, 1..=n, or 0 for the row of all links.
     pub link: usize,
+    /// Number of pushes of the row.
     pub contacts: usize,
+    /// Number of their scored samples.
     pub samples: usize,
     /// Share of samples in which a contact is detected at all (some |τ_i| over its threshold, Table 4.4).
     pub detected: f64,
     /// Share of samples whose tracked contact is on the pushed link.
     pub tracked_right_link: f64,
-    /// Tracked point error \[m\]: median and 90th percentile.
+    /// Tracked point error |p̂ − p| \[m\], median.
     pub tracked_point_median: f64,
+    /// Tracked point error \[m\], 90th percentile.
     pub tracked_point_p90: f64,
     /// |F̂ − F| of the tracked contact \[N\], median.
     pub tracked_force_median: f64,
     /// Share of samples in which some hypothesis on the pushed link lies within [`HOLDS_TRUTH`].
     pub held_truth: f64,
     /// The single-sample selection beside it, over the samples where it was searched
-    /// (`Config::search_every`): right link share, point error median \[m\].
+    /// (`Config::search_every`): the share on the pushed link.
     pub single_right_link: f64,
+    /// The single-sample selection's point error \[m\], median over the searched samples.
     pub single_point_median: f64,
     /// Median over the pushes of trace(C_p) of the tracked contact at its onset (the first call that
     /// detects the push) over that 0.5 s into the push: how much the fused evidence narrowed the point.
@@ -170,18 +176,25 @@ struct PushScore {
 /// Why a tracking evaluation cannot run.
 #[derive(Debug, thiserror::Error)]
 pub enum TrackingEvaluationError {
+    /// The configuration (with tracking on) cannot drive an estimator.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A link of the protocol (first) is outside 1..=n (n second) or has no surface in the truth model.
     #[error("link {0} has no surface to push on (links must be 1..={1} with a mesh)")]
     Link(usize, usize),
+    /// A non-positive duration or rate, a negative `scored_from` or `second_onset`, or scoring that would
+    /// start after the force begins to fall ([`RAMP`] before the end).
     #[error(
         "duration, rate and scored_from must be positive and scoring (scored_from after the onset, or after second_onset) start before the force begins to fall (duration − 0.1 s)"
     )]
     Timing,
+    /// [`evaluate_two_contacts`] without `second_onset` or with fewer than two links, or
+    /// [`evaluate_tracking`] with `second_onset`.
     #[error(
         "two contacts need second_onset and two links or more; one contact's evaluation needs no second_onset"
     )]
     TwoContacts,
+    /// The truth model and the estimator's differ in their number of joints.
     #[error("the truth and the estimator's models must have the same joints")]
     Models,
 }
@@ -220,16 +233,22 @@ pub fn evaluate_tracking(
 /// (from `scored_from` after the second joins until the forces fall).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TwoContactRow {
+    /// The link of the first contact, 1..=n, or 0 for the row of all links.
     pub link: usize,
+    /// Number of two-contact pushes of the row.
     pub contacts: usize,
+    /// Number of their scored samples.
     pub samples: usize,
     /// Share of samples that report two contacts (the tracked one and Algorithm 16's held one).
     pub both_reported: f64,
-    /// Error \[m\] of the estimate's contact nearest to each true one on its link (∞ when it has none there):
-    /// median and 90th percentile, of the first contact and of the second.
+    /// Error \[m\] of the estimate's contact nearest to the first true one on its link (∞ when it has none
+    /// there), median.
     pub first_median: f64,
+    /// The first contact's error \[m\], 90th percentile.
     pub first_p90: f64,
+    /// The second contact's error \[m\], median.
     pub second_median: f64,
+    /// The second contact's error \[m\], 90th percentile.
     pub second_p90: f64,
     /// Share of samples with both true contacts within [`HOLDS_TRUTH`] of an estimated one.
     pub both_within: f64,

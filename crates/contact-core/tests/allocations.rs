@@ -2,7 +2,7 @@
 //! mix of unique, multiple, no-contact, singular (every 7th in the stretched pose), noisy and invalid
 //! inputs, and two-contact calls with `multiple_contacts`, with the contact tracker on, each estimate handed
 //! to the interaction handler;
-//! and the dynamics and torque observers.
+//! the handler session over the Soft/Hard classifier; and the dynamics and torque observers.
 
 mod common;
 
@@ -199,6 +199,64 @@ fn the_soft_hard_classifier_never_allocates() {
     assert_eq!(verdicts, windows.len());
     assert_eq!(classifier.nature(), None);
     assert_eq!(allocated, 0, "{allocated} allocations in the classifier");
+}
+
+/// The handler session allocates nothing per sample either: the classifier on each contact's torques, the
+/// force limit's clock, the operator's clears and the handler's step, over contacts alternately over and
+/// under the force limit, each followed by quiet until the operator has cleared the stop.
+#[test]
+fn the_handler_session_never_allocates() {
+    use contact_core::handling::{
+        Handler, HandlerConfig, HandlerSession, Intent, Mode, NatureClassifier, NatureNetwork,
+        NatureSource, Sensed, StateMachine,
+    };
+    use contact_core::interaction_episodes::{EpisodeOptions, simulate_episode};
+    let model = common::iiwa_2k();
+    let network = NatureNetwork::from_file(&contact_core::assets::iiwa14_nature_network()).unwrap();
+    let options = EpisodeOptions::iiwa(network.window());
+    let windows: Vec<Vec<f64>> = (0..4)
+        .filter_map(|seed| simulate_episode(model, &options, seed).unwrap())
+        .map(|w| w.torques)
+        .collect();
+    let thresholds = contact_core::presets::iiwa::config().detection_thresholds();
+    let classifier = NatureClassifier::new(network, &thresholds, 50).unwrap();
+    let handler = Handler::new(StateMachine::thesis(), HandlerConfig::iiwa());
+    let nature = NatureSource::Classified(Box::new(classifier));
+    let mut session = HandlerSession::new(handler, Intent::Accidental, nature, true);
+    let quiet = [0.0; 7];
+    let (mut time, mut stopped, mut classified, mut cleared) = (0.0, 0, 0, 0);
+    let before = allocations();
+    for (k, window) in windows.iter().enumerate() {
+        let force = if k % 2 == 0 { 200.0 } else { 20.0 };
+        let felt = Sensed {
+            detected: true,
+            link: Some(5),
+            point: None,
+            force,
+        };
+        for sample in window.chunks(7) {
+            time += 1e-3;
+            let mode = session.step(time, &felt, sample).mode;
+            stopped += usize::from(mode == Mode::EmergencyStop);
+        }
+        classified += usize::from(session.probability_hard().is_some());
+        let mut mode = Mode::EmergencyStop;
+        for _ in 0..700 {
+            time += 1e-3;
+            mode = session.step(time, &Sensed::default(), &quiet).mode;
+        }
+        cleared += usize::from(mode != Mode::EmergencyStop);
+    }
+    let allocated = allocations() - before;
+    assert!(
+        stopped > 0 && classified == windows.len(),
+        "{stopped} stops, {classified} classified"
+    );
+    assert_eq!(cleared, windows.len(), "the operator clears every stop");
+    assert_eq!(
+        allocated, 0,
+        "{allocated} allocations in the handler session"
+    );
 }
 
 /// No estimate allocates: 10⁴ calls over unique, singular (all three kinds), noisy, undetected and refused

@@ -314,6 +314,118 @@ fn noise_against_table_3_8(name: &str, arm: &PlanarArm) {
     assert!(exact.errors.position < 1e-9 && exact.errors.force < 1e-9);
 }
 
+/// Σ_i (τ_i − [J_k(p)ᵀF]_i)² over the n joints (1.5)–(1.7) of the force at `point` of link `link` that
+/// explains `tau` best within the cone of half-angle atan μ about `inward`: the unconstrained least squares
+/// if it lies in the cone, else the better of the least squares along its two edges.
+fn least_misfit_in_cone(
+    joints: &[Point2<f64>],
+    tau: &[f64],
+    link: usize,
+    point: &Point2<f64>,
+    inward: &Vector2<f64>,
+) -> f64 {
+    let rows: Vec<Vector2<f64>> = (0..link)
+        .map(|i| {
+            let r = point - joints[i];
+            Vector2::new(-r.y, r.x)
+        })
+        .collect();
+    let misfit = |f: &Vector2<f64>| -> f64 {
+        let near: f64 = rows
+            .iter()
+            .zip(tau)
+            .map(|(a, t)| (t - a.dot(f)).powi(2))
+            .sum();
+        near + tau[link..].iter().map(|t| t * t).sum::<f64>()
+    };
+    let normal = rows
+        .iter()
+        .fold(nalgebra::Matrix2::zeros(), |m, a| m + a * a.transpose());
+    let rhs = rows
+        .iter()
+        .zip(tau)
+        .fold(Vector2::zeros(), |b, (a, t)| b + a * *t);
+    let half = MU.atan();
+    if let Some(f) = normal.try_inverse().map(|inverse| inverse * rhs)
+        && f.dot(inward) >= f.norm() * half.cos()
+    {
+        return misfit(&f);
+    }
+    [-half, half]
+        .iter()
+        .map(|&angle| {
+            let edge = rotate(angle, inward);
+            let along = (rhs.dot(&edge) / edge.dot(&(normal * edge))).max(0.0);
+            misfit(&(edge * along))
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// With noise, a line that misses its link's surface inside the cone (`Nearest`) is answered by the least
+/// squares on that surface: no point of the chosen link's outline, with its best force inside the cone,
+/// explains the torques better. Checked against a dense search over the outline (400 points per segment,
+/// each with its exact best force in the cone, the residual computed from (1.5)–(1.7) here) on the cases
+/// whose best fit passes δ_w, where the fallback reports that fit.
+#[test]
+fn planar_fallback_is_the_least_squares_contact_on_the_surface() {
+    let arm = PlanarArm::iiwa().unwrap();
+    let sigma = 1.0;
+    let config = PlanarConfig::new(MU)
+        .unwrap()
+        .with_torque_sigma(sigma)
+        .unwrap();
+    let residual_tolerance = 3.0 * sigma;
+    let mut estimator = PlanarEstimator::new(&arm, config);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut checked = 0;
+    for case in 0..3000 {
+        let q = random_configuration(&mut rng);
+        let truth = random_contact(&mut rng, &arm, &q, 3 + case % 2, 1.0);
+        let (joints, thetas) = kinematics(&arm, &q);
+        let mut tau = torques(&joints, 4, &truth);
+        tau.iter_mut()
+            .for_each(|t| *t += sigma * gaussian(&mut rng));
+        estimator.clear_history();
+        let estimate = estimator.estimate(&q, &tau).unwrap();
+        let (PlanarKind::Nearest, Some(contact)) = (estimate.kind, estimate.contact) else {
+            continue;
+        };
+        let k = contact.link;
+        let (origin, theta) = (joints[k - 1], thetas[k - 1]);
+        let searched = arm
+            .segments(k)
+            .iter()
+            .flat_map(|segment| {
+                let inward = rotate(theta, &segment.inward);
+                (0..=400).map(move |j| {
+                    let local = segment.start + (segment.end - segment.start) * (j as f64 / 400.0);
+                    (origin + rotate(theta, &local.coords), inward)
+                })
+            })
+            .map(|(p, inward)| least_misfit_in_cone(&joints, &tau, k, &p, &inward))
+            .fold(f64::INFINITY, f64::min);
+        if searched.sqrt() > residual_tolerance {
+            continue;
+        }
+        let reported: f64 = (0..4)
+            .map(|i| {
+                let felt = if i < k {
+                    cross(&(contact.point - joints[i]), &contact.force)
+                } else {
+                    0.0
+                };
+                (tau[i] - felt).powi(2)
+            })
+            .sum();
+        assert!(
+            reported <= searched * (1.0 + 1e-9) + 1e-12,
+            "case {case}: the fallback's misfit {reported} exceeds the search's {searched}"
+        );
+        checked += 1;
+    }
+    assert!(checked >= 50, "only {checked} fallback cases checked");
+}
+
 /// Fig. 3.8: a grasped point on link 4 whose action line passes through joint 4 (k ∈ {3, 4}) in three
 /// samples, the third with joints 1–4 in line (rank(J^w_k) = 2). Hypothesis 1 and then the history keep
 /// link 4, and the two-sample history, constrained to the pencil's set, recovers the truth exactly where

@@ -1,4 +1,4 @@
-//! The floor the torques put under a single sample's point error (issue 14's targets for links 6–7): the
+//! The floor the torques put under a single sample's point error (issue 14's targets for links 5–7): the
 //! Cramér–Rao bound of the contact point at the truth, computed independently of the estimator.
 //!
 //! For a contact at p with force F on link k, the torques τ = J_k(p)ᵀF + ε (1.11), ε ~ N(0, Σ_τ) (Table 4.8),
@@ -69,20 +69,26 @@ fn floor_medians(model: &RobotModel, link: usize, cases: usize) -> (f64, f64) {
 #[test]
 fn one_sample_cannot_place_a_wrist_contact_within_the_thesis_means() {
     let model = RobotModel::iiwa14().expect("bundled model");
-    let floors: Vec<f64> = [6, 7]
+    let floors: Vec<f64> = [5, 6, 7]
         .iter()
         .map(|&k| floor_medians(&model, k, 300).0)
         .collect();
     println!(
-        "median point error of an efficient estimator: link 6 {:.2} mm, link 7 {:.2} mm",
+        "median point error of an efficient estimator: link 5 {:.2} mm, link 6 {:.2} mm, link 7 {:.2} mm",
         1e3 * floors[0],
-        1e3 * floors[1]
+        1e3 * floors[1],
+        1e3 * floors[2]
     );
-    // The targets asked for medians of 2.57 and 1.89 mm (Table 4.15's means of EA2) from one sample.
-    assert!(floors[0] > 2.57e-3, "link 6 floor {} m", floors[0]);
-    assert!(floors[1] > 1.89e-3, "link 7 floor {} m", floors[1]);
-    // And the floor is a millimetre figure, not an artefact: under a centimetre on both links.
-    assert!(floors.iter().all(|&f| f < 0.01), "{floors:?}");
+    // The targets asked for medians of 5.20, 2.57 and 1.89 mm (Table 4.15's means of EA2) from one sample.
+    assert!(floors[0] > 5.20e-3, "link 5 floor {} m", floors[0]);
+    assert!(floors[1] > 2.57e-3, "link 6 floor {} m", floors[1]);
+    assert!(floors[2] > 1.89e-3, "link 7 floor {} m", floors[2]);
+    // And the floor is a millimetre figure, not an artefact: within a few centimetres on link 5, whose five
+    // torques only just determine its five unknowns, and under a centimetre on links 6–7.
+    assert!(
+        floors[0] < 0.05 && floors[1..].iter().all(|&f| f < 0.01),
+        "{floors:?}"
+    );
 }
 
 #[test]

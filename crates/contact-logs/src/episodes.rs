@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use contact_core::Kind;
 use contact_core::handling::{Mode, Nature};
 
+use crate::Error;
 use crate::error_distribution::ErrorDistribution;
 use crate::mcap_source::McapBytes;
 
@@ -17,6 +18,7 @@ use crate::mcap_source::McapBytes;
 pub struct Outcome {
     /// Log time [ns].
     pub time: u64,
+    /// What the estimate found: no contact, a unique point, a solution set, ….
     pub kind: Kind,
     /// Link of the selected candidate.
     pub link: Option<usize>,
@@ -33,15 +35,19 @@ pub struct Outcome {
     pub true_nature: Option<Nature>,
     /// Largest |F| of the true contacts at this sample \[N\].
     pub true_force: Option<f64>,
-    /// Soft/Hard as the interaction handler sees the contact at this sample, and its mode (`--handle`).
+    /// Soft/Hard as the interaction handler sees the contact at this sample (`--handle`; `None` before
+    /// its verdict, and without the handler).
     pub nature: Option<Nature>,
+    /// The handler's behaviour mode after this sample (`--handle`; `None` without the handler).
     pub mode: Option<Mode>,
 }
 
+/// One contact episode of a log: a run of samples in contact, as the summary lists it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Episode {
-    /// First and last log time in contact [ns].
+    /// First log time in contact [ns].
     pub start: u64,
+    /// Last log time in contact [ns].
     pub end: u64,
     /// Samples in contact.
     pub samples: usize,
@@ -85,6 +91,7 @@ struct Running {
 }
 
 impl EpisodeFinder {
+    /// A finder joining runs of contact closer than `gap` [ns] into one episode.
     pub fn new(gap: u64) -> Self {
         Self {
             gap,
@@ -93,6 +100,9 @@ impl EpisodeFinder {
         }
     }
 
+    /// Takes the next sample's outcome, in time order: a sample in contact joins the episode under way,
+    /// or starts a new one when it comes more than `gap` after it; a sample without contact is passed
+    /// over.
     pub fn push(&mut self, o: &Outcome) {
         if o.kind == Kind::NoContact {
             return;
@@ -190,6 +200,7 @@ pub const LOG_COLUMNS: [&str; 11] = [
 /// The name of the output's MCAP metadata record that holds its episode table, as CSV under the key
 /// [`EPISODES_KEY`].
 pub const EPISODES_METADATA: &str = "contactid.episodes";
+/// The key of the episode table, as CSV, in the [`EPISODES_METADATA`] record.
 pub const EPISODES_KEY: &str = "csv";
 
 /// The fields of the `number`-th (1-based) episode under [`LOG_COLUMNS`], as the summary writes them: times
@@ -235,12 +246,15 @@ pub fn log_table(episodes: &[Episode]) -> String {
 /// The episode table stored in the output at `path` (an MCAP file, or a rosbag2 bag folder), as rows of
 /// fields under [`LOG_COLUMNS`]: `Err` when it cannot be read or holds no table (not an output of
 /// `contactid estimate`).
-pub fn stored_table(path: &Path) -> Result<Vec<Vec<String>>, String> {
+pub fn stored_table(path: &Path) -> Result<Vec<Vec<String>>, Error> {
     let file = match path.is_dir() {
         true => bag_storage(path)?,
         false => path.to_path_buf(),
     };
-    let bytes = McapBytes::open(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let bytes = McapBytes::open(&file).map_err(|source| Error::Read {
+        path: file.clone(),
+        source,
+    })?;
     let mut table = None;
     crate::mcap_file::for_each_record(bytes, |record| {
         if let mcap::records::Record::Metadata(m) = record
@@ -249,42 +263,50 @@ pub fn stored_table(path: &Path) -> Result<Vec<Vec<String>>, String> {
             table = m.metadata.get(EPISODES_KEY).cloned();
         }
     })
-    .map_err(|e| format!("{}: {e}", file.display()))?;
-    let table = table.ok_or(format!(
-        "{}: no episode table (metadata record {EPISODES_METADATA}): not an output of contactid estimate",
-        file.display()
-    ))?;
-    parse_log_table(&table).map_err(|e| format!("{}: {EPISODES_METADATA}: {e}", file.display()))
+    .map_err(|source| Error::Mcap {
+        input: file.display().to_string(),
+        source,
+    })?;
+    match table {
+        Some(table) => parse_log_table(&file, &table),
+        None => Err(Error::NoEpisodeTable(file)),
+    }
 }
 
 /// The one MCAP storage file of a rosbag2 bag folder.
-fn bag_storage(bag: &Path) -> Result<PathBuf, String> {
+fn bag_storage(bag: &Path) -> Result<PathBuf, Error> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(bag)
-        .map_err(|e| format!("{}: {e}", bag.display()))?
+        .map_err(|source| Error::Read {
+            path: bag.to_path_buf(),
+            source,
+        })?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
         .collect();
     match (files.pop(), files.is_empty()) {
         (Some(file), true) => Ok(file),
-        _ => Err(format!(
-            "{}: not a bag of one MCAP storage file",
-            bag.display()
-        )),
+        _ => Err(Error::NotABag(bag.to_path_buf())),
     }
 }
 
-/// Rows of a table written by [`log_table`].
-fn parse_log_table(table: &str) -> Result<Vec<Vec<String>>, String> {
+/// Rows of a table written by [`log_table`], stored in `file`.
+fn parse_log_table(file: &Path, table: &str) -> Result<Vec<Vec<String>>, Error> {
     let mut lines = table.lines();
     if lines.next() != Some(LOG_COLUMNS.join(",").as_str()) {
-        return Err(format!("not the columns {}", LOG_COLUMNS.join(",")));
+        return Err(Error::EpisodeColumns {
+            file: file.to_path_buf(),
+        });
     }
     lines
         .map(|line| {
             let row: Vec<String> = line.split(',').map(str::to_string).collect();
             match row.len() == LOG_COLUMNS.len() {
                 true => Ok(row),
-                false => Err(format!("a row of {} fields: {line}", row.len())),
+                false => Err(Error::EpisodeRow {
+                    file: file.to_path_buf(),
+                    fields: row.len(),
+                    line: line.to_string(),
+                }),
             }
         })
         .collect()
@@ -373,13 +395,21 @@ mod tests {
         assert_eq!(lines[2], "\"a,b.mcap\",2,0.300,0.300,1,,,plane_pencil,,,,");
 
         // The table an output stores: the same fields without the file, read back as written.
-        let stored = parse_log_table(&log_table(&found)).unwrap();
+        let file = Path::new("out.mcap");
+        let stored = parse_log_table(file, &log_table(&found)).unwrap();
         let expected: Vec<Vec<String>> =
             (0..2).map(|i| fields(i + 1, &found[i]).to_vec()).collect();
         assert_eq!(stored, expected);
         let summary_row = lines[1].strip_prefix("\"a,b.mcap\",").unwrap();
         assert_eq!(summary_row.split(',').collect::<Vec<_>>(), stored[0]);
-        assert!(parse_log_table("file,episode\n").is_err());
-        assert!(parse_log_table(&(LOG_COLUMNS.join(",") + "\n1,2\n")).is_err());
+        assert!(matches!(
+            parse_log_table(file, "file,episode\n"),
+            Err(Error::EpisodeColumns { .. })
+        ));
+        let short = parse_log_table(file, &(LOG_COLUMNS.join(",") + "\n1,2\n")).unwrap_err();
+        assert_eq!(
+            short.to_string(),
+            "out.mcap: contactid.episodes: a row of 2 fields: 1,2"
+        );
     }
 }

@@ -9,6 +9,8 @@ use std::collections::BTreeMap;
 /// Bins per doubling of the value.
 const BINS_PER_OCTAVE: f64 = 4096.0;
 
+/// Point errors \[m\] of a log, as a histogram fine enough for quantiles within 0.0085 % and an exact
+/// mean.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ErrorDistribution {
     /// Bin → values in it; `i32::MIN` holds the zeros.
@@ -31,10 +33,12 @@ impl ErrorDistribution {
         self.sum += error.max(0.0);
     }
 
+    /// How many errors were added.
     pub fn len(&self) -> usize {
         self.count as usize
     }
 
+    /// No error was added.
     pub fn is_empty(&self) -> bool {
         self.count == 0
     }

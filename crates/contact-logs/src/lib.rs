@@ -13,9 +13,16 @@
 //!
 //! [`estimate::EstimateArgs`] are the options of `contactid estimate`, parsed by clap for the command line
 //! and for Python alike, so that there is one list of them.
+//!
+//! Every failure is an [`Error`]: its message names the file, option or joint as the user gave it, its
+//! source keeps what went wrong underneath (the `io::Error`, the MCAP reader's or writer's error, the
+//! core's).
+
+#![warn(missing_docs)]
 
 mod contact_messages;
 pub mod episodes;
+mod error;
 pub mod error_distribution;
 pub mod estimate;
 mod mcap_chunk;
@@ -32,3 +39,5 @@ pub mod ros_messages;
 mod rosbag2;
 #[cfg(any(test, feature = "test-support"))]
 pub mod test_support;
+
+pub use error::Error;

@@ -24,37 +24,68 @@ const DATA_END: u8 = 0x0F;
 /// The footer's body before its CRC: summary start and summary offset start.
 const FOOTER_BEFORE_CRC: usize = 16;
 
+/// Why a file could not be read as MCAP (any further): the byte where the reading stopped
+/// ([`offset`](Self::offset)) and what was found there.
 #[derive(Debug, thiserror::Error)]
 pub enum McapFileError {
+    /// The file does not start with the MCAP magic.
     #[error("not an MCAP file: the first 8 bytes are not the MCAP magic")]
     BadMagic,
+    /// The file is a Git LFS pointer, not the log it stands for.
     #[error(
         "not MCAP data but a Git LFS pointer to a {size}-byte file: fetch the file itself (git lfs pull)"
     )]
-    LfsPointer { size: u64 },
-    #[error("unreadable at byte {offset}: {message}")]
-    Read { offset: u64, message: String },
+    LfsPointer {
+        /// The size of the file it points to \[bytes\].
+        size: u64,
+    },
+    /// The file could not be read at `offset`.
+    #[error("unreadable at byte {offset}: {source}")]
+    Read {
+        /// The byte where the reading failed.
+        offset: u64,
+        /// The reading error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file ends before it should.
     #[error("truncated at byte {offset}: {what}")]
-    Truncated { offset: u64, what: &'static str },
+    Truncated {
+        /// The byte where the file ends or the cut record starts.
+        offset: u64,
+        /// What is cut.
+        what: &'static str,
+    },
+    /// A record that does not parse.
     #[error("corrupt record at byte {offset}: {source}")]
     Corrupt {
+        /// The record's first byte.
         offset: u64,
+        /// The parser's error.
         #[source]
         source: mcap::McapError,
     },
+    /// A chunk that does not unpack, or holds a record that does not parse.
     #[error("damaged chunk at byte {offset}: {source}")]
     Chunk {
+        /// The chunk record's first byte.
         offset: u64,
+        /// What is wrong in it.
         #[source]
         source: ChunkDamage,
     },
+    /// The data or summary section does not match its CRC-32.
     #[error(
         "damaged {section} section: its CRC-32 is {got:#010x} where byte {offset} says {claimed:#010x}"
     )]
     Crc {
+        /// "data" or "summary".
         section: &'static str,
+        /// The byte of the record that gives the CRC.
         offset: u64,
+        /// The CRC-32 of the section as read.
         got: u32,
+        /// The CRC-32 the file gives.
         claimed: u32,
     },
 }
@@ -131,10 +162,7 @@ pub fn for_each_batch<'a>(
     mut visit: impl FnMut(&[Record<'_>]) -> ControlFlow<()>,
 ) -> Result<(), McapFileError> {
     let mut bytes = bytes.into();
-    let read_error = |offset, e: std::io::Error| McapFileError::Read {
-        offset,
-        message: e.to_string(),
-    };
+    let read_error = |offset, source: std::io::Error| McapFileError::Read { offset, source };
     let magic = mcap::MAGIC;
     let head = bytes
         .take(magic.len() as u64)
@@ -292,16 +320,20 @@ fn lfs_pointer_size(buf: &[u8]) -> Option<u64> {
 /// One channel of a file and how many messages it carries.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChannelSummary {
+    /// The channel's topic.
     pub topic: String,
+    /// How its messages are encoded: "cdr", "json", ….
     pub message_encoding: String,
     /// Schema name and encoding; `None` for a schemaless channel (schema id 0) or a schema never seen.
     pub schema: Option<(String, String)>,
+    /// Messages on the channel.
     pub messages: u64,
     /// First and last message log time on the channel [ns].
     pub time_range: Option<(u64, u64)>,
     /// For a `sensor_msgs/msg/JointState` channel: the joint names of its first decodable message, and how
     /// many of its messages did not decode.
     pub joints: Option<Vec<String>>,
+    /// Of a `JointState` channel, the messages that did not decode (0 for other channels).
     pub undecodable: u64,
 }
 
@@ -309,14 +341,19 @@ pub struct ChannelSummary {
 /// counts once), schemas, message counts, the log-time range, attachments and metadata records.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Summary {
+    /// The channels, by channel id.
     pub channels: BTreeMap<u16, ChannelSummary>,
+    /// Schemas declared (by distinct id).
     pub schemas: usize,
+    /// Messages in the file.
     pub messages: u64,
     /// Messages on a channel id no channel record declared.
     pub orphan_messages: u64,
     /// First and last message log time [ns].
     pub time_range: Option<(u64, u64)>,
+    /// Attachment records.
     pub attachments: u64,
+    /// Metadata records.
     pub metadata: u64,
 }
 

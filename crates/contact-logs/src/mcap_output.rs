@@ -6,6 +6,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+use crate::Error;
 use crate::output_files::PartialFile;
 use crate::rosbag2;
 
@@ -25,7 +26,7 @@ pub struct McapOutput {
 impl McapOutput {
     /// `force` replaces a partial file left by a killed run (the destination itself was checked by
     /// [`check_outputs`](crate::output_files::check_outputs)).
-    pub fn create(destination: &Path, force: bool, bag: bool) -> Result<Self, String> {
+    pub fn create(destination: &Path, force: bool, bag: bool) -> Result<Self, Error> {
         let options = mcap::WriteOptions::new()
             .chunk_size(Some(128 * 1024))
             .compression_level(1);
@@ -37,7 +38,10 @@ impl McapOutput {
                 .to_string_lossy();
             let name = format!("{stem}_0.mcap");
             let path = temp.path().join(&name);
-            let file = File::create_new(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let file = File::create_new(&path).map_err(|source| Error::Write {
+                path: path.clone(),
+                source,
+            })?;
             (temp, file, Some(name), options.profile("ros2"))
         } else {
             let (temp, file) = PartialFile::create(destination, force)?;
@@ -45,7 +49,10 @@ impl McapOutput {
         };
         let writer = options
             .create(BufWriter::new(file))
-            .map_err(|e| format!("{}: {e}", temp.path().display()))?;
+            .map_err(|source| Error::McapWrite {
+                path: temp.path().to_path_buf(),
+                source,
+            })?;
         Ok(Self {
             writer,
             temp,
@@ -53,11 +60,16 @@ impl McapOutput {
         })
     }
 
-    fn error(&self, e: impl std::fmt::Display) -> String {
-        format!("{}: {e}", self.temp.path().display())
+    /// The writer's error `source`, naming the partial file.
+    fn error(&self, source: mcap::McapError) -> Error {
+        Error::McapWrite {
+            path: self.temp.path().to_path_buf(),
+            source,
+        }
     }
 
-    pub fn schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16, String> {
+    /// A schema `name` of `encoding` ("ros2msg", "jsonschema", …) with its text `data`; its id.
+    pub fn schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16, Error> {
         let id = self.writer.add_schema(name, encoding, data);
         id.map_err(|e| self.error(e))
     }
@@ -69,7 +81,7 @@ impl McapOutput {
         topic: &str,
         encoding: &str,
         metadata: &BTreeMap<String, String>,
-    ) -> Result<u16, String> {
+    ) -> Result<u16, Error> {
         let id = self.writer.add_channel(schema, topic, encoding, metadata);
         id.map_err(|e| self.error(e))
     }
@@ -81,7 +93,7 @@ impl McapOutput {
         sequence: u32,
         time: u64,
         data: &[u8],
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         let header = mcap::records::MessageHeader {
             channel_id: channel,
             sequence,
@@ -96,39 +108,39 @@ impl McapOutput {
         &mut self,
         header: &mcap::records::MessageHeader,
         data: &[u8],
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         let written = self.writer.write_to_known_channel(header, data);
         written.map_err(|e| self.error(e))
     }
 
     /// An attachment, as read from an input.
-    pub fn attach(&mut self, attachment: &mcap::Attachment<'_>) -> Result<(), String> {
+    pub fn attach(&mut self, attachment: &mcap::Attachment<'_>) -> Result<(), Error> {
         let written = self.writer.attach(attachment);
         written.map_err(|e| self.error(e))
     }
 
     /// A metadata record, as read from an input.
-    pub fn metadata(&mut self, metadata: &mcap::records::Metadata) -> Result<(), String> {
+    pub fn metadata(&mut self, metadata: &mcap::records::Metadata) -> Result<(), Error> {
         let written = self.writer.write_metadata(metadata);
         written.map_err(|e| self.error(e))
     }
 
     /// Writes the summary and footer, flushes, and renames the file onto its destination.
-    pub fn finish(mut self) -> Result<(), String> {
+    pub fn finish(mut self) -> Result<(), Error> {
         let summary = self.writer.finish().map_err(|e| self.error(e))?;
         let Self {
             writer,
             temp,
             bag_file,
         } = self;
-        writer
-            .into_inner()
-            .flush()
-            .map_err(|e| format!("{}: {e}", temp.path().display()))?;
+        writer.into_inner().flush().map_err(|source| Error::Write {
+            path: temp.path().to_path_buf(),
+            source,
+        })?;
         if let Some(name) = bag_file {
             let path = temp.path().join("metadata.yaml");
             std::fs::write(&path, rosbag2::metadata_yaml(&name, &summary))
-                .map_err(|e| format!("{}: {e}", path.display()))?;
+                .map_err(|source| Error::Write { path, source })?;
         }
         temp.commit()
     }

@@ -12,13 +12,20 @@ const READ_BUFFER: usize = 1 << 20;
 
 /// The bytes of an MCAP file, taken in order.
 pub enum McapBytes<'a> {
+    /// A buffer already in memory.
     Buffer {
+        /// The whole file.
         bytes: &'a [u8],
+        /// The next byte to take.
         at: usize,
     },
+    /// A file, read as it is taken.
     File {
+        /// The file, buffered [`READ_BUFFER`] bytes at a time.
         reader: BufReader<File>,
+        /// Its length when it was opened \[bytes\]: what is read of it.
         len: u64,
+        /// The next byte to take.
         at: u64,
     },
 }

@@ -14,6 +14,8 @@ use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
+use crate::Error;
+
 /// Partial files being written, removed by the signal handler. A rename onto a destination holds the lock,
 /// so an interrupted run either renamed a complete file or removed its partial one, never half of both.
 static PARTIALS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
@@ -48,12 +50,14 @@ pub fn remove_partials_then(exit: impl FnOnce(usize)) {
 pub struct Output<'a> {
     /// The option that names it (`-o`, `--summary`, …), for the messages.
     pub option: &'a str,
+    /// Where it is written.
     pub path: &'a Path,
     /// A rosbag2 bag: a folder holding `metadata.yaml` and its storage.
     pub bag: bool,
 }
 
 impl<'a> Output<'a> {
+    /// A plain file (not a bag) at `path`, named by `option` in the messages.
     pub fn file(option: &'a str, path: &'a Path) -> Self {
         Self {
             option,
@@ -66,39 +70,35 @@ impl<'a> Output<'a> {
 /// Refuses an output that is one of `inputs` or another output, and an existing output unless `force`.
 /// An existing folder is refused even with `force` unless the output is a bag and the folder is one (it
 /// holds `metadata.yaml`): `--force` never replaces somebody's folder.
-pub fn check_outputs(inputs: &[&Path], outputs: &[Output], force: bool) -> Result<(), String> {
+pub fn check_outputs(inputs: &[&Path], outputs: &[Output], force: bool) -> Result<(), Error> {
     for (i, output) in outputs.iter().enumerate() {
         let Output { option, path, bag } = *output;
         if let Some(input) = inputs.iter().find(|input| same_file(input, path)) {
-            return Err(format!(
-                "{option} {} is the input {}: the output would replace what is read; choose another output path",
-                path.display(),
-                input.display()
-            ));
+            return Err(Error::OutputIsInput {
+                option: option.to_string(),
+                path: path.to_path_buf(),
+                input: input.to_path_buf(),
+            });
         }
         if let Some(other) = outputs[..i].iter().find(|o| same_file(o.path, path)) {
-            return Err(format!(
-                "{option} {} and {} name the same file: give each output its own path",
-                path.display(),
-                other.option
-            ));
+            return Err(Error::OutputTwice {
+                option: option.to_string(),
+                path: path.to_path_buf(),
+                other: other.option.to_string(),
+            });
         }
         if path.is_dir() && !(bag && path.join("metadata.yaml").is_file()) {
-            return Err(format!(
-                "{option} {} is a folder{}",
-                path.display(),
-                if bag {
-                    " that is not a rosbag2 bag"
-                } else {
-                    ""
-                }
-            ));
+            return Err(Error::OutputIsFolder {
+                option: option.to_string(),
+                path: path.to_path_buf(),
+                bag,
+            });
         }
         if !force && std::fs::symlink_metadata(path).is_ok() {
-            return Err(format!(
-                "{option} {} exists: pass --force to replace it, or choose another path",
-                path.display()
-            ));
+            return Err(Error::OutputExists {
+                option: option.to_string(),
+                path: path.to_path_buf(),
+            });
         }
     }
     Ok(())
@@ -136,7 +136,7 @@ pub struct PartialFile {
 impl PartialFile {
     /// Creates `DESTINATION.partial`. One left by a killed run is replaced only with `force`: it may be
     /// somebody's file.
-    pub fn create(destination: &Path, force: bool) -> Result<(Self, File), String> {
+    pub fn create(destination: &Path, force: bool) -> Result<(Self, File), Error> {
         let partial = partial_path(destination);
         let mut open = OpenOptions::new();
         open.write(true);
@@ -153,10 +153,13 @@ impl PartialFile {
 
     /// Creates the folder `DESTINATION.partial` (for a rosbag2 bag); one left by a killed run is replaced
     /// only with `force`.
-    pub fn create_dir(destination: &Path, force: bool) -> Result<Self, String> {
+    pub fn create_dir(destination: &Path, force: bool) -> Result<Self, Error> {
         let partial = partial_path(destination);
         if force && partial.is_dir() {
-            std::fs::remove_dir_all(&partial).map_err(|e| format!("{}: {e}", partial.display()))?;
+            std::fs::remove_dir_all(&partial).map_err(|source| Error::Write {
+                path: partial.clone(),
+                source,
+            })?;
         }
         std::fs::create_dir(&partial).map_err(|e| cannot_create(&partial, e))?;
         Ok(Self::registered(partial, destination))
@@ -173,6 +176,7 @@ impl PartialFile {
         }
     }
 
+    /// The partial file being written, `DESTINATION.partial`.
     pub fn path(&self) -> &Path {
         &self.partial
     }
@@ -180,9 +184,12 @@ impl PartialFile {
     /// Renames the partial file, complete and flushed by the caller, onto its destination. A bag folder
     /// replaces an earlier bag (checked by [`check_outputs`]) by moving it aside first: a folder cannot be
     /// renamed onto another.
-    pub fn commit(mut self) -> Result<(), String> {
+    pub fn commit(mut self) -> Result<(), Error> {
         let mut partials = partials();
-        let failed = |e: std::io::Error| format!("{}: {e}", self.destination.display());
+        let failed = |source| Error::Write {
+            path: self.destination.clone(),
+            source,
+        };
         let earlier_bag = self.partial.is_dir() && self.destination.is_dir();
         let aside = self.partial.with_extension("replaced");
         if earlier_bag {
@@ -216,23 +223,24 @@ fn partial_path(destination: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
-fn cannot_create(partial: &Path, e: std::io::Error) -> String {
-    match e.kind() {
-        ErrorKind::AlreadyExists => format!(
-            "{} exists (left by an interrupted run?): remove it, or pass --force",
-            partial.display()
-        ),
-        _ => format!("{}: {e}", partial.display()),
+fn cannot_create(partial: &Path, source: std::io::Error) -> Error {
+    let path = partial.to_path_buf();
+    match source.kind() {
+        ErrorKind::AlreadyExists => Error::PartialExists { path, source },
+        _ => Error::Write { path, source },
     }
 }
 
 /// Writes `bytes` to `destination` through its partial file (see [`PartialFile`]).
-pub fn write_file(destination: &Path, bytes: &[u8], force: bool) -> Result<(), String> {
+pub fn write_file(destination: &Path, bytes: &[u8], force: bool) -> Result<(), Error> {
     let (partial, file) = PartialFile::create(destination, force)?;
     let mut out = BufWriter::new(file);
     out.write_all(bytes)
         .and_then(|()| out.flush())
-        .map_err(|e| format!("{}: {e}", partial.path().display()))?;
+        .map_err(|source| Error::Write {
+            path: partial.path().to_path_buf(),
+            source,
+        })?;
     drop(out);
     partial.commit()
 }
@@ -263,23 +271,28 @@ mod tests {
             for force in [false, true] {
                 let e =
                     check_outputs(&[&input], &[Output::file("-o", &output)], force).unwrap_err();
-                assert!(e.contains("is the input"), "{}: {e}", output.display());
+                assert!(
+                    matches!(e, Error::OutputIsInput { .. }),
+                    "{}: {e}",
+                    output.display()
+                );
+                assert!(e.to_string().contains("is the input"), "{e}");
             }
         }
         let fresh = dir.join("estimates.mcap");
-        assert_eq!(
-            check_outputs(&[&input], &[Output::file("-o", &fresh)], false),
-            Ok(())
-        );
+        check_outputs(&[&input], &[Output::file("-o", &fresh)], false).unwrap();
         let both = [
             Output::file("-o", &fresh),
             Output::file("--summary", &fresh),
         ];
         let twice = check_outputs(&[&input], &both, true);
-        assert!(twice.unwrap_err().contains("name the same file"));
+        let twice = twice.unwrap_err();
+        assert!(matches!(twice, Error::OutputTwice { .. }));
+        assert!(twice.to_string().contains("name the same file"));
         assert!(
             check_outputs(&[&input], &[Output::file("-o", &dir)], true)
                 .unwrap_err()
+                .to_string()
                 .contains("is a folder")
         );
         assert_eq!(std::fs::read(&input).unwrap(), b"log");
@@ -292,8 +305,8 @@ mod tests {
         std::fs::write(&out, b"earlier").unwrap();
         let summary = [Output::file("--summary", &out)];
         let e = check_outputs(&[], &summary, false).unwrap_err();
-        assert!(e.contains("exists: pass --force"), "{e}");
-        assert_eq!(check_outputs(&[], &summary, true), Ok(()));
+        assert!(e.to_string().contains("exists: pass --force"), "{e}");
+        check_outputs(&[], &summary, true).unwrap();
         {
             // Dropped before its commit (a failed run): the earlier output stays, the partial goes.
             let (partial, mut file) = PartialFile::create(&out, false).unwrap();
@@ -316,7 +329,8 @@ mod tests {
         let stale = dir.join("estimates.mcap.partial");
         std::fs::write(&stale, b"somebody's").unwrap();
         let e = PartialFile::create(&out, false).err().unwrap();
-        assert!(e.contains("left by an interrupted run"), "{e}");
+        assert!(matches!(e, Error::PartialExists { .. }), "{e}");
+        assert!(e.to_string().contains("left by an interrupted run"), "{e}");
         assert_eq!(std::fs::read(&stale).unwrap(), b"somebody's");
         write_file(&out, b"estimates", true).unwrap();
         assert_eq!(std::fs::read(&out).unwrap(), b"estimates");
@@ -335,12 +349,12 @@ mod tests {
             bag: true,
         };
         let e = check_outputs(&[], &[as_bag(&folder)], true).unwrap_err();
-        assert!(e.contains("not a rosbag2 bag"), "{e}");
+        assert!(e.to_string().contains("not a rosbag2 bag"), "{e}");
         let bag = dir.join("bag");
         std::fs::create_dir_all(&bag).unwrap();
         std::fs::write(bag.join("metadata.yaml"), b"earlier").unwrap();
         assert!(check_outputs(&[], &[as_bag(&bag)], false).is_err());
-        assert_eq!(check_outputs(&[], &[as_bag(&bag)], true), Ok(()));
+        check_outputs(&[], &[as_bag(&bag)], true).unwrap();
         {
             // An unfinished bag goes with what it holds.
             let partial = PartialFile::create_dir(&bag, false).unwrap();

@@ -16,6 +16,8 @@ use std::collections::BTreeMap;
 use contact_core::ExternalTorqueSource;
 use nalgebra::Point3;
 
+use crate::Error;
+
 /// How far a message may arrive behind later ones in log time and still be used [ns].
 pub const REORDER: u64 = 1_000_000_000;
 
@@ -136,7 +138,7 @@ pub struct Decoded {
 
 /// Builds the torque observer once the joint states' period is known \[s\].
 pub type ObserverFactory<'m> =
-    Box<dyn FnOnce(f64) -> Result<Box<dyn ExternalTorqueSource + 'm>, String> + 'm>;
+    Box<dyn FnOnce(f64) -> Result<Box<dyn ExternalTorqueSource + 'm>, Error> + 'm>;
 
 /// Where τ_ext comes from.
 enum Torques<'m> {
@@ -252,7 +254,7 @@ impl<'m> PairedSamples<'m> {
         &mut self,
         end: bool,
         skipped: &mut BTreeMap<String, usize>,
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         let settled = match (end, self.latest.checked_sub(REORDER)) {
             (true, _) => u64::MAX,
             (false, Some(settled)) => settled,
@@ -331,15 +333,13 @@ impl<'m> PairedSamples<'m> {
         final_states: usize,
         end: bool,
         skipped: &mut BTreeMap<String, usize>,
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         if final_states > PERIOD_SAMPLES || end {
             // Left `Failed` if building fails: the error ends the run.
             self.torque_source = match std::mem::replace(&mut self.torque_source, Torques::Failed) {
                 Torques::Observer(build) => {
                     let Some(dt) = median_period(&self.states.times[..final_states]) else {
-                        return Err(
-                            "the observer needs two joint states or more, at distinct times".into(),
-                        );
+                        return Err(Error::ObserverPeriod);
                     };
                     Torques::Observing(build(dt)?)
                 }

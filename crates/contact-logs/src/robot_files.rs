@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 
 use contact_core::{ModelOptions, RobotModel, presets};
 
+use crate::Error;
+
 /// How to read the user's URDF, for every command that takes one.
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct UrdfReading {
@@ -19,6 +21,7 @@ pub struct UrdfReading {
 }
 
 impl UrdfReading {
+    /// The core's options for reading a URDF, as these flags give them.
     pub fn options(&self) -> ModelOptions {
         ModelOptions {
             tip_link: self.tip_link.clone(),
@@ -28,14 +31,12 @@ impl UrdfReading {
     }
 }
 
-fn parse_package_path(s: &str) -> Result<(String, PathBuf), String> {
+fn parse_package_path(s: &str) -> Result<(String, PathBuf), Error> {
     match s.split_once('=') {
         Some((name, dir)) if !name.is_empty() && !dir.is_empty() => {
             Ok((name.to_owned(), PathBuf::from(dir)))
         }
-        _ => Err(format!(
-            "'{s}' is not NAME=DIR (e.g. --package-path ur_description=/opt/ros/share/ur_description)"
-        )),
+        _ => Err(Error::PackagePath(s.to_string())),
     }
 }
 
@@ -50,88 +51,86 @@ pub struct SensorNoise {
 
 /// The robot at `target` (a URDF, or a folder holding exactly one), or the bundled full-resolution iiwa 14,
 /// read with `options` (`--package-path`, `--tip-link`).
-pub fn load_robot(target: Option<&Path>, options: &ModelOptions) -> Result<RobotModel, String> {
+pub fn load_robot(target: Option<&Path>, options: &ModelOptions) -> Result<RobotModel, Error> {
     let urdf = match target {
         Some(target) => urdf_in(target)?,
         None => contact_core::assets::iiwa14_urdf(),
     };
-    RobotModel::from_urdf(&urdf, options).map_err(|e| format!("{}: {e}", urdf.display()))
+    RobotModel::from_urdf(&urdf, options).map_err(|source| Error::Robot { urdf, source })
 }
 
 /// The noise σ \[N·m\] of `model`'s joint torque sensors from `--torque-sigma`: one value for every joint,
 /// or one per joint; without it, the iiwa's Table 4.8 for the iiwa
 /// ([`presets::iiwa::torque_sigma_for`]).
-pub fn torque_sigma(model: &RobotModel, given: &[f64]) -> Result<Vec<f64>, String> {
+pub fn torque_sigma(model: &RobotModel, given: &[f64]) -> Result<Vec<f64>, Error> {
     let n = model.n_joints();
     let sigma = match given {
         [] => match presets::iiwa::torque_sigma_for(model) {
             Some(iiwa) => iiwa,
             None => {
-                return Err(format!(
-                    "--torque-sigma is required for a robot with {n} joints other than the iiwa ('{}'): \
-                     one value [N·m] for every joint, or {n} comma-separated (the default is the iiwa's \
-                     Table 4.8)",
-                    model.name()
-                ));
+                return Err(Error::TorqueSigmaRequired {
+                    robot: model.name().to_string(),
+                    joints: n,
+                });
             }
         },
         [one] => vec![*one; n],
         values if values.len() == n => values.to_vec(),
         values => {
-            return Err(format!(
-                "--torque-sigma has {} values: give one for every joint, or one per joint ({n})",
-                values.len()
-            ));
+            return Err(Error::TorqueSigmaCount {
+                given: values.len(),
+                joints: n,
+            });
         }
     };
     match sigma.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
-        Some(j) => Err(format!(
-            "--torque-sigma for joint {} ({}) is {}: each σ must be finite and > 0",
-            j + 1,
-            model.joints()[j].name,
-            sigma[j]
-        )),
+        Some(j) => Err(Error::TorqueSigmaValue {
+            joint: j + 1,
+            name: model.joints()[j].name.clone(),
+            value: sigma[j],
+        }),
         None => Ok(sigma),
     }
 }
 
 /// `model` with the body inertias of the URDF fragment at `path` (see [`RobotModel::override_inertias`]).
-pub fn with_inertias(mut model: RobotModel, path: Option<&Path>) -> Result<RobotModel, String> {
+pub fn with_inertias(mut model: RobotModel, path: Option<&Path>) -> Result<RobotModel, Error> {
     if let Some(path) = path {
-        let xml = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let xml = std::fs::read_to_string(path).map_err(|source| Error::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         model
             .override_inertias(&xml)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|source| Error::Inertias {
+                path: path.to_path_buf(),
+                source,
+            })?;
     }
     Ok(model)
 }
 
 /// The URDF `target` names: itself, or the one `.urdf` file of a folder.
-pub fn urdf_in(target: &Path) -> Result<PathBuf, String> {
+pub fn urdf_in(target: &Path) -> Result<PathBuf, Error> {
     if !target.is_dir() {
         return Ok(target.to_path_buf());
     }
     let mut urdfs: Vec<PathBuf> = std::fs::read_dir(target)
-        .map_err(|e| format!("{}: {e}", target.display()))?
+        .map_err(|source| Error::Read {
+            path: target.to_path_buf(),
+            source,
+        })?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "urdf"))
         .collect();
     urdfs.sort();
-    match urdfs.as_slice() {
-        [one] => Ok(one.clone()),
-        [] => Err(format!(
-            "{}: no .urdf file in this folder",
-            target.display()
-        )),
-        many => Err(format!(
-            "{}: {} URDFs here, name one: {}",
-            target.display(),
-            many.len(),
-            many.iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )),
+    match urdfs.len() {
+        1 => Ok(urdfs.remove(0)),
+        0 => Err(Error::NoUrdf(target.to_path_buf())),
+        _ => Err(Error::SeveralUrdfs {
+            folder: target.to_path_buf(),
+            urdfs,
+        }),
     }
 }
 
@@ -161,7 +160,8 @@ mod tests {
             1.8
         );
         let missing = with_inertias(iiwa_2k(), Some(&dir.join("none.urdf"))).unwrap_err();
-        assert!(missing.contains("none.urdf"), "{missing}");
+        assert!(matches!(missing, Error::Read { .. }), "{missing}");
+        assert!(missing.to_string().contains("none.urdf"), "{missing}");
         std::fs::write(&file, "<robot").unwrap();
         assert!(with_inertias(iiwa_2k(), Some(&file)).is_err());
         std::fs::remove_dir_all(&dir).unwrap();

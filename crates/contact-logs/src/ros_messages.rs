@@ -68,15 +68,21 @@ float64 x\nfloat64 y\nfloat64 z\n\
 ================================================================================\nMSG: geometry_msgs/Quaternion\n\
 float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
 
+/// `builtin_interfaces/msg/Time`: a time since the epoch.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Time {
+    /// Whole seconds \[s\].
     pub sec: i32,
+    /// Nanoseconds past `sec`, below 10⁹ \[ns\].
     pub nanosec: u32,
 }
 
+/// `std_msgs/msg/Header`: when a message's data was taken, and in which frame.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Header {
+    /// The time of the data.
     pub stamp: Time,
+    /// The frame the data is expressed in (empty for joint states).
     pub frame_id: String,
 }
 
@@ -84,55 +90,84 @@ pub struct Header {
 /// arrays may be empty when a driver does not publish them).
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct JointState {
+    /// The time of the sample.
     pub header: Header,
+    /// The joints' names, in the order of the arrays.
     pub name: Vec<String>,
+    /// Joint positions \[rad\] (empty: not published).
     pub position: Vec<f64>,
+    /// Joint velocities \[rad/s\] (empty: not published).
     pub velocity: Vec<f64>,
+    /// Joint efforts \[N·m\]: the measured torques, or τ_ext on a torque topic (empty: not published).
     pub effort: Vec<f64>,
 }
 
+/// `geometry_msgs/msg/Vector3`: a vector in the message's frame (its unit set by its use).
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Vector3 {
+    /// The x component.
     pub x: f64,
+    /// The y component.
     pub y: f64,
+    /// The z component.
     pub z: f64,
 }
 
+/// `geometry_msgs/msg/Quaternion`: a rotation, as the unit quaternion x i + y j + z k + w.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Quaternion {
+    /// The i component.
     pub x: f64,
+    /// The j component.
     pub y: f64,
+    /// The k component.
     pub z: f64,
+    /// The real part.
     pub w: f64,
 }
 
+/// `geometry_msgs/msg/Transform`: a child frame's pose in its parent frame.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Transform {
+    /// The child frame's origin in the parent frame \[m\].
     pub translation: Vector3,
+    /// The child frame's orientation in the parent frame.
     pub rotation: Quaternion,
 }
 
+/// `geometry_msgs/msg/TransformStamped`: one frame of `/tf`, the parent being `header.frame_id`.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct TransformStamped {
+    /// The time, and the parent frame.
     pub header: Header,
+    /// The frame placed.
     pub child_frame_id: String,
+    /// Its pose in the parent frame.
     pub transform: Transform,
 }
 
+/// `tf2_msgs/msg/TFMessage`: the frames of one `/tf` message.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct TfMessage {
+    /// The frames, each in its parent.
     pub transforms: Vec<TransformStamped>,
 }
 
+/// `geometry_msgs/msg/Wrench`: a force and a moment in the message's frame.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct Wrench {
+    /// The force \[N\].
     pub force: Vector3,
+    /// The moment about the frame's origin \[N·m\].
     pub torque: Vector3,
 }
 
+/// `geometry_msgs/msg/WrenchStamped`: a wrench with its time and frame.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq, Serialize)]
 pub struct WrenchStamped {
+    /// The time, and the frame the wrench is expressed in.
     pub header: Header,
+    /// The force and the moment about the frame's origin.
     pub wrench: Wrench,
 }
 
@@ -146,18 +181,27 @@ impl From<nalgebra::Vector3<f64>> for Vector3 {
     }
 }
 
+/// Why a message is not a `JointState`.
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeError {
+    /// A CDR payload of this many bytes: too short for its encapsulation header.
     #[error("{0}-byte CDR payload: shorter than its 4-byte encapsulation header")]
     NoEncapsulation(usize),
+    /// A CDR encapsulation other than plain CDR.
     #[error(
         "CDR encapsulation {0:#06x}: only plain CDR (0x0000 big-endian, 0x0001 little-endian) is read"
     )]
     Representation(u16),
+    /// The CDR decoder's error.
     #[error("CDR: {0}")]
-    Cdr(String),
+    Cdr(#[from] cdr_encoding::Error),
+    /// The CDR payload ends inside this field.
+    #[error("CDR: the payload ends inside {0}")]
+    Truncated(&'static str),
+    /// The JSON decoder's error.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// A message encoding other than CDR and JSON.
     #[error("message encoding '{0}': expected cdr or json")]
     Encoding(String),
 }
@@ -195,14 +239,13 @@ fn decode_cdr(data: &[u8]) -> Result<JointState, DecodeError> {
     let (header, payload) = data
         .split_first_chunk::<4>()
         .ok_or(DecodeError::NoEncapsulation(data.len()))?;
-    let cdr = |e: cdr_encoding::Error| DecodeError::Cdr(e.to_string());
     match u16::from_be_bytes([header[0], header[1]]) {
         0x0001 => cdr_encoding::from_bytes::<JointState, LittleEndian>(payload)
             .map(|(state, _)| state)
-            .map_err(cdr),
+            .map_err(DecodeError::Cdr),
         0x0000 => cdr_encoding::from_bytes::<JointState, BigEndian>(payload)
             .map(|(state, _)| state)
-            .map_err(cdr),
+            .map_err(DecodeError::Cdr),
         other => Err(DecodeError::Representation(other)),
     }
 }
@@ -223,8 +266,11 @@ pub struct JointStateView<'a> {
 /// Which array of a `JointState`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JointField {
+    /// `position` \[rad\].
     Position = 0,
+    /// `velocity` \[rad/s\].
     Velocity = 1,
+    /// `effort` \[N·m\].
     Effort = 2,
 }
 
@@ -247,19 +293,21 @@ impl<'a> JointStateView<'a> {
         };
         let mut at = 8; // stamp: int32 sec, uint32 nanosec
         if body.len() < at {
-            return Err(truncated("header.stamp"));
+            return Err(DecodeError::Truncated("header.stamp"));
         }
         at = view
             .string_end(at)
-            .ok_or_else(|| truncated("header.frame_id"))?;
-        let (count, mut first) = view.count(at).ok_or_else(|| truncated("name"))?;
+            .ok_or(DecodeError::Truncated("header.frame_id"))?;
+        let (count, mut first) = view.count(at).ok_or(DecodeError::Truncated("name"))?;
         view.names = (first, count);
         for _ in 0..count {
-            first = view.string_end(first).ok_or_else(|| truncated("name"))?;
+            first = view
+                .string_end(first)
+                .ok_or(DecodeError::Truncated("name"))?;
         }
         at = first;
         for i in 0..view.arrays.len() {
-            let (count, start) = view.count(at).ok_or_else(|| truncated("values"))?;
+            let (count, start) = view.count(at).ok_or(DecodeError::Truncated("values"))?;
             let start = if count > 0 {
                 start.next_multiple_of(8)
             } else {
@@ -269,7 +317,7 @@ impl<'a> JointStateView<'a> {
                 .checked_mul(8)
                 .and_then(|bytes| start.checked_add(bytes))
                 .filter(|&end| end <= body.len())
-                .ok_or_else(|| truncated("values"))?;
+                .ok_or(DecodeError::Truncated("values"))?;
             view.arrays[i] = (start, count);
             at = end;
         }
@@ -330,10 +378,6 @@ impl<'a> JointStateView<'a> {
             f64::from_be_bytes(bytes)
         })
     }
-}
-
-fn truncated(field: &str) -> DecodeError {
-    DecodeError::Cdr(format!("the payload ends inside {field}"))
 }
 
 #[cfg(test)]

@@ -3,13 +3,14 @@
 use std::sync::{Mutex, PoisonError};
 
 use contact_core::handling::{
-    Context, Duration, Handler, HandlerConfig, Intent, Location, Nature, StateMachine,
+    Context, Duration, Handler, HandlerConfig, Intent, Location, Nature, StateMachine, UnknownClass,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::point3;
+use crate::errors::py_error;
 use crate::estimate::PyEstimate;
 
 /// The interaction handler of thesis ch. 5: the behaviour state machine (Fig. 5.1) over the estimates.
@@ -20,14 +21,14 @@ pub struct PyHandler {
 }
 
 pub(crate) fn intent_arg(intent: &str) -> PyResult<Intent> {
-    intent.parse().map_err(PyValueError::new_err)
+    intent.parse().map_err(py_error)
 }
 
 pub(crate) fn nature_arg(nature: Option<&str>) -> PyResult<Option<Nature>> {
     nature
         .map(|n| {
             n.parse()
-                .map_err(|e: String| PyValueError::new_err(format!("{e} or None")))
+                .map_err(|e: UnknownClass| PyValueError::new_err(format!("{e} or None")))
         })
         .transpose()
 }

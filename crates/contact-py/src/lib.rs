@@ -9,6 +9,8 @@
 //! with a `Mutex`, so one estimator may be used from several Python threads (calls are serialised) and the
 //! GIL is released while the Rust estimator runs.
 
+#![warn(missing_docs)]
+
 mod candidate;
 mod convert;
 mod errors;

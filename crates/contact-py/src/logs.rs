@@ -9,6 +9,9 @@ use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
 
 use clap::{ArgAction, Args, FromArgMatches};
+use contact_core::ModelError;
+use contact_core::handling::NetworkFileError;
+use contact_logs::Error;
 use contact_logs::episodes::{FILE_COLUMN, LOG_COLUMNS, fields, stored_table};
 use contact_logs::error_distribution::ErrorDistribution;
 use contact_logs::estimate::{self, EstimateArgs, Report};
@@ -27,18 +30,24 @@ enum Log {
 
 /// Why a run failed, as the Python exception it becomes.
 enum Failure {
-    /// The input could not be opened.
-    Io(ErrorKind, String),
-    /// Anything else: options, robot, outputs, or a log that cannot be estimated.
-    Invalid(String),
+    /// The input (the log, or the output whose episodes are read) could not be opened:
+    /// `FileNotFoundError` when it is not there, else `OSError`.
+    Input(Error),
+    /// A file the run reads that is not there (the robot, inertias, state machine or network):
+    /// `FileNotFoundError`.
+    Missing(Error),
+    /// Anything else: options, robot, outputs, or a log that cannot be estimated: `ValueError`, in the
+    /// keywords' spelling.
+    Invalid(Error),
 }
 
 impl From<Failure> for PyErr {
     fn from(failure: Failure) -> Self {
         match failure {
-            Failure::Io(ErrorKind::NotFound, message) => PyFileNotFoundError::new_err(message),
-            Failure::Io(_, message) => PyOSError::new_err(message),
-            Failure::Invalid(message) => PyValueError::new_err(python_spelling(&message)),
+            Failure::Input(e) if is_missing(&e) => PyFileNotFoundError::new_err(e.to_string()),
+            Failure::Input(e) => PyOSError::new_err(e.to_string()),
+            Failure::Missing(e) => PyFileNotFoundError::new_err(e.to_string()),
+            Failure::Invalid(e) => PyValueError::new_err(python_spelling(&e.to_string())),
         }
     }
 }
@@ -94,37 +103,40 @@ fn run(args: &EstimateArgs, log: &Log, force: bool) -> Result<Report, Failure> {
         path: &args.output,
         bag: args.rosbag2,
     }];
-    let (model, options) = args
-        .prepare(&inputs, &written, force)
-        .map_err(|message| missing_file(args, message))?;
+    let prepared = args.prepare(&inputs, &written, force);
+    let (model, options) = prepared.map_err(|e| match is_missing(&e) {
+        true => Failure::Missing(e),
+        false => Failure::Invalid(e),
+    })?;
     let (name, bytes) = match log {
         Log::File(path) => (
             path.display().to_string(),
-            McapBytes::open(path)
-                .map_err(|e| Failure::Io(e.kind(), format!("{}: {e}", path.display())))?,
+            McapBytes::open(path).map_err(|source| {
+                Failure::Input(Error::Read {
+                    path: path.clone(),
+                    source,
+                })
+            })?,
         ),
         Log::Bytes(bytes) => ("<bytes>".to_string(), McapBytes::from(&bytes[..])),
     };
     estimate::run_on(&model, &options, &name, bytes, &args.output, &()).map_err(Failure::Invalid)
 }
 
-/// A run refused for a file it reads that is not there (the robot, inertias, state machine or network)
-/// as that, else as invalid.
-fn missing_file(args: &EstimateArgs, message: String) -> Failure {
-    let read = [
-        &args.robot,
-        &args.inertias,
-        &args.machine,
-        &args.soft_hard_network,
-    ];
-    let missing = read
-        .into_iter()
-        .flatten()
-        .any(|path| !path.exists() && message.starts_with(&path.display().to_string()));
-    match missing {
-        true => Failure::Io(ErrorKind::NotFound, message),
-        false => Failure::Invalid(message),
-    }
+/// Whether `e` is the read of a file that is not there: the log, inertias or state machine
+/// ([`Error::Read`]), the robot's URDF or the Soft/Hard network. (A robot whose meshes are missing is
+/// invalid, not missing: its URDF is there.)
+fn is_missing(e: &Error) -> bool {
+    let read = match e {
+        Error::Read { source, .. }
+        | Error::Robot {
+            source: ModelError::Io { source, .. },
+            ..
+        }
+        | Error::NetworkFile(NetworkFileError::Read { source, .. }) => source,
+        _ => return false,
+    };
+    read.kind() == ErrorKind::NotFound
 }
 
 /// The keywords as the command line of `contactid estimate -o OUTPUT …`, parsed by [`EstimateArgs`]:
@@ -370,7 +382,10 @@ fn bad_field<E: std::fmt::Display>(column: &str, field: &str) -> impl FnOnce(E) 
 pub fn episodes(py: Python<'_>, output: PathBuf) -> PyResult<Vec<Bound<'_, PyDict>>> {
     let rows = py.detach(|| match std::fs::metadata(&output) {
         Ok(_) => stored_table(&output).map_err(Failure::Invalid),
-        Err(e) => Err(Failure::Io(e.kind(), format!("{}: {e}", output.display()))),
+        Err(source) => Err(Failure::Input(Error::Read {
+            path: output.clone(),
+            source,
+        })),
     })?;
     let file = output.display().to_string();
     rows.iter()

@@ -19,8 +19,10 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method, in the order the thesis introduces them.
     pub const ALL: [Method; 3] = [Method::Conventional, Method::Enhanced, Method::Approach1];
 
+    /// The method's name as [`FromStr`](std::str::FromStr) parses it (`"enhanced"`).
     pub fn as_str(self) -> &'static str {
         match self {
             Method::Conventional => "conventional",
@@ -58,6 +60,7 @@ pub struct Config {
     pub friction: f64,
     /// Detection threshold δ_τ,i = `detection_sigmas` · σ_i of (1.12).
     pub detection_sigmas: f64,
+    /// The point-estimation method; default [`Method::Enhanced`].
     pub method: Method,
     /// Iteration bound of Algorithm 13.
     pub max_refine_iterations: usize,
@@ -66,7 +69,7 @@ pub struct Config {
     /// Slack on the joint limits before q is rejected \[rad\].
     pub joint_limit_tolerance: f64,
     /// Selected contacts remembered for Hypothesis 8 (at most [`MAX_HISTORY`]); 0 treats every call as
-    /// independent. History is cleared when no contact is detected and by [`Estimator::reset`].
+    /// independent. History is cleared when no contact is detected and by [`Estimator::reset`](super::Estimator::reset).
     pub history_length: usize,
     /// Algorithm 16: identify a second contact when one does not explain the torques and the previous call
     /// held a contact (needs history; with tracking, the tracked contact once settled, the tracker then
@@ -126,18 +129,35 @@ impl Config {
 /// Why a configuration cannot drive an estimator.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
+    /// `torque_sigma` does not have one σ per joint.
     #[error("torque_sigma has {got} entries, the robot has {expected} joints")]
-    SigmaLength { expected: usize, got: usize },
+    SigmaLength {
+        /// The model's number of joints n.
+        expected: usize,
+        /// The length of `torque_sigma`.
+        got: usize,
+    },
+    /// A torque σ is not finite or not positive.
     #[error("torque_sigma[{index}] (joint {}) = {value}: each σ must be finite and > 0", .index + 1)]
-    SigmaValue { index: usize, value: f64 },
+    SigmaValue {
+        /// The index into `torque_sigma` (joint `index + 1`).
+        index: usize,
+        /// The offending σ \[N·m\].
+        value: f64,
+    },
+    /// The friction coefficient μ is negative or NaN.
     #[error("friction = {0}: μ must be ≥ 0 (use f64::INFINITY for a 180° cone)")]
     Friction(f64),
+    /// `detection_sigmas` is negative or not finite.
     #[error("detection_sigmas = {0}: must be finite and ≥ 0")]
     Detection(f64),
+    /// `refine_tolerance` \[m\] is not finite or not positive.
     #[error("refine_tolerance = {0}: must be finite and > 0")]
     Tolerance(f64),
+    /// `history_length` exceeds [`MAX_HISTORY`].
     #[error("history_length = {0}: at most {MAX_HISTORY}")]
     History(usize),
+    /// `force_prior_sigma` \[N\] is not finite or not positive.
     #[error("force_prior_sigma = {0}: must be finite and > 0 (in N)")]
     ForcePrior(f64),
 }

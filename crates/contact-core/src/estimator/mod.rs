@@ -256,9 +256,11 @@ impl<'m> Estimator<'m> {
         })
     }
 
+    /// The robot model the estimator was built for.
     pub fn model(&self) -> &'m RobotModel {
         self.model
     }
+    /// The settings the estimator was built with (validated by [`Estimator::new`]).
     pub fn config(&self) -> &Config {
         &self.config
     }

@@ -23,16 +23,24 @@ use super::classes::{Duration, Intent, Location, Nature};
 /// The robot behaviour modes of §5.2.1.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Mode {
+    /// Following the program with nothing felt.
     NonContact,
+    /// Following the program in contact, as it expects (a tool at work).
     Contact,
+    /// Holding position until the contact changes (released, or touched again).
     Pause,
+    /// Yielding to the contact with low joint stiffness: a person guides the tool.
     Compliant,
+    /// Keeping the end-effector's path while the redundancy yields at the touched link.
     Redundant,
+    /// Going on around the obstacle at the contact point.
     ObstacleAvoidance,
+    /// Stopped after too much force, until an operator clears it.
     EmergencyStop,
 }
 
 impl Mode {
+    /// Every mode, in the order of §5.2.1.
     pub const ALL: [Mode; 7] = [
         Mode::NonContact,
         Mode::Contact,
@@ -43,6 +51,7 @@ impl Mode {
         Mode::EmergencyStop,
     ];
 
+    /// The name the text form and `/contact/mode` use: "non_contact", "emergency_stop", ….
     pub fn as_str(self) -> &'static str {
         match self {
             Mode::NonContact => "non_contact",
@@ -59,18 +68,30 @@ impl Mode {
 /// What happened at a step that a transition can wait for (declared in the order of [`Trigger::ALL`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Trigger {
+    /// A contact began: felt for [`HandlerConfig::min_contact`](super::HandlerConfig::min_contact).
     Began,
+    /// The contact ended: not felt for [`HandlerConfig::release_after`](super::HandlerConfig::release_after).
     Ended,
+    /// The contact has lasted [`HandlerConfig::long_after`](super::HandlerConfig::long_after): it is Long.
     BecameLong,
+    /// The contact's nature (Soft/Hard) became known.
     Classified,
+    /// A soft contact's force rose to [`HandlerConfig::guiding_force`](super::HandlerConfig::guiding_force).
     Guiding,
+    /// The force is over [`HandlerConfig::force_limit`](super::HandlerConfig::force_limit) (at every
+    /// such step).
     OverLimit,
+    /// The operator acknowledged, with the force under the limit.
     OperatorClear,
+    /// The program started a contact operation.
     ProgramContact,
+    /// The program ended its contact operation.
     ProgramFree,
 }
 
 impl Trigger {
+    /// Every trigger, in declaration order: `Trigger::ALL[t as usize] == t`, the index into
+    /// [`Step::fired`](super::Step::fired).
     pub const ALL: [Trigger; 9] = [
         Trigger::Began,
         Trigger::Ended,
@@ -83,6 +104,7 @@ impl Trigger {
         Trigger::ProgramFree,
     ];
 
+    /// The name the text form uses: "began", "over_limit", ….
     pub fn as_str(self) -> &'static str {
         match self {
             Trigger::Began => "began",
@@ -102,9 +124,13 @@ impl Trigger {
 /// known, or any.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Classes {
+    /// Short or Long (Long once the contact has lasted long enough; Short once it ended sooner).
     pub duration: Option<Duration>,
+    /// Soft or Hard, once classified.
     pub nature: Option<Nature>,
+    /// Tool or Link, from the reported contact's link.
     pub location: Option<Location>,
+    /// Intentional or Accidental, as the program declares.
     pub intent: Option<Intent>,
 }
 
@@ -124,10 +150,13 @@ impl Classes {
 /// One row of the table; `from` `None` is any state but `to`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Transition {
+    /// The state it leaves (an index into the machine's states); `None`: any state but `to`.
     pub from: Option<usize>,
+    /// What must fire at the step for it to be taken.
     pub trigger: Trigger,
     /// The classes it requires.
     pub conditions: Classes,
+    /// The state it enters.
     pub to: usize,
 }
 
@@ -144,7 +173,9 @@ pub struct StateMachine {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("state machine line {line}: {what}")]
 pub struct MachineError {
+    /// The line of the text, counted from 1.
     pub line: usize,
+    /// What is wrong on it.
     pub what: String,
 }
 
@@ -193,6 +224,7 @@ obstacle_avoidance ended -> non_contact
 ";
 
 impl StateMachine {
+    /// The thesis's machine, [`THESIS`].
     pub fn thesis() -> Self {
         Self::parse(THESIS).expect("the built-in machine parses")
     }
@@ -293,15 +325,19 @@ impl StateMachine {
         })
     }
 
+    /// The state the handler starts in (an index into the states).
     pub fn initial(&self) -> usize {
         self.initial
     }
+    /// The name of `state`, as the text gives it (panics beyond the states).
     pub fn name(&self, state: usize) -> &str {
         &self.names[state]
     }
+    /// The behaviour mode `state` shows (panics beyond the states).
     pub fn mode(&self, state: usize) -> Mode {
         self.modes[state]
     }
+    /// The transitions, in the order they are tried.
     pub fn transitions(&self) -> &[Transition] {
         &self.transitions
     }

@@ -9,16 +9,23 @@
 //! and beyond are the tool); Intentional/Accidental from the program segment ([`Context::intent`]);
 //! Soft/Hard from [`Context::nature`] — the verdict of [`NatureClassifier`] (the network of
 //! [`nature`] on the first W samples of the contact's joint torques) or of whatever else the caller trusts.
+//!
+//! [`HandlerSession`] ([`session`]) runs the handler over a stream of samples as a controller or a log
+//! replay does: the nature from the classifier or as given, and an operator who clears emergency stops.
 
 pub mod classes;
 pub mod machine;
 pub mod nature;
+pub mod session;
 
 use nalgebra::Point3;
 
-pub use classes::{Duration, HARD_STIFFNESS, Intent, Location, Nature, nature_of_stiffness};
+pub use classes::{
+    Duration, HARD_STIFFNESS, Intent, Location, Nature, UnknownClass, nature_of_stiffness,
+};
 pub use machine::{Classes, MachineError, Mode, StateMachine, Transition, Trigger};
 pub use nature::{NatureClassifier, NatureError, NatureNetwork, NetworkFileError, OnsetWindow};
+pub use session::{HandlerSession, NatureSource, OPERATOR_WAITS};
 
 use crate::estimate::{Estimate, Kind};
 
@@ -75,8 +82,9 @@ pub struct Context {
 /// What the controller should do in the current state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reaction {
-    /// Index of the machine state ([`StateMachine::name`]) and its mode.
+    /// Index of the machine state ([`StateMachine::name`]).
     pub state: usize,
+    /// The state's behaviour mode.
     pub mode: Mode,
     /// Hold position: no trajectory progress.
     pub stop: bool,
@@ -132,8 +140,11 @@ struct Episode {
 /// limit).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sensed {
+    /// A contact is felt: the estimate is not [`Kind::NoContact`].
     pub detected: bool,
+    /// The reported contact's link (1-based; `None` when nothing is reported).
     pub link: Option<usize>,
+    /// The reported contact's point, in the base frame \[m\] (`None` when nothing is reported).
     pub point: Option<Point3<f64>>,
     /// |F| \[N\]: the least force among the hypotheses (0 without any).
     pub force: f64,
@@ -154,8 +165,11 @@ impl From<&Estimate> for Sensed {
 /// What the last step did: the triggers that fired, the classes it saw and the transition it took.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Step {
+    /// The state the step started in.
     pub from: usize,
+    /// The triggers that fired, indexed by `Trigger as usize` ([`Trigger::ALL`]).
     pub fired: [bool; 9],
+    /// The classes of the contact being handled (or of the one that just ended) at the step.
     pub classes: Classes,
     /// Index into [`StateMachine::transitions`].
     pub transition: Option<usize>,
@@ -176,6 +190,7 @@ pub struct Handler {
 }
 
 impl Handler {
+    /// A handler in `machine`'s initial state, with no contact, running with the thresholds `config`.
     pub fn new(machine: StateMachine, config: HandlerConfig) -> Self {
         Self {
             state: machine.initial(),
@@ -189,12 +204,19 @@ impl Handler {
         }
     }
 
+    /// The behaviour state machine it runs.
     pub fn machine(&self) -> &StateMachine {
         &self.machine
     }
+    /// The thresholds it runs with.
+    pub fn config(&self) -> &HandlerConfig {
+        &self.config
+    }
+    /// The current state: an index into the machine's states ([`StateMachine::name`]).
     pub fn state(&self) -> usize {
         self.state
     }
+    /// What the last step did (`None` before the first).
     pub fn last_step(&self) -> Option<&Step> {
         self.last_step.as_ref()
     }

@@ -43,26 +43,62 @@ const MAGIC: &str = "contactid-nature 1";
 /// What is wrong with a network file or with the torques given to a classifier.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum NatureError {
+    /// The network's text is wrong at `line` (1-based).
     #[error("line {line}: {what}")]
-    Parse { line: usize, what: String },
+    Parse {
+        /// The line, counted from 1.
+        line: usize,
+        /// What is wrong on it.
+        what: String,
+    },
+    /// Torques or thresholds of `got` joints for a network of `expected`.
     #[error("the torques have {got} entries, the network reads {expected} joints")]
-    Joints { got: usize, expected: usize },
+    Joints {
+        /// The entries given.
+        got: usize,
+        /// The joints the network reads.
+        expected: usize,
+    },
+    /// A torque that is NaN or infinite.
     #[error("torque {index} is {value}: every torque must be finite")]
-    NotFinite { index: usize, value: f64 },
+    NotFinite {
+        /// Its index in the sample.
+        index: usize,
+        /// Its value \[N·m\].
+        value: f64,
+    },
+    /// A window of `got` samples for a network that reads `expected`.
     #[error("a window of {got} samples, the network reads {expected}")]
-    Window { got: usize, expected: usize },
+    Window {
+        /// The samples given.
+        got: usize,
+        /// The window W the network reads.
+        expected: usize,
+    },
+    /// A detection threshold that is not finite and positive.
     #[error("threshold {index} = {value}: each threshold must be finite and > 0")]
-    Threshold { index: usize, value: f64 },
+    Threshold {
+        /// Its joint's index.
+        index: usize,
+        /// Its value \[N·m\].
+        value: f64,
+    },
+    /// A window and an input buffer of [`network_input`] that do not fit `joints`.
     #[error(
         "{window} torques of {joints} joints into an input of {input}: the window must be whole samples, the input (n + 1)·W"
     )]
     InputShape {
+        /// The torques given (W·n expected).
         window: usize,
+        /// The joints n.
         joints: usize,
+        /// The input buffer's length ((n + 1)·W expected).
         input: usize,
     },
+    /// An onset window of this many thresholds: one per joint, 1 to `MAX_JOINTS`.
     #[error("{0} thresholds: one per joint, 1 to {MAX_JOINTS}")]
     Thresholds(usize),
+    /// An onset window of this many samples: 1 to [`MAX_WINDOW`].
     #[error("a window of {0} samples: must be 1 to {MAX_WINDOW}")]
     WindowLength(usize),
 }
@@ -70,15 +106,21 @@ pub enum NatureError {
 /// Why a network file gave no network: the file, and the reading or parsing error as the source.
 #[derive(Debug, thiserror::Error)]
 pub enum NetworkFileError {
+    /// The file could not be read.
     #[error("{}: {source}", path.display())]
     Read {
+        /// The network's file.
         path: PathBuf,
+        /// The reading error.
         #[source]
         source: std::io::Error,
     },
+    /// The file is not a network.
     #[error("{}: {source}", path.display())]
     Parse {
+        /// The network's file.
         path: PathBuf,
+        /// What is wrong in it.
         #[source]
         source: NatureError,
     },
@@ -107,6 +149,7 @@ pub struct NatureNetwork {
 }
 
 impl NatureNetwork {
+    /// The network in the text file at `path` ([`parse`](Self::parse)).
     pub fn from_file(path: &Path) -> Result<Self, NetworkFileError> {
         let text = std::fs::read_to_string(path).map_err(|source| NetworkFileError::Read {
             path: path.to_path_buf(),
@@ -116,6 +159,19 @@ impl NatureNetwork {
             path: path.to_path_buf(),
             source,
         })
+    }
+
+    /// The network trained for the iiwa 14 at 1 kHz on the torques its joint torque sensors report
+    /// (simulated contacts), compiled in (crate `contact-assets`): equal to [`NatureNetwork::from_file`] of
+    /// `assets/iiwa/soft_hard_network.txt`.
+    pub fn iiwa14() -> Result<Self, NatureError> {
+        Self::parse(contact_assets::iiwa14::SOFT_HARD_NETWORK)
+    }
+
+    /// The iiwa 14's network trained on the momentum observer's torques (K_O = 50/s), compiled in: equal to
+    /// [`NatureNetwork::from_file`] of `assets/iiwa/soft_hard_network_observer.txt`.
+    pub fn iiwa14_observer() -> Result<Self, NatureError> {
+        Self::parse(contact_assets::iiwa14::SOFT_HARD_NETWORK_OBSERVER)
     }
 
     /// Reads the text form; every size is checked against its neighbours and the capacities.
@@ -203,6 +259,7 @@ impl NatureNetwork {
         }
     }
 
+    /// The joints n whose torques it reads.
     pub fn joints(&self) -> usize {
         self.joints
     }
@@ -481,6 +538,7 @@ impl OnsetWindow {
         self.is_complete()
     }
 
+    /// All W samples of the window are in: the network can read it.
     pub fn is_complete(&self) -> bool {
         self.len == self.window
     }
@@ -490,6 +548,7 @@ impl OnsetWindow {
         &self.samples[..self.len * self.joints]
     }
 
+    /// Empties the window: the next sample that reaches a threshold starts a new one.
     pub fn clear(&mut self) {
         self.len = 0;
         self.quiet = 0;
@@ -509,6 +568,9 @@ pub struct NatureClassifier {
 }
 
 impl NatureClassifier {
+    /// `network` on windows that start where a torque first reaches its joint's threshold of
+    /// `thresholds` \[N·m\] (one per joint), each verdict held until the torques have stayed under them
+    /// for `release` samples (at least 1).
     pub fn new(
         network: NatureNetwork,
         thresholds: &[f64],
@@ -530,6 +592,7 @@ impl NatureClassifier {
         })
     }
 
+    /// The network it applies.
     pub fn network(&self) -> &NatureNetwork {
         &self.network
     }
@@ -564,6 +627,7 @@ impl NatureClassifier {
         Ok(self.nature())
     }
 
+    /// The current contact's nature, once classified (`None` before, and after its release).
     pub fn nature(&self) -> Option<Nature> {
         self.verdict.map(|(nature, _)| nature)
     }

@@ -6,18 +6,25 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 /// Mass \[kg\], centre of mass \[m\] and rotational inertia about the centre of mass \[kg·m²\] in one frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Inertia {
+    /// m \[kg\].
     pub mass: f64,
+    /// Centre of mass c in the frame \[m\].
     pub com: Vector3<f64>,
+    /// I_c, about c with the frame's axes \[kg·m²\].
     pub rotational: Matrix3<f64>,
 }
 
 /// Why a set of inertial parameters is not physical.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum InertiaError {
+    /// The mass \[kg\] is negative or not finite.
     #[error("mass {0} is not a finite non-negative number")]
     Mass(f64),
+    /// An entry of c or I_c is NaN or infinite.
     #[error("a centre-of-mass or inertia entry is not finite")]
     NotFinite,
+    /// I_c is not symmetric, or its principal moments \[kg·m²\] (given) are not all ≥ 0 with each at most
+    /// the sum of the other two.
     #[error(
         "rotational inertia is not symmetric positive semi-definite with the triangle inequality (principal moments {0:?})"
     )]
@@ -25,6 +32,7 @@ pub enum InertiaError {
 }
 
 impl Inertia {
+    /// No body: zero mass and inertia, c at the origin; the neutral element of [`combined`](Self::combined).
     pub const ZERO: Inertia = Inertia {
         mass: 0.0,
         com: Vector3::new(0.0, 0.0, 0.0),

@@ -8,8 +8,9 @@ use rayon::prelude::*;
 
 use super::ModelError;
 use super::inertia::Inertia;
+use super::io::mesh_files::{Disk, MeshFiles};
+use super::io::urdf::{self, ChainRequest, MeshSource};
 use super::surface::{LinkSurface, SurfaceOptions};
-use super::urdf::{self, ChainRequest, MeshSource};
 use crate::error::EstimateError;
 
 /// Upper bound on the number of moving joints; fixed-size workspaces are dimensioned by it.
@@ -18,13 +19,15 @@ pub const MAX_JOINTS: usize = 8;
 /// A revolute joint in its parent body frame at q = 0.
 #[derive(Clone, Debug)]
 pub struct Joint {
+    /// The URDF name of the joint.
     pub name: String,
     /// Joint frame in the previous moving body (the base for joint 1).
     pub placement: Isometry3<f64>,
     /// Unit axis e_i in the joint frame.
     pub axis: Vector3<f64>,
-    /// Position limits \[rad\]; ±∞ for continuous joints.
+    /// Lower position limit \[rad\]; −∞ for a continuous joint.
     pub lower: f64,
+    /// Upper position limit \[rad\]; +∞ for a continuous joint.
     pub upper: f64,
 }
 
@@ -38,7 +41,9 @@ pub struct ModelOptions {
     pub tip_link: Option<String>,
     /// `package://NAME/…` → folder holding package NAME.
     pub package_paths: HashMap<String, PathBuf>,
+    /// Which URDF geometry becomes the touchable surface Ω_k (default: `<visual>`).
     pub mesh_source: MeshSource,
+    /// How each link's mesh becomes its surface (the visibility test of internal faces).
     pub surface: SurfaceOptions,
 }
 
@@ -76,14 +81,38 @@ impl RobotModel {
         let ros_package_path: Vec<PathBuf> = std::env::var_os("ROS_PACKAGE_PATH")
             .map(|folders| std::env::split_paths(&folders).collect())
             .unwrap_or_default();
+        let disk = Disk {
+            package_paths: &options.package_paths,
+            ros_package_path: &ros_package_path,
+            base_dir,
+        };
+        Self::build(xml, &MeshFiles::Disk(disk), options)
+    }
+
+    /// Parse URDF text whose meshes are given in memory, no file read: `meshes` holds
+    /// `(<mesh filename>, file bytes)`, the filename exactly as the URDF writes it (`"meshes/link_1.stl"`,
+    /// `"package://arm/meshes/link_1.stl"`), the format told by its extension as for a file. The model equals
+    /// the one [`RobotModel::from_urdf`] builds from the same files. `options.package_paths` is not used; a
+    /// mesh the URDF names and `meshes` lacks is an error naming its link and filename.
+    pub fn from_urdf_in_memory(
+        xml: &str,
+        meshes: &[(&str, &[u8])],
+        options: &ModelOptions,
+    ) -> Result<Self, ModelError> {
+        Self::build(xml, &MeshFiles::InMemory(meshes), options)
+    }
+
+    fn build(
+        xml: &str,
+        mesh_files: &MeshFiles,
+        options: &ModelOptions,
+    ) -> Result<Self, ModelError> {
         let chain = urdf::parse_chain(
             xml,
             &ChainRequest {
                 base_link: options.base_link.as_deref(),
                 tip_link: options.tip_link.as_deref(),
-                package_paths: &options.package_paths,
-                ros_package_path: &ros_package_path,
-                base_dir,
+                mesh_files,
                 mesh_source: options.mesh_source,
             },
         )?;
@@ -100,8 +129,10 @@ impl RobotModel {
             .zip(&chain.meshes)
             .map(|(joint, meshes)| match meshes.as_slice() {
                 [] => Ok(None),
-                parts => LinkSurface::load_parts(
-                    parts.iter().map(|m| (m.path.as_path(), &m.origin, m.scale)),
+                parts => LinkSurface::from_decoded_parts(
+                    parts
+                        .iter()
+                        .map(|m| Ok((mesh_files.decode(&m.path)?, &m.origin, m.scale))),
                     &options.surface,
                 )
                 .map(Some)
@@ -135,22 +166,34 @@ impl RobotModel {
         })
     }
 
-    /// The bundled KUKA LBR iiwa 14 R820 (full-resolution visual meshes), from `assets/iiwa`.
+    /// The KUKA LBR iiwa 14 R820 with its full-resolution visual meshes (~110 000 triangles), compiled in
+    /// (crate `contact-assets`): no file is read, so it works wherever the crate is built. Equal to
+    /// [`RobotModel::from_urdf`] of `assets/iiwa/iiwa14.urdf`.
     pub fn iiwa14() -> Result<Self, ModelError> {
-        Self::from_urdf(&crate::assets::iiwa14_urdf(), &ModelOptions::default())
+        let iiwa = &contact_assets::iiwa14::MESHES;
+        Self::from_urdf_in_memory(contact_assets::iiwa14::URDF, iiwa, &ModelOptions::default())
     }
 
-    /// The bundled iiwa 14 with the ~2000-triangle meshes.
+    /// The iiwa 14 with the ~2000-triangle meshes (p99 deviation ≤ 1 mm from the full ones), compiled in as
+    /// [`RobotModel::iiwa14`] is. Equal to [`RobotModel::from_urdf`] of `assets/iiwa/iiwa14_2k.urdf`.
     pub fn iiwa14_2k() -> Result<Self, ModelError> {
-        Self::from_urdf(&crate::assets::iiwa14_2k_urdf(), &ModelOptions::default())
+        let iiwa = &contact_assets::iiwa14::MESHES_2K;
+        Self::from_urdf_in_memory(
+            contact_assets::iiwa14::URDF_2K,
+            iiwa,
+            &ModelOptions::default(),
+        )
     }
 
+    /// The URDF's robot name.
     pub fn name(&self) -> &str {
         &self.name
     }
+    /// The URDF name of the chain's root link (the base, body 0).
     pub fn base_link(&self) -> &str {
         &self.base_link
     }
+    /// The URDF name of the chain's last link (fixed links after the last moving joint included).
     pub fn tip_link(&self) -> &str {
         &self.tip_link
     }
@@ -158,6 +201,7 @@ impl RobotModel {
     pub fn n_joints(&self) -> usize {
         self.joints.len()
     }
+    /// The moving joints 1..=n in chain order (index 0 is joint 1).
     pub fn joints(&self) -> &[Joint] {
         &self.joints
     }

@@ -9,10 +9,11 @@
 //!    segment, p = s_i + t (s_{i+1} − s_i) with t = f(s_i)/(f(s_i) − f(s_{i+1})), which cannot leave it by
 //!    rounding and needs no second determinant D_p.
 //!
-//! The checks run in that order, cheapest first, as §3.2.2 advises. A line through a node is reported by
-//! both segments that share it: both are the same point, and the set stays a superset of the truth.
+//! The side function is evaluated once per node, and the cone is tested only on the segments the line
+//! crosses, the cheap check first as §3.2.2 advises. A line through a node is reported by both segments that
+//! share it: both are the same point, and the set stays a superset of the truth.
 
-use nalgebra::Point2;
+use nalgebra::{Point2, Vector2};
 
 use super::arm::{LinkFrame, SurfaceSegment};
 use super::closed_form::{ActionLine, cross};
@@ -29,7 +30,9 @@ pub struct Candidate {
     pub link: usize,
     /// The segment of that link's polyline, from 1.
     pub segment: usize,
+    /// Start of the piece, base frame \[m\].
     pub start: Point2<f64>,
+    /// End of the piece, base frame \[m\] (`start` for a point).
     pub end: Point2<f64>,
     /// rank(J^w_k) of the link hypothesis it belongs to: 3 for a point with the link's unique force, 2 for a
     /// piece of the pencil (3.28)–(3.30), 1 for pencils at every point (3.24).
@@ -48,6 +51,7 @@ impl Candidate {
         self.start + t * d
     }
 
+    /// The centre of the piece, (start + end)/2 (the point itself for rank 3).
     pub fn midpoint(&self) -> Point2<f64> {
         self.start + (self.end - self.start) / 2.0
     }
@@ -129,12 +133,16 @@ pub(crate) fn line_points(
 ) {
     let local = line.in_frame(frame);
     let magnitude = local.force.norm();
+    // f at every node once: a node ends one segment and starts the next.
+    let Some(first) = segments.first() else {
+        return;
+    };
+    let mut start_side = local.side(&first.start);
     for (i, segment) in segments.iter().enumerate() {
-        if !cone.admits(&local.force, magnitude, &segment.inward) {
-            continue;
-        }
-        let (a, b) = (local.side(&segment.start), local.side(&segment.end));
-        if a * b > 0.0 || a == b {
+        let b = local.side(&segment.end);
+        let a = std::mem::replace(&mut start_side, b);
+        // (3.21) before (3.22): a convex outline is crossed at two segments, so the cone is tested twice.
+        if a * b > 0.0 || a == b || !cone.admits(&local.force, magnitude, &segment.inward) {
             continue;
         }
         let t = a / (a - b);
@@ -149,43 +157,37 @@ pub(crate) fn line_points(
     }
 }
 
-/// The point of a link's surface nearest to `line`, among the segments the force pushes into (F·n > 0:
-/// the cone relaxed to its half-plane, so that a line whose noisy direction just leaves the cone keeps its
-/// crossing) or, when there are none, among all: the fallback when the line, shifted by noise, has no
-/// member on any link (§3.5.1's non-intersections). Returns (distance, whether the force pushes into that
-/// segment, the point in the base frame).
-pub(crate) fn nearest_point(
+/// Where `line` misses a link's surface and by how much, as |F| times the distance (the torque change of
+/// moving the line there with its force kept): the surface point nearest the line, on a segment the force
+/// pushes into when there is one (F·n > 0, the cone relaxed to its half-plane, so that a line whose noisy
+/// direction just leaves the cone keeps its crossing), else on any; 0 and the crossing for a line that
+/// crosses one. Returns (the miss \[N·m\], the point in the base frame); `None` for a line without a finite
+/// force. See `resolution` for what the near miss is used for.
+pub(crate) fn line_miss(
     segments: &[SurfaceSegment],
     frame: &LinkFrame,
     line: &ActionLine,
-) -> Option<(f64, bool, Point2<f64>)> {
+) -> Option<(f64, Point2<f64>)> {
     let local = line.in_frame(frame);
-    let scale = local.force.norm();
-    if !(scale > 0.0 && scale.is_finite()) {
+    if !local.force.iter().all(|c| c.is_finite()) || local.force == Vector2::zeros() {
         return None;
     }
-    let mut best: Option<(f64, bool, Point2<f64>)> = None;
+    let mut best: Option<(bool, f64, Point2<f64>)> = None;
     for segment in segments {
         let pushes = local.force.dot(&segment.inward) > 0.0;
         let (a, b) = (local.side(&segment.start), local.side(&segment.end));
-        let (distance, point) = if a * b <= 0.0 && a != b {
-            (
-                0.0,
-                segment.start + (a / (a - b)) * (segment.end - segment.start),
-            )
+        let (miss, point) = if a * b <= 0.0 && a != b {
+            let t = a / (a - b);
+            (0.0, segment.start + t * (segment.end - segment.start))
         } else if a.abs() <= b.abs() {
             // A segment the line does not cross is nearest to it at one of its ends.
-            (a.abs() / scale, segment.start)
+            (a.abs(), segment.start)
         } else {
-            (b.abs() / scale, segment.end)
+            (b.abs(), segment.end)
         };
-        let better = match best {
-            None => true,
-            Some((d, ok, _)) => (pushes, -distance) > (ok, -d),
-        };
-        if better {
-            best = Some((distance, pushes, frame.to_world(&point)));
+        if best.is_none_or(|(ok, least, _)| (pushes, -miss) > (ok, -least)) {
+            best = Some((pushes, miss, point));
         }
     }
-    best
+    best.map(|(_, miss, point)| (miss, frame.to_world(&point)))
 }

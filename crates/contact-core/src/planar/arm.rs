@@ -47,10 +47,12 @@ impl Polyline {
         }
     }
 
+    /// The nodes s_1 … s_m in the link frame \[m\], as given.
     pub fn nodes(&self) -> &[Point2<f64>] {
         &self.nodes
     }
 
+    /// Whether s_m is joined back to s_1 (an outline with an interior).
     pub fn is_closed(&self) -> bool {
         self.closed
     }
@@ -81,7 +83,9 @@ impl Polyline {
 /// One segment [s_i, s_{i+1}] of a link's surface, in the link frame, with what every estimate reads of it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfaceSegment {
+    /// s_i, link frame \[m\].
     pub start: Point2<f64>,
+    /// s_{i+1}, link frame \[m\].
     pub end: Point2<f64>,
     /// The inward unit normal n_i (3.16).
     pub inward: Vector2<f64>,
@@ -90,41 +94,89 @@ pub struct SurfaceSegment {
 /// Why a planar arm could not be built. Links, nodes and segments are numbered from 1.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanarArmError {
+    /// No link length was given.
     #[error("a planar arm needs at least one link")]
     NoLinks,
+    /// A link length L_i is not finite and positive.
     #[error("link {link}: length {value} is not a finite positive number")]
-    LinkLength { link: usize, value: f64 },
-    #[error("{got} joint offsets given for {expected} joints")]
-    OffsetCount { expected: usize, got: usize },
-    #[error("joint {joint}: offset {value} is not finite")]
-    JointOffset { joint: usize, value: f64 },
-    #[error("{got} surface polylines given for {expected} links")]
-    SurfaceCount { expected: usize, got: usize },
-    #[error("link {link}: a {kind} polyline needs at least {min} nodes, it has {got}")]
-    TooFewNodes {
+    LinkLength {
+        /// The link, from 1.
         link: usize,
-        kind: &'static str,
-        min: usize,
+        /// The offending length \[m\].
+        value: f64,
+    },
+    /// The joint offsets q⁰ are not one per joint.
+    #[error("{got} joint offsets given for {expected} joints")]
+    OffsetCount {
+        /// The number of joints n.
+        expected: usize,
+        /// The number of offsets given.
         got: usize,
     },
+    /// A joint offset q⁰_i is NaN or infinite.
+    #[error("joint {joint}: offset {value} is not finite")]
+    JointOffset {
+        /// The joint, from 1.
+        joint: usize,
+        /// The offending offset \[rad\].
+        value: f64,
+    },
+    /// The surface polylines are not one per link.
+    #[error("{got} surface polylines given for {expected} links")]
+    SurfaceCount {
+        /// The number of links n.
+        expected: usize,
+        /// The number of polylines given.
+        got: usize,
+    },
+    /// A polyline has fewer nodes than its kind needs (3 closed, 2 open).
+    #[error("link {link}: a {kind} polyline needs at least {min} nodes, it has {got}")]
+    TooFewNodes {
+        /// The link, from 1.
+        link: usize,
+        /// `"closed"` or `"open"`.
+        kind: &'static str,
+        /// The least number of nodes of that kind.
+        min: usize,
+        /// The number of nodes given.
+        got: usize,
+    },
+    /// A polyline has more than [`MAX_SEGMENTS_PER_LINK`] segments.
     #[error("link {link}: {segments} segments, at most {max} are supported")]
     TooManySegments {
+        /// The link, from 1.
         link: usize,
+        /// The polyline's number of segments.
         segments: usize,
+        /// [`MAX_SEGMENTS_PER_LINK`].
         max: usize,
     },
+    /// A node has a NaN or infinite coordinate.
     #[error("link {link}: node {node} is not finite: {value:?}")]
     NodeNotFinite {
+        /// The link, from 1.
         link: usize,
+        /// The node, from 1.
         node: usize,
+        /// Its (x, y) in the link frame.
         value: [f64; 2],
     },
+    /// Two consecutive nodes coincide.
     #[error("link {link}: segment {segment} has zero length (repeated node)")]
-    ZeroLengthSegment { link: usize, segment: usize },
+    ZeroLengthSegment {
+        /// The link, from 1.
+        link: usize,
+        /// The segment, from 1.
+        segment: usize,
+    },
+    /// A closed polyline's signed area is zero up to rounding: it has no interior to orient n_i by.
     #[error(
         "link {link}: the closed polyline encloses no area, so it has no inside for the normals"
     )]
-    ZeroArea { link: usize },
+    ZeroArea {
+        /// The link, from 1.
+        link: usize,
+    },
 }
 
 /// A planar serial arm with revolute joints: immutable once built, shared by every estimator.
@@ -193,10 +245,12 @@ impl PlanarArm {
         self.lengths.len()
     }
 
+    /// L_1 … L_n \[m\].
     pub fn link_lengths(&self) -> &[f64] {
         &self.lengths
     }
 
+    /// The joint offsets q⁰_1 … q⁰_n of (1.8) \[rad\] (zeros unless given).
     pub fn joint_offsets(&self) -> &[f64] {
         &self.offsets
     }
@@ -258,8 +312,11 @@ impl PlanarArm {
 /// Where a link's frame is: its origin O_k (joint k) and orientation θ_k as (cos θ_k, sin θ_k).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkFrame {
+    /// O_k, base frame \[m\].
     pub origin: Point2<f64>,
+    /// cos θ_k.
     pub cos: f64,
+    /// sin θ_k.
     pub sin: f64,
 }
 

@@ -127,11 +127,24 @@ impl Solution {
     }
 }
 
-/// The least-squares solution of the extended system of joints 1 … k and its residual ‖A A^# τ − τ‖ (3.35).
+/// The scatter of joints 1 … k about their centroid Ō (3.10)–(3.11): k and S_xx, S_yy, S_xy of (3.12), the
+/// normal equations' matrix AᵀA = [[S_yy, −S_xy, 0], [−S_xy, S_xx, 0], [0, 0, k]] for [F; M_z] about Ō.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct JointScatter {
+    pub centroid: Point2<f64>,
+    pub sxx: f64,
+    pub syy: f64,
+    pub sxy: f64,
+    pub count: f64,
+}
+
+/// The least-squares solution of the extended system of joints 1 … k and its squared residual
+/// ‖A A^# τ − τ‖² (3.35), squared as every reader compares or adds it so.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct ExtendedFit {
     pub solution: Solution,
-    pub residual: f64,
+    pub squared_residual: f64,
+    pub scatter: JointScatter,
 }
 
 /// The extended fit (3.9)–(3.14) of joints at `joints` with torques `tau` (the same length k ≥ 1); `reach`
@@ -204,7 +217,6 @@ pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> O
         let r = squared_residual(joints, tau, |o| moment - along(o) * slope);
         (Solution::Pencil(pencil), r)
     };
-    let residual = squared_residual.sqrt();
     let finite = match &solution {
         Solution::Line(line) => {
             line.force.iter().all(|c| c.is_finite()) && line.constant.is_finite()
@@ -214,7 +226,18 @@ pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> O
         }
         Solution::Pencils(p) => p.torque.is_finite(),
     };
-    (finite && residual.is_finite()).then_some(ExtendedFit { solution, residual })
+    let scatter = JointScatter {
+        centroid,
+        sxx,
+        syy,
+        sxy,
+        count: kf,
+    };
+    (finite && squared_residual.is_finite()).then_some(ExtendedFit {
+        solution,
+        squared_residual,
+        scatter,
+    })
 }
 
 /// Σ_i (τ_i − fitted(O_i))².
@@ -246,7 +269,8 @@ pub(crate) fn link_range(
     let mut k_max = k_min;
     for k in k_min..=tau.len().min(fits.len()) {
         let fit = extended_fit(joints.get(..k)?, &tau[..k], reach);
-        let consistent = fit.is_some_and(|f| f.residual <= residual_tolerance);
+        let consistent =
+            fit.is_some_and(|f| f.squared_residual <= residual_tolerance * residual_tolerance);
         if k > k_min && !consistent {
             break;
         }

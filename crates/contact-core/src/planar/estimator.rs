@@ -21,14 +21,30 @@ const NOISE_TOLERANCE_SIGMAS: f64 = 3.0;
 /// Why a configuration was refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum PlanarConfigError {
+    /// μ is negative or NaN.
     #[error("friction coefficient {value} is not a non-negative number")]
-    Friction { value: f64 },
+    Friction {
+        /// The μ given.
+        value: f64,
+    },
+    /// δ_τ is not finite and positive.
     #[error("torque tolerance {value} is not a finite positive number")]
-    TorqueTolerance { value: f64 },
+    TorqueTolerance {
+        /// The δ_τ given \[N·m\].
+        value: f64,
+    },
+    /// δ_w is not finite and positive.
     #[error("residual tolerance {value} is not a finite positive number")]
-    ResidualTolerance { value: f64 },
+    ResidualTolerance {
+        /// The δ_w given \[N·m\].
+        value: f64,
+    },
+    /// The torque noise σ is not finite and positive.
     #[error("torque sigma {value} is not a finite positive number")]
-    TorqueSigma { value: f64 },
+    TorqueSigma {
+        /// The σ given \[N·m\].
+        value: f64,
+    },
 }
 
 /// The friction coefficient μ of the cone (1.9) and the tolerances δ_τ, δ_w of the link range (3.35).
@@ -88,14 +104,17 @@ impl PlanarConfig {
         })
     }
 
+    /// μ of the friction cone (1.9).
     pub fn friction(&self) -> f64 {
         self.friction
     }
 
+    /// δ_τ of (3.35) \[N·m\]: a joint's torque counts as loaded above it.
     pub fn torque_tolerance(&self) -> f64 {
         self.torque_tolerance
     }
 
+    /// δ_w of (3.35) \[N·m\]: the largest fit residual of a link that explains the torques.
     pub fn residual_tolerance(&self) -> f64 {
         self.residual_tolerance
     }
@@ -121,8 +140,9 @@ pub enum PlanarKind {
     /// The chosen link's J^w_k has rank 1, k = 1 (Statement 3): pencils of forces at every point of intervals
     /// of the surface (Table 3.4).
     Pencils,
-    /// No link has a member — with noise the action line can miss its link or leave its cone: the point of
-    /// a rank-3 link's surface nearest its line, with that link's force (see `resolution`).
+    /// No link has a member — with noise the action line can miss its link or leave its cone: the contact
+    /// on a rank-3 link's surface, its force in the cone, that explains the torques best (`surface_fit`;
+    /// where even that one fails δ_w, the line's force at the point nearest the line; see `resolution`).
     Nearest,
     /// Every torque is below δ_τ: no contact, or a force whose line passes through every loaded joint (Table
     /// 3.2 1.b), which torques cannot tell apart.
@@ -165,7 +185,9 @@ pub struct PlanarContact {
 /// [`PlanarEstimator::candidates`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarEstimate {
+    /// What the solution set looks like.
     pub kind: PlanarKind,
+    /// The contact chosen by the resolution (§3.4); `None` when undetected or without solution.
     pub contact: Option<PlanarContact>,
     /// k_min … k_max (3.35); `None` when undetected.
     pub links: Option<(usize, usize)>,
@@ -206,6 +228,7 @@ pub struct PlanarEstimator<'a> {
 }
 
 impl<'a> PlanarEstimator<'a> {
+    /// An estimator for `arm`, its workspace sized once for the arm's segments, with an empty history.
     pub fn new(arm: &'a PlanarArm, config: PlanarConfig) -> Self {
         Self {
             arm,
@@ -215,10 +238,12 @@ impl<'a> PlanarEstimator<'a> {
         }
     }
 
+    /// The arm the estimator was built for.
     pub fn arm(&self) -> &PlanarArm {
         self.arm
     }
 
+    /// The friction coefficient and tolerances in use.
     pub fn config(&self) -> &PlanarConfig {
         &self.config
     }
@@ -299,6 +324,7 @@ impl<'a> PlanarEstimator<'a> {
             candidates: data.candidates.as_slice(),
             cone: &self.cone,
             tau,
+            residual_tolerance: self.config.residual_tolerance,
         };
         let chosen = match data.history.predict(&data.frames) {
             Some(prediction) => set.with_history(&prediction).map(|c| (c, false)),

@@ -67,6 +67,7 @@ pub struct PlanarProtocol {
     pub mu: f64,
     /// Links touched in turn, from 1.
     pub links: Vec<usize>,
+    /// Seed of the ChaCha8 streams of cases and of noise.
     pub seed: u64,
 }
 
@@ -88,20 +89,44 @@ impl PlanarProtocol {
 /// Why a protocol was refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum PlanarEvaluationError {
+    /// [`PlanarProtocol::cases`] is 0.
     #[error("no cases to evaluate")]
     NoCases,
+    /// [`PlanarProtocol::links`] is empty.
     #[error("no links to touch")]
     NoLinks,
+    /// A link of the protocol is 0 or beyond the arm's last.
     #[error("link {link} is not a link of the {joints}-joint arm")]
-    Link { link: usize, joints: usize },
+    Link {
+        /// The offending link.
+        link: usize,
+        /// The arm's number of joints n.
+        joints: usize,
+    },
+    /// A noise level σ is negative or not finite.
     #[error("noise level {value} N·m is not a finite non-negative number")]
-    Sigma { value: f64 },
+    Sigma {
+        /// The σ given \[N·m\].
+        value: f64,
+    },
+    /// A noise level was asked for by an index past [`PlanarProtocol::sigmas`].
     #[error("no noise level {level}: the protocol has {levels}, numbered from 0")]
-    Level { level: usize, levels: usize },
+    Level {
+        /// The index asked for.
+        level: usize,
+        /// The protocol's number of levels.
+        levels: usize,
+    },
+    /// |F| is not finite and positive.
     #[error("force amplitude {value} N is not a finite positive number")]
-    Force { value: f64 },
+    Force {
+        /// The |F| given \[N\].
+        value: f64,
+    },
+    /// μ (or the tolerances it implies) refused by [`PlanarConfig`].
     #[error(transparent)]
     Config(#[from] PlanarConfigError),
+    /// The estimator refused a drawn case.
     #[error(transparent)]
     Estimate(#[from] EstimateError),
 }
@@ -124,6 +149,7 @@ pub struct PlanarErrors {
 pub struct PlanarRow {
     /// σ \[N·m\].
     pub sigma: f64,
+    /// Number of cases drawn at this level.
     pub cases: usize,
     /// Over every case with an estimate, the fallback's included.
     pub errors: PlanarErrors,
@@ -137,9 +163,11 @@ pub struct PlanarRow {
     pub undetected: f64,
     /// Detected cases without an estimate ([`PlanarKind::NoSolution`]), as a fraction of all cases.
     pub missing: f64,
-    /// Wall time of one estimate: least, mean and largest \[s\].
+    /// Wall time of one estimate, least \[s\].
     pub time_min: f64,
+    /// Wall time of one estimate, mean \[s\].
     pub time_mean: f64,
+    /// Wall time of one estimate, largest \[s\].
     pub time_max: f64,
 }
 
@@ -176,11 +204,13 @@ impl ErrorSums {
 pub struct PlanarCase {
     /// The touched link, from 1.
     pub link: usize,
-    /// The application point p and the force F, base frame.
+    /// The application point p, base frame \[m\].
     pub point: Point2<f64>,
+    /// The force F, base frame \[N\].
     pub force: Vector2<f64>,
-    /// Joint positions \[rad\] and the torques with their noise \[N·m\], n entries each.
+    /// Joint positions \[rad\], n entries.
     pub q: Vec<f64>,
+    /// The torques τ with their noise \[N·m\], n entries.
     pub tau: Vec<f64>,
 }
 

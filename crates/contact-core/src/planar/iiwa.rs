@@ -34,18 +34,34 @@ pub const IIWA_SEGMENTS: usize = 20;
 /// Why the planar iiwa could not be cut from its URDF.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanarIiwaError {
+    /// A link's mesh file could not be read.
     #[error("cannot read `{}`: {source}", path.display())]
     Io {
+        /// The mesh file's path.
         path: PathBuf,
+        /// The reading error.
         source: std::io::Error,
     },
+    /// The URDF could not be read or does not parse.
     #[error("malformed URDF `{}`: {message}", path.display())]
-    Urdf { path: PathBuf, message: String },
+    Urdf {
+        /// The URDF's path.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// A link's mesh file does not parse.
     #[error("cannot parse mesh file `{}`: {message}", path.display())]
-    Mesh { path: PathBuf, message: String },
+    Mesh {
+        /// The mesh file's path.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
     /// The URDF is not the iiwa this preset expects.
     #[error("not the iiwa's planar geometry: {0}")]
     Geometry(String),
+    /// The outlines cut from the meshes do not make a valid planar arm.
     #[error(transparent)]
     Arm(#[from] PlanarArmError),
 }

@@ -61,6 +61,7 @@ mod iiwa;
 mod outline;
 mod resolution;
 mod singular;
+mod surface_fit;
 
 pub use application_points::Candidate;
 pub use arm::{

@@ -19,19 +19,21 @@
 //! F(p) (rank 2), or the force of the pencil at p nearest the predicted force (rank 1).
 //!
 //! **No member.** Noise can shift the action line off its link: 0.51 % of the thesis's cases at 0.5 N·m
-//! (Table 3.8). A rank-3 link without members then offers the point of its surface nearest the line (§3.5.1
-//! suggests an optimisation started there), on a segment the force pushes into when there is one, at the
-//! misfit of moving the line there; with history, or when no link offers anything, the nearest such point
-//! of the range is the estimate. The non-intersection rate becomes 0.
+//! (Table 3.8). A rank-3 link without members then offers the contact on its surface, force inside the
+//! cone, that explains the torques best (§3.5.1 suggests an optimisation; `surface_fit` solves it in closed
+//! form), unless even that one leaves more misfit than δ_w: then its line's force at the surface point
+//! nearest the line. With history, or when no link offers anything, the near miss of least misfit in the
+//! range is the estimate. The non-intersection rate becomes 0.
 
 use nalgebra::{Point2, Vector2};
 
-use super::application_points::{Candidate, Cone, nearest_point};
+use super::application_points::{Candidate, Cone, line_miss};
 use super::arm::{LinkFrame, PlanarArm};
-use super::closed_form::{ActionLine, ExtendedFit, Solution};
+use super::closed_form::{ExtendedFit, Solution};
 use super::estimator::PlanarContact;
 use super::history::Prediction;
 use super::singular::joint_pencil_force;
+use super::surface_fit::surface_fit;
 
 /// Misfits closer than this fraction of ‖τ‖ (+1 N·m) are equal: rounding, not evidence.
 const RESIDUAL_TIE: f64 = 1e-9;
@@ -48,6 +50,8 @@ pub(crate) struct SolutionSet<'a> {
     pub cone: &'a Cone,
     /// The measured torques, n entries.
     pub tau: &'a [f64],
+    /// δ_w of (3.35) \[N·m\].
+    pub residual_tolerance: f64,
 }
 
 impl SolutionSet<'_> {
@@ -89,22 +93,33 @@ impl SolutionSet<'_> {
     pub fn without_history(&self) -> Option<(PlanarContact, bool)> {
         let tip = self.frames.last()?.origin;
         let tie = RESIDUAL_TIE * (1.0 + self.tau.iter().map(|t| t * t).sum::<f64>().sqrt());
-        let mut best: Option<(f64, (PlanarContact, bool))> = None;
+        let mut best: Option<(Misfits, (PlanarContact, bool))> = None;
         // From the tool down, so that a tie keeps the link nearer the tool (Hypothesis 1).
         for link in (self.range.0..=self.range.1).rev() {
-            let (Some((choice, near_miss, penalty)), Some(misfit)) =
-                (self.link_choice(link, &tip), self.misfit(link))
-            else {
+            let Some(misfit) = self.misfit(link) else {
                 continue;
             };
-            let misfit = misfit.hypot(penalty);
+            // A choice only adds to its link's misfit: a link that loses without one loses with it, and its
+            // near miss, the costly choice, is not needed.
+            if best.is_some_and(|(least, _)| misfit > least.exact.max(least.line) + tie) {
+                continue;
+            }
+            let Some((choice, near_miss, costs)) = self.link_choice(link, &tip) else {
+                continue;
+            };
+            let misfits = Misfits {
+                exact: (misfit * misfit + costs.exact).sqrt(),
+                line: (misfit * misfit + costs.line).sqrt(),
+                rank: choice.rank,
+            };
             // Equal misfits: a member before a near miss (whose force may leave the cone), then the link
             // nearer the tool.
             let better = best.is_none_or(|(least, (_, best_missed))| {
+                let (misfit, least) = misfits.against(&least);
                 misfit < least - tie || (misfit <= least + tie && best_missed && !near_miss)
             });
             if better {
-                best = Some((misfit, (choice, near_miss)));
+                best = Some((misfits, (choice, near_miss)));
             }
         }
         best.map(|(_, choice)| choice)
@@ -115,16 +130,20 @@ impl SolutionSet<'_> {
     fn misfit(&self, link: usize) -> Option<f64> {
         let fit = self.fits.get(link.checked_sub(1)?)?.as_ref()?;
         let past: f64 = self.tau.get(link..)?.iter().map(|t| t * t).sum();
-        Some((fit.residual * fit.residual + past).sqrt())
+        Some((fit.squared_residual + past).sqrt())
     }
 
-    /// The contact Algorithm 7 picks on link `link`, or its near miss (flagged, with its cost).
-    fn link_choice(&self, link: usize, tip: &Point2<f64>) -> Option<(PlanarContact, bool, f64)> {
+    /// The contact Algorithm 7 picks on link `link`, or its near miss (flagged, with its costs).
+    fn link_choice(
+        &self,
+        link: usize,
+        tip: &Point2<f64>,
+    ) -> Option<(PlanarContact, bool, NearMissCosts)> {
         let members = self.candidates.iter().filter(|c| c.link == link);
         let solution = self.solution(link)?;
         match solution {
             Solution::Line(line) => members
-                .map(|c| (c.start, (c.start - tip).norm()))
+                .map(|c| (c.start, (c.start - tip).norm_squared()))
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .map(|(point, _)| {
                     let choice = PlanarContact {
@@ -133,11 +152,11 @@ impl SolutionSet<'_> {
                         force: line.force,
                         rank: 3,
                     };
-                    (choice, false, 0.0)
+                    (choice, false, NearMissCosts::default())
                 })
                 .or_else(|| {
-                    let (choice, penalty) = self.near_miss(link, &line)?;
-                    Some((choice, true, penalty))
+                    let (choice, cost) = self.near_miss(link)?;
+                    Some((choice, true, cost))
                 }),
             Solution::Pencil(_) | Solution::Pencils(_) => {
                 let axis = self.axis(link)?;
@@ -160,27 +179,43 @@ impl SolutionSet<'_> {
                             force,
                             rank: solution.rank(),
                         };
-                        (choice, false, 0.0)
+                        (choice, false, NearMissCosts::default())
                     })
             }
         }
     }
 
-    /// The point of a rank-3 link without members nearest its line, and what putting the contact there
-    /// costs the fit: moving the line by d changes the torques by |F| d. A line that misses by what the noise
-    /// allows then beats the lower links' pencils, which Algorithm 6 would reach next and which hold points
-    /// with arbitrarily large forces; one that misses by more leaves them their turn, exactly as Algorithm 6
-    /// does with exact torques.
-    fn near_miss(&self, link: usize, line: &ActionLine) -> Option<(PlanarContact, f64)> {
+    /// A rank-3 link without members: the contact on its surface that explains the torques best (see
+    /// `surface_fit`), and what it costs, see [`NearMissCosts`]. When even that contact leaves more misfit
+    /// than δ_w allows (3.35), the torques reject the link's surface as they reject a link: the line is then
+    /// likely right and the link wrong (the truth's link outside k_min … k_max), and the line's force is kept
+    /// at the point nearest it, as the least change of what the torques do support.
+    fn near_miss(&self, link: usize) -> Option<(PlanarContact, NearMissCosts)> {
+        let fit = self.fits.get(link.checked_sub(1)?)?.as_ref()?;
+        let Solution::Line(line) = fit.solution else {
+            return None;
+        };
         let frame = self.frames.get(link - 1)?;
-        let (distance, _, point) = nearest_point(self.arm.segments(link), frame, line)?;
+        let segments = self.arm.segments(link);
+        let (miss, nearest) = line_miss(segments, frame, &line)?;
+        let surface = surface_fit(segments, frame, &line, &fit.scatter, self.cone);
+        let tolerance = self.residual_tolerance * self.residual_tolerance;
+        let (point, force, exact) = match surface {
+            Some(s) if fit.squared_residual + s.excess <= tolerance => (s.point, s.force, s.excess),
+            // The line's force at `nearest` changes every joint's torque by the miss.
+            _ => (nearest, line.force, fit.scatter.count * miss * miss),
+        };
         let contact = PlanarContact {
             link,
             point,
-            force: line.force,
+            force,
             rank: 3,
         };
-        Some((contact, line.force.norm() * distance))
+        let costs = NearMissCosts {
+            exact,
+            line: miss * miss,
+        };
+        Some((contact, costs))
     }
 
     /// Algorithm 8: the member nearest what the history predicts.
@@ -208,33 +243,56 @@ impl SolutionSet<'_> {
             })
     }
 
-    /// The fallback: the surface point of the range's rank-3 links nearest their action lines, on a
-    /// segment the force pushes into when there is one; the larger k wins ties.
+    /// The fallback: the near miss of the range's rank-3 links (see [`Self::near_miss`]) of least misfit
+    /// (1.10); the larger k wins ties.
     pub fn nearest_to_line(&self) -> Option<PlanarContact> {
-        let mut best: Option<((bool, f64), PlanarContact)> = None;
+        let mut best: Option<(f64, PlanarContact)> = None;
         for link in (self.range.0..=self.range.1).rev() {
-            let Some(Solution::Line(line)) = self.solution(link) else {
-                continue;
-            };
-            let Some(frame) = self.frames.get(link - 1) else {
-                continue;
-            };
-            let Some((distance, pushes, point)) =
-                nearest_point(self.arm.segments(link), frame, &line)
+            let (Some((contact, costs)), Some(misfit)) = (self.near_miss(link), self.misfit(link))
             else {
                 continue;
             };
-            let better = best.is_none_or(|((ok, d), _)| (pushes, -distance) > (ok, -d));
-            if better {
-                let choice = PlanarContact {
-                    link,
-                    point,
-                    force: line.force,
-                    rank: 3,
-                };
-                best = Some(((pushes, distance), choice));
+            let misfit = misfit * misfit + costs.exact;
+            if best.is_none_or(|(least, _)| misfit < least) {
+                best = Some((misfit, contact));
             }
         }
-        best.map(|(_, choice)| choice)
+        best.map(|(_, contact)| contact)
+    }
+}
+
+/// What a near miss adds to its link's squared misfit \[N²·m²\]: `exact`, that of its contact (the
+/// surface fit's r(p)² − r₀², or k·miss² for the line's force moved to the nearest point), and `line`, the
+/// square of [`line_miss`]'s miss, the torque change of moving the line onto the surface with its force
+/// kept, the cost this choice has always used. Between rank-3 links, which have the same unknowns, the exact
+/// misfit decides. Against a rank-deficient link the line's cost does: a pencil of link 2 fits τ_1, τ_2
+/// exactly whatever the contact, so by the exact misfit it would win wherever τ_3, τ_4 are at the noise,
+/// with forces hundreds of newtons off. A line that misses by what the noise allows then beats the lower
+/// links' pencils, which Algorithm 6 would reach next and which hold points with arbitrarily large forces;
+/// one that misses by more leaves them their turn, exactly as Algorithm 6 does with exact torques. Both
+/// are 0 for a member.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct NearMissCosts {
+    exact: f64,
+    line: f64,
+}
+
+/// A link's choice's misfit (1.10) with either cost of [`NearMissCosts`], and its rank.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Misfits {
+    exact: f64,
+    line: f64,
+    rank: u8,
+}
+
+impl Misfits {
+    /// (this, other) as the two choices are compared: exactly between rank-3 links, by the line's cost
+    /// otherwise (see [`NearMissCosts`]).
+    fn against(&self, other: &Self) -> (f64, f64) {
+        if self.rank == 3 && other.rank == 3 {
+            (self.exact, other.exact)
+        } else {
+            (self.line, other.line)
+        }
     }
 }

@@ -5,10 +5,13 @@
 use std::path::{Path, PathBuf};
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use contact_core::handling::{HandlerConfig, Intent, Nature, StateMachine};
+use contact_core::handling::{
+    Handler, HandlerConfig, HandlerSession, Intent, Nature, NatureSource, StateMachine,
+};
 use contact_core::{Method, RobotModel};
 
-use super::{Handling, Options, TorqueField, TorqueSource, WINDOW_SAMPLES, nature_classifier};
+use super::{Options, TorqueField, TorqueSource, WINDOW_SAMPLES, nature_classifier};
+use crate::Error;
 use crate::output_files::{self, Output};
 use crate::robot_files::{self, SensorNoise, UrdfReading};
 
@@ -18,7 +21,8 @@ pub fn core_names<T>(
     names: impl IntoIterator<Item = &'static str>,
 ) -> impl TypedValueParser<Value = T>
 where
-    T: std::str::FromStr<Err = String> + Clone + Send + Sync + 'static,
+    T: std::str::FromStr + Clone + Send + Sync + 'static,
+    T::Err: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
 {
     PossibleValuesParser::new(names).try_map(|s| s.parse::<T>())
 }
@@ -34,17 +38,22 @@ pub struct EstimateArgs {
     /// URDF, or a folder holding exactly one (default: the bundled iiwa 14 with 2k-triangle meshes).
     #[arg(long)]
     pub robot: Option<PathBuf>,
+    /// How the robot's URDF is read (`--package-path`, `--tip-link`).
     #[command(flatten)]
     pub urdf: UrdfReading,
+    /// The noise of the robot's joint torque sensors (`--torque-sigma`).
     #[command(flatten)]
     pub noise: SensorNoise,
     /// Friction coefficient μ of the estimator's cone (1.17): forces outside it are no solution.
     #[arg(long, default_value_t = 0.6)]
     pub friction: f64,
+    /// The topic of the joint states (sensor_msgs/msg/JointState).
     #[arg(long, default_value = "/joint_states")]
     pub joint_topic: String,
+    /// The topic of the external torques (sensor_msgs/msg/JointState), for --torque-source topic.
     #[arg(long, default_value = "/external_torque")]
     pub torque_topic: String,
+    /// The topic of the simulated truth (contactid simulate's), scored against when the log has it.
     #[arg(long, default_value = "/contact/truth")]
     pub truth_topic: String,
     /// The JointState array of the torque topic that holds the external torques.
@@ -58,10 +67,10 @@ pub struct EstimateArgs {
     /// Gain K_O of the momentum observer, every joint [1/s] (time constant 1/K_O).
     #[arg(long, default_value_t = 50.0)]
     pub observer_gain: f64,
-    /// Joint friction the observer subtracts from the measured torque: viscous [N·m·s/rad] and Coulomb
-    /// [N·m], every joint.
+    /// Viscous joint friction the observer subtracts from the measured torque, every joint [N·m·s/rad].
     #[arg(long, default_value_t = 0.0)]
     pub viscous_friction: f64,
+    /// Coulomb joint friction the observer subtracts from the measured torque, every joint [N·m].
     #[arg(long, default_value_t = 0.0)]
     pub coulomb_friction: f64,
     /// Body inertias replacing the URDF's (often rough) ones: a URDF fragment whose <link> elements carry
@@ -71,6 +80,8 @@ pub struct EstimateArgs {
     /// Largest log-time difference of a paired joint-state and torque sample [ms].
     #[arg(long, default_value_t = 1.0)]
     pub tolerance_ms: f64,
+    /// The point-estimation method: conventional (Algorithm 9), enhanced (Algorithm 13's weighted
+    /// Gauss–Newton on the faces; alias approach2) or approach1 (every face centre of the k-range, slow).
     #[arg(long, default_value = "enhanced", value_parser = core_names::<Method>(Method::ALL.map(Method::as_str)))]
     pub method: Method,
     /// Algorithm 16: a second contact while the first is held.
@@ -149,15 +160,12 @@ pub struct EstimateArgs {
 impl EstimateArgs {
     /// Where each input's estimates go: `output` itself for one input, `output/STEM.contact.mcap` (a bag:
     /// `output/STEM.contact`) for several (two inputs with one stem are refused rather than overwritten).
-    pub fn outputs(&self, inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    pub fn outputs(&self, inputs: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
         if let [_] = inputs {
             return Ok(vec![self.output.clone()]);
         }
         if self.output.exists() && !self.output.is_dir() {
-            return Err(format!(
-                "-o {} is a file: several inputs need a folder for their estimates",
-                self.output.display()
-            ));
+            return Err(Error::OutputNotFolder(self.output.clone()));
         }
         let mut paths: Vec<PathBuf> = Vec::new();
         for input in inputs {
@@ -167,10 +175,7 @@ impl EstimateArgs {
                 .output
                 .join(format!("{}.contact{extension}", stem.to_string_lossy()));
             if paths.contains(&path) {
-                return Err(format!(
-                    "two inputs would write {}: give them distinct names",
-                    path.display()
-                ));
+                return Err(Error::SameOutput(path));
             }
             paths.push(path);
         }
@@ -197,7 +202,7 @@ impl EstimateArgs {
         inputs: &[&Path],
         written: &[Output],
         force: bool,
-    ) -> Result<(RobotModel, Options), String> {
+    ) -> Result<(RobotModel, Options), Error> {
         let robot = self
             .robot
             .clone()
@@ -258,20 +263,25 @@ impl EstimateArgs {
         &self,
         model: &RobotModel,
         config: &contact_core::Config,
-    ) -> Result<Option<Handling>, String> {
+    ) -> Result<Option<HandlerSession>, Error> {
         if !self.handle {
             return Ok(None);
         }
         let machine = match &self.machine {
             Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| format!("{}: {e}", path.display()))?;
-                StateMachine::parse(&text).map_err(|e| format!("{}: {e}", path.display()))?
+                let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+                    path: path.clone(),
+                    source,
+                })?;
+                StateMachine::parse(&text).map_err(|source| Error::Machine {
+                    path: path.clone(),
+                    source,
+                })?
             }
             None => StateMachine::thesis(),
         };
-        let classifier = match self.nature {
-            Some(_) => None,
+        let nature = match self.nature {
+            Some(nature) => NatureSource::Given(nature),
             None => {
                 // The bundled network trained on the torques this run estimates from.
                 let bundled = match self.torque_source {
@@ -282,23 +292,26 @@ impl EstimateArgs {
                 };
                 let path = self.soft_hard_network.clone().unwrap_or(bundled);
                 let release_after = HandlerConfig::iiwa().release_after;
-                Some(nature_classifier(&path, config, release_after)?)
+                let classifier = nature_classifier(&path, config, release_after)?;
+                NatureSource::Classified(Box::new(classifier))
             }
         };
-        Ok(Some(Handling {
+        let handler = Handler::new(
             machine,
-            config: HandlerConfig {
+            HandlerConfig {
                 long_after: self.long_after_ms.max(0.0) * 1e-3,
                 guiding_force: self.guiding_force,
                 force_limit: self.force_limit,
                 tool_link: self.tool_link.unwrap_or(model.n_joints()),
                 ..HandlerConfig::iiwa()
             },
-            intent: self.intent,
-            nature: self.nature,
-            classifier,
-            operator_clears: self.operator_clears,
-        }))
+        );
+        Ok(Some(HandlerSession::new(
+            handler,
+            self.intent,
+            nature,
+            self.operator_clears,
+        )))
     }
 }
 

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use mcap::records::Record;
 
 use super::{ESTIMATE_TOPIC, MODE_TOPIC, SCENE_TOPIC, TF_TOPIC, WRENCH_TOPIC, ours};
+use crate::Error;
 use crate::episodes::EPISODES_METADATA;
 use crate::mcap_output::McapOutput;
 
@@ -20,7 +21,7 @@ pub(super) struct Copier {
     /// Into a rosbag2 bag only CDR channels go; the topics of the others.
     cdr_only: bool,
     pub(super) not_cdr: Vec<String>,
-    pub(super) error: Option<String>,
+    pub(super) error: Option<Error>,
 }
 
 impl Copier {

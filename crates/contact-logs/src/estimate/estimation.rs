@@ -7,26 +7,26 @@ use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, mpsc};
 
-use crate::progress::Progress;
-use contact_core::handling::{
-    Context, Handler, Mode, NatureClassifier, Sensed, nature_of_stiffness,
-};
+use contact_core::handling::{HandlerSession, Mode, Sensed, nature_of_stiffness};
 use contact_core::series::contact_pieces;
 use contact_core::{EstimateError, Estimator, RobotModel};
 use nalgebra::Point3;
 use rayon::prelude::*;
 
 use super::output_channels::OutputChannels;
-use super::{Handling, OPERATOR_WAITS, Options, Report, skip};
+use super::{Options, Report, skip};
+use crate::Error;
 use crate::contact_messages;
 use crate::episodes::{Episode, EpisodeFinder, Outcome};
 use crate::mcap_output::McapOutput;
 use crate::paired_samples::{Samples, median_period};
+use crate::progress::Progress;
 
 /// One estimated sample: its summary and the messages to write (none for a rejected sample).
 pub(super) struct Row {
     pub(super) time: u64,
-    pub(super) outcome: Result<Outcome, String>,
+    /// The sample's summary, or why the estimator rejected it.
+    pub(super) outcome: Result<Outcome, EstimateError>,
     /// What the interaction handler reads of the estimate.
     pub(super) sensed: Option<Sensed>,
     pub(super) estimate: Option<Vec<u8>>,
@@ -50,9 +50,8 @@ pub(super) struct Estimation<'m> {
     open_samples: usize,
     /// The last sample's time, for the scene's rate.
     previous_time: Option<u64>,
-    handler: Option<(Handler, &'m Handling, Option<NatureClassifier>)>,
-    /// When the force was last over the handler's limit [s].
-    last_over_limit: f64,
+    /// `--handle`: the interaction handler over the rows, in time order.
+    session: Option<HandlerSession>,
     sequence: [u32; 5],
     period_checked: bool,
     episodes: EpisodeFinder,
@@ -67,13 +66,8 @@ impl<'m> Estimation<'m> {
         options: &'m Options,
         out: &mut McapOutput,
         progress: &'m dyn Progress,
-    ) -> Result<Self, String> {
-        let probe =
-            Box::new(Estimator::new(model, options.config.clone()).map_err(|e| e.to_string())?);
-        let handler = options.handling.as_ref().map(|h| {
-            let handler = Handler::new(h.machine.clone(), h.config.clone());
-            (handler, h, h.classifier.clone())
-        });
+    ) -> Result<Self, Error> {
+        let probe = Box::new(Estimator::new(model, options.config.clone())?);
         Ok(Self {
             model,
             options,
@@ -82,8 +76,7 @@ impl<'m> Estimation<'m> {
             open: None,
             open_samples: 0,
             previous_time: None,
-            handler,
-            last_over_limit: f64::NEG_INFINITY,
+            session: options.handling.clone(),
             sequence: [0; 5],
             period_checked: false,
             episodes: EpisodeFinder::new(options.episode_gap),
@@ -94,25 +87,24 @@ impl<'m> Estimation<'m> {
 
     /// The Soft/Hard network reads windows at its own rate: a log at another is refused (checked on the
     /// first window's samples).
-    fn check_period(&mut self, times: &[u64]) -> Result<(), String> {
+    fn check_period(&mut self, times: &[u64]) -> Result<(), Error> {
         if std::mem::replace(&mut self.period_checked, true) {
             return Ok(());
         }
         let Some(network) = self
-            .options
-            .handling
+            .session
             .as_ref()
-            .and_then(|h| h.classifier.as_ref())
+            .and_then(HandlerSession::classifier)
             .map(|c| c.network())
         else {
             return Ok(());
         };
         let period = median_period(times).unwrap_or(network.period());
         if (period / network.period() - 1.0).abs() > 0.05 {
-            return Err(format!(
-                "the Soft/Hard network reads windows sampled every {} s, this log's samples are {period:.6} s apart — give --nature, or a network trained at this rate (--soft-hard-network)",
-                network.period()
-            ));
+            return Err(Error::SampleRate {
+                network: network.period(),
+                log: period,
+            });
         }
         Ok(())
     }
@@ -141,7 +133,7 @@ impl<'m> Estimation<'m> {
         samples: &mut Samples,
         out: &mut McapOutput,
         report: &mut Report,
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         if samples.len() == 0 {
             return Ok(());
         }
@@ -168,7 +160,7 @@ impl<'m> Estimation<'m> {
         let (finished, received) = mpsc::sync_channel::<Finished<'m>>(2 * workers);
         let samples_in: &Samples = samples;
         let (pieces, continued) = (&pieces, &continued);
-        let written = std::thread::scope(|scope| -> Result<usize, String> {
+        let written = std::thread::scope(|scope| -> Result<usize, Error> {
             for _ in 0..workers {
                 let finished = finished.clone();
                 let next_piece = &next_piece;
@@ -230,10 +222,10 @@ impl<'m> Estimation<'m> {
             Ok(written)
         })?;
         if written < samples.len() {
-            return Err(format!(
-                "estimated {written} of {} samples: the estimator could not be set up",
-                samples.len()
-            ));
+            return Err(Error::EstimatorSetup {
+                written,
+                samples: samples.len(),
+            });
         }
         self.previous_time = samples.times.last().copied();
         samples.clear();
@@ -247,27 +239,11 @@ impl<'m> Estimation<'m> {
         mut row: Row,
         out: &mut McapOutput,
         report: &mut Report,
-    ) -> Result<(), String> {
-        let mode = match (&mut self.handler, &row.sensed) {
-            (Some((handler, handling, classifier)), Some(sensed)) => {
-                let nature = match classifier {
-                    // The torques passed the estimator's checks: the classifier takes them.
-                    Some(classifier) => classifier.update(tau).ok().flatten(),
-                    None => handling.nature.filter(|_| sensed.detected),
-                };
-                let time = row.time as f64 * 1e-9;
-                if sensed.force > handling.config.force_limit {
-                    self.last_over_limit = time;
-                }
-                let context = Context {
-                    time,
-                    intent: handling.intent,
-                    nature,
-                    operator_clear: handling.operator_clears
-                        && time - self.last_over_limit >= OPERATOR_WAITS,
-                    contact_operation: false,
-                };
-                let reaction = handler.step_sensed(sensed, &context);
+    ) -> Result<(), Error> {
+        let mode = match (&mut self.session, &row.sensed) {
+            (Some(session), Some(sensed)) => {
+                let reaction = session.step(row.time as f64 * 1e-9, sensed, tau);
+                let handler = session.handler();
                 let classes = handler.last_step().map(|s| s.classes);
                 if let Ok(outcome) = &mut row.outcome {
                     outcome.nature = classes.and_then(|c| c.nature);
@@ -278,7 +254,7 @@ impl<'m> Estimation<'m> {
                     handler.machine().name(reaction.state),
                     &reaction,
                     classes.unwrap_or_default(),
-                    classifier.as_ref().and_then(|c| c.probability_hard()),
+                    session.probability_hard(),
                 ))
             }
             _ => None,
@@ -286,8 +262,8 @@ impl<'m> Estimation<'m> {
         self.ids.write(out, &mut self.sequence, &row, mode)?;
         let o = match row.outcome {
             Ok(o) => o,
-            Err(why) => {
-                skip(&mut report.skipped, why, 1);
+            Err(rejected) => {
+                skip(&mut report.skipped, rejection(&rejected, self.model), 1);
                 return Ok(());
             }
         };
@@ -302,11 +278,11 @@ impl<'m> Estimation<'m> {
         {
             report.errors_by_link.entry(k).or_default().push(e);
         }
-        if let Some(handling) = &self.options.handling {
+        if let Some(session) = &self.session {
             let stop = Some(Mode::EmergencyStop);
             if o.mode == stop && self.previous_mode.is_some_and(|m| m != stop) {
                 report.emergency_stops += 1;
-                let limit = handling.config.force_limit;
+                let limit = session.handler().config().force_limit;
                 report.emergency_stops_past_limit += usize::from(o.true_force > Some(limit));
             }
         }
@@ -340,7 +316,7 @@ fn estimate_row(
     if let Err(e) = estimator.estimate(samples.q(i), samples.tau(i)) {
         return Row {
             time,
-            outcome: Err(rejection(&e, estimator.model())),
+            outcome: Err(e),
             sensed: None,
             estimate: None,
             wrench: None,

@@ -33,14 +33,13 @@ use std::fmt::Write as _;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use contact_core::handling::{
-    HandlerConfig, Intent, Nature, NatureClassifier, NatureNetwork, StateMachine,
-};
+use contact_core::handling::{HandlerSession, Nature, NatureClassifier, NatureNetwork};
 use contact_core::{
     Config, DirectEstimate, ExternalTorqueSource, JointFriction, MomentumObserver, RobotModel,
 };
 use rayon::prelude::*;
 
+use crate::Error;
 use crate::episodes::{self, Episode};
 use crate::error_distribution::ErrorDistribution;
 use crate::mcap_file::for_each_batch;
@@ -52,14 +51,17 @@ use copy_inputs::Copier;
 use decode::decode_batch;
 use estimation::Estimation;
 
-/// Topics this command writes; input channels on them are not copied through.
+// Topics this command writes; input channels on them are not copied through.
+/// Each sample's estimate as JSON: kind, selection, candidates, set sizes.
 pub const ESTIMATE_TOPIC: &str = "/contact/estimate";
+/// The selected contact's force F and moment p × F in the base frame (`geometry_msgs/msg/WrenchStamped`).
 pub const WRENCH_TOPIC: &str = "/contact/wrench";
+/// Foxglove's 3D scene of the estimate (`foxglove.SceneUpdate` JSON), at `--scene-rate`.
 pub const SCENE_TOPIC: &str = "/contact/scene";
 /// The link frames, on the topic ROS 2 tools read them from; the channel carries [`ours`] as metadata, so
 /// that a log's own `/tf` is copied and ours is not copied twice.
 pub const TF_TOPIC: &str = "/tf";
-
+/// `--handle`: the handler's state, reaction and interaction classes at every sample, as JSON.
 pub const MODE_TOPIC: &str = "/contact/mode";
 
 /// The metadata of channels this command writes on topics it shares with other writers.
@@ -86,23 +88,36 @@ pub enum TorqueSource {
 /// Which `JointState` array of the torque topic holds τ_ext.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum TorqueField {
+    /// The array a torque topic fills (the usual).
     Effort,
+    /// The position array, for drivers that publish τ_ext there.
     Position,
+    /// The velocity array, for drivers that publish τ_ext there.
     Velocity,
 }
 
+/// How `estimate` reads, estimates and writes a log: [`EstimateArgs`] once its robot is read
+/// ([`EstimateArgs::prepare`]), times in nanoseconds of log time.
 pub struct Options {
+    /// The topic of the joint states (`sensor_msgs/msg/JointState`): positions, and for the observer
+    /// velocities and measured torques.
     pub joint_topic: String,
+    /// The topic of the external torques τ_ext (`sensor_msgs/msg/JointState`), with
+    /// [`TorqueSource::Topic`].
     pub torque_topic: String,
+    /// The array of the torque topic's messages that holds τ_ext.
     pub torque_field: TorqueField,
+    /// Where τ_ext comes from.
     pub torque_source: TorqueSource,
     /// K_O of the momentum observer, every joint \[1/s\].
     pub observer_gain: f64,
     /// Viscous \[N·m·s/rad\] and Coulomb \[N·m\] joint friction the observer subtracts, every joint.
     pub friction: (f64, f64),
+    /// The topic of the simulated truth (`contactid simulate`'s JSON), scored against when the log has it.
     pub truth_topic: String,
     /// Largest log-time difference of a joint-state and a torque sample that are paired [ns].
     pub tolerance: u64,
+    /// The estimator's configuration.
     pub config: Config,
     /// Copy every input channel into the output next to the estimates.
     pub copy_inputs: bool,
@@ -123,30 +138,12 @@ pub struct Options {
     pub piece_samples: usize,
     /// Paired samples estimated at a time ([`WINDOW_SAMPLES`]): what is held of the log.
     pub window_samples: usize,
-    /// Run the interaction handler over the estimates and write `/contact/mode`.
-    pub handling: Option<Handling>,
+    /// Run the interaction handler over the estimates and write `/contact/mode`: the session each log
+    /// starts from (`--handle`; `None`: no handler).
+    pub handling: Option<HandlerSession>,
     /// Replace a partial file left by a killed run (the outputs themselves are checked before the run).
     pub force: bool,
 }
-
-/// How `--handle` runs the interaction handler (thesis ch. 5) over a log.
-#[derive(Clone, Debug)]
-pub struct Handling {
-    pub machine: StateMachine,
-    pub config: HandlerConfig,
-    /// What the program declares for every contact of the log.
-    pub intent: Intent,
-    /// Soft/Hard for every contact, when the caller knows it; else the classifier's verdict.
-    pub nature: Option<Nature>,
-    /// The Soft/Hard network on the external torques of each contact.
-    pub classifier: Option<NatureClassifier>,
-    /// Acknowledge every emergency stop once the force has stayed under the limit for
-    /// [`OPERATOR_WAITS`], as an operator standing by would: the log's later contacts are then handled too.
-    pub operator_clears: bool,
-}
-
-/// How long `--operator-clears` waits with the force under the limit before acknowledging a stop \[s\].
-pub const OPERATOR_WAITS: f64 = 0.5;
 
 /// The Soft/Hard classifier of `--handle`: the network in `path`, starting windows at the estimator's
 /// detection thresholds, releasing a verdict `release_after` seconds after the torques last reached them.
@@ -154,19 +151,27 @@ pub fn nature_classifier(
     path: &Path,
     config: &contact_core::Config,
     release_after: f64,
-) -> Result<NatureClassifier, String> {
-    let network = NatureNetwork::from_file(path).map_err(|e| e.to_string())?;
+) -> Result<NatureClassifier, Error> {
+    let network = NatureNetwork::from_file(path)?;
     let release = (release_after / network.period()).round() as usize;
-    NatureClassifier::new(network, &config.detection_thresholds(), release)
-        .map_err(|e| format!("{}: {e}", path.display()))
+    NatureClassifier::new(network, &config.detection_thresholds(), release).map_err(|source| {
+        Error::Classifier {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
 }
 
 /// What a run did, for the report.
 #[derive(Debug, Default, PartialEq)]
 pub struct Report {
+    /// Joint-state messages read on the joint topic.
     pub joint_states: usize,
+    /// Torque samples: messages read on the torque topic, or τ_ext computed from the joint states.
     pub torques: usize,
+    /// Torque samples paired with a joint state.
     pub paired: usize,
+    /// Paired samples the estimator took (the others are in `skipped`).
     pub estimated: usize,
     /// Reason → count.
     pub skipped: BTreeMap<String, usize>,
@@ -183,11 +188,13 @@ pub struct Report {
     pub errors_by_link: BTreeMap<usize, ErrorDistribution>,
     /// How long into a contact `errors_by_link` starts \[s\]: five observer time constants, 0 for the topic.
     pub settle: f64,
+    /// The contact episodes of at least [`Options::min_episode`], in time order.
     pub episodes: Vec<Episode>,
     /// Detections shorter than [`Options::min_episode`], left out of `episodes`.
     pub brief_detections: usize,
-    /// `--handle`: entries into the emergency stop, and those where the truth's force was over the limit.
+    /// `--handle`: entries into the emergency stop.
     pub emergency_stops: usize,
+    /// `--handle`: entries into the emergency stop where the truth's force was over the limit.
     pub emergency_stops_past_limit: usize,
     /// Pieces the log was cut into for parallel estimation.
     pub pieces: usize,
@@ -212,8 +219,11 @@ pub fn run(
     input: &Path,
     output: &Path,
     progress: &dyn Progress,
-) -> Result<Report, String> {
-    let bytes = McapBytes::open(input).map_err(|e| format!("{}: {e}", input.display()))?;
+) -> Result<Report, Error> {
+    let bytes = McapBytes::open(input).map_err(|source| Error::Read {
+        path: input.to_path_buf(),
+        source,
+    })?;
     run_on(
         model,
         options,
@@ -232,7 +242,7 @@ pub fn run_on(
     bytes: McapBytes<'_>,
     output: &Path,
     progress: &dyn Progress,
-) -> Result<Report, String> {
+) -> Result<Report, Error> {
     let joints: Vec<&str> = model.joints().iter().map(|j| j.name.as_str()).collect();
     let mut report = Report {
         settle: match options.torque_source {
@@ -275,8 +285,12 @@ pub fn run_on(
             None => ControlFlow::Continue(()),
         }
     });
+    let in_log = |source| Error::InLog {
+        input: input.to_string(),
+        source: Box::new(source),
+    };
     if let Some(e) = failure {
-        return Err(format!("{}: {e}", input));
+        return Err(in_log(e));
     }
     if let Some(copier) = copier {
         report.copied = copier.copied;
@@ -287,27 +301,26 @@ pub fn run_on(
     // Raw joint measurements: τ_ext comes from the observer, not from a torque topic.
     let raw = options.torque_source != TorqueSource::Topic;
     let unusable = report.joint_states == 0 || (report.torques == 0 && !raw);
-    if let (Err(e), true) = (&read, unusable) {
-        return Err(format!(
-            "{}: {e}; no joint states and torques before it",
-            input
-        ));
-    }
     if unusable {
-        let skipped: String = report
-            .skipped
-            .iter()
-            .map(|(why, count)| format!("; skipped {count}: {why}"))
-            .collect();
-        return Err(format!(
-            "{}: no usable channels: {} joint states on {}, {} torque samples on {}{skipped}",
-            input, report.joint_states, options.joint_topic, report.torques, options.torque_topic
-        ));
+        return Err(match read {
+            Err(source) => Error::DamagedBeforeSamples {
+                input: input.to_string(),
+                source,
+            },
+            Ok(()) => Error::NoUsableChannels {
+                input: input.to_string(),
+                joint_states: report.joint_states,
+                joint_topic: options.joint_topic.clone(),
+                torques: report.torques,
+                torque_topic: options.torque_topic.clone(),
+                skipped: report.skipped,
+            },
+        });
     }
     samples
         .advance(true, &mut report.skipped)
         .and_then(|()| estimation.window(&mut samples.ready, &mut out, &mut report))
-        .map_err(|e| format!("{}: {e}", input))?;
+        .map_err(in_log)?;
     report.torques = samples.torque_samples;
     report.paired = samples.paired;
     estimation.finish(&mut report);
@@ -336,15 +349,20 @@ fn external_torques<'m>(
     model: &'m RobotModel,
     options: &Options,
     dt: f64,
-) -> Result<Box<dyn ExternalTorqueSource + 'm>, String> {
+) -> Result<Box<dyn ExternalTorqueSource + 'm>, Error> {
     let n = model.n_joints();
     if options.torque_source == TorqueSource::Direct {
         return Ok(Box::new(
-            DirectEstimate::new(model, dt).map_err(|e| e.to_string())?,
+            DirectEstimate::new(model, dt).map_err(Error::DirectEstimate)?,
         ));
     }
-    let observer = MomentumObserver::new(model, &vec![options.observer_gain; n], dt)
-        .map_err(|e| format!("--observer-gain {}: {e}", options.observer_gain))?;
+    let observer =
+        MomentumObserver::new(model, &vec![options.observer_gain; n], dt).map_err(|source| {
+            Error::ObserverGain {
+                gain: options.observer_gain,
+                source,
+            }
+        })?;
     let (viscous, coulomb) = options.friction;
     if viscous == 0.0 && coulomb == 0.0 {
         return Ok(Box::new(observer));
@@ -356,7 +374,7 @@ fn external_torques<'m>(
     };
     let observer = observer
         .with_friction(friction)
-        .map_err(|e| format!("--viscous-friction, --coulomb-friction: {e}"))?;
+        .map_err(Error::ObserverFriction)?;
     Ok(Box::new(observer))
 }
 
@@ -367,7 +385,7 @@ pub fn run_all(
     inputs: &[PathBuf],
     outputs: &[PathBuf],
     progress: &dyn Progress,
-) -> Vec<Result<Report, String>> {
+) -> Vec<Result<Report, Error>> {
     inputs
         .par_iter()
         .zip(outputs)

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use super::estimation::Row;
 use super::{ESTIMATE_TOPIC, MODE_TOPIC, SCENE_TOPIC, TF_TOPIC, WRENCH_TOPIC, ours};
+use crate::Error;
 use crate::contact_messages;
 use crate::mcap_output::McapOutput;
 use crate::ros_messages;
@@ -24,7 +25,7 @@ pub(super) struct OutputChannels {
 }
 
 impl OutputChannels {
-    pub(super) fn add(out: &mut McapOutput, handling: bool, rosbag2: bool) -> Result<Self, String> {
+    pub(super) fn add(out: &mut McapOutput, handling: bool, rosbag2: bool) -> Result<Self, Error> {
         let none = BTreeMap::new();
         let string_schema = match rosbag2 {
             true => Some(out.schema(
@@ -104,7 +105,7 @@ impl OutputChannels {
         sequence: &mut [u32; 5],
         row: &Row,
         mode: Option<Vec<u8>>,
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         // Only a bag's JSON is re-encoded; everything else is written as the row holds it.
         let messages = [
             (

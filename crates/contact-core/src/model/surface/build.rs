@@ -1,5 +1,6 @@
-//! Building a link surface: mesh files parsed and their sub-meshes merged, input validated, vertices welded,
-//! degenerate faces dropped and the faces no outside point can reach removed by a visibility test.
+//! Building a link surface: decoded meshes (`model::io`) placed in the link frame and merged, input validated,
+//! vertices welded, degenerate faces dropped and the faces no outside point can reach removed by a
+//! visibility test.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -8,6 +9,8 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::super::face_adjacency::FaceAdjacency;
 use super::super::face_clusters::FaceClusters;
+use super::super::io::mesh::DecodedMesh;
+use super::super::io::mesh_files::decode_file;
 use super::super::normal_bins::NormalBins;
 use super::super::seed_faces::seed_faces;
 use super::{LinkSurface, MeshInput, SurfaceError, SurfaceOptions, to_glam, to_point, to_vector};
@@ -63,20 +66,36 @@ impl LinkSurface {
         parts: impl IntoIterator<Item = (&'a Path, &'a Isometry3<f64>, Vector3<f64>)>,
         opts: &SurfaceOptions,
     ) -> Result<Self, SurfaceError> {
+        Self::from_decoded_parts(
+            parts
+                .into_iter()
+                .map(|(path, origin, scale)| Ok((decode_file(path)?, origin, scale))),
+            opts,
+        )
+    }
+
+    /// [`LinkSurface::load_parts`] of meshes already read and decoded (from files, or from bytes in memory),
+    /// in order; the first part that could not be read stops the build with its error.
+    pub(crate) fn from_decoded_parts<'a>(
+        parts: impl IntoIterator<
+            Item = Result<(DecodedMesh, &'a Isometry3<f64>, Vector3<f64>), SurfaceError>,
+        >,
+        opts: &SurfaceOptions,
+    ) -> Result<Self, SurfaceError> {
         let mut vertices: Vec<Point3<f64>> = Vec::new();
         let mut faces: Vec<[u32; 3]> = Vec::new();
         let mut first: Option<MeshInput> = None;
-        for (path, origin, scale) in parts {
-            let bytes = std::fs::read(path).map_err(|source| SurfaceError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-            let scene = parse_mesh_file(&bytes, path)?;
-            let mesh = MeshInput::File(path.to_path_buf());
-            let RawMesh {
-                vertices: part_vertices,
-                faces: mut part_faces,
-            } = merge_sub_meshes(&scene.meshes, &mesh)?;
+        for part in parts {
+            let (
+                DecodedMesh {
+                    name,
+                    vertices: part_vertices,
+                    faces: mut part_faces,
+                },
+                origin,
+                scale,
+            ) = part?;
+            let mesh = MeshInput::File(name);
             if scale.x * scale.y * scale.z < 0.0 {
                 part_faces.iter_mut().for_each(|f| f.swap(1, 2));
             }
@@ -234,78 +253,6 @@ fn validate(
         }),
         None => Ok(()),
     }
-}
-
-/// Parse a mesh file with mesh-loader, turning its panics into parse errors.
-///
-/// Its COLLADA reader indexes without bounds checks (`<p>0 1 7</p>` over three positions panics
-/// inside it), and a malformed file must not take the caller down, so the parser runs under
-/// `catch_unwind`. This cannot help in a binary built with `panic = "abort"`.
-fn parse_mesh_file(bytes: &[u8], path: &Path) -> Result<mesh_loader::Scene, SurfaceError> {
-    let parsed =
-        std::panic::catch_unwind(|| mesh_loader::Loader::default().load_from_slice(bytes, path));
-    let message = match parsed {
-        Ok(Ok(scene)) => return Ok(scene),
-        Ok(Err(err)) => err.to_string(),
-        Err(payload) => {
-            let detail = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_default();
-            format!("the mesh parser failed on malformed data ({detail})")
-        }
-    };
-    Err(SurfaceError::Parse {
-        path: path.to_path_buf(),
-        message,
-    })
-}
-
-/// Triangles of a mesh file, merged and still in the mesh frame.
-struct RawMesh {
-    vertices: Vec<Point3<f64>>,
-    faces: Vec<[u32; 3]>,
-}
-
-/// Concatenate the sub-meshes of a scene into one vertex and face list.
-///
-/// Done here rather than with `mesh_loader::Mesh::merge`, which offsets each sub-mesh by its last
-/// face's last index instead of its vertex count. Indices are checked per sub-mesh, before
-/// offsetting, so a bad index cannot silently land in a neighbouring sub-mesh.
-fn merge_sub_meshes(
-    meshes: &[mesh_loader::Mesh],
-    source: &MeshInput,
-) -> Result<RawMesh, SurfaceError> {
-    let mut raw = RawMesh {
-        vertices: Vec::with_capacity(meshes.iter().map(|m| m.vertices.len()).sum()),
-        faces: Vec::with_capacity(meshes.iter().map(|m| m.faces.len()).sum()),
-    };
-    for m in meshes {
-        let count = raw.vertices.len() + m.vertices.len();
-        if count > u32::MAX as usize {
-            return Err(SurfaceError::TooLarge {
-                mesh: source.clone(),
-                what: "vertices",
-                count,
-            });
-        }
-        let offset = raw.vertices.len() as u32;
-        for f in &m.faces {
-            if let Some(&index) = f.iter().find(|&&i| i as usize >= m.vertices.len()) {
-                return Err(SurfaceError::IndexOutOfRange {
-                    mesh: source.clone(),
-                    face: raw.faces.len(),
-                    index,
-                    vertex_count: m.vertices.len(),
-                });
-            }
-            raw.faces.push(f.map(|i| i + offset));
-        }
-        let as_f64 = |v: &[f32; 3]| Point3::from(v.map(f64::from));
-        raw.vertices.extend(m.vertices.iter().map(as_f64));
-    }
-    Ok(raw)
 }
 
 /// True when the face has no usable normal (see [`DEGENERATE_SIN`]); a repeated vertex is the

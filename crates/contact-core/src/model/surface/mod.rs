@@ -67,7 +67,8 @@ impl Default for SurfaceOptions {
 pub enum MeshInput {
     /// Triangles given to [`LinkSurface::from_triangles`].
     Triangles,
-    /// A mesh file given to [`LinkSurface::load`].
+    /// A mesh file: its path on disk ([`LinkSurface::load`], a URDF's mesh), or the `<mesh filename>` of
+    /// a mesh given in memory (`RobotModel::from_urdf_in_memory`).
     File(PathBuf),
 }
 

@@ -9,16 +9,17 @@
 //! into the last body at zero displacement, so a gripper stays touchable. Two branches that both hold moving
 //! joints are a real choice, which the caller makes ([`ModelError::AmbiguousTip`]).
 //!
-//! `package://NAME/…` URIs resolve as ROS users and pybullet expect: through the caller's map, then through
-//! `ROS_PACKAGE_PATH`, then relative to the URDF's folder; urdf-rs's own resolver shells out to ROS.
+//! This reads URDF text only: each `<mesh filename>` is located through [`MeshFiles`] (on disk, or among
+//! meshes in memory) and read later, when the link surfaces are built.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use super::ModelError;
-use super::inertia::Inertia;
+use super::super::ModelError;
+use super::super::inertia::Inertia;
+use super::mesh_files::MeshFiles;
 
 /// One moving joint of the chain, expressed relative to the previous moving body.
 #[derive(Clone, Debug)]
@@ -37,6 +38,7 @@ pub(crate) struct ChainJoint {
 /// A mesh attached to a moving body, already expressed in that body's frame.
 #[derive(Clone, Debug)]
 pub(crate) struct BodyMesh {
+    /// Where [`MeshFiles::locate`] found the mesh: its path on disk, or its URI among meshes in memory.
     pub path: PathBuf,
     pub origin: Isometry3<f64>,
     pub scale: Vector3<f64>,
@@ -67,10 +69,8 @@ pub(crate) struct Chain {
 pub(crate) struct ChainRequest<'a> {
     pub base_link: Option<&'a str>,
     pub tip_link: Option<&'a str>,
-    pub package_paths: &'a HashMap<String, PathBuf>,
-    /// The folders of `ROS_PACKAGE_PATH`, searched for a package the map does not name.
-    pub ros_package_path: &'a [PathBuf],
-    pub base_dir: &'a Path,
+    /// Where the meshes the URDF names are.
+    pub mesh_files: &'a MeshFiles<'a>,
     pub mesh_source: MeshSource,
 }
 
@@ -371,7 +371,7 @@ impl RigidParts<'_> {
         for (origin, geometry) in geometries {
             if let urdf_rs::Geometry::Mesh { filename, scale } = geometry {
                 meshes.push(BodyMesh {
-                    path: resolve_mesh_path(filename, self.req)?,
+                    path: self.req.mesh_files.locate(filename)?,
                     origin: link_in_body * pose_to_isometry(origin),
                     scale: scale
                         .as_ref()
@@ -399,142 +399,5 @@ impl RigidParts<'_> {
             self.collect(&j.child.link, &child_in_body, meshes, inertia)?;
         }
         Ok(())
-    }
-}
-
-/// Where a mesh URI points. `package://NAME/rest` is `<package_paths[NAME]>/rest` when the caller names the
-/// package; else the first that exists of `<dir>/NAME/rest` (or `<dir>/rest` for a `dir` that is the package
-/// itself) over the `ROS_PACKAGE_PATH` folders, then `NAME/rest` and `rest` in the URDF's folder (pybullet's
-/// and MuJoCo's reading). `file://` URIs (percent-encoded) and plain paths are taken against the URDF's
-/// folder when relative.
-pub(crate) fn resolve_mesh_path(filename: &str, req: &ChainRequest) -> Result<PathBuf, ModelError> {
-    if let Some(rest) = filename.strip_prefix("package://") {
-        let (package, inner) = rest.split_once('/').ok_or_else(|| {
-            ModelError::Urdf(format!(
-                "mesh URI '{filename}' has no path after the package"
-            ))
-        })?;
-        if let Some(root) = req.package_paths.get(package) {
-            return Ok(root.join(inner));
-        }
-        let mut tried = Vec::new();
-        for dir in req.ros_package_path {
-            tried.push(dir.join(package).join(inner));
-            if dir.file_name() == Some(std::ffi::OsStr::new(package)) {
-                tried.push(dir.join(inner));
-            }
-        }
-        tried.push(req.base_dir.join(rest));
-        tried.push(req.base_dir.join(inner));
-        return match tried.iter().position(|p| p.is_file()) {
-            Some(found) => Ok(tried.swap_remove(found)),
-            None => Err(ModelError::UnknownPackage {
-                package: package.to_owned(),
-                uri: filename.to_owned(),
-                tried,
-            }),
-        };
-    }
-    let plain = match filename.strip_prefix("file://") {
-        Some(uri) => percent_decoded(uri.strip_prefix("localhost").unwrap_or(uri)),
-        None => filename.to_owned(),
-    };
-    let path = Path::new(&plain);
-    Ok(if path.is_absolute() {
-        path.to_path_buf()
-    } else {
-        req.base_dir.join(path)
-    })
-}
-
-/// `%XX` escapes of a URI path decoded (`%20` → space); a malformed escape is kept as written.
-fn percent_decoded(uri: &str) -> String {
-    let bytes = uri.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        let escaped = (bytes[i] == b'%')
-            .then(|| uri.get(i + 1..i + 3))
-            .flatten()
-            .and_then(|hex| u8::from_str_radix(hex, 16).ok());
-        match escaped {
-            Some(byte) => {
-                out.push(byte);
-                i += 3;
-            }
-            None => {
-                out.push(bytes[i]);
-                i += 1;
-            }
-        }
-    }
-    String::from_utf8_lossy(&out).into_owned()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn packages_resolve_through_the_map_then_ros_package_path_then_the_urdf_folder() {
-        let root = std::env::temp_dir().join(format!("contactid-packages-{}", std::process::id()));
-        let share = root.join("share");
-        let mesh = share.join("arm_description/meshes/link.stl");
-        std::fs::create_dir_all(mesh.parent().unwrap()).unwrap();
-        std::fs::write(&mesh, b"").unwrap();
-        let urdf_dir = root.join("urdf");
-        let uri = "package://arm_description/meshes/link.stl";
-        let resolve = |map: &HashMap<String, PathBuf>, ros: &[PathBuf]| {
-            resolve_mesh_path(
-                uri,
-                &ChainRequest {
-                    base_link: None,
-                    tip_link: None,
-                    package_paths: map,
-                    ros_package_path: ros,
-                    base_dir: &urdf_dir,
-                    mesh_source: MeshSource::Visual,
-                },
-            )
-        };
-        let none = HashMap::new();
-        // A folder of packages, or the package's own folder, on ROS_PACKAGE_PATH.
-        assert_eq!(
-            resolve(&none, &[root.join("x"), share.clone()]).unwrap(),
-            mesh
-        );
-        assert_eq!(
-            resolve(&none, &[share.join("arm_description")]).unwrap(),
-            mesh
-        );
-        // The caller's map wins, and is taken as given.
-        let map = HashMap::from([("arm_description".to_owned(), root.join("mine"))]);
-        assert_eq!(
-            resolve(&map, std::slice::from_ref(&share)).unwrap(),
-            root.join("mine/meshes/link.stl")
-        );
-        // Nowhere: every path tried is named, in order.
-        match resolve(&none, &[root.join("x")]) {
-            Err(ModelError::UnknownPackage { package, tried, .. }) => {
-                assert_eq!(package, "arm_description");
-                assert_eq!(
-                    tried,
-                    [
-                        root.join("x/arm_description/meshes/link.stl"),
-                        urdf_dir.join("arm_description/meshes/link.stl"),
-                        urdf_dir.join("meshes/link.stl"),
-                    ]
-                );
-            }
-            other => panic!("expected UnknownPackage, got {other:?}"),
-        }
-        std::fs::remove_dir_all(&root).unwrap();
-    }
-
-    #[test]
-    fn percent_escapes_decode_and_malformed_ones_stay() {
-        assert_eq!(percent_decoded("/a%20b/c%2Fd"), "/a b/c/d");
-        assert_eq!(percent_decoded("/100%/x%zz%4"), "/100%/x%zz%4");
-        assert_eq!(percent_decoded("/é%C3%A9"), "/éé");
     }
 }
