@@ -104,9 +104,12 @@ fn run(args: &EstimateArgs, log: &Log, force: bool) -> Result<Report, Failure> {
         bag: args.rosbag2,
     }];
     let prepared = args.prepare(&inputs, &written, force);
-    let (model, options) = prepared.map_err(|e| match is_missing(&e) {
-        true => Failure::Missing(e),
-        false => Failure::Invalid(e),
+    let (model, options) = prepared.map_err(|e| {
+        if is_missing(&e) {
+            Failure::Missing(e)
+        } else {
+            Failure::Invalid(e)
+        }
     })?;
     let (name, bytes) = match log {
         Log::File(path) => (
