@@ -144,7 +144,13 @@ def estimate_logs(
             )
 
     if connected_here:
-        ray.init(address=address)
+        try:
+            ray.init(address=address)
+        except BaseException:
+            # A `ray://` connection that fails leaves Ray's client mode on in this process, and every later
+            # ray.init would go to that dead client: shutting down turns it off.
+            ray.shutdown()
+            raise
     run = uuid.uuid4().hex[:12]
     pending: dict = {}
     try:
