@@ -314,6 +314,69 @@ fn noise_against_table_3_8(name: &str, arm: &PlanarArm) {
     assert!(exact.errors.position < 1e-9 && exact.errors.force < 1e-9);
 }
 
+/// The force amplitude error is the noise the torques carry, not the estimator's: where it picks the true
+/// link and its line meets the surface (`Unique`), its mean ||F̂| − |F|| is the first-order floor of any
+/// unbiased estimate from τ_1 … τ_k. With θ = [F; M_z] about the base, τ = Aθ + noise, rows
+/// a_i = [O_{i,y}, −O_{i,x}, 1] as τ_i = (0 − O_i) × F + M_z (3.1)–(3.2), cov(θ̂) = σ²(AᵀA)⁻¹ (Gauss–Markov: no unbiased linear
+/// estimate does better), so |F̂| − |F| ≈ uᵀ(F̂ − F) with u = F/|F| has mean absolute value
+/// σ √(2/π) √([u; 0]ᵀ(AᵀA)⁻¹[u; 0]). Averaged over all 10⁴ cases of the protocol (seed 1, as
+/// `eval --planar`) the floor is printed next to Table 3.8's figure: it depends on the configurations and the
+/// arm, which the thesis does not give.
+#[test]
+fn planar_force_amplitude_error_is_the_noise_floor() {
+    let arm = PlanarArm::iiwa().unwrap();
+    let sigma = 0.5;
+    let protocol = PlanarProtocol {
+        sigmas: vec![0.0, sigma],
+        ..PlanarProtocol::thesis(1)
+    };
+    let cases = protocol.draw(&arm, 1).unwrap();
+    let mut estimator = PlanarEstimator::new(&arm, protocol.config(sigma).unwrap());
+    let (mut floor_all, mut floor_unique, mut error_unique, mut unique) = (0.0, 0.0, 0.0, 0);
+    for case in &cases {
+        let (joints, _) = kinematics(&arm, &case.q);
+        let normal = joints[..case.link]
+            .iter()
+            .map(|o| nalgebra::Vector3::new(o.y, -o.x, 1.0))
+            .fold(nalgebra::Matrix3::zeros(), |m, a| m + a * a.transpose());
+        let u = case.force.normalize();
+        let u = nalgebra::Vector3::new(u.x, u.y, 0.0);
+        let variance = (u.transpose() * normal.try_inverse().unwrap() * u)[0];
+        let floor = sigma * (2.0 / std::f64::consts::PI).sqrt() * variance.sqrt();
+        floor_all += floor;
+        estimator.clear_history();
+        let estimate = estimator.estimate(&case.q, &case.tau).unwrap();
+        if let (PlanarKind::Unique, Some(contact)) = (estimate.kind, estimate.contact)
+            && contact.link == case.link
+        {
+            floor_unique += floor;
+            error_unique += (contact.force.norm() - case.force.norm()).abs();
+            unique += 1;
+        }
+    }
+    let (floor_all, floor_unique, error_unique) = (
+        floor_all / cases.len() as f64,
+        floor_unique / unique as f64,
+        error_unique / unique as f64,
+    );
+    // The floor is linear in σ: this protocol's at each level of Table 3.8 against the thesis's figure.
+    for &(level, thesis, ..) in &TABLE_3_8[1..] {
+        let floor = floor_all * level / sigma;
+        println!("σ = {level} N·m: floor {floor:.3} N over all cases, Table 3.8: {thesis} N");
+    }
+    println!(
+        "σ = {sigma} N·m: {unique} of {} cases unique on the true link: error {error_unique:.3} N, floor \
+         {floor_unique:.3} N",
+        cases.len()
+    );
+    assert!(unique > cases.len() / 2, "{unique}");
+    // The standard error of the mean over ~8000 cases is about 1 %.
+    assert!(
+        (error_unique / floor_unique - 1.0).abs() < 0.05,
+        "error {error_unique} N against the floor {floor_unique} N"
+    );
+}
+
 /// Σ_i (τ_i − [J_k(p)ᵀF]_i)² over the n joints (1.5)–(1.7) of the force at `point` of link `link` that
 /// explains `tau` best within the cone of half-angle atan μ about `inward`: the unconstrained least squares
 /// if it lies in the cone, else the better of the least squares along its two edges.

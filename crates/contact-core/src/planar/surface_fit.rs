@@ -24,7 +24,7 @@
 //! t = 0 or t = 1, a one-unknown problem for λ ≥ 0. So each segment's optimum is exact, in closed form.
 //! Two cheap bounds from below, of f²/v over the segment and of the force's part of the misfit over the
 //! cone, pick the segments to solve: the one of least bound first, then only those whose bound can beat
-//! the best so far. Everything
+//! the best so far; the cone's bound is computed only where f²/v's alone does not already lose. Everything
 //! runs in the link's frame, the quadratic's matrices rotated once.
 
 use nalgebra::{Point2, Vector2};
@@ -53,24 +53,46 @@ pub(crate) fn surface_fit(
     let quadratic = Quadratic::new(line, scatter, frame)?;
     let segments = &segments[..segments.len().min(MAX_SEGMENTS_PER_LINK)];
     let magnitude = quadratic.force.norm();
-    let mut bounds = [f64::INFINITY; MAX_SEGMENTS_PER_LINK];
-    for (bound, segment) in bounds.iter_mut().zip(segments) {
-        *bound = quadratic.profile(segment).map_or(f64::INFINITY, |p| {
-            p.lower_bound()
-                .max(quadratic.cone_bound(&segment.inward, magnitude, cone))
-        });
+    let bound = |profile: &Profile, segment: &SurfaceSegment| {
+        profile
+            .lower_bound()
+            .max(quadratic.cone_bound(&segment.inward, magnitude, cone))
+    };
+    // Each segment's bound, and whether it has its cone part: the profile's part alone, the cheaper one,
+    // where that already loses (it only grows with the cone's part).
+    let mut bounds = [(f64::INFINITY, true); MAX_SEGMENTS_PER_LINK];
+    let mut first: Option<(usize, f64)> = None;
+    for (i, segment) in segments.iter().enumerate() {
+        let full = match quadratic.profile(segment) {
+            None => f64::INFINITY,
+            Some(profile) => {
+                let partial = profile.lower_bound();
+                if first.is_some_and(|(_, least)| partial >= least) {
+                    bounds[i] = (partial, false);
+                    continue;
+                }
+                bound(&profile, segment)
+            }
+        };
+        bounds[i] = (full, true);
+        if first.is_none_or(|(_, least)| full < least) {
+            first = Some((i, full));
+        }
     }
-    let bounds = &bounds[..segments.len()];
     // The segment of the least bound first: its fit usually bounds every other from above.
-    let first = bounds
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .map(|(i, _)| i)?;
+    let (first, _) = first?;
     let mut best = quadratic.on_segment(&segments[first], cone);
-    for (i, (segment, bound)) in segments.iter().zip(bounds).enumerate() {
+    // `known` is the bound, or its profile part alone where it is not `complete`.
+    for (i, (segment, &(known, complete))) in segments.iter().zip(&bounds).enumerate() {
         let least = best.map_or(f64::INFINITY, |b| b.excess);
-        if i == first || *bound >= least {
+        if i == first || known >= least {
+            continue;
+        }
+        if !complete
+            && quadratic
+                .profile(segment)
+                .is_none_or(|profile| bound(&profile, segment) >= least)
+        {
             continue;
         }
         if let Some(fit) = quadratic.on_segment(segment, cone)
