@@ -358,8 +358,12 @@ fn the_handler_classifies_soft_and_hard_contacts_from_their_torques() {
     };
     simulate::run(&model, &sim, &log, &ProgressBar::hidden()).unwrap();
     let config = options().config;
-    let network = contact_core::assets::iiwa14_nature_network();
-    let classifier = nature_classifier(&network, &config, HandlerConfig::iiwa().release_after);
+    let classifier = nature_classifier(
+        None,
+        TorqueSource::Topic,
+        &config,
+        HandlerConfig::iiwa().release_after,
+    );
     let options = Options {
         handling: Some(HandlerSession::new(
             Handler::new(StateMachine::thesis(), HandlerConfig::iiwa()),

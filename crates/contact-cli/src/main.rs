@@ -148,8 +148,8 @@ enum Command {
     ///
     /// Example: contactid eval-soft-hard --episodes 4000
     EvalSoftHard {
-        /// The network (default: the bundled iiwa network for the torques evaluated,
-        /// assets/iiwa/soft_hard_network.txt or, with --observer-gain, soft_hard_network_observer.txt).
+        /// The network file (default: the bundled iiwa network for the torques evaluated, compiled in
+        /// from assets/iiwa/soft_hard_network.txt or, with --observer-gain, soft_hard_network_observer.txt).
         #[arg(long)]
         network: Option<PathBuf>,
         #[arg(long, default_value_t = 4000)]

@@ -21,21 +21,36 @@ pub struct Options {
 }
 
 pub fn run(options: &Options) -> Result<String, Error> {
-    let bundled = match options.observer_gain {
-        Some(_) => contact_core::assets::iiwa14_nature_network_observer(),
-        None => contact_core::assets::iiwa14_nature_network(),
-    };
-    let path = options.network.clone().unwrap_or(bundled);
-    let path = path.canonicalize().unwrap_or(path);
-    let network = NatureNetwork::from_file(&path).map_err(contact_core::Error::from)?;
     let model = contact_core::RobotModel::iiwa14_2k().map_err(contact_core::Error::from)?;
-    if network.joints() != model.n_joints() {
-        return Err(Error::NetworkJoints {
-            path,
-            network: network.joints(),
-            robot: model.n_joints(),
-        });
-    }
+    let (network, name) = match &options.network {
+        Some(path) => {
+            let path = path.canonicalize().unwrap_or_else(|_| path.clone());
+            let network = NatureNetwork::from_file(&path).map_err(contact_core::Error::from)?;
+            if network.joints() != model.n_joints() {
+                return Err(Error::NetworkJoints {
+                    path,
+                    network: network.joints(),
+                    robot: model.n_joints(),
+                });
+            }
+            (network, path.display().to_string())
+        }
+        // Compiled in, and trained for this iiwa: it reads its joints.
+        None => {
+            let (network, file) = match options.observer_gain {
+                Some(_) => (
+                    NatureNetwork::iiwa14_observer(),
+                    contact_core::assets::IIWA14_NATURE_NETWORK_OBSERVER,
+                ),
+                None => (
+                    NatureNetwork::iiwa14(),
+                    contact_core::assets::IIWA14_NATURE_NETWORK,
+                ),
+            };
+            let network = network.map_err(contact_core::Error::from)?;
+            (network, format!("{file} (bundled)"))
+        }
+    };
     let mut episode_options = EpisodeOptions::iiwa(network.window());
     episode_options.period = network.period();
     if let Some(gain) = options.observer_gain {
@@ -48,14 +63,14 @@ pub fn run(options: &Options) -> Result<String, Error> {
             .ok_or(Error::SeedOverflow)?;
     let evaluation = evaluate_soft_hard(&model, &network, &episode_options, seeds.clone())
         .map_err(contact_core::Error::from)?;
-    Ok(report(&evaluation, options, &seeds, &path, &network))
+    Ok(report(&evaluation, options, &seeds, &name, &network))
 }
 
 fn report(
     evaluation: &SoftHardEvaluation,
     options: &Options,
     seeds: &std::ops::Range<u64>,
-    path: &std::path::Path,
+    name: &str,
     network: &NatureNetwork,
 ) -> String {
     let mut out = String::new();
@@ -65,8 +80,7 @@ fn report(
     };
     let _ = writeln!(
         out,
-        "Soft/Hard network {} on SIMULATED episodes (seeds {}..{}), iiwa 14 in closed loop, {sensing}, window {} samples at {} s",
-        path.display(),
+        "Soft/Hard network {name} on SIMULATED episodes (seeds {}..{}), iiwa 14 in closed loop, {sensing}, window {} samples at {} s",
         seeds.start,
         seeds.end,
         network.window(),

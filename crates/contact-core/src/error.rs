@@ -121,6 +121,26 @@ impl fmt::Display for EstimateError {
     }
 }
 
+/// A name that is none of [`Method`](crate::Method)'s, as [`FromStr`](std::str::FromStr) refuses it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown method '{given}': expected one of conventional, enhanced (alias approach2), approach1"
+)]
+pub struct UnknownMethod {
+    /// The name given.
+    pub given: String,
+}
+
+/// A name that is none of [`Family`](crate::evaluation::Family)'s, as [`FromStr`](std::str::FromStr)
+/// refuses it.
+#[cfg(feature = "sim")]
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown family '{given}': expected random, normal, through-axis or stretched")]
+pub struct UnknownFamily {
+    /// The name given.
+    pub given: String,
+}
+
 struct Named<'a> {
     error: &'a EstimateError,
     model: &'a RobotModel,
@@ -168,6 +188,13 @@ pub enum Error {
     /// A name that is none of an interaction class's ([`UnknownClass`]).
     #[error(transparent)]
     UnknownClass(#[from] UnknownClass),
+    /// A name that is none of the estimator's methods ([`UnknownMethod`]).
+    #[error(transparent)]
+    UnknownMethod(#[from] UnknownMethod),
+    /// A name that is none of the evaluation's case families ([`UnknownFamily`]).
+    #[cfg(feature = "sim")]
+    #[error(transparent)]
+    UnknownFamily(#[from] UnknownFamily),
     /// A simulated episode gave no window ([`EpisodeError`]).
     #[cfg(feature = "sim")]
     #[error(transparent)]
@@ -232,6 +259,47 @@ mod tests {
             Some(std::io::ErrorKind::NotFound),
             "{error:?}"
         );
+    }
+
+    /// A refused name comes back with the name given and every name accepted, each of which parses, and
+    /// lifts into [`Error`] with that message.
+    #[test]
+    fn unknown_names_say_what_was_given_and_what_is_accepted() {
+        use crate::Method;
+        let error = "foo".parse::<Method>().unwrap_err();
+        assert_eq!(
+            error,
+            UnknownMethod {
+                given: "foo".into()
+            }
+        );
+        let message = error.to_string();
+        assert_eq!(
+            message,
+            "unknown method 'foo': expected one of conventional, enhanced (alias approach2), approach1"
+        );
+        for method in Method::ALL {
+            assert!(message.contains(method.as_str()), "{message}");
+            assert_eq!(method.as_str().parse(), Ok(method));
+        }
+        assert_eq!("approach2".parse(), Ok(Method::Enhanced));
+        assert_eq!(Error::from(error).to_string(), message);
+
+        #[cfg(feature = "sim")]
+        {
+            use crate::evaluation::Family;
+            let error = "Random".parse::<Family>().unwrap_err();
+            let message = error.to_string();
+            assert_eq!(
+                message,
+                "unknown family 'Random': expected random, normal, through-axis or stretched"
+            );
+            for family in Family::ALL {
+                assert!(message.contains(family.as_str()), "{message}");
+                assert_eq!(family.as_str().parse(), Ok(family));
+            }
+            assert!(matches!(Error::from(error), Error::UnknownFamily(e) if e.given == "Random"));
+        }
     }
 
     /// A user reads joints counted from 1 and by name; the array index stays for those who index it.

@@ -3,7 +3,8 @@
 
 use nalgebra::{Matrix6, Point3, Vector3};
 
-/// Probability from which a candidate counts for [`Estimate::least_force`].
+/// Probability from which a candidate or a tracker hypothesis counts as plausible for
+/// [`Estimate::least_force`] (the candidates below it count only when none reaches it).
 pub const PLAUSIBLE: f64 = 0.01;
 /// Most candidates one estimate holds; further ones are counted in [`Estimate::dropped`].
 pub const MAX_CANDIDATES: usize = 24;

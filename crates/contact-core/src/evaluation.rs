@@ -30,6 +30,9 @@ use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
 use crate::sim::{Contact, ForceDirection, Simulator};
 
+// Defined in `error` with the crate's other errors, and offered here beside the family it names.
+pub use crate::error::UnknownFamily;
+
 /// The truth counts as covered when it lies this close to the reported set \[m\].
 pub const COVERAGE_RADIUS: f64 = 0.005;
 /// A candidate counts as right when it lies this close to the truth on the touched link \[m\].
@@ -74,13 +77,13 @@ impl Family {
 }
 
 impl std::str::FromStr for Family {
-    type Err = String;
+    type Err = UnknownFamily;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Family::ALL
             .into_iter()
             .find(|f| f.as_str() == s)
-            .ok_or_else(|| {
-                format!("unknown family '{s}': expected random, normal, through-axis or stretched")
+            .ok_or_else(|| UnknownFamily {
+                given: s.to_string(),
             })
     }
 }

@@ -66,10 +66,10 @@ mod wrench;
 
 pub use batch::{BatchError, estimate_batch, estimate_batch_map};
 pub use dynamics::{Dynamics, DynamicsError, JointMatrix};
-pub use error::{Error, EstimateError};
+pub use error::{Error, EstimateError, UnknownMethod};
 pub use estimate::{
     Candidate, Estimate, FaceMember, Hypothesis, Kind, MAX_CANDIDATES, MAX_FACES, MAX_HYPOTHESES,
-    MAX_SEGMENTS, Origin, Reported, Segment,
+    MAX_SEGMENTS, Origin, PLAUSIBLE, Reported, Segment,
 };
 pub use estimator::{Config, ConfigError, Estimator, Method};
 pub use history::MAX_HISTORY;

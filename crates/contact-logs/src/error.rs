@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 use std::io;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use contact_core::handling::{MachineError, NatureError, NetworkFileError};
 use contact_core::{ConfigError, ModelError, ObserverError};
@@ -233,11 +233,12 @@ pub enum Error {
     /// The Soft/Hard network could not be read.
     #[error(transparent)]
     NetworkFile(#[from] NetworkFileError),
-    /// The Soft/Hard network of the file `path` does not fit the estimator (its joints, its window).
-    #[error("{}: {source}", path.display())]
+    /// The Soft/Hard network of the file `path`, or the bundled one, does not fit the estimator (its
+    /// joints, its window), or the bundled one does not parse.
+    #[error("{}: {source}", network_name(path.as_deref()))]
     Classifier {
-        /// The network's file.
-        path: PathBuf,
+        /// The network's file; `None`: the bundled network.
+        path: Option<PathBuf>,
         /// What does not fit.
         #[source]
         source: NatureError,
@@ -318,4 +319,12 @@ pub enum Error {
         /// The row.
         line: String,
     },
+}
+
+/// How a message names a Soft/Hard network: its file, or the bundled one when no file was given.
+fn network_name(path: Option<&Path>) -> String {
+    match path {
+        Some(path) => path.display().to_string(),
+        None => "the bundled iiwa 14 Soft/Hard network".to_string(),
+    }
 }

@@ -59,7 +59,7 @@ impl PyEstimator {
     ) -> PyResult<Self> {
         let model = Arc::clone(&robot.get().model);
         let n = model.n_joints();
-        let method: Method = method.parse().map_err(PyValueError::new_err)?;
+        let method: Method = method.parse().map_err(py_error)?;
         let default = contact_core::presets::iiwa::torque_sigma_for(&model);
         let torque_sigma = match (torque_sigma, default) {
             (Some(s), _) => vector("torque_sigma", &s)?,

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{ArrayArg, vector};
+use crate::errors::py_error;
 use crate::robot::PyRobot;
 
 /// The thesis's accuracy protocol (Tables 4.12–4.15) on simulated contacts: see the stub.
@@ -48,7 +49,7 @@ pub(crate) fn evaluate<'py>(
         .iter()
         .map(|m| m.parse::<Method>())
         .collect::<Result<Vec<_>, _>>()
-        .map_err(PyValueError::new_err)?;
+        .map_err(py_error)?;
     if links.is_empty() || !(force.is_finite() && force > 0.0) {
         return Err(PyValueError::new_err(
             "links must not be empty and force must be finite and > 0",
@@ -58,7 +59,7 @@ pub(crate) fn evaluate<'py>(
         .iter()
         .map(|f| f.parse::<Family>())
         .collect::<Result<Vec<_>, _>>()
-        .map_err(PyValueError::new_err)?;
+        .map_err(py_error)?;
     let protocol = Protocol {
         cases,
         links,

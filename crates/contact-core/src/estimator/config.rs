@@ -1,5 +1,6 @@
 //! Estimator settings and the errors of a bad configuration.
 
+use crate::error::UnknownMethod;
 use crate::history::MAX_HISTORY;
 
 /// Which point-estimation method runs after the wrench solve.
@@ -35,7 +36,7 @@ impl Method {
 /// "approach2" names the enhanced pipeline too: the thesis's enhanced Approach 2 (Algorithm 15) is its
 /// line and solution-set part, which Algorithm 13 then refines.
 impl std::str::FromStr for Method {
-    type Err = String;
+    type Err = UnknownMethod;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         if s == "approach2" {
             return Ok(Method::Enhanced);
@@ -43,10 +44,8 @@ impl std::str::FromStr for Method {
         Method::ALL
             .into_iter()
             .find(|m| m.as_str() == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown method '{s}': expected one of conventional, enhanced (alias approach2), approach1"
-                )
+            .ok_or_else(|| UnknownMethod {
+                given: s.to_string(),
             })
     }
 }

@@ -3,7 +3,10 @@
 //! its candidates; and whether the call's contact explains its torques.
 
 use super::contact_tracking::TrackingInput;
+use super::evidence::ForceModel;
 use super::{Estimator, passes_chi2};
+use crate::kinematics::Kinematics;
+use crate::model::{MAX_JOINTS, RobotModel};
 use crate::wrench::chi2_bound;
 
 impl Estimator<'_> {
@@ -26,24 +29,12 @@ impl Estimator<'_> {
 
     /// What the tracker reads of a call with torques `tau`.
     pub(super) fn tracking_input<'a>(&'a self, tau: &'a [f64]) -> TrackingInput<'a> {
-        TrackingInput {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..self.model.n_joints()],
-            force_model: self.force_model,
-        }
+        tracking_input(self.model, &self.kin, &self.weights, self.force_model, tau)
     }
 
     /// The tracker through a searched call's candidates on `tau`, into the estimate.
     pub(super) fn update_tracker(&mut self, tau: &[f64]) {
-        let input = TrackingInput {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..self.model.n_joints()],
-            force_model: self.force_model,
-        };
+        let input = tracking_input(self.model, &self.kin, &self.weights, self.force_model, tau);
         self.tracker.update(&input, &mut self.estimate);
     }
 
@@ -63,13 +54,7 @@ impl Estimator<'_> {
         if self.unsearched + 1 >= self.config.search_every.max(1) {
             return false;
         }
-        let input = TrackingInput {
-            model: self.model,
-            kin: &self.kin,
-            tau,
-            weights: &self.weights[..n],
-            force_model: self.force_model,
-        };
+        let input = tracking_input(self.model, &self.kin, &self.weights, self.force_model, tau);
         let explained = self
             .tracker
             .settled_residual(&input)
@@ -81,5 +66,23 @@ impl Estimator<'_> {
             .answer_alone(&input, (range.k_min, range.k_max), &mut self.estimate);
         self.unsearched += 1;
         true
+    }
+}
+
+/// What the tracker reads of a call with torques `tau`, from the estimator's fields it reads rather than
+/// from the estimator: so the tracker, beside them, can be borrowed mutably to write the estimate.
+fn tracking_input<'a>(
+    model: &'a RobotModel,
+    kin: &'a Kinematics,
+    weights: &'a [f64; MAX_JOINTS],
+    force_model: ForceModel,
+    tau: &'a [f64],
+) -> TrackingInput<'a> {
+    TrackingInput {
+        model,
+        kin,
+        tau,
+        weights: &weights[..model.n_joints()],
+        force_model,
     }
 }

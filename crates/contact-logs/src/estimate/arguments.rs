@@ -283,16 +283,12 @@ impl EstimateArgs {
         let nature = match self.nature {
             Some(nature) => NatureSource::Given(nature),
             None => {
-                // The bundled network trained on the torques this run estimates from.
-                let bundled = match self.torque_source {
-                    TorqueSource::Observer => {
-                        contact_core::assets::iiwa14_nature_network_observer()
-                    }
-                    _ => contact_core::assets::iiwa14_nature_network(),
-                };
-                let path = self.soft_hard_network.clone().unwrap_or(bundled);
-                let release_after = HandlerConfig::iiwa().release_after;
-                let classifier = nature_classifier(&path, config, release_after)?;
+                let classifier = nature_classifier(
+                    self.soft_hard_network.as_deref(),
+                    self.torque_source,
+                    config,
+                    HandlerConfig::iiwa().release_after,
+                )?;
                 NatureSource::Classified(Box::new(classifier))
             }
         };

@@ -145,21 +145,30 @@ pub struct Options {
     pub force: bool,
 }
 
-/// The Soft/Hard classifier of `--handle`: the network in `path`, starting windows at the estimator's
-/// detection thresholds, releasing a verdict `release_after` seconds after the torques last reached them.
+/// The Soft/Hard classifier of `--handle`: the network in the file `path` (`--soft-hard-network`), or
+/// without one the bundled iiwa 14 network trained on the torques `torque_source` gives (compiled in: no
+/// file is read); windows start at the estimator's detection thresholds, and a verdict is released
+/// `release_after` seconds after the torques last reached them.
 pub fn nature_classifier(
-    path: &Path,
+    path: Option<&Path>,
+    torque_source: TorqueSource,
     config: &contact_core::Config,
     release_after: f64,
 ) -> Result<NatureClassifier, Error> {
-    let network = NatureNetwork::from_file(path)?;
-    let release = (release_after / network.period()).round() as usize;
-    NatureClassifier::new(network, &config.detection_thresholds(), release).map_err(|source| {
-        Error::Classifier {
-            path: path.to_path_buf(),
-            source,
+    let unusable = |source| Error::Classifier {
+        path: path.map(Path::to_path_buf),
+        source,
+    };
+    let network = match path {
+        Some(path) => NatureNetwork::from_file(path)?,
+        None => match torque_source {
+            TorqueSource::Observer => NatureNetwork::iiwa14_observer(),
+            TorqueSource::Topic | TorqueSource::Direct => NatureNetwork::iiwa14(),
         }
-    })
+        .map_err(unusable)?,
+    };
+    let release = (release_after / network.period()).round() as usize;
+    NatureClassifier::new(network, &config.detection_thresholds(), release).map_err(unusable)
 }
 
 /// What a run did, for the report.
@@ -496,4 +505,38 @@ pub fn describe(report: &Report) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use contact_core::assets;
+
+    /// Without `--soft-hard-network` the classifier runs the bundled network of the torque source, the
+    /// network of the file it is compiled from, and a robot it does not fit is refused naming it.
+    #[test]
+    fn the_default_classifier_runs_the_bundled_network_of_the_torque_source() {
+        let config = contact_core::presets::iiwa::config();
+        for (source, file) in [
+            (TorqueSource::Topic, assets::iiwa14_nature_network()),
+            (TorqueSource::Direct, assets::iiwa14_nature_network()),
+            (
+                TorqueSource::Observer,
+                assets::iiwa14_nature_network_observer(),
+            ),
+        ] {
+            let bundled = nature_classifier(None, source, &config, 0.05).unwrap();
+            let read = nature_classifier(Some(&file), source, &config, 0.05).unwrap();
+            assert_eq!(bundled.network(), read.network(), "{source:?}");
+        }
+        let six_joints = contact_core::Config::new(vec![0.5; 6]);
+        let refused = nature_classifier(None, TorqueSource::Topic, &six_joints, 0.05).unwrap_err();
+        assert!(matches!(refused, Error::Classifier { path: None, .. }));
+        assert!(
+            refused
+                .to_string()
+                .starts_with("the bundled iiwa 14 Soft/Hard network: "),
+            "{refused}"
+        );
+    }
 }
