@@ -307,6 +307,11 @@ class Estimate:
     def hypotheses(self) -> list[Hypothesis]:
         """The contact tracker's hypotheses, most probable first; their probabilities sum to 1."""
     @property
+    def tracked_set(self) -> list[SetMember]:
+        """The tracked set, most probable first: the faces that explain every call since the contact's onset
+        within the χ² test at 99.9 %, with one point fixed on the link and one force fixed in the link frame;
+        empty until the tracker's first round of it ends, and with tracking off."""
+    @property
     def k_range(self) -> Optional[Tuple[int, int]]:
         """(k_min, k_max) of (4.26): the links that may carry the contact; None when no contact was detected."""
     @property
@@ -354,6 +359,29 @@ class Hypothesis:
     @property
     def age(self) -> int:
         """Calls since the hypothesis was born."""
+
+@final
+class SetMember:
+    """A face of the tracked set, world frame: the calls since the contact's onset, with one point fixed on
+    the link and one force fixed in the link frame, are explained at a point of this face within the set's
+    χ² test."""
+
+    @property
+    def link(self) -> int: ...
+    @property
+    def face(self) -> int: ...
+    @property
+    def point(self) -> _F64:
+        """The face's point that explains the calls best [m], (3,)."""
+    @property
+    def force(self) -> _F64:
+        """The force inside the friction cone that explains them best there [N], (3,)."""
+    @property
+    def statistic(self) -> float:
+        """The test's statistic: the summed penalised residual there less the least over the set's links."""
+    @property
+    def probability(self) -> float:
+        """Posterior mass of the face among the members."""
 
 @final
 class Candidate:

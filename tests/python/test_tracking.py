@@ -57,3 +57,27 @@ def test_tracking_off_or_a_published_method_reports_no_track(iiwa):
         for a, b in zip(q, tau):
             e = est.estimate(a, b)
             assert e.tracked is None and e.hypotheses == []
+
+
+def test_a_push_held_still_leaves_a_tracked_set_around_the_truth(iiwa):
+    """The arm still under a steady 60 N push on link 6: after 300 calls the tracked set is a few faces of the
+    links the torques allow (6 and 7: τ₇ ≈ 0 leaves link 7 the points whose moment about axis 7 vanishes),
+    its masses summing to 1 and its most probable face on link 6, one of them at the truth; tracking off
+    leaves none."""
+    rng = np.random.default_rng(7)
+    q = random_configuration(iiwa, rng, margin=0.3)
+    point, inward = iiwa.sample_surface_point(q, 6, 0.3, 0.6, 0.5)
+    exact = iiwa.point_jacobian(q, 6, point).T @ (60.0 * inward)
+    tau = exact + rng.normal(0.0, IIWA_SIGMA, (300, 7))
+    est = contactid.Estimator(iiwa)
+    for b in tau:
+        e = est.estimate(q, b)
+    members = e.tracked_set
+    assert 0 < len(members) < 50
+    assert {m.link for m in members} <= {6, 7} and members[0].link == 6
+    assert abs(sum(m.probability for m in members) - 1.0) < 1e-9
+    assert all(m.statistic >= 0.0 for m in members)
+    assert [m.probability for m in members] == sorted((m.probability for m in members), reverse=True)
+    assert min(np.linalg.norm(m.point - point) for m in members) < 5e-3
+    off = contactid.Estimator(iiwa, tracking=False)
+    assert off.estimate(q, tau[0]).tracked_set == []

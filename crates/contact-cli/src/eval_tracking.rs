@@ -79,15 +79,19 @@ pub fn run(options: &Options) -> Result<(), Error> {
     let _ = writeln!(
         out,
         "\n| link | contacts | samples | detected % | tracked: right link % | point median / p90 [mm] | force median [N] \
-         | truth held % | single sample: right link % | point median [mm] | C_p narrowing by 0.5 s \
+         | truth held % | tracked set: holds truth % | members | extent [mm] \
+         | single sample: right link % | point median [mm] | C_p narrowing by 0.5 s \
          | moments alone: point median / p90 [mm] |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        out,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for r in &rows {
         let link = link_label(r.link);
         let _ = writeln!(
             out,
-            "| {link} | {} | {} | {:.1} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0}× | {} |",
+            "| {link} | {} | {} | {:.1} | {:.1} | {:.1} / {:.1} | {:.2} | {:.1} | {:.1} | {:.0} | {:.0} | {:.1} | {:.1} | {:.0}× | {} |",
             r.contacts,
             r.samples,
             100.0 * r.detected,
@@ -96,6 +100,9 @@ pub fn run(options: &Options) -> Result<(), Error> {
             1e3 * r.tracked_point_p90,
             r.tracked_force_median,
             100.0 * r.held_truth,
+            100.0 * r.set_held_truth,
+            r.set_members_median,
+            1e3 * r.set_extent_median,
             100.0 * r.single_right_link,
             1e3 * r.single_point_median,
             r.narrowing_median,
@@ -113,6 +120,14 @@ pub fn run(options: &Options) -> Result<(), Error> {
          axes meet), the face centroids that the moments about the shoulder since the onset allow with the force \
          free from call to call (χ² within its 99 % quantile of the least), against the truth: a yardstick, not an \
          estimate."
+    );
+    let _ = writeln!(
+        out,
+        "\nTracked set: the faces that explain every call since the onset with one point fixed on the link and one \
+         force fixed in the link frame, within the χ² test of the point's two coordinates at 99.9 % \
+         (`Estimate::tracked_set`); it holds the truth when a member's face on the pushed link lies within 5 mm of \
+         it, the single-sample sets' radius; members and extent (the diagonal of the members' bounding box) are \
+         medians over the scored samples."
     );
     print!("{out}");
     Ok(())

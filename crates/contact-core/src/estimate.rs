@@ -14,6 +14,10 @@ pub const MAX_SEGMENTS: usize = 512;
 pub const MAX_FACES: usize = 2048;
 /// Hypotheses the contact tracker keeps (`Config::tracking`).
 pub const MAX_HYPOTHESES: usize = 16;
+/// Most faces of the tracked set one estimate holds ([`Estimate::tracked_set`]), the most probable kept;
+/// further ones are counted in [`Estimate::tracked_set_dropped`]. A still push on link 3 leaves a curve of some 50
+/// faces; more would grow the estimate that every call fills past what threads' stacks hold.
+pub const MAX_SET_MEMBERS: usize = 256;
 
 /// The kind of answer the torques allow (thesis §4.3.1 "Resume of singular cases").
 #[non_exhaustive]
@@ -157,6 +161,34 @@ pub struct Hypothesis {
     pub age: usize,
 }
 
+/// A face of the tracked set ([`Estimate::tracked_set`]): the calls summed since the contact's onset, with
+/// one point fixed on the link and one force fixed in the link frame, are explained at a point of this face
+/// within the χ² test of the set (`estimator/face_evidence`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SetMember {
+    /// Link index k, 1..=n.
+    pub link: usize,
+    /// Face of link k's surface.
+    pub face: usize,
+    /// The face's point that explains the summed calls best, world frame \[m\].
+    pub point: Point3<f64>,
+    /// The force inside the friction cone that explains them best there, world frame \[N\].
+    pub force: Vector3<f64>,
+    /// The test's statistic: the summed penalised residual there less the least over the set's links.
+    pub statistic: f64,
+    /// Posterior mass of the face among the members (they sum to 1, less the mass of those dropped).
+    pub probability: f64,
+}
+
+pub(crate) const EMPTY_MEMBER: SetMember = SetMember {
+    link: 0,
+    face: 0,
+    point: Point3::new(0.0, 0.0, 0.0),
+    force: Vector3::new(0.0, 0.0, 0.0),
+    statistic: 0.0,
+    probability: 0.0,
+};
+
 /// The contact an application acts on ([`Estimate::reported`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reported {
@@ -263,6 +295,9 @@ pub struct Estimate {
     pub(crate) held: Option<Candidate>,
     pub(crate) hypotheses: [Hypothesis; MAX_HYPOTHESES],
     pub(crate) n_hypotheses: usize,
+    pub(crate) tracked_set: [SetMember; MAX_SET_MEMBERS],
+    pub(crate) n_tracked_set: usize,
+    pub(crate) tracked_set_dropped: usize,
     /// ln p(τ | one contact somewhere on the k-range's links), uniform prior by area, up to the constant
     /// every likelihood of the call shares (the enhanced method; −∞ for the published ones).
     pub(crate) log_evidence: f64,
@@ -299,6 +334,9 @@ impl Default for Estimate {
             held: None,
             hypotheses: [EMPTY_HYPOTHESIS; MAX_HYPOTHESES],
             n_hypotheses: 0,
+            tracked_set: [EMPTY_MEMBER; MAX_SET_MEMBERS],
+            n_tracked_set: 0,
+            tracked_set_dropped: 0,
             log_evidence: f64::NEG_INFINITY,
             searched: false,
         }
@@ -319,6 +357,7 @@ impl std::fmt::Debug for Estimate {
             .field("truncated", &self.truncated)
             .field("held", &self.held)
             .field("hypotheses", &self.hypotheses())
+            .field("tracked_set", &self.tracked_set())
             .finish()
     }
 }
@@ -382,6 +421,22 @@ impl Estimate {
     /// only, with no solution set.
     pub fn searched(&self) -> bool {
         self.searched
+    }
+    /// The tracked set (`Config::tracking`): the faces that explain every call since the contact's onset
+    /// within the χ² test at 99.9 %, with one point fixed on the link and one force fixed in the link frame
+    /// (see [`SetMember`]), most probable first. Where the torques leave the point free along a curve
+    /// (links 3–4 of the iiwa, the arm still) it is that curve's faces and stays so, narrowing only as the
+    /// noise averages; where they fix it, the faces around it. Refreshed once per round of the tracker's
+    /// bounded evaluation (so built from the calls up to at most two rounds back); empty until the first
+    /// round ends, while a first contact is [`held`](Self::held), and when tracking is off.
+    pub fn tracked_set(&self) -> &[SetMember] {
+        &self.tracked_set[..self.n_tracked_set]
+    }
+    /// Faces of the tracked set beyond [`MAX_SET_MEMBERS`], the least probable, left out of
+    /// [`tracked_set`](Self::tracked_set) (apart from [`dropped`](Self::dropped), which counts the
+    /// single sample's).
+    pub fn tracked_set_dropped(&self) -> usize {
+        self.tracked_set_dropped
     }
     /// The tracked contact: the most probable hypothesis.
     pub fn tracked(&self) -> Option<&Hypothesis> {
@@ -471,6 +526,8 @@ impl Estimate {
         self.selected = None;
         self.held = None;
         self.n_hypotheses = 0;
+        self.n_tracked_set = 0;
+        self.tracked_set_dropped = 0;
         self.log_evidence = f64::NEG_INFINITY;
         self.searched = true;
     }

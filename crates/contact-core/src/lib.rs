@@ -69,7 +69,7 @@ pub use dynamics::{Dynamics, DynamicsError, JointMatrix};
 pub use error::{Error, EstimateError, UnknownMethod};
 pub use estimate::{
     Candidate, Estimate, FaceMember, Hypothesis, Kind, MAX_CANDIDATES, MAX_FACES, MAX_HYPOTHESES,
-    MAX_SEGMENTS, Origin, PLAUSIBLE, Reported, Segment,
+    MAX_SEGMENTS, MAX_SET_MEMBERS, Origin, PLAUSIBLE, Reported, Segment, SetMember,
 };
 pub use estimator::{Config, ConfigError, Estimator, Method};
 pub use history::MAX_HISTORY;

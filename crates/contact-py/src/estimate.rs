@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use crate::candidate::{Member, PyCandidate};
 use crate::convert::{ArrayArg, Out1, finite3, point3, vector3};
 use crate::hypothesis::PyHypothesis;
+use crate::set_member::PySetMember;
 
 /// The result of one `Estimator.estimate` call: an owned copy of the used part of the core's fixed-capacity
 /// estimate, with the faces of a surface region already in world coordinates.
@@ -23,6 +24,7 @@ pub struct PyEstimate {
     pub(crate) truncated: bool,
     pub(crate) least_force: Option<f64>,
     pub(crate) hypotheses: Vec<contact_core::Hypothesis>,
+    pub(crate) tracked_set: Vec<contact_core::SetMember>,
     pub(crate) searched: bool,
     /// What the interaction handler reads of the estimate (the core's reading, taken with the snapshot).
     pub(crate) sensed: Sensed,
@@ -49,6 +51,7 @@ impl PyEstimate {
             dropped: e.dropped(),
             truncated: e.truncated(),
             hypotheses: e.hypotheses().to_vec(),
+            tracked_set: e.tracked_set().to_vec(),
             searched: e.searched(),
         }
     }
@@ -125,6 +128,13 @@ impl PyEstimate {
     #[getter]
     fn hypotheses(&self) -> Vec<PyHypothesis> {
         self.hypotheses.iter().map(|&h| PyHypothesis(h)).collect()
+    }
+    /// The tracked set, most probable first: the faces that explain every call since the contact's onset
+    /// within the χ² test at 99.9 %, with one point fixed on the link and one force fixed in the link frame;
+    /// empty until the tracker's first round of it ends, and with tracking off.
+    #[getter]
+    fn tracked_set(&self) -> Vec<PySetMember> {
+        self.tracked_set.iter().map(|&m| PySetMember(m)).collect()
     }
     /// (k_min, k_max) of (4.26), or None when no contact was detected.
     #[getter]

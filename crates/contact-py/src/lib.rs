@@ -24,6 +24,7 @@ mod nature;
 mod observer;
 mod planar;
 mod robot;
+mod set_member;
 mod simulated_contact;
 mod simulator;
 
@@ -40,6 +41,7 @@ use crate::nature::{PyNatureClassifier, nature_input, simulate_nature_episodes};
 use crate::observer::PyMomentumObserver;
 use crate::planar::{PyPlanarArm, PyPlanarCandidate, PyPlanarEstimate, PyPlanarEstimator};
 use crate::robot::PyRobot;
+use crate::set_member::PySetMember;
 use crate::simulated_contact::PySimulatedContact;
 use crate::simulator::PySimulator;
 
@@ -50,6 +52,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEstimate>()?;
     m.add_class::<PyCandidate>()?;
     m.add_class::<PyHypothesis>()?;
+    m.add_class::<PySetMember>()?;
     m.add_class::<PySimulator>()?;
     m.add_class::<PyMomentumObserver>()?;
     m.add_class::<PyHandler>()?;

@@ -40,13 +40,20 @@
 //! [`FACE_BIRTH`] times the weight of the most probable hypothesis: if the summed evidence is right, their
 //! own calls soon outweigh the rest.
 //!
+//! **The tracked set.** Where the calls leave the point free along a curve and the force does not turn
+//! in the link frame (a still arm), no bank of Gaussians holds what they say: the set stays a curve. The
+//! tracker therefore also publishes the χ²-thick set of the calls since the onset with the point and the
+//! force fixed in the link frame (`tracked_set::TrackedSet`, `Estimate::tracked_set`), whose walk starts
+//! from the call's candidates and the bank's hypotheses.
+//!
 //! **A second contact** (Algorithm 16, `two_contacts`). A settled hypothesis is snapshotted every
 //! [`ANCHOR_EVERY`] calls; when a second contact joins, the first is held as the oldest of the last
 //! [`ANCHORS`] snapshots of it — as it was before the second's rise, which the track's own drift would
 //! otherwise partly absorb — and the bank starts over on the torques that remain.
 //!
 //! **Bounded work.** Per call: one update of each of at most [`MAX_HYPOTHESES`] hypotheses, the births of
-//! at most `MAX_CANDIDATES` candidates and [`FACE_BIRTHS`] faces, and `face_evidence`'s share of faces.
+//! at most `MAX_CANDIDATES` candidates and [`FACE_BIRTHS`] faces, `face_evidence`'s share of faces and
+//! the tracked set's `SET_FITS` faces.
 
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
 
@@ -54,6 +61,7 @@ use super::evidence::{ForceModel, LinkEvidence};
 use super::face_evidence::{FaceEvidence, ScoredFace};
 use super::posterior::CELL_RADIUS;
 use super::surface_fit::{face_tangents, weighted_residual};
+use super::tracked_set::TrackedSet;
 use super::two_contacts::HeldContact;
 use crate::estimate::{Candidate, Estimate, Hypothesis, Kind, MAX_HYPOTHESES, Origin};
 use crate::kinematics::Kinematics;
@@ -140,6 +148,8 @@ pub(crate) struct ContactTracker {
     len: usize,
     calls: usize,
     faces: FaceEvidence,
+    /// The faces that explain every call since the onset (`tracked_set::TrackedSet`).
+    set: TrackedSet,
     /// Snapshots of the settled hypothesis, oldest first (module docs).
     anchors: [Track; ANCHORS],
     n_anchors: usize,
@@ -152,6 +162,7 @@ impl ContactTracker {
             len: 0,
             calls: 0,
             faces: FaceEvidence::new(model),
+            set: TrackedSet::new(model),
             anchors: [NO_TRACK; ANCHORS],
             n_anchors: 0,
         }
@@ -162,6 +173,7 @@ impl ContactTracker {
         self.len = 0;
         self.n_anchors = 0;
         self.faces.clear();
+        self.set.clear();
     }
 
     /// The most probable hypothesis if it is settled: probability at least [`SETTLED`], past its
@@ -279,6 +291,18 @@ impl ContactTracker {
             if self.faces.round_ended() {
                 self.give_birth_from_faces(input, k_range, &mut evidence);
             }
+            // The walk starts where the call's candidates and the hypotheses are (besides the set itself).
+            let starts = estimate
+                .candidates()
+                .iter()
+                .map(|c| (c.link, c.face))
+                .chain(self.tracks[..self.len].iter().map(|t| (t.link, t.face)));
+            self.set.add(
+                input.model,
+                k_range,
+                |k| link_evidence(&mut evidence, input, k),
+                starts,
+            );
         }
         self.normalise();
         self.merge();
@@ -492,6 +516,7 @@ impl ContactTracker {
             };
             estimate.n_hypotheses += 1;
         }
+        self.set.write(input.kin, estimate);
     }
 }
 

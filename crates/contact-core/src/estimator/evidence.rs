@@ -133,6 +133,15 @@ impl LinkEvidence {
         }
     }
 
+    /// Adds `other`'s calls (the same link, in its frame): G, h and t are sums over the joints, so their
+    /// sums over calls give the residual Σ_s r_s(p, F) of one point and one force fixed in the link frame
+    /// over every call summed, and the fit and likelihood of that batch with the prior counted once.
+    pub fn add(&mut self, other: &Self) {
+        self.information += other.information;
+        self.rhs += other.rhs;
+        self.total += other.total;
+    }
+
     /// N(p) and b(p) at a point of the link frame.
     ///
     /// With P = [p]× (Pᵀ = −P) and G = [A K; Kᵀ C]: N = A + KP + (KP)ᵀ − PCP and b = h_F − p × h_M. Column j

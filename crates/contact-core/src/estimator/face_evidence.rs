@@ -9,6 +9,10 @@
 //! L_f(t) = Σ_{s≤t} ln p(τ_s | k, c_f) at the face's centroid c_f, and the faces of largest L_f are where
 //! the curves cross.
 //!
+//! A sum of single-sample likelihoods counts the force prior and the Occam factor once per call; it steers
+//! births only. What the calls since the onset hold together — the χ²-thick tracked set, with the prior and
+//! the Occam factor counted once — is `tracked_set`, on every link of the k-range and every face.
+//!
 //! **Bounded work.** A call evaluates every [`STRIDE`]-th face of each such link in the k-range, in turn, so
 //! each face is read once per [`STRIDE`] calls; faces are compared by their mean, which estimates
 //! L_f(t)/t from the samples that face has seen.
@@ -19,7 +23,7 @@ use crate::model::{MAX_JOINTS, RobotModel};
 /// Faces of a link read per call: one in this many.
 pub(crate) const STRIDE: usize = 64;
 /// Contact parameters one sample must fix to place the point: the force's three and the point's two.
-const CONTACT_PARAMETERS: usize = 5;
+pub(crate) const CONTACT_PARAMETERS: usize = 5;
 
 /// Whether one sample's torques leave a contact on link k free along a curve of its surface: fewer torques
 /// than a contact's parameters.

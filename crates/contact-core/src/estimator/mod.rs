@@ -48,6 +48,7 @@ mod solution_sets;
 mod surface_fit;
 mod thick_set;
 mod tracked_call;
+mod tracked_set;
 mod two_contacts;
 
 use crate::error::EstimateError;

@@ -14,7 +14,7 @@
 //! τ = J_a(q, p_a)ᵀF_a + J_b(q, p_b)ᵀF_b. Each true contact is scored by the estimate's contact on its link
 //! (the tracked one or the held one) nearest to it.
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
 use crate::estimator::{Config, ConfigError, Estimator, leaves_the_point_free};
@@ -29,6 +29,12 @@ use pushes::{Push, PushSamples, TrueContact, draw_pushes};
 pub const RAMP: f64 = 0.1;
 /// A hypothesis within this distance of the true point, on its link, holds the truth \[m\].
 pub const HOLDS_TRUTH: f64 = 0.01;
+/// The tracked set holds the truth when a member's face on the pushed link (its triangle, as a member
+/// stands for a face holding an admitted point) lies within this distance of the true point \[m\]: the
+/// radius the single-sample sets are scored by (`evaluation::COVERAGE_RADIUS`), so that both kinds of set
+/// answer the same question, and tighter than [`HOLDS_TRUTH`], which gives a point hypothesis the slack of
+/// its cell.
+pub const SET_HOLDS_TRUTH: f64 = crate::evaluation::COVERAGE_RADIUS;
 
 /// What to simulate.
 #[derive(Clone, Debug, PartialEq)]
@@ -114,6 +120,14 @@ pub struct TrackingRow {
     pub tracked_force_median: f64,
     /// Share of samples in which some hypothesis on the pushed link lies within [`HOLDS_TRUTH`].
     pub held_truth: f64,
+    /// Share of samples whose tracked set (`Estimate::tracked_set`) has a member face on the pushed link
+    /// within [`SET_HOLDS_TRUTH`] of the truth.
+    pub set_held_truth: f64,
+    /// The tracked set's members, median over the scored samples.
+    pub set_members_median: f64,
+    /// The tracked set's extent \[m\] (the diagonal of its members' bounding box), median over the scored
+    /// samples.
+    pub set_extent_median: f64,
     /// The single-sample selection beside it, over the samples where it was searched
     /// (`Config::search_every`): the share on the pushed link.
     pub single_right_link: f64,
@@ -137,6 +151,9 @@ struct PushScore {
     tracked_right: usize,
     detected: usize,
     held: usize,
+    set_held: usize,
+    set_members: Vec<f64>,
+    set_extent: Vec<f64>,
     single_point: Vec<f64>,
     single_right: usize,
     single_samples: usize,
@@ -328,6 +345,34 @@ pub fn push_series(
         .collect()
 }
 
+/// One push's true contact over its samples, for tests that check the physics against it.
+#[derive(Clone, Debug)]
+pub struct PushTruth {
+    /// The pushed link, 1..=n.
+    pub link: usize,
+    /// The face of the truth model's surface holding the point.
+    pub face: usize,
+    /// The point, fixed in the link frame \[m\].
+    pub point_local: Point3<f64>,
+    /// Per sample in time order: q, τ (with the protocol's noise) and the true force, world frame \[N\].
+    pub samples: Vec<(Vec<f64>, Vec<f64>, Vector3<f64>)>,
+}
+
+/// The pushes of `protocol` (one contact each) with their true contacts.
+pub fn push_truths(truth: &RobotModel, protocol: &TrackingProtocol) -> Vec<PushTruth> {
+    draw_pushes(truth, protocol)
+        .iter()
+        .map(|push| PushTruth {
+            link: push.first.link,
+            face: push.first.face,
+            point_local: push.first.point_local,
+            samples: PushSamples::new(truth, protocol, push)
+                .map(|sample| (sample.q, sample.tau, sample.first.force))
+                .collect(),
+        })
+        .collect()
+}
+
 fn score(
     truth: &RobotModel,
     model: &RobotModel,
@@ -389,6 +434,18 @@ fn score(
             .iter()
             .any(|h| h.link == truth.link && (h.point - truth.point).norm() <= HOLDS_TRUTH);
         out.held += usize::from(held);
+        let set = estimate.tracked_set();
+        let surface = model.surface(truth.link);
+        let set_held = set.iter().any(|m| {
+            m.link == truth.link
+                && surface.is_some_and(|s| {
+                    let local = push.first.point_local;
+                    (s.closest_point_on_face(m.face, &local) - local).norm() <= SET_HOLDS_TRUTH
+                })
+        });
+        out.set_held += usize::from(set_held);
+        out.set_members.push(set.len() as f64);
+        out.set_extent.push(extent(set.iter().map(|m| m.point)));
         let Some(tracked) = estimate.tracked() else {
             out.tracked_point.push(f64::INFINITY);
             out.tracked_force.push(f64::INFINITY);
@@ -464,6 +521,7 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
     let (mut tracked_point, mut tracked_force, mut single_point, mut narrowing) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut tracked_right, mut held, mut single_right, mut detected) = (0, 0, 0, 0);
+    let (mut set_held, mut set_members, mut set_extent) = (0, Vec::new(), Vec::new());
     let mut single_samples = 0;
     let mut moments = Vec::new();
     for s in scores {
@@ -477,6 +535,9 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
         tracked_right += s.tracked_right;
         detected += s.detected;
         held += s.held;
+        set_held += s.set_held;
+        set_members.extend(&s.set_members);
+        set_extent.extend(&s.set_extent);
         single_right += s.single_right;
         single_samples += s.single_samples;
     }
@@ -484,6 +545,9 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
     row.tracked_right_link = share(tracked_right);
     row.detected = share(detected);
     row.held_truth = share(held);
+    row.set_held_truth = share(set_held);
+    row.set_members_median = quantile(&mut set_members, 0.5);
+    row.set_extent_median = quantile(&mut set_extent, 0.5);
     row.single_right_link = single_right as f64 / single_samples.max(1) as f64;
     row.tracked_point_median = quantile(&mut tracked_point, 0.5);
     row.tracked_point_p90 = quantile(&mut tracked_point, 0.9);
@@ -493,6 +557,18 @@ fn summarise<'a>(link: usize, scores: impl Iterator<Item = &'a PushScore>) -> Tr
     row.moments_alone =
         (!moments.is_empty()).then(|| (quantile(&mut moments, 0.5), quantile(&mut moments, 0.9)));
     row
+}
+
+/// The diagonal of the bounding box of `points` \[m\], 0 for none.
+fn extent(points: impl Iterator<Item = Point3<f64>>) -> f64 {
+    let (lo, hi) = points.fold(
+        (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
+    );
+    if lo.x <= hi.x { (hi - lo).norm() } else { 0.0 }
 }
 
 /// The q-quantile (nearest rank) of `values`, NaN for none.
