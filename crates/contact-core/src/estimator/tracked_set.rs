@@ -21,6 +21,11 @@ pub(crate) const SET_FITS: usize = 16;
 /// faces on link 3, 27 calls) and the next (some 700 faces of a 20-call window) end.
 const SET_NARROWING: usize = 4;
 const SET_PATIENCE: usize = 32;
+/// After a published set, the next round starts once the window holds the calls that set was judged on
+/// and this share of them again: while one force explains the calls the set narrows as the noise averages,
+/// as 1/√t, so a round on barely more calls would publish nearly the same set, and the rounds of a long
+/// contact then cost a number of calls logarithmic in its length instead of [`SET_FITS`] fits on every call.
+const SET_REFRESH_SHARE: f64 = 0.5;
 /// A fitted face whose statistic is within this many times the set's bound opens its neighbours to the walk:
 /// a face that fails narrowly may lie between members (the friction cone cuts the torques' own set into
 /// pieces a face or two apart, as in `thick_set`).
@@ -96,7 +101,8 @@ const NO_FIT: FaceFit = FaceFit {
 /// faces that share an edge, on the links of that call's k-range (4.26), from the members published before,
 /// the call's candidates and the tracker's hypotheses, entering a face's neighbours only where the face is
 /// within [`SET_REACH`] bounds of the least so far (the work follows the set's size, not the mesh's, as in
-/// `thick_set`). The set is published when the walk ends; its points are fixed on their links, so the
+/// `thick_set`). After a published set the next round waits until the window has grown by half
+/// ([`SET_REFRESH_SHARE`]). The set is published when the walk ends; its points are fixed on their links, so the
 /// current pose places them.
 pub(crate) struct TrackedSet {
     /// Per link: the calls of the window (since the onset, or since the model's check last failed), and
@@ -123,6 +129,8 @@ pub(crate) struct TrackedSet {
     /// The published set, link frame, most probable first; the least probable beyond [`MAX_SET_MEMBERS`]
     /// are counted.
     members: Vec<SetMember>,
+    /// The window's calls the published set was judged on (0: none, or the window started over since).
+    published_calls: usize,
     dropped: usize,
 }
 
@@ -152,6 +160,7 @@ impl TrackedSet {
             head: 0,
             least: f64::INFINITY,
             members: Vec::with_capacity(MAX_SET_MEMBERS),
+            published_calls: 0,
             dropped: 0,
         }
     }
@@ -162,6 +171,7 @@ impl TrackedSet {
         self.window_calls = 0;
         self.in_round = false;
         self.members.clear();
+        self.published_calls = 0;
         self.dropped = 0;
     }
 
@@ -201,6 +211,10 @@ impl TrackedSet {
         self.window_calls += 1;
         self.recent_calls += 1;
         if !self.in_round {
+            if (self.window_calls as f64) < (1.0 + SET_REFRESH_SHARE) * self.published_calls as f64
+            {
+                return;
+            }
             self.start_round(model, k_range, starts);
         }
         self.walk_on(model);
@@ -289,8 +303,10 @@ impl TrackedSet {
             // and the set published before stays (it was valid for the point, which has not moved).
             self.sums = self.recent;
             self.window_calls = self.recent_calls;
+            self.published_calls = 0;
             return;
         }
+        self.published_calls = self.snapshot_calls;
         let bound = chi2_bound(SET_DOF);
         let (least, fits) = (self.least, &self.fits);
         let within = |&&(k, f): &&(usize, usize)| fits[k][f].penalised - least <= bound;
