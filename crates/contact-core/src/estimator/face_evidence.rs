@@ -52,10 +52,8 @@ pub(crate) struct ScoredFace {
 impl FaceEvidence {
     pub fn new(model: &RobotModel) -> Self {
         let faces = |k: usize| {
-            let free = (1..=model.n_joints()).contains(&k) && leaves_the_point_free(k);
-            free.then(|| model.surface(k))
-                .flatten()
-                .map_or(0, |s| s.face_count())
+            let surface = model.surface(k).filter(|_| leaves_the_point_free(k));
+            surface.map_or(0, |s| s.face_count())
         };
         Self {
             sums: (0..=MAX_JOINTS).map(|k| vec![0.0; faces(k)]).collect(),

@@ -82,11 +82,7 @@ impl ThickSetWorkspace {
     pub fn new(model: &RobotModel) -> Self {
         let visited = (0..=MAX_JOINTS)
             .map(|k| {
-                let faces = (1..=model.n_joints())
-                    .contains(&k)
-                    .then(|| model.surface(k))
-                    .flatten()
-                    .map_or(0, |s| s.face_count());
+                let faces = model.surface(k).map_or(0, |s| s.face_count());
                 vec![0; faces]
             })
             .collect();

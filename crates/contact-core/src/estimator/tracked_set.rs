@@ -136,13 +136,8 @@ pub(crate) struct TrackedSet {
 
 impl TrackedSet {
     pub fn new(model: &RobotModel) -> Self {
-        let faces = |k: usize| {
-            (1..=model.n_joints())
-                .contains(&k)
-                .then(|| model.surface(k))
-                .flatten()
-                .map_or(0, |s| s.face_count())
-        };
+        // `surface(k)` is `None` off 1..=n: those links get no faces.
+        let faces = |k: usize| model.surface(k).map_or(0, |s| s.face_count());
         let total: usize = (0..=MAX_JOINTS).map(faces).sum();
         Self {
             sums: [None; MAX_JOINTS + 1],
