@@ -97,6 +97,15 @@ impl TrackingProtocol {
     fn scored_start(&self) -> f64 {
         self.second_onset.unwrap_or(0.0) + self.scored_from
     }
+
+    /// The indices of the first and the last scored sample: from [`scored_start`](Self::scored_start)
+    /// until the force begins to fall.
+    fn scored_samples(&self) -> (usize, usize) {
+        (
+            (self.scored_start() * self.rate).ceil() as usize,
+            ((self.duration - RAMP) * self.rate).floor() as usize,
+        )
+    }
 }
 
 /// The figures of one link's pushes (`link` 0: all together), over their scored samples.
@@ -383,8 +392,7 @@ fn score(
     let Ok(mut estimator) = Estimator::new(model, config.clone()) else {
         return PushScore::default();
     };
-    let first_scored = (protocol.scored_start() * protocol.rate).ceil() as usize;
-    let last_scored = ((protocol.duration - RAMP) * protocol.rate).floor() as usize;
+    let (first_scored, last_scored) = protocol.scored_samples();
     let narrowed_at = (0.5 * protocol.rate).round() as usize;
     let mut out = PushScore::default();
     let mut first_trace = None;
@@ -477,8 +485,7 @@ fn score_two_contacts(
     let Ok(mut estimator) = Estimator::new(model, config.clone()) else {
         return TwoContactScore::default();
     };
-    let first_scored = (protocol.scored_start() * protocol.rate).ceil() as usize;
-    let last_scored = ((protocol.duration - RAMP) * protocol.rate).floor() as usize;
+    let (first_scored, last_scored) = protocol.scored_samples();
     let mut out = TwoContactScore::default();
     for sample in PushSamples::new(truth, protocol, push) {
         let estimate = estimator.estimate(&sample.q, &sample.tau);
