@@ -163,7 +163,7 @@ pub struct Hypothesis {
 
 /// A face of the tracked set ([`Estimate::tracked_set`]): the calls summed since the contact's onset, with
 /// one point fixed on the link and one force fixed in the link frame, are explained at a point of this face
-/// within the χ² test of the set (`estimator/face_evidence`).
+/// within the χ² test of the set (`estimator/tracked_set`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SetMember {
     /// Link index k, 1..=n.

@@ -35,10 +35,12 @@
 //! which a newborn gathers its evidence.
 //!
 //! **Births where single samples cannot place the point.** On links whose samples leave a curve of points
-//! (`face_evidence`), no candidate of one sample need lie near the truth; there the faces whose evidence,
-//! summed since the onset, is largest give birth too, after each round over the faces, with
-//! [`FACE_BIRTH`] times the weight of the most probable hypothesis: if the summed evidence is right, their
-//! own calls soon outweigh the rest.
+//! (`face_filter`), no candidate of one sample need lie near the truth; there the face filter — the exact
+//! posterior over the faces of those links under this model, one Kalman filter over the force per face —
+//! gives birth at its most probable faces after each of its steps, with the weight of the most probable
+//! hypothesis times the filter's posterior ratio of the newborn's face to that hypothesis's face (within
+//! [`FACE_BIRTH`] and its inverse: the filter holds the force over blocks of calls and the point at the
+//! centroid, so its ratio steers the bank and the bank's own calls decide).
 //!
 //! **The tracked set.** Where the calls leave the point free along a curve and the force does not turn
 //! in the link frame (a still arm), no bank of Gaussians holds what they say: the set stays a curve. The
@@ -52,13 +54,13 @@
 //! otherwise partly absorb — and the bank starts over on the torques that remain.
 //!
 //! **Bounded work.** Per call: one update of each of at most [`MAX_HYPOTHESES`] hypotheses, the births of
-//! at most `MAX_CANDIDATES` candidates and [`FACE_BIRTHS`] faces, `face_evidence`'s share of faces and
+//! at most `MAX_CANDIDATES` candidates and [`FACE_BIRTHS`] faces, the face filter's share of faces and
 //! the tracked set's `SET_FITS` faces.
 
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
 
 use super::evidence::{ForceModel, LinkEvidence};
-use super::face_evidence::{FaceEvidence, ScoredFace};
+use super::face_filter::{FaceFilter, ScoredFace};
 use super::posterior::CELL_RADIUS;
 use super::surface_fit::{face_tangents, weighted_residual};
 use super::tracked_set::TrackedSet;
@@ -74,11 +76,11 @@ const BIRTH: f64 = 1e-3;
 const POINT_DRIFT: f64 = 3e-5;
 /// Standard deviation of the force's random walk per call \[N\]: 200 N/s at 1 kHz, a hand's push changing
 /// as fast as people push, and no looser. Where a sample leaves the point free along a curve
-/// (`face_evidence`), the point and the force's magnitude trade along it (a longer lever, a smaller force),
+/// (`face_filter`), the point and the force's magnitude trade along it (a longer lever, a smaller force),
 /// and only the force's steadiness and its turning in the link frame tell them apart. One value for every
 /// link: hypotheses on different links are compared by their predictive densities, which a looser walk on
 /// one of them would widen.
-const FORCE_DRIFT: f64 = 0.2;
+pub(super) const FORCE_DRIFT: f64 = 0.2;
 /// Gauss–Newton steps of one update: a track moves little between calls, and the next call goes on from
 /// where this one's step landed.
 const ITERATIONS: usize = 1;
@@ -91,9 +93,10 @@ const PRUNE: f64 = 1e-6;
 const GRACE: usize = 50;
 /// Candidate probability below which no hypothesis is born.
 const BIRTH_FLOOR: f64 = 1e-3;
-/// A face of largest summed evidence is born with this share of the most probable hypothesis's weight.
+/// Bound of the face filter's posterior ratio that a newborn of its faces is given against the most probable
+/// hypothesis (and the share it is given against a hypothesis on a link the filter does not hold).
 const FACE_BIRTH: f64 = 1e-3;
-/// Faces of largest summed evidence born per round, and their least spacing on a link \[m\].
+/// Faces of the face filter born per step, and their least spacing on a link \[m\].
 const FACE_BIRTHS: usize = 3;
 const FACE_SPACING: f64 = 0.02;
 /// Probability from which the most probable hypothesis counts as settled (`Config::search_every`).
@@ -147,7 +150,7 @@ pub(crate) struct ContactTracker {
     tracks: [Track; MAX_HYPOTHESES],
     len: usize,
     calls: usize,
-    faces: FaceEvidence,
+    faces: FaceFilter,
     /// The faces that explain every call since the onset (`tracked_set::TrackedSet`).
     set: TrackedSet,
     /// Snapshots of the settled hypothesis, oldest first (module docs).
@@ -156,12 +159,12 @@ pub(crate) struct ContactTracker {
 }
 
 impl ContactTracker {
-    pub fn new(model: &RobotModel) -> Self {
+    pub fn new(model: &RobotModel, force_model: ForceModel) -> Self {
         Self {
             tracks: [NO_TRACK; MAX_HYPOTHESES],
             len: 0,
             calls: 0,
-            faces: FaceEvidence::new(model),
+            faces: FaceFilter::new(model, force_model),
             set: TrackedSet::new(model),
             anchors: [NO_TRACK; ANCHORS],
             n_anchors: 0,
@@ -288,7 +291,7 @@ impl ContactTracker {
             self.faces.add(input.model, k_range, |k| {
                 link_evidence(&mut evidence, input, k)
             });
-            if self.faces.round_ended() {
+            if self.faces.step_ended() {
                 self.give_birth_from_faces(input, k_range, &mut evidence);
             }
             // The walk starts where the call's candidates and the hypotheses are (besides the set itself).
@@ -358,7 +361,7 @@ impl ContactTracker {
         }
     }
 
-    /// Births at the faces of largest summed evidence (see the module docs).
+    /// Births at the faces of largest posterior under the face filter (see the module docs).
     fn give_birth_from_faces(
         &mut self,
         input: &TrackingInput,
@@ -368,10 +371,11 @@ impl ContactTracker {
         let mut best = [ScoredFace {
             link: 0,
             face: 0,
-            mean: f64::NEG_INFINITY,
+            score: f64::NEG_INFINITY,
+            force: Vector3::zeros(),
         }; FACE_BIRTHS];
         let tracks = &self.tracks[..self.len];
-        // Links the call's torques still allow (the sums of an earlier, broader k-range stay).
+        // Links the call's torques still allow.
         let unexplained = |k: usize, face: usize| {
             (k_min..=k_max).contains(&k)
                 && input.model.surface(k).is_some_and(|s| {
@@ -384,33 +388,32 @@ impl ContactTracker {
         let found = self
             .faces
             .best(input.model, FACE_SPACING, unexplained, &mut best);
-        let top = tracks
-            .iter()
-            .map(|t| t.log_weight)
-            .fold(f64::NEG_INFINITY, f64::max);
-        let log_weight = if top.is_finite() {
-            top + FACE_BIRTH.ln()
-        } else {
-            0.0
-        };
+        // The filter's posterior of a newborn against that of the most probable hypothesis's face, where
+        // the filter scores it (a hypothesis on a link it does not filter: a small share).
+        let top = tracks.first().map(|t| {
+            let score = self.faces.score(input.model, t.link, t.face);
+            (t.log_weight, score)
+        });
         let (_, most) = ONSET_POINT_SIGMA;
         let covariance = isotropic(1.0 / input.force_model.prior_information, most * most);
+        let bound = -FACE_BIRTH.ln();
         for scored in &best[..found] {
-            let (Some(surface), Some(link_evidence)) = (
+            let (Some(surface), Some(_)) = (
                 input.model.surface(scored.link),
                 link_evidence(evidence, input, scored.link),
             ) else {
                 continue;
             };
-            let centroid = surface.centroid(scored.face);
-            let Some(fit) = link_evidence.fit(&centroid, &-surface.normal(scored.face)) else {
-                continue;
+            let log_weight = match top {
+                Some((weight, Some(score))) => weight + (scored.score - score).clamp(-bound, bound),
+                Some((weight, None)) => weight - bound,
+                None => 0.0,
             };
             self.place(Track {
                 link: scored.link,
                 face: scored.face,
-                point: centroid,
-                force: fit.force,
+                point: surface.centroid(scored.face),
+                force: scored.force,
                 covariance,
                 log_weight,
                 born: self.calls,

@@ -142,6 +142,12 @@ impl LinkEvidence {
         self.total += other.total;
     }
 
+    /// N(p), b(p) and t at a point of the link frame: r(p, F) = t − 2 b(p)ᵀF + Fᵀ N(p) F.
+    pub fn quadratic(&self, p: &Point3<f64>) -> (Matrix3<f64>, Vector3<f64>, f64) {
+        let (normal, rhs) = self.normal_equations(p);
+        (normal, rhs, self.total)
+    }
+
     /// N(p) and b(p) at a point of the link frame.
     ///
     /// With P = [p]× (Pᵀ = −P) and G = [A K; Kᵀ C]: N = A + KP + (KP)ᵀ − PCP and b = h_F − p × h_M. Column j

@@ -12,7 +12,7 @@
 //! geometric candidate and from spread seed faces, on every link of the k-range), `thick_set` (the
 //! χ²-thick solution set over the face graph), `posterior` (its cells, their probabilities, the most
 //! probable selected), sequenced by `evidence_decision`. Over the calls: `contact_tracking` (each contact
-//! tracked on its link, `face_evidence` its births where samples leave a curve), `tracked_call` (a call with
+//! tracked on its link, `face_filter` its births where samples leave a curve), `tracked_call` (a call with
 //! the tracker) and `two_contacts` (Algorithm 16).
 
 use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
@@ -38,7 +38,7 @@ mod config;
 mod contact_tracking;
 mod evidence;
 mod evidence_decision;
-mod face_evidence;
+mod face_filter;
 mod face_fits;
 mod line_hits;
 mod modes;
@@ -54,7 +54,7 @@ mod two_contacts;
 use crate::error::EstimateError;
 pub use config::{Config, ConfigError, Method};
 #[cfg(feature = "sim")]
-pub(crate) use face_evidence::leaves_the_point_free;
+pub(crate) use face_filter::leaves_the_point_free;
 
 /// Spread of the history prior (Hypothesis 8) when the previous estimate has no covariance (a solution-set
 /// member): loose enough that any point the torques determine overrides it, tight enough to pick one member
@@ -227,6 +227,7 @@ impl<'m> Estimator<'m> {
         if !(config.force_prior_sigma.is_finite() && config.force_prior_sigma > 0.0) {
             return Err(ConfigError::ForcePrior(config.force_prior_sigma));
         }
+        let force_model = ForceModel::new(config.force_prior_sigma, config.friction);
         Ok(Self {
             model,
             history: History::new(config.history_length),
@@ -234,12 +235,12 @@ impl<'m> Estimator<'m> {
             empty_set_links: 0,
             empty_set_planes: [(Point3::origin(), Vector3::zeros()); MAX_JOINTS + 1],
             region_links: 0,
-            force_model: ForceModel::new(config.force_prior_sigma, config.friction),
+            force_model,
             evidence: [None; MAX_JOINTS + 1],
             modes: Modes::new(),
             thick_set: ThickSetWorkspace::new(model),
             posterior: PosteriorWorkspace::new(),
-            tracker: ContactTracker::new(model),
+            tracker: ContactTracker::new(model, force_model),
             held: None,
             pending: None,
             restored: None,

@@ -1,12 +1,12 @@
 //! The tracked set: the faces that explain every call since the contact's onset, with one point fixed on
 //! the link and one force fixed in the link frame, by the χ² test of the evidence summed over those calls
-//! (the prior and the Occam factor counted once, where `face_evidence`'s sum of single-sample likelihoods
-//! counts them once per call); see [`TrackedSet`].
+//! (the prior and the Occam factor counted once, where a sum of single-sample likelihoods would count them
+//! once per call); see [`TrackedSet`].
 
 use nalgebra::{Point3, Vector3};
 
 use super::evidence::LinkEvidence;
-use super::face_evidence::CONTACT_PARAMETERS;
+use super::face_filter::CONTACT_PARAMETERS;
 use super::surface_fit::face_tangents;
 use crate::estimate::{Estimate, MAX_SET_MEMBERS, SetMember};
 use crate::kinematics::Kinematics;
@@ -66,7 +66,7 @@ const NO_FIT: FaceFit = FaceFit {
 /// carries every call at the cost of one per call. On it, the penalised residual
 /// P(p, F) = Σ_s r_s(p, F) + |F|²/σ_F² counts the force prior once per contact and its likelihood
 /// ln p(τ_1..t | k, p) = −½ min_F P − ½ ln det(N + λI) + const counts the Occam factor once — not once per
-/// call, as a sum of single-sample likelihoods would (`FaceEvidence`), which would favour the long lever
+/// call, as a sum of single-sample likelihoods would, which would favour the long lever
 /// and small force of a curve's far end by a factor growing with the calls.
 ///
 /// **The test.** Face f of link k is fitted as P_f = min over p in the face (its triangle) and F in the
