@@ -89,23 +89,24 @@ fn history_carries_a_held_contact_through_the_elbow_singularity() {
     let path = sweep(&q0);
 
     let local = contact.point_local;
-    // Hypothesis 8 as the thesis has it: the tracker (which replaces its prior) off.
-    let thesis = Config {
+    // Hypothesis 8 as the thesis has it: the tracker (which replaces its prior) off. Both with the thesis's
+    // isotropic force prior: the normal-push prior alone brings the independent estimates of this normal
+    // push within 11 mm (median under noise, from 36 mm), and what is measured here is what history adds.
+    let isotropic = |config: Config| Config {
+        normal_push_probability: 0.0,
+        ..config
+    };
+    let thesis = isotropic(Config {
         tracking: false,
         ..contact_core::presets::iiwa::config()
-    };
+    });
+    let independent = isotropic(common::independent());
     let (with_history, _) = errors(thesis.clone(), &path, &local, &local_force, None);
-    let (without, _) = errors(common::independent(), &path, &local, &local_force, None);
+    let (without, _) = errors(independent.clone(), &path, &local, &local_force, None);
     let mut noise = Simulator::new(model, 11);
     let (_, noisy_with) = errors(thesis, &path, &local, &local_force, Some(&mut noise));
     let mut noise = Simulator::new(model, 11);
-    let (_, noisy_without) = errors(
-        common::independent(),
-        &path,
-        &local,
-        &local_force,
-        Some(&mut noise),
-    );
+    let (_, noisy_without) = errors(independent, &path, &local, &local_force, Some(&mut noise));
     println!(
         "with Table 4.8 noise, median |Δp|: {noisy_with:.2e} m with history, {noisy_without:.2e} m without"
     );

@@ -75,11 +75,21 @@ pub struct Config {
     /// following the second: `two_contacts`). Off by default: with one-axis torque sensors it is reliable only in
     /// a few cases (§4.5.2), and a noisy single contact could otherwise be split in two.
     pub multiple_contacts: bool,
-    /// σ_F \[N\] of the force prior N(0, σ_F² I) under which candidates are compared (see `evidence`): the
-    /// scale of the forces people exert on a cobot. Default 100 N — ISO/TS 15066 allows 65–210 N of
-    /// quasi-static contact on the body regions a cobot meets; a touch explained only by kilonewtons is
-    /// improbable, not impossible.
+    /// σ_F \[N\] of the force prior N(0, σ_F² I) under which candidates are compared (see `evidence`; also
+    /// the normal part's σ of the normal-push component): the scale of the forces people exert on a cobot.
+    /// Default 100 N — ISO/TS 15066 allows 65–210 N of quasi-static contact on the body regions a cobot
+    /// meets; a touch explained only by kilonewtons is improbable, not impossible.
     pub force_prior_sigma: f64,
+    /// w, the prior probability that a touch pushes along the inward surface normal (`evidence`: the force
+    /// prior is then the mixture w N(0, Σ_ν) + (1 − w) N(0, σ_F² I), each normalised over the friction
+    /// cone). People push mostly along the normal; on the iiwa's cylindrical links such a push passes
+    /// through the link's own axis, so its joint feels nothing, and the isotropic prior alone would give it
+    /// to the link below (§4.3.1). Default 0.5; 0 for the isotropic prior alone. In [0, 1).
+    pub normal_push_probability: f64,
+    /// σ_t \[N\] of the normal push's tangential part, Σ_ν = σ_F² ννᵀ + σ_t² (I − ννᵀ). Default 10 N: a push
+    /// within about 6° of the normal at 100 N (3–10 N select the same links within a point on the accuracy
+    /// protocol's mix, 20 N three points fewer).
+    pub normal_push_tangential_sigma: f64,
     /// Track each contact over its calls (`contact_tracking`): hypotheses that hold their point on the link
     /// while the evidence of every call adds up, reported as [`Estimate::hypotheses`](crate::Estimate::hypotheses)
     /// beside the single-sample candidates. The enhanced method only (the published ones give no evidence
@@ -111,6 +121,8 @@ impl Config {
             history_length: 8,
             multiple_contacts: false,
             force_prior_sigma: 100.0,
+            normal_push_probability: 0.5,
+            normal_push_tangential_sigma: 10.0,
             tracking: true,
             search_every: 1,
         }
@@ -159,4 +171,10 @@ pub enum ConfigError {
     /// `force_prior_sigma` \[N\] is not finite or not positive.
     #[error("force_prior_sigma = {0}: must be finite and > 0 (in N)")]
     ForcePrior(f64),
+    /// `normal_push_probability` is outside [0, 1).
+    #[error("normal_push_probability = {0}: must be in [0, 1)")]
+    NormalPush(f64),
+    /// `normal_push_tangential_sigma` \[N\] is not finite or not positive.
+    #[error("normal_push_tangential_sigma = {0}: must be finite and > 0 (in N)")]
+    NormalPushSigma(f64),
 }

@@ -26,6 +26,25 @@
 //! would explain any torques with some kilonewton force. The friction cone (1.17) truncates the prior: when
 //! the unconstrained force leaves the cone, the force is the best one inside it (on its boundary, found by a
 //! one-dimensional search over the boundary's azimuth) and the quadratic is evaluated there.
+//!
+//! **Normal pushes.** People push mostly along the surface normal; the cone bounds only the tangential part.
+//! The prior is therefore a mixture (optional, [`Config::normal_push_probability`](super::Config::normal_push_probability)):
+//! with probability w a normal push F ~ N(0, Σ_ν), Σ_ν = σ_F² ννᵀ + σ_t² (I − ννᵀ) for the inward normal ν,
+//! else the isotropic N(0, σ_F² I), each truncated to the cone C and normalised over it:
+//!
+//! ```text
+//! π(F) = w N(F; 0, Σ_ν) / P_ν(C) + (1 − w) N(F; 0, σ_F² I) / P_I(C),   F ∈ C,
+//! P_I(C) = (1 − cos α)/2,   P_ν(C) = ½ [1 − (1 + μ² σ_F²/σ_t²)^(−½)],
+//! ```
+//!
+//! (P_ν(C) is ∫₀^∞ N(F_n; 0, σ_F²) P(|F_t| ≤ μ F_n) dF_n, a Gaussian integral; σ_t = σ_F gives P_I(C).) Each
+//! component's evidence is the Gaussian integral above with its own prior covariance,
+//! −½ [t − bᵀ(N + Σ⁻¹)⁻¹b] − ½ ln det(N + Σ⁻¹) − ½ ln det Σ, so the likelihood is their weighted sum. The
+//! normal push matters for the k-index ambiguity (§4.3.1): on the iiwa's cylindrical links a normal force
+//! passes through the link's own axis, its joint feels nothing, and under the isotropic prior alone the link
+//! below (which predicts that zero exactly) wins by the Occam factor of the joint's torque; under the
+//! mixture, the normal push predicts it too. The fit's force, residual and penalised residual stay the
+//! isotropic component's (the χ² tests of the sets read them); only the likelihood mixes.
 
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3, Vector6};
 
@@ -46,15 +65,61 @@ pub(crate) struct ForceModel {
     pub ln_prior_sigma: f64,
     /// (cos, sin) of the cone's half-angle atan μ.
     pub cone: (f64, f64),
+    /// The normal-push component of the prior (module docs), `None` for the isotropic prior alone.
+    pub normal_push: Option<NormalPush>,
+}
+
+/// The normal-push component of the force prior, relative to the isotropic one: the likelihood is
+/// ln[eᵃ + eᵇ], a = `ln_isotropic` + ln p_I(τ | k, p), b = `ln_normal` − ½ q_ν − ½ ln det(N + Σ_ν⁻¹), so that
+/// both components share the isotropic one's additive constant.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct NormalPush {
+    /// 1/σ_t².
+    pub tangential_information: f64,
+    /// ln w − ln(P_ν(C)/P_I(C)) − ½ ln det Σ_ν + ½ ln det(σ_F² I) = ln w − ln(P_ν/P_I) + 2 ln(σ_F/σ_t) − 3 ln σ_F.
+    pub ln_normal: f64,
+    /// ln(1 − w).
+    pub ln_isotropic: f64,
 }
 
 impl ForceModel {
+    /// The isotropic prior N(0, σ_F² I), `prior_sigma` = σ_F, in the cone of friction coefficient `mu`.
     pub fn new(prior_sigma: f64, mu: f64) -> Self {
         let half_angle = mu.atan();
         Self {
             prior_information: prior_sigma.powi(-2),
             ln_prior_sigma: prior_sigma.ln(),
             cone: (half_angle.cos(), half_angle.sin()),
+            normal_push: None,
+        }
+    }
+
+    /// The mixture with a normal push of probability `probability` (w) and tangential σ_t =
+    /// `tangential_sigma`; w = 0 leaves the isotropic prior alone. With `mu` the cone's μ (as in
+    /// [`new`](Self::new)).
+    pub fn with_normal_push(self, mu: f64, probability: f64, tangential_sigma: f64) -> Self {
+        if probability <= 0.0 {
+            return self;
+        }
+        let sigma = self.ln_prior_sigma.exp();
+        // P_ν(C)/P_I(C) with 1 − 1/s = (s² − 1)/(s(1 + s)): the μ² of s² − 1 cancels, so a cone of μ = 0
+        // (both masses 0) has its limit; a half-space (μ = ∞) has both masses ½.
+        let ln_mass_ratio = if mu.is_finite() {
+            let spread = (1.0 + (mu * sigma / tangential_sigma).powi(2)).sqrt();
+            let isotropic = (1.0 + mu * mu).sqrt();
+            2.0 * (sigma / tangential_sigma).ln() - (spread * (1.0 + spread)).ln()
+                + (isotropic * (1.0 + isotropic)).ln()
+        } else {
+            0.0
+        };
+        Self {
+            normal_push: Some(NormalPush {
+                tangential_information: tangential_sigma.powi(-2),
+                ln_normal: probability.ln() - ln_mass_ratio + 2.0 * (sigma / tangential_sigma).ln()
+                    - 3.0 * self.ln_prior_sigma,
+                ln_isotropic: (-probability).ln_1p(),
+            }),
+            ..self
         }
     }
 }
@@ -229,26 +294,28 @@ impl LinkEvidence {
         if !worth(quadratic) {
             return None;
         }
+        let isotropic = self.log_likelihood(&cholesky)(quadratic);
         let fit = PointFit {
             force,
             residual: (quadratic - lambda * force.norm_squared()).max(0.0),
             penalised: quadratic,
-            log_likelihood: self.log_likelihood(&cholesky)(quadratic),
+            log_likelihood: self.mixed(isotropic, &regularised, &rhs, inward, Some(&force)),
         };
         fit.log_likelihood.is_finite().then_some(fit)
     }
 
-    /// The fit at `p` without the cone: its penalised residual and likelihood are a lower and an upper bound
-    /// of those of [`fit`](Self::fit) at any face through `p`.
-    pub fn unconstrained(&self, p: &Point3<f64>) -> Option<Unconstrained> {
+    /// The fit at `p` without the cone, for a face of inward normal `inward` (the normal push's): its
+    /// penalised residual and likelihood are a lower and an upper bound of those of [`fit`](Self::fit) there.
+    pub fn unconstrained(&self, p: &Point3<f64>, inward: &Vector3<f64>) -> Option<Unconstrained> {
         let System {
+            regularised,
             rhs,
             cholesky,
             force,
-            ..
         } = self.system(p)?;
         let penalised = (self.total - rhs.dot(&force)).max(0.0);
-        let log_likelihood = self.log_likelihood(&cholesky)(penalised);
+        let isotropic = self.log_likelihood(&cholesky)(penalised);
+        let log_likelihood = self.mixed(isotropic, &regularised, &rhs, inward, None);
         log_likelihood.is_finite().then_some(Unconstrained {
             force,
             penalised,
@@ -268,6 +335,49 @@ impl LinkEvidence {
             cholesky,
             force,
         })
+    }
+
+    /// The mixture's ln p(τ | k, p) (module docs) from the isotropic component's, `isotropic`, and its
+    /// N + λI (`regularised`) and b at the point. The normal push's quadratic is evaluated at its mode
+    /// (N + Σ_ν⁻¹)⁻¹b when the cone admits it, else at the `feasible` force (the isotropic fit's, inside the
+    /// cone) — the same truncation as the isotropic component's; without `feasible`, at the mode always (an
+    /// upper bound).
+    fn mixed(
+        &self,
+        isotropic: f64,
+        regularised: &Matrix3<f64>,
+        rhs: &Vector3<f64>,
+        inward: &Vector3<f64>,
+        feasible: Option<&Vector3<f64>>,
+    ) -> f64 {
+        let Some(push) = self.model.normal_push else {
+            return isotropic;
+        };
+        // N + Σ_ν⁻¹ = (N + λI) + (1/σ_t² − λ)(I − ννᵀ).
+        let extra = push.tangential_information - self.model.prior_information;
+        let information = regularised + (Matrix3::identity() - inward * inward.transpose()) * extra;
+        let Some(cholesky) = Spd3::factor(&information, 0.0) else {
+            return isotropic;
+        };
+        let mode = cholesky.solve(rhs);
+        let quadratic = match feasible {
+            Some(force) if !self.admits(inward, &mode) => {
+                self.total - 2.0 * rhs.dot(force) + force.dot(&(information * force))
+            }
+            _ => self.total - rhs.dot(&mode),
+        };
+        let normal = push.ln_normal - 0.5 * quadratic.max(0.0) - 0.5 * cholesky.log_det();
+        let isotropic = push.ln_isotropic + isotropic;
+        let (high, low) = if normal > isotropic {
+            (normal, isotropic)
+        } else {
+            (isotropic, normal)
+        };
+        if low == f64::NEG_INFINITY {
+            high
+        } else {
+            high + (low - high).exp().ln_1p()
+        }
     }
 
     /// ln p(τ | k, p) as a function of the penalised residual, given the factor of N + λI.
@@ -537,14 +647,15 @@ mod tests {
         IIWA_TORQUE_SIGMA.map(|s| 1.0 / (s * s))
     }
 
-    /// ln p(τ | k, p) computed directly as the Gaussian density of τ ~ N(0, Σ_τ + σ_F² A Aᵀ), A = J_k(p)ᵀ,
-    /// up to the constant −(n/2) ln 2π − ½ ln det Σ_τ shared by all points.
+    /// ln p(τ | k, p) computed directly as the Gaussian density of τ ~ N(0, Σ_τ + A Σ_F Aᵀ), A = J_k(p)ᵀ,
+    /// for the force prior N(0, Σ_F) (`prior`, world frame), up to the constant −(n/2) ln 2π − ½ ln det Σ_τ
+    /// shared by all points.
     fn direct_log_likelihood(
         kin: &Kinematics,
         k: usize,
         p: &Point3<f64>,
         tau: &[f64],
-        sf: f64,
+        prior: &Matrix3<f64>,
     ) -> f64 {
         let n = tau.len();
         let sigma = IIWA_TORQUE_SIGMA;
@@ -555,7 +666,8 @@ mod tests {
                 a[(i - 1, j)] = c[j];
             }
         }
-        let mut cov = &a * a.transpose() * (sf * sf);
+        let prior = DMatrix::from_fn(3, 3, |i, j| prior[(i, j)]);
+        let mut cov = &a * prior * a.transpose();
         for i in 0..n {
             cov[(i, i)] += sigma[i] * sigma[i];
         }
@@ -592,7 +704,8 @@ mod tests {
                 let local = pose.inverse_transform_point(&c.point) + Vector3::new(0.05, 0.0, 0.0);
                 let fit = evidence.fit(&local, &Vector3::z()).unwrap();
                 let world = pose * local;
-                let direct = direct_log_likelihood(&kin, k, &world, &tau, 150.0);
+                let isotropic = Matrix3::from_diagonal_element(150.0 * 150.0);
+                let direct = direct_log_likelihood(&kin, k, &world, &tau, &isotropic);
                 assert!(
                     (fit.log_likelihood - direct).abs() < 1e-6 * direct.abs().max(1.0),
                     "case {case} k {k}: {} vs {direct}",
@@ -608,6 +721,101 @@ mod tests {
                 assert!((residual - fit.residual).abs() < 1e-6 * residual.max(1.0));
             }
         }
+    }
+
+    /// With a cone that admits every force both components' masses over it are 1, and the mixture's
+    /// likelihood must be the log of w N(τ; 0, Σ_τ + A Σ_ν Aᵀ) + (1 − w) N(τ; 0, Σ_τ + σ_F² A Aᵀ) exactly.
+    #[test]
+    fn the_normal_push_likelihood_is_the_mixture_of_the_two_marginals() {
+        let model = RobotModel::iiwa14_2k().unwrap();
+        let mut sim = Simulator::new(&model, 6);
+        let mut kin = Kinematics::new(&model);
+        let (sigma, tangential, w) = (100.0f64, 10.0f64, 0.3f64);
+        let forces = ForceModel {
+            cone: (-1.0, 0.0),
+            normal_push: Some(NormalPush {
+                tangential_information: tangential.powi(-2),
+                ln_normal: w.ln() + 2.0 * (sigma / tangential).ln() - 3.0 * sigma.ln(),
+                ln_isotropic: (1.0 - w).ln(),
+            }),
+            ..ForceModel::new(sigma, 0.5)
+        };
+        let mut normal_wins = 0;
+        for case in 0..40 {
+            let link = 3 + case % 5;
+            let q = sim.random_configuration(0.0);
+            let c = sim
+                .contact(&q, link, 100.0, ForceDirection::Normal)
+                .unwrap();
+            let mut tau = sim.torques(&q, &c);
+            sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
+            kin.update(&model, &q);
+            let evidence = LinkEvidence::new(&kin, &tau, &weights(), link, forces);
+            let pose = kin.link_pose(link);
+            let local = pose.inverse_transform_point(&c.point);
+            let inward = pose.inverse_transform_vector(&c.inward_normal);
+            let fit = evidence.fit(&local, &inward).unwrap();
+            let nu = c.inward_normal;
+            let along = nu * nu.transpose();
+            let push = along * sigma.powi(2) + (Matrix3::identity() - along) * tangential.powi(2);
+            let isotropic = Matrix3::from_diagonal_element(sigma.powi(2));
+            let direct_push = direct_log_likelihood(&kin, link, &c.point, &tau, &push);
+            let direct_isotropic = direct_log_likelihood(&kin, link, &c.point, &tau, &isotropic);
+            let (a, b) = (w.ln() + direct_push, (1.0 - w).ln() + direct_isotropic);
+            let direct = a.max(b) + (-(a - b).abs()).exp().ln_1p();
+            assert!(
+                (fit.log_likelihood - direct).abs() < 1e-6 * direct.abs().max(1.0),
+                "case {case}: {} vs {direct}",
+                fit.log_likelihood
+            );
+            normal_wins += usize::from(a > b);
+        }
+        // A push along the normal is what the normal component predicts best.
+        assert!(normal_wins > 30, "{normal_wins}");
+    }
+
+    /// The masses of the two components over the cone, ln(P_ν(C)/P_I(C)) in the normal push's weight, are
+    /// those of ∫₀^∞ N(F_n; 0, σ_F²) P(|F_t| ≤ μ F_n) dF_n by quadrature; μ = 0 and μ = ∞ have their limits.
+    #[test]
+    fn the_normal_push_is_normalised_over_the_cone() {
+        let (sigma, tangential, w) = (100.0f64, 10.0f64, 0.5f64);
+        let mass = |mu: f64, st: f64| {
+            let steps = 200_000;
+            let dx = 10.0 * sigma / steps as f64;
+            (0..steps)
+                .map(|i| {
+                    let x = (i as f64 + 0.5) * dx;
+                    let density =
+                        (-0.5 * (x / sigma).powi(2)).exp() / (sigma * std::f64::consts::TAU.sqrt());
+                    density * (1.0 - (-0.5 * (mu * x / st).powi(2)).exp()) * dx
+                })
+                .sum::<f64>()
+        };
+        let offset = w.ln() + 2.0 * (sigma / tangential).ln() - 3.0 * sigma.ln();
+        let ln_ratio = |mu: f64| {
+            let push = ForceModel::new(sigma, mu).with_normal_push(mu, w, tangential);
+            offset - push.normal_push.unwrap().ln_normal
+        };
+        for mu in [0.1, 0.5, 0.6, 2.0] {
+            let expected = (mass(mu, tangential) / mass(mu, sigma)).ln();
+            assert!(
+                (ln_ratio(mu) - expected).abs() < 1e-6,
+                "μ {mu}: {} vs {expected}",
+                ln_ratio(mu)
+            );
+            // P_I(C) is the isotropic cap's (1 − cos α)/2.
+            let cap = 0.5 * (1.0 - mu.atan().cos());
+            assert!((mass(mu, sigma) - cap).abs() < 1e-6, "μ {mu}");
+        }
+        // μ → 0: both masses vanish as μ², P_ν/P_I → (σ_F/σ_t)².
+        assert!((ln_ratio(0.0) - 2.0 * (sigma / tangential).ln()).abs() < 1e-12);
+        assert_eq!(ln_ratio(f64::INFINITY), 0.0);
+        assert!(
+            ForceModel::new(sigma, 0.5)
+                .with_normal_push(0.5, 0.0, tangential)
+                .normal_push
+                .is_none()
+        );
     }
 
     #[test]
@@ -700,7 +908,7 @@ mod tests {
                 continue;
             }
             outside += 1;
-            let least = evidence.unconstrained(&local).unwrap().penalised;
+            let least = evidence.unconstrained(&local, &inward).unwrap().penalised;
             let floor = least + evidence.cone_separation(&system.cholesky, &inward, &system.force);
             let fit = evidence.fit(&local, &inward).unwrap();
             assert!(

@@ -227,7 +227,15 @@ impl<'m> Estimator<'m> {
         if !(config.force_prior_sigma.is_finite() && config.force_prior_sigma > 0.0) {
             return Err(ConfigError::ForcePrior(config.force_prior_sigma));
         }
-        let force_model = ForceModel::new(config.force_prior_sigma, config.friction);
+        if !(0.0..1.0).contains(&config.normal_push_probability) {
+            return Err(ConfigError::NormalPush(config.normal_push_probability));
+        }
+        let tangential = config.normal_push_tangential_sigma;
+        if !(tangential.is_finite() && tangential > 0.0) {
+            return Err(ConfigError::NormalPushSigma(tangential));
+        }
+        let force_model = ForceModel::new(config.force_prior_sigma, config.friction)
+            .with_normal_push(config.friction, config.normal_push_probability, tangential);
         Ok(Self {
             model,
             history: History::new(config.history_length),

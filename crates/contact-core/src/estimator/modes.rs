@@ -130,7 +130,8 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
         let seeds = surface.seed_faces();
         for (slot, &face) in bounds.iter_mut().zip(seeds) {
             let face = face as usize;
-            let Some(at) = evidence.unconstrained(&surface.centroid(face)) else {
+            let Some(at) = evidence.unconstrained(&surface.centroid(face), &-surface.normal(face))
+            else {
                 continue;
             };
             let (upper, penalised) = (at.log_likelihood, at.penalised);

@@ -170,7 +170,8 @@ impl FitContext<'_> {
     pub fn best_on_face(&self, face: usize, steps: usize) -> Option<PointFit> {
         let evidence = self.evidence;
         let mut point = self.surface.centroid(face);
-        let start = evidence.unconstrained(&point)?;
+        let inward = -self.surface.normal(face);
+        let start = evidence.unconstrained(&point, &inward)?;
         let (mut value, mut force) = (start.penalised, start.force);
         let tangents = face_tangents(self.surface, face);
         for _ in 0..steps {
@@ -182,7 +183,7 @@ impl FitContext<'_> {
                 face,
                 &(point + tangents[0] * step[3] + tangents[1] * step[4]),
             );
-            match evidence.unconstrained(&next) {
+            match evidence.unconstrained(&next, &inward) {
                 Some(better) if better.penalised < value => {
                     (point, value) = (next, better.penalised);
                     force += step.fixed_rows::<3>(0);
@@ -190,7 +191,7 @@ impl FitContext<'_> {
                 _ => break,
             }
         }
-        evidence.fit(&point, &-self.surface.normal(face))
+        evidence.fit(&point, &inward)
     }
 
     /// The posterior covariance of (F, p) (world frame) at a contact on this link: the inverse of the
