@@ -9,13 +9,15 @@
 //!    segment, p = s_i + t (s_{i+1} − s_i) with t = f(s_i)/(f(s_i) − f(s_{i+1})), which cannot leave it by
 //!    rounding and needs no second determinant D_p.
 //!
-//! The side function is evaluated once per node, and the cone is tested only on the segments the line
-//! crosses, the cheap check first as §3.2.2 advises. A line through a node is reported by both segments that
-//! share it: both are the same point, and the set stays a superset of the truth.
+//! The cone depends on the force's direction alone, so the segments it can admit are known before the line
+//! is: [`ConeSectors`] splits the directions into sectors and keeps, per link and sector, the segments whose
+//! cone reaches into the sector. Only those are tested, the cheap check (3.21) first as §3.2.2 advises, then
+//! the cone exactly. A line through a node is reported by both segments that share it: both are the same
+//! point, and the set stays a superset of the truth.
 
 use nalgebra::{Point2, Vector2};
 
-use super::arm::{LinkFrame, SurfaceSegment};
+use super::arm::{LinkFrame, PlanarArm, SurfaceSegment};
 use super::closed_form::{ActionLine, cross};
 
 /// How far outside the friction cone (in units of |F|, ≈ radians) a force still counts as inside, so that a
@@ -122,25 +124,113 @@ impl Candidates {
     }
 }
 
-/// The application points (3.15)–(3.22) of `line` (base frame) on link `link` with surface `segments`.
+/// The number of [`ConeSectors`]' direction sectors.
+const DIRECTION_SECTORS: usize = 64;
+/// How far past the cone's half-angle \[rad\] a sector still takes a segment: the slack of [`Cone::admits`]
+/// and the rounding of the pseudo-angle, a thousand times over, so that no segment the cone admits is lost.
+const SECTOR_MARGIN: f64 = 1e-6;
+
+/// The segments whose cone (3.22) a force can be inside, by the force's direction: for each link and each
+/// of [`DIRECTION_SECTORS`] sectors of directions, a bit per segment (at most [`MAX_SEGMENTS_PER_LINK`] = 64)
+/// set when the segment's inward normal n is within atan μ of some direction of the sector. A force of
+/// the sector is then admitted by no other segment, and the line's crossings (3.21) need only these.
+///
+/// The sectors are equal steps of the pseudo-angle of d = (x, y) ≠ 0, the quadrant q of d plus
+/// y/(x + y) of d turned back by q·π/2 into the first quadrant: monotone in the angle, in [0, 4), one
+/// division.
+///
+/// [`MAX_SEGMENTS_PER_LINK`]: super::arm::MAX_SEGMENTS_PER_LINK
+#[derive(Clone, Debug)]
+pub(crate) struct ConeSectors {
+    masks: Vec<[u64; DIRECTION_SECTORS]>,
+}
+
+impl ConeSectors {
+    pub fn new(arm: &PlanarArm, cone: &Cone) -> Self {
+        let half_angle = cone.mu.atan() + SECTOR_MARGIN;
+        let masks = (1..=arm.joint_count())
+            .map(|link| {
+                std::array::from_fn(|sector| {
+                    let step = 4.0 / DIRECTION_SECTORS as f64;
+                    let from = angle_of_pseudo(sector as f64 * step);
+                    let width = angle_of_pseudo((sector + 1) as f64 * step) - from;
+                    arm.segments(link)
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, segment)| {
+                            let normal = segment.inward.y.atan2(segment.inward.x);
+                            angle_to_arc(normal, from, width) <= half_angle
+                        })
+                        .fold(0, |mask, (i, _)| mask | 1 << i)
+                })
+            })
+            .collect();
+        Self { masks }
+    }
+
+    /// The segments of link `link` (from 1) a force `direction` (its frame) can push into inside the cone,
+    /// as bits; none for a zero or non-finite direction, which no cone admits.
+    pub fn admitting(&self, link: usize, direction: &Vector2<f64>) -> u64 {
+        let Some(masks) = link.checked_sub(1).and_then(|i| self.masks.get(i)) else {
+            return 0;
+        };
+        let (x, y) = (direction.x, direction.y);
+        let (quadrant, u, v) = match (x >= 0.0, y >= 0.0) {
+            (true, true) => (0.0, x, y),
+            (false, true) => (1.0, y, -x),
+            (false, false) => (2.0, -x, -y),
+            (true, false) => (3.0, -y, x),
+        };
+        let pseudo = quadrant + v / (u + v);
+        if !pseudo.is_finite() {
+            return 0;
+        }
+        // 4 − ε can round to 4: the last sector holds it.
+        let sector =
+            ((pseudo * (DIRECTION_SECTORS as f64 / 4.0)) as usize).min(DIRECTION_SECTORS - 1);
+        masks[sector]
+    }
+}
+
+/// The angle \[rad\] of the direction of pseudo-angle `pseudo` (see [`ConeSectors`]).
+fn angle_of_pseudo(pseudo: f64) -> f64 {
+    let quadrant = pseudo.floor();
+    let r = pseudo - quadrant;
+    quadrant * std::f64::consts::FRAC_PI_2 + r.atan2(1.0 - r)
+}
+
+/// The angular distance \[rad\] from `angle` to the arc from `from` counter-clockwise over `width`.
+fn angle_to_arc(angle: f64, from: f64, width: f64) -> f64 {
+    use std::f64::consts::TAU;
+    let past = (angle - from).rem_euclid(TAU);
+    if past <= width {
+        0.0
+    } else {
+        (past - width).min(TAU - past)
+    }
+}
+
+/// The application points (3.15)–(3.22) of `line` (base frame) on link `link` with surface `segments`,
+/// `sectors` the estimator's [`ConeSectors`].
 pub(crate) fn line_points(
     link: usize,
     segments: &[SurfaceSegment],
     frame: &LinkFrame,
     line: &ActionLine,
     cone: &Cone,
+    sectors: &ConeSectors,
     out: &mut Candidates,
 ) {
     let local = line.in_frame(frame);
     let magnitude = local.force.norm();
-    // f at every node once: a node ends one segment and starts the next.
-    let Some(first) = segments.first() else {
-        return;
-    };
-    let mut start_side = local.side(&first.start);
-    for (i, segment) in segments.iter().enumerate() {
-        let b = local.side(&segment.end);
-        let a = std::mem::replace(&mut start_side, b);
+    let mut admitting = sectors.admitting(link, &local.force);
+    while admitting != 0 {
+        let i = admitting.trailing_zeros() as usize;
+        admitting &= admitting - 1;
+        let Some(segment) = segments.get(i) else {
+            break;
+        };
+        let (a, b) = (local.side(&segment.start), local.side(&segment.end));
         // (3.21) before (3.22): a convex outline is crossed at two segments, so the cone is tested twice.
         if a * b > 0.0 || a == b || !cone.admits(&local.force, magnitude, &segment.inward) {
             continue;
@@ -190,4 +280,44 @@ pub(crate) fn line_miss(
         }
     }
     best.map(|(_, miss, point)| (miss, frame.to_world(&point)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every segment whose cone admits a direction is among the sector's, over a fine sweep of directions
+    /// (the sectors' edges included) and cones from none to nearly the half-plane.
+    #[test]
+    fn cone_sectors_hold_every_admitting_segment() {
+        let arm = PlanarArm::iiwa().unwrap();
+        for mu in [0.0, 0.5, 1.0, 1e3] {
+            let cone = Cone::new(mu);
+            let sectors = ConeSectors::new(&arm, &cone);
+            let (mut admitted, mut tested) = (0, 0);
+            for link in 1..=arm.joint_count() {
+                for step in 0..20_000 {
+                    let angle = step as f64 * std::f64::consts::TAU / 20_000.0;
+                    let direction = Vector2::new(angle.cos(), angle.sin());
+                    let mask = sectors.admitting(link, &direction);
+                    for (i, segment) in arm.segments(link).iter().enumerate() {
+                        if cone.admits(&direction, 1.0, &segment.inward) {
+                            assert!(
+                                mask & 1 << i != 0,
+                                "μ {mu} link {link} angle {angle} segment {i}"
+                            );
+                            admitted += 1;
+                        }
+                        tested += (mask >> i) & 1;
+                    }
+                }
+            }
+            // At the thesis's μ the sectors are tight: fewer than twice the segments the cone admits.
+            assert!(mu != 0.5 || tested < 2 * admitted, "{tested} {admitted}");
+        }
+        let sectors = ConeSectors::new(&arm, &Cone::new(0.5));
+        assert_eq!(sectors.admitting(1, &Vector2::zeros()), 0);
+        assert_eq!(sectors.admitting(1, &Vector2::new(f64::NAN, 1.0)), 0);
+        assert_eq!(sectors.admitting(0, &Vector2::x()), 0);
+    }
 }

@@ -4,7 +4,7 @@
 
 use nalgebra::{Point2, Vector2};
 
-use super::application_points::{Candidate, Candidates, Cone, line_points};
+use super::application_points::{Candidate, Candidates, Cone, ConeSectors, line_points};
 use super::arm::{LinkFrame, PlanarArm};
 use super::closed_form::{ExtendedFit, Solution, link_range};
 use super::history::{History, Sample};
@@ -224,16 +224,20 @@ pub struct PlanarEstimator<'a> {
     arm: &'a PlanarArm,
     config: PlanarConfig,
     cone: Cone,
+    /// The segments the cone can admit, by the force's direction.
+    sectors: ConeSectors,
     data: PlanarData,
 }
 
 impl<'a> PlanarEstimator<'a> {
     /// An estimator for `arm`, its workspace sized once for the arm's segments, with an empty history.
     pub fn new(arm: &'a PlanarArm, config: PlanarConfig) -> Self {
+        let cone = Cone::new(config.friction);
         Self {
             arm,
             config,
-            cone: Cone::new(config.friction),
+            cone,
+            sectors: ConeSectors::new(arm, &cone),
             data: PlanarData::new(arm),
         }
     }
@@ -307,7 +311,9 @@ impl<'a> PlanarEstimator<'a> {
             let segments = self.arm.segments(link);
             let out = &mut data.candidates;
             match &fit.solution {
-                Solution::Line(line) => line_points(link, segments, frame, line, &self.cone, out),
+                Solution::Line(line) => {
+                    line_points(link, segments, frame, line, &self.cone, &self.sectors, out)
+                }
                 Solution::Pencil(pencil) => {
                     pencil_pieces(link, segments, frame, pencil, &self.cone, out)
                 }
