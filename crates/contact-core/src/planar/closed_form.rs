@@ -268,7 +268,11 @@ pub(crate) fn link_range(
     let k_min = tau.iter().rposition(|t| t.abs() >= torque_tolerance)? + 1;
     let mut k_max = k_min;
     for k in k_min..=tau.len().min(fits.len()) {
-        let fit = extended_fit(joints.get(..k)?, &tau[..k], reach);
+        let joints = joints.get(..k)?;
+        if k > k_min && surely_inconsistent(joints, &tau[..k], residual_tolerance) {
+            break;
+        }
+        let fit = extended_fit(joints, &tau[..k], reach);
         let consistent =
             fit.is_some_and(|f| f.squared_residual <= residual_tolerance * residual_tolerance);
         if k > k_min && !consistent {
@@ -280,6 +284,90 @@ pub(crate) fn link_range(
     Some((k_min, k_max))
 }
 
+/// Rounding allowance of [`surely_inconsistent`], relative to the sizes of its terms: far above the few ulps
+/// of either residual, so that it decides only where the extended fit would decide the same.
+const INCONSISTENCY_MARGIN: f64 = 1e-12;
+
+/// Whether the extended fit of joints 1 … k (k ≥ 4, `tau` their torques) surely leaves a squared residual
+/// above δ_w², from its last four joints alone, in a tenth of the fit's work: fewer equations fit at least
+/// as well, so their residual bounds the fit's from below. Four equations τ_j = (p − O_j) × F + … in three
+/// unknowns leave a one-dimensional left null space ν ⟂ (1, x_j, y_j), ν_j the doubled signed area of the
+/// other three joints' triangle with alternating signs, and that residual is (νᵀτ)²/|ν|². `false` for
+/// fewer joints, and where rounding could make the bound pass the fit's own residual.
+fn surely_inconsistent(joints: &[Point2<f64>], tau: &[f64], residual_tolerance: f64) -> bool {
+    let (Some([o1, o2, o3, o4]), Some(last)) = (joints.last_chunk::<4>(), tau.last_chunk::<4>())
+    else {
+        return false;
+    };
+    let (a, b, c) = (o2 - o1, o3 - o1, o4 - o1);
+    let nu = [
+        cross(&(b - a), &(c - a)),
+        -cross(&b, &c),
+        cross(&a, &c),
+        -cross(&a, &b),
+    ];
+    let projection: f64 = nu.iter().zip(last).map(|(n, t)| n * t).sum();
+    let null_norm: f64 = nu.iter().map(|n| n * n).sum();
+    // ν's rounding is relative to the joints' spread squared, the projection's to Σ|τ_j| times that.
+    let spread = a.norm_squared().max(b.norm_squared()).max(c.norm_squared());
+    let torque: f64 = last.iter().map(|t| t.abs()).sum();
+    let excess = (projection.abs() - INCONSISTENCY_MARGIN * spread * torque).max(0.0);
+    let squared_torques: f64 = tau.iter().map(|t| t * t).sum();
+    let allowed = residual_tolerance * residual_tolerance + INCONSISTENCY_MARGIN * squared_torques;
+    excess * excess > null_norm * allowed
+}
+
 pub(crate) fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
     a.x * b.y - a.y * b.x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The last four joints' residual never exceeds the extended fit's, so an inconsistency it reports is
+    /// the fit's, over random arms and torques, exact and noisy; with four joints, where it is the fit's
+    /// residual, it reports every inconsistent fit but those within its rounding allowance.
+    #[test]
+    fn the_last_four_joints_bound_the_residual_from_below() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut reported, mut inconsistent) = (0, 0);
+        for trial in 0..20_000 {
+            let k = 4 + trial % 3;
+            let joints: Vec<_> = (0..k).map(|_| Point2::new(uniform(), uniform())).collect();
+            let (p, f) = (
+                Point2::new(uniform(), uniform()),
+                Vector2::new(uniform(), uniform()),
+            );
+            let noise = if trial % 4 == 0 {
+                0.0
+            } else {
+                0.1 * uniform().abs()
+            };
+            let tau: Vec<_> = joints
+                .iter()
+                .map(|o| cross(&(p - o), &f) + noise * uniform())
+                .collect();
+            let fit = extended_fit(&joints, &tau, 2.0).unwrap();
+            for tolerance in [1e-9, 0.01, 0.05, 0.1] {
+                let surely = surely_inconsistent(&joints, &tau, tolerance);
+                let above = fit.squared_residual > tolerance * tolerance;
+                assert!(above || !surely, "{trial} {tolerance}");
+                if k == 4 && above {
+                    inconsistent += 1;
+                    reported += usize::from(surely);
+                }
+            }
+        }
+        assert!(
+            inconsistent > 5_000 && reported * 1000 >= inconsistent * 999,
+            "{reported} {inconsistent}"
+        );
+    }
 }
