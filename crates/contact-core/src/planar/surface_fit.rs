@@ -22,10 +22,11 @@
 //! F). With F = λb and M_z = (p − Ō) × F = λ (r₀ × b) + λt (d × b), θ is linear in (λ, μ = λt): a 2 × 2
 //! least-squares problem, whose solution counts when λ ≥ 0 and 0 ≤ μ ≤ λ; otherwise the optimum lies on
 //! t = 0 or t = 1, a one-unknown problem for λ ≥ 0. So each segment's optimum is exact, in closed form.
-//! Two cheap bounds from below, of f²/v over the segment and of the force's part of the misfit over the
-//! cone, pick the segments to solve: the one of least bound first, then only those whose bound can beat
-//! the best so far; the cone's bound is computed only where f²/v's alone does not already lose. Everything
-//! runs in the link's frame, the quadratic's matrices rotated once.
+//! Two cheap bounds from below, of f²/v over the segment (from f and v at its nodes, each node's computed
+//! once: f is affine and v convex along a segment) and of the force's part of the misfit over the cone,
+//! pick the segments to solve: the one of least bound first, then only those whose bound can beat the best
+//! so far; the cone's bound is computed only where f²/v's alone does not already lose. Everything runs in
+//! the link's frame, the quadratic's matrices rotated once.
 
 use nalgebra::{Point2, Vector2};
 
@@ -53,27 +54,23 @@ pub(crate) fn surface_fit(
     let quadratic = Quadratic::new(line, scatter, frame)?;
     let segments = &segments[..segments.len().min(MAX_SEGMENTS_PER_LINK)];
     let magnitude = quadratic.force.norm();
-    let bound = |profile: &Profile, segment: &SurfaceSegment| {
-        profile
-            .lower_bound()
-            .max(quadratic.cone_bound(&segment.inward, magnitude, cone))
+    let with_cone = |partial: f64, segment: &SurfaceSegment| {
+        partial.max(quadratic.cone_bound(&segment.inward, magnitude, cone))
     };
     // Each segment's bound, and whether it has its cone part: the profile's part alone, the cheaper one,
-    // where that already loses (it only grows with the cone's part).
+    // where that already loses (it only grows with the cone's part). f and v at every node once: a node
+    // ends one segment and starts the next.
     let mut bounds = [(f64::INFINITY, true); MAX_SEGMENTS_PER_LINK];
     let mut first: Option<(usize, f64)> = None;
+    let mut start = quadratic.at_node(&segments.first()?.start);
     for (i, segment) in segments.iter().enumerate() {
-        let full = match quadratic.profile(segment) {
-            None => f64::INFINITY,
-            Some(profile) => {
-                let partial = profile.lower_bound();
-                if first.is_some_and(|(_, least)| partial >= least) {
-                    bounds[i] = (partial, false);
-                    continue;
-                }
-                bound(&profile, segment)
-            }
-        };
+        let end = quadratic.at_node(&segment.end);
+        let partial = profile_bound(std::mem::replace(&mut start, end), end);
+        if first.is_some_and(|(_, least)| partial >= least) {
+            bounds[i] = (partial, false);
+            continue;
+        }
+        let full = with_cone(partial, segment);
         bounds[i] = (full, true);
         if first.is_none_or(|(_, least)| full < least) {
             first = Some((i, full));
@@ -88,11 +85,7 @@ pub(crate) fn surface_fit(
         if i == first || known >= least {
             continue;
         }
-        if !complete
-            && quadratic
-                .profile(segment)
-                .is_none_or(|profile| bound(&profile, segment) >= least)
-        {
+        if !complete && with_cone(known, segment) >= least {
             continue;
         }
         if let Some(fit) = quadratic.on_segment(segment, cone)
@@ -156,6 +149,20 @@ fn constraint(r: &Vector2<f64>) -> Vector2<f64> {
     Vector2::new(-r.y, r.x)
 }
 
+/// A bound from below of f²/v on a segment from f and v at its ends, `(f, v)` each, in one division: 0 if
+/// f changes sign, else the least f² (f is affine) over the largest v, at an end (v is convex: S⁻¹ is
+/// positive definite). Infinite where v is not finite, as the segment has no profile then.
+fn profile_bound(start: (f64, f64), end: (f64, f64)) -> f64 {
+    let ((f_start, v_start), (f_end, v_end)) = (start, end);
+    if !(v_start.is_finite() && v_end.is_finite()) {
+        return f64::INFINITY;
+    }
+    if f_start * f_end <= 0.0 {
+        return 0.0;
+    }
+    (f_start * f_start).min(f_end * f_end) / v_start.max(v_end)
+}
+
 /// f(t) = a + bt and v(t) = v₀ + v₁t + v₂t² on one segment, r(t) = `start` + t `along` relative to Ō.
 struct Profile {
     start: Vector2<f64>,
@@ -181,16 +188,6 @@ impl Profile {
             -a / b,
             (a * v1 - 2.0 * b * v0) / (b * v1 - 2.0 * a * v2),
         ]
-    }
-
-    /// A bound from below of f²/v on [0, 1] in one division: 0 if f changes sign, else the least f² over
-    /// the largest v ≤ v₀ + |v₁| + v₂.
-    fn lower_bound(&self) -> f64 {
-        let (a, end) = (self.a, self.a + self.b);
-        if a * end <= 0.0 {
-            return 0.0;
-        }
-        (a * a).min(end * end) / (self.v[0] + self.v[1].abs() + self.v[2])
     }
 
     /// (t, f²/v) at its least on [0, 1] (infinite when nothing is finite).
@@ -269,6 +266,15 @@ impl Quadratic {
         let df = force - self.force;
         let dm = moment - self.moment;
         self.precision.form(&df, &df) + self.count * dm * dm
+    }
+
+    /// (f, v) at a node `p` of the surface (link frame).
+    fn at_node(&self, p: &Point2<f64>) -> (f64, f64) {
+        let r = p - self.centroid;
+        (
+            cross(&r, &self.force) - self.moment,
+            self.spread(&r, &r) + self.moment_variance,
+        )
     }
 
     fn profile(&self, segment: &SurfaceSegment) -> Option<Profile> {
