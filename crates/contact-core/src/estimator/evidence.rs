@@ -639,12 +639,30 @@ const UNIT_CIRCLE: [(f64, f64); 16] = {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::{ForceDirection, Simulator};
+    use crate::sim::{Contact, ForceDirection, Simulator};
     use crate::{IIWA_TORQUE_SIGMA, RobotModel};
     use nalgebra::DMatrix;
 
     fn weights() -> [f64; 7] {
         IIWA_TORQUE_SIGMA.map(|s| 1.0 / (s * s))
+    }
+
+    /// A 100 N push along the normal on link k at a random configuration, which `kin` is set to, and its
+    /// torques with Table 4.8 noise.
+    fn noisy_normal_push(
+        sim: &mut Simulator,
+        model: &RobotModel,
+        kin: &mut Kinematics,
+        link: usize,
+    ) -> (Contact, Vec<f64>) {
+        let q = sim.random_configuration(0.0);
+        let c = sim
+            .contact(&q, link, 100.0, ForceDirection::Normal)
+            .unwrap();
+        let mut tau = sim.torques(&q, &c);
+        sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
+        kin.update(model, &q);
+        (c, tau)
     }
 
     /// ln p(τ | k, p) computed directly as the Gaussian density of τ ~ N(0, Σ_τ + A Σ_F Aᵀ), A = J_k(p)ᵀ,
@@ -690,13 +708,7 @@ mod tests {
         };
         for case in 0..40 {
             let link = 3 + case % 5;
-            let q = sim.random_configuration(0.0);
-            let c = sim
-                .contact(&q, link, 100.0, ForceDirection::Normal)
-                .unwrap();
-            let mut tau = sim.torques(&q, &c);
-            sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
-            kin.update(&model, &q);
+            let (c, tau) = noisy_normal_push(&mut sim, &model, &mut kin, link);
             for k in link.max(3)..=7 {
                 let evidence = LinkEvidence::new(&kin, &tau, &weights(), k, forces);
                 // Any point: the truth, and one 5 cm away in the link frame.
@@ -743,13 +755,7 @@ mod tests {
         let mut normal_wins = 0;
         for case in 0..40 {
             let link = 3 + case % 5;
-            let q = sim.random_configuration(0.0);
-            let c = sim
-                .contact(&q, link, 100.0, ForceDirection::Normal)
-                .unwrap();
-            let mut tau = sim.torques(&q, &c);
-            sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
-            kin.update(&model, &q);
+            let (c, tau) = noisy_normal_push(&mut sim, &model, &mut kin, link);
             let evidence = LinkEvidence::new(&kin, &tau, &weights(), link, forces);
             let pose = kin.link_pose(link);
             let local = pose.inverse_transform_point(&c.point);
