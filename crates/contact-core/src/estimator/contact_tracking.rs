@@ -292,7 +292,7 @@ impl ContactTracker {
                 link_evidence(&mut evidence, input, k)
             });
             if self.faces.step_ended() {
-                self.give_birth_from_faces(input, k_range, &mut evidence);
+                self.give_birth_from_faces(input, k_range);
             }
             // The walk starts where the call's candidates and the hypotheses are (besides the set itself).
             let starts = estimate
@@ -362,12 +362,7 @@ impl ContactTracker {
     }
 
     /// Births at the faces of largest posterior under the face filter (see the module docs).
-    fn give_birth_from_faces(
-        &mut self,
-        input: &TrackingInput,
-        (k_min, k_max): (usize, usize),
-        evidence: &mut [Option<LinkEvidence>; MAX_JOINTS + 1],
-    ) {
+    fn give_birth_from_faces(&mut self, input: &TrackingInput, (k_min, k_max): (usize, usize)) {
         let mut best = [ScoredFace {
             link: 0,
             face: 0,
@@ -390,18 +385,15 @@ impl ContactTracker {
             .best(input.model, FACE_SPACING, unexplained, &mut best);
         // The filter's posterior of a newborn against that of the most probable hypothesis's face, where
         // the filter scores it (a hypothesis on a link it does not filter: a small share).
-        let top = tracks.first().map(|t| {
-            let score = self.faces.score(input.model, t.link, t.face);
-            (t.log_weight, score)
-        });
+        let top = tracks
+            .iter()
+            .max_by(|a, b| a.log_weight.total_cmp(&b.log_weight))
+            .map(|t| (t.log_weight, self.faces.score(input.model, t.link, t.face)));
         let (_, most) = ONSET_POINT_SIGMA;
         let covariance = isotropic(1.0 / input.force_model.prior_information, most * most);
         let bound = -FACE_BIRTH.ln();
         for scored in &best[..found] {
-            let (Some(surface), Some(_)) = (
-                input.model.surface(scored.link),
-                link_evidence(evidence, input, scored.link),
-            ) else {
+            let Some(surface) = input.model.surface(scored.link) else {
                 continue;
             };
             let log_weight = match top {
