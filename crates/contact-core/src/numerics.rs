@@ -35,6 +35,15 @@ impl Spd3 {
         Vector3::new(x0, x1, x2)
     }
 
+    /// M⁻¹, a column per unit vector.
+    pub fn inverse(&self) -> Matrix3<f64> {
+        Matrix3::from_columns(&[
+            self.solve(&Vector3::x()),
+            self.solve(&Vector3::y()),
+            self.solve(&Vector3::z()),
+        ])
+    }
+
     /// ln det M.
     pub fn log_det(&self) -> f64 {
         2.0 * (self.0[0] * self.0[2] * self.0[5]).ln()
@@ -51,6 +60,7 @@ mod tests {
         let f = Spd3::factor(&m, 0.0).unwrap();
         let x = Vector3::new(1.0, -2.0, 0.5);
         assert!((f.solve(&(m * x)) - x).norm() < 1e-12);
+        assert!((f.inverse() * m - Matrix3::identity()).norm() < 1e-12);
         assert!((f.log_det() - m.determinant().ln()).abs() < 1e-12);
         assert!(Spd3::factor(&-m, 0.0).is_none());
         assert!(Spd3::factor(&(m * f64::NAN), 0.0).is_none());

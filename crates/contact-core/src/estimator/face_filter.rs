@@ -39,7 +39,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 
 use super::contact_tracking::FORCE_DRIFT;
 use super::evidence::{ForceModel, LinkEvidence};
-use crate::model::{MAX_JOINTS, RobotModel};
+use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::numerics::Spd3;
 
 /// Calls per step of the filter: a force held over 32 ms, within the walk's 1.1 N over the block, and a
@@ -61,6 +61,14 @@ struct FaceState {
     force: Vector3<f64>,
     covariance: Matrix3<f64>,
     log_marginal: f64,
+}
+
+impl FaceState {
+    /// The face's log posterior, ln A_f + ln p(τ_1..t | k, c_f), up to a constant shared by the filtered
+    /// faces (module docs).
+    fn score(&self, surface: &LinkSurface, face: usize) -> f64 {
+        self.log_marginal + surface.area(face).ln()
+    }
 }
 
 /// A face and its log posterior (up to a constant shared by the filtered faces).
@@ -251,7 +259,7 @@ impl FaceFilter {
                 continue;
             };
             for (face, state) in states.iter().enumerate() {
-                let score = state.log_marginal + surface.area(face).ln();
+                let score = state.score(surface, face);
                 // A face no better than the worst of a full list changes nothing: skip it before the
                 // costlier tests (most faces, as the list fills with the best).
                 let full = len == out.len();
@@ -297,7 +305,7 @@ impl FaceFilter {
             .surface(k)
             .filter(|_| self.filtered[k] && self.steps > 0)?;
         let state = self.faces.get(k)?.get(face)?;
-        Some(state.log_marginal + surface.area(face).ln()).filter(|s| s.is_finite())
+        Some(state.score(surface, face)).filter(|s| s.is_finite())
     }
 }
 
@@ -321,11 +329,7 @@ fn step(
     let predicted = state.covariance + Matrix3::from_diagonal_element(walk);
     let stepped = (|| {
         let prior = Spd3::factor(&predicted, 0.0)?;
-        let information = Matrix3::from_columns(&[
-            prior.solve(&Vector3::x()),
-            prior.solve(&Vector3::y()),
-            prior.solve(&Vector3::z()),
-        ]);
+        let information = prior.inverse();
         let (normal, rhs, total) = evidence.quadratic(point);
         let posterior = Spd3::factor(&(normal + information), 0.0)?;
         let m = state.force;
@@ -334,11 +338,7 @@ fn step(
         let residual = (total - 2.0 * rhs.dot(&m) + m.dot(&(normal * m))).max(0.0);
         let log_block =
             -0.5 * (residual - gradient.dot(&step)) - 0.5 * (prior.log_det() + posterior.log_det());
-        let covariance = Matrix3::from_columns(&[
-            posterior.solve(&Vector3::x()),
-            posterior.solve(&Vector3::y()),
-            posterior.solve(&Vector3::z()),
-        ]);
+        let covariance = posterior.inverse();
         let force = evidence.nearest_in_cone(inward, &(m + step));
         let finite =
             log_block.is_finite() && force.iter().chain(covariance.iter()).all(|x| x.is_finite());
