@@ -396,10 +396,13 @@ class Candidate:
         """Link index k, 1..n."""
     @property
     def point(self) -> _F64:
-        """Application point p [m], (3,): the point, a segment's centre, a face's centroid."""
+        """Application point p [m], (3,): the point, a segment's centre, a face's centroid (for a patch of faces,
+        its representative's, where the force was fitted)."""
     @property
     def points(self) -> _F64:
-        """Application points [m]: (1, 3) for a point, (2, 3) for a segment's ends, (3, 3) for a face's vertices."""
+        """Application points [m]: (1, 3) for a point, (2, 3) for a segment's ends, (3m, 3) for the vertices of a
+        face member's m faces (m = 1 but on meshes of more than 2048 faces per link, whose sets are grown in
+        patches; see ``faces``)."""
     @property
     def force(self) -> _F64:
         """Force F [N], (3,), pushing into the link (a segment: the mean of its end forces)."""
@@ -408,8 +411,12 @@ class Candidate:
         """Forces [N] row by row with ``points`` for a segment ((2, 3): the force at each end, or for d = 3 the
         two ends of the force range); (1, 3) for a point or a face."""
     @property
+    def faces(self) -> list[int]:
+        """The surface triangles the member covers: the one holding a point or a segment, a face member's face,
+        or the faces of its patch, the representative (``face``) first."""
+    @property
     def face(self) -> int:
-        """Index of the surface triangle holding the point."""
+        """Index of the surface triangle holding the point (for a patch of faces, its representative)."""
     @property
     def residual(self) -> Optional[float]:
         """Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² (all n joints for a point, the first k for a face); None for a segment."""

@@ -136,11 +136,13 @@ def test_estimate_result_types(iiwa, method):
     # Something is dropped only when the candidates fill their capacity (the improbable cells beyond it).
     points = [c for c in result.candidates if c.shape == "point"]
     assert result.dropped == 0 or len(points) == contactid.MAX_CANDIDATES
-    rows = {"point": 1, "segment": 2, "face": 3}
     for c in result.candidates:
         assert isinstance(c, contactid.Candidate)
-        assert c.points.shape == (rows[c.shape], 3)
-        np.testing.assert_allclose(c.points.mean(axis=0), c.point, atol=1e-15)
+        # A face member holds its patch's faces, the representative first: one face on the 2k meshes.
+        assert c.faces[0] == c.face and len(c.faces) == (len(set(c.faces)) if c.shape == "face" else 1)
+        rows = {"point": 1, "segment": 2, "face": 3 * len(c.faces)}[c.shape]
+        assert c.points.shape == (rows, 3)
+        np.testing.assert_allclose(c.points[:3].mean(axis=0) if c.shape == "face" else c.points.mean(axis=0), c.point, atol=1e-15)
         assert c.forces.shape == (2 if c.shape == "segment" else 1, 3)
         np.testing.assert_allclose(c.forces.mean(axis=0), c.force, atol=1e-12)
         assert c.force.shape == (3,) and isinstance(c.face, int)

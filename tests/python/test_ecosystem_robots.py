@@ -130,7 +130,8 @@ def test_noise_free_contacts_on_the_last_three_links_are_recovered(name):
             assert row["covered"] == 1.0, row
             assert row["point_nearest_max"] < 1e-6 and row["force_nearest_max"] < 1e-6, row
         else:
-            # Link 4 of a six-joint arm: four torques leave a curve of exact solutions across the link, which
-            # the set's faces follow until the work budget cuts it short (`truncated`, most of these cases
-            # on the fine meshes of these URDFs); it then still holds the truth within 5 mm in most.
-            assert row["covered"] >= 0.8, row
+            # Link 4 of a six-joint arm: four torques leave a curve of exact solutions across the link. The set
+            # starts on it (where the torques' exact action lines meet the link), crosses the seams of these
+            # CAD meshes and is grown in patches whatever their resolution, so it holds the truth within 5 mm
+            # in every case (in 87-93 % of them when it was grown face by face from seed faces alone).
+            assert row["covered"] == 1.0, row

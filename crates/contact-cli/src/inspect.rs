@@ -196,17 +196,22 @@ pub fn robot(target: &Path, options: &ModelOptions) -> Result<String, Error> {
     );
     let _ = writeln!(
         out,
-        "\n| k | joint | limits [rad] | link | triangles | internal faces excluded | area [m²] |"
+        "\n| k | joint | limits [rad] | link | triangles | internal faces excluded | area [m²] | set patches |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
     for (i, (joint, link)) in model.joints().iter().zip(model.link_names()).enumerate() {
         let k = i + 1;
-        let (faces, excluded, area) = model.surface(k).map_or((0, 0, 0.0), |s| {
-            (s.face_count(), s.excluded_face_count(), s.total_area())
+        let (faces, excluded, area, patches) = model.surface(k).map_or((0, 0, 0.0, 0), |s| {
+            (
+                s.face_count(),
+                s.excluded_face_count(),
+                s.total_area(),
+                s.patch_count(),
+            )
         });
         let _ = writeln!(
             out,
-            "| {k} | {} | [{:.4}, {:.4}] | {link} | {faces} | {excluded} | {area:.4} |",
+            "| {k} | {} | [{:.4}, {:.4}] | {link} | {faces} | {excluded} | {area:.4} | {patches} |",
             joint.name, joint.lower, joint.upper
         );
     }

@@ -269,7 +269,8 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         arguments: Vec<OsString>,
     },
-    /// What a robot model holds: joints, limits, links, touchable triangles and excluded internal faces.
+    /// What a robot model holds: joints, limits, links, touchable triangles, excluded internal faces and the
+    /// patches the χ²-thick set is grown over.
     ///
     /// Example: contactid robot assets/iiwa/iiwa14.urdf
     Robot {

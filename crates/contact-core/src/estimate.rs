@@ -3,6 +3,8 @@
 
 use nalgebra::{Matrix6, Point3, Vector3};
 
+use crate::model::LinkSurface;
+
 /// Probability from which a candidate or a tracker hypothesis counts as plausible for
 /// [`Estimate::least_force`] (the candidates below it count only when none reaches it).
 pub const PLAUSIBLE: f64 = 0.01;
@@ -249,8 +251,12 @@ pub struct Segment {
 pub struct FaceMember {
     /// Link index k, 1..=n.
     pub link: usize,
-    /// Face of link k's surface.
+    /// Face of link k's surface: for a patch, its representative, at whose centroid the force was fitted.
     pub face: usize,
+    /// The patch of link k's surface the member stands for (the enhanced method's χ²-thick set, grown patch
+    /// by patch: [`LinkSurface::patch_faces`](crate::LinkSurface::patch_faces)); `None` for the face alone
+    /// (a published method's surface region). On a surface of at most 2048 faces a patch is one face.
+    pub patch: Option<usize>,
     /// The best force inside the friction cone at the face's admitted point, world frame \[N\].
     pub force: Vector3<f64>,
     /// Σ_τ⁻²-weighted squared torque residual of that force, as [`Candidate::residual`].
@@ -259,9 +265,19 @@ pub struct FaceMember {
     pub probability: f64,
 }
 
+impl FaceMember {
+    /// The faces of link k's `surface` the member covers: its patch's, or its face alone.
+    pub fn faces<'s>(&self, surface: &'s LinkSurface) -> impl Iterator<Item = usize> + 's {
+        let patch = self.patch.map_or(&[][..], |p| surface.patch_faces(p));
+        let alone = self.patch.is_none().then_some(self.face);
+        patch.iter().map(|&f| f as usize).chain(alone)
+    }
+}
+
 const EMPTY_FACE: FaceMember = FaceMember {
     link: 0,
     face: 0,
+    patch: None,
     force: Vector3::new(0.0, 0.0, 0.0),
     residual: 0.0,
     probability: 0.0,

@@ -24,7 +24,7 @@ use std::time::Instant;
 use nalgebra::{Point3, Vector3};
 
 use crate::error::EstimateError;
-use crate::estimate::{Estimate, Kind};
+use crate::estimate::{Estimate, FaceMember, Kind};
 use crate::estimator::{Config, ConfigError, Estimator, Method};
 use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
@@ -475,11 +475,15 @@ struct SetView<'a> {
 }
 
 impl SetView<'_> {
-    /// The world-frame triangle of a face member.
-    fn triangle(&self, link: usize, face: usize) -> Option<[Point3<f64>; 3]> {
-        let surface = self.model.surface(link)?;
-        let pose = self.kin.link_pose(link);
-        Some(surface.vertices(face).map(|v| pose * v))
+    /// The world-frame triangles of a face member (its patch's).
+    fn triangles(&self, member: &FaceMember) -> impl Iterator<Item = [Point3<f64>; 3]> {
+        let surface = self.model.surface(member.link);
+        let pose = self.kin.link_pose(member.link);
+        surface.into_iter().flat_map(move |s| {
+            member
+                .faces(s)
+                .map(move |f| s.vertices(f).map(|v| pose * v))
+        })
     }
 
     /// Distance from `x` to the nearest member of the reported set (∞ for an empty set).
@@ -490,10 +494,11 @@ impl SetView<'_> {
             .segments()
             .iter()
             .map(|s| distance_to_segment(&s.a.coords, &s.b.coords, &x.coords));
-        let faces = e.faces().iter().filter_map(|f| {
-            let [a, b, c] = self.triangle(f.link, f.face)?;
-            Some(distance_to_triangle(&a, &b, &c, x))
-        });
+        let faces = e
+            .faces()
+            .iter()
+            .flat_map(|f| self.triangles(f))
+            .map(|[a, b, c]| distance_to_triangle(&a, &b, &c, x));
         points
             .chain(segments)
             .chain(faces)
@@ -514,10 +519,8 @@ impl SetView<'_> {
             grow(&s.a);
             grow(&s.b);
         });
-        for f in e.faces() {
-            if let Some([a, b, c]) = self.triangle(f.link, f.face) {
-                grow(&nalgebra::center(&nalgebra::center(&a, &b), &c));
-            }
+        for [a, b, c] in e.faces().iter().flat_map(|f| self.triangles(f)) {
+            grow(&nalgebra::center(&nalgebra::center(&a, &b), &c));
         }
         let members = e.candidates().len() + e.segments().len() + e.faces().len();
         let extent = if members > 0 { (hi - lo).norm() } else { 0.0 };

@@ -159,42 +159,76 @@ impl WrenchFamily {
         if self.null_dim != 1 {
             return 0;
         }
-        let w0 = self.particular;
-        let v = self.null.column(0).into_owned();
-        let (f0, m0) = (w0.fixed_rows::<3>(0), w0.fixed_rows::<3>(3));
-        let (fv, mv) = (v.fixed_rows::<3>(0), v.fixed_rows::<3>(3));
-        let a = fv.dot(&mv);
-        let b = f0.dot(&mv) + fv.dot(&m0);
-        let c = f0.dot(&m0);
-        let scale = a.abs().max(b.abs()).max(c.abs());
-        if scale == 0.0 {
-            out[0] = w0;
-            return 1;
+        let (w0, v) = (self.particular, self.null.column(0).into_owned());
+        let (roots, count) = match zero_pitch(&w0, &v) {
+            ZeroPitch::Roots(roots, count) => (roots, count),
+            ZeroPitch::Vertex(t) => ([t, 0.0], 1),
+        };
+        for (slot, t) in out.iter_mut().zip(&roots[..count]) {
+            *slot = w0 + v * *t;
         }
-        let (a, b, c) = (a / scale, b / scale, c / scale);
-        if a.abs() < 1e-12 {
-            if b.abs() < 1e-12 {
-                out[0] = w0;
-                return 1;
-            }
-            out[0] = w0 + v * (-c / b);
-            return 1;
-        }
-        let disc = b * b - 4.0 * a * c;
-        if disc < 0.0 {
-            out[0] = w0 + v * (-b / (2.0 * a));
-            return 1;
-        }
-        // Numerically stable roots.
-        let q = -0.5 * (b + b.signum() * disc.sqrt());
-        let t1 = q / a;
-        out[0] = w0 + v * t1;
-        if q == 0.0 {
-            return 1;
-        }
-        out[1] = w0 + v * (c / q);
-        2
+        count
     }
+
+    /// For a two-dimensional family, the pure-force wrenches on the line through W₀ at angle `angle` in the
+    /// plane of its null directions v₁, v₂ (W₀ + t (cos θ v₁ + sin θ v₂)): in that plane F·M = 0 is a conic,
+    /// every point of which lies on one such line, where the pitch along the line (a quadratic, as in
+    /// [`pure_forces`](Self::pure_forces)) vanishes. So θ over a half-turn sweeps the whole conic: the
+    /// one-parameter family of action lines that the torques allow exactly (a link of four torques on an arm
+    /// without a shoulder point). A line that misses the conic (noise) gives none. Returns the wrenches and
+    /// how many of the two are set; none for a family of another dimension.
+    pub fn pure_forces_at(&self, angle: f64) -> ([Vector6<f64>; 2], usize) {
+        let mut out = [self.particular; 2];
+        if self.null_dim != 2 {
+            return (out, 0);
+        }
+        let (sin, cos) = angle.sin_cos();
+        let v = self.null.column(0) * cos + self.null.column(1) * sin;
+        let ZeroPitch::Roots(roots, count) = zero_pitch(&self.particular, &v) else {
+            return (out, 0);
+        };
+        for (slot, t) in out.iter_mut().zip(&roots[..count]) {
+            *slot += v * *t;
+        }
+        (out, count)
+    }
+}
+
+/// Where the pitch F(t)·M(t) of W₀ + t v vanishes.
+enum ZeroPitch {
+    /// Its real roots (the first `count`): W₀ itself for a pitch that vanishes identically.
+    Roots([f64; 2], usize),
+    /// No real root: the parameter of least |F·M|, the parabola's vertex.
+    Vertex(f64),
+}
+
+fn zero_pitch(w0: &Vector6<f64>, v: &Vector6<f64>) -> ZeroPitch {
+    let (f0, m0) = (w0.fixed_rows::<3>(0), w0.fixed_rows::<3>(3));
+    let (fv, mv) = (v.fixed_rows::<3>(0), v.fixed_rows::<3>(3));
+    let a = fv.dot(&mv);
+    let b = f0.dot(&mv) + fv.dot(&m0);
+    let c = f0.dot(&m0);
+    let scale = a.abs().max(b.abs()).max(c.abs());
+    if scale == 0.0 {
+        return ZeroPitch::Roots([0.0; 2], 1);
+    }
+    let (a, b, c) = (a / scale, b / scale, c / scale);
+    if a.abs() < 1e-12 {
+        if b.abs() < 1e-12 {
+            return ZeroPitch::Roots([0.0; 2], 1);
+        }
+        return ZeroPitch::Roots([-c / b, 0.0], 1);
+    }
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return ZeroPitch::Vertex(-b / (2.0 * a));
+    }
+    // Numerically stable roots.
+    let q = -0.5 * (b + b.signum() * disc.sqrt());
+    if q == 0.0 {
+        return ZeroPitch::Roots([q / a, 0.0], 1);
+    }
+    ZeroPitch::Roots([q / a, c / q], 2)
 }
 
 /// The force action line {x : (x − p⁰) × F = M} (4.11), stored by its point closest to p⁰ (4.9) and F.
@@ -285,4 +319,82 @@ pub(crate) fn k_range(
         }
     }
     Some(range)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The family W₀ + t₁v₁ + t₂v₂ through the pure force F at p (W* = [F; p × F]), with W₀ its least-norm
+    /// member, as `ExtendedSystem::solution_family` returns it.
+    fn family_through(force: Vector3<f64>, point: Vector3<f64>) -> (WrenchFamily, Vector6<f64>) {
+        let moment = point.cross(&force);
+        let truth = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z);
+        let v1 = Vector6::new(0.3, -0.1, 0.5, 0.2, 0.7, -0.3).normalize();
+        let raw = Vector6::new(-0.4, 0.6, 0.1, 0.5, -0.2, 0.4);
+        let v2 = (raw - v1 * v1.dot(&raw)).normalize();
+        let mut null = Matrix6::zeros();
+        null.set_column(0, &v1);
+        null.set_column(1, &v2);
+        let particular = truth - v1 * v1.dot(&truth) - v2 * v2.dot(&truth);
+        let family = WrenchFamily {
+            particular,
+            null,
+            null_dim: 2,
+        };
+        (family, truth)
+    }
+
+    #[test]
+    fn the_conic_s_wrenches_are_pure_forces_of_the_family_and_hold_the_true_one() {
+        let (family, truth) =
+            family_through(Vector3::new(30.0, -20.0, 90.0), Vector3::new(0.1, 0.2, 0.3));
+        let (v1, v2) = (family.null.column(0), family.null.column(1));
+        let mut found = 0;
+        for i in 0..720 {
+            let (wrenches, count) = family.pure_forces_at(std::f64::consts::PI * i as f64 / 720.0);
+            for w in &wrenches[..count] {
+                let (f, m) = (w.fixed_rows::<3>(0), w.fixed_rows::<3>(3));
+                assert!(
+                    f.dot(&m).abs() <= 1e-9 * f.norm() * m.norm().max(1.0),
+                    "pitch {}",
+                    f.dot(&m)
+                );
+                let offset = w - family.particular;
+                let off_plane = offset - v1 * v1.dot(&offset) - v2 * v2.dot(&offset);
+                assert!(
+                    off_plane.norm() <= 1e-9 * w.norm(),
+                    "off the family by {}",
+                    off_plane.norm()
+                );
+                found += 1;
+            }
+        }
+        assert!(found > 0);
+        // The true wrench lies on the line through W₀ at the angle of its offset.
+        let offset = truth - family.particular;
+        let angle = v2
+            .dot(&offset)
+            .atan2(v1.dot(&offset))
+            .rem_euclid(std::f64::consts::PI);
+        let (wrenches, count) = family.pure_forces_at(angle);
+        let nearest = wrenches[..count]
+            .iter()
+            .map(|w| (w - truth).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            nearest <= 1e-9 * truth.norm(),
+            "the true wrench missed by {nearest}"
+        );
+    }
+
+    #[test]
+    fn a_family_of_another_dimension_has_no_conic() {
+        let (mut family, _) =
+            family_through(Vector3::new(0.0, 0.0, 50.0), Vector3::new(0.2, 0.0, 0.1));
+        for dim in [0, 1, 3] {
+            family.null_dim = dim;
+            assert_eq!(family.pure_forces_at(0.3).1, 0);
+        }
+    }
 }

@@ -219,3 +219,51 @@ fn noisy_sets_reach_the_pieces_the_friction_cone_cuts_off() {
     // 93.5 % (94.8 %).
     assert!(all.covered >= 0.97, "{all:?}");
 }
+
+#[test]
+fn on_the_full_resolution_mesh_the_set_is_grown_in_patches_and_holds_the_truth_as_on_the_2k_mesh() {
+    // The estimator on the full-resolution surfaces (about 14k faces per link), whose sets are grown over
+    // patches of 1/2048 of each link's area: their members cover several faces each, and the set holds the
+    // truth and runs out of budget as often as on the 2k mesh, where a patch is one face.
+    let full = common::iiwa_full();
+    for k in 1..=7 {
+        let s = full.surface(k).unwrap();
+        assert!(
+            s.face_count() > 2048 && s.patch_count() <= 2048 * 5 / 4,
+            "link {k}: {s:?}"
+        );
+        let covered: usize = (0..s.patch_count()).map(|p| s.patch_faces(p).len()).sum();
+        assert_eq!(
+            covered,
+            s.face_count(),
+            "link {k}: the patches cut every face once"
+        );
+    }
+    let protocol = Protocol {
+        cases: 200,
+        links: vec![3, 4],
+        families: Family::ALL.to_vec(),
+        noise: Some(IIWA_TORQUE_SIGMA.to_vec()),
+        force: 100.0,
+        mu: 0.5,
+        seed: 3,
+    };
+    let summary = |model| {
+        let e = evaluate(
+            model,
+            full,
+            &common::independent(),
+            &[Method::Enhanced],
+            &protocol,
+        )
+        .unwrap();
+        e.rows.last().unwrap().clone()
+    };
+    let (coarse, fine) = (summary(common::iiwa_2k()), summary(full));
+    println!(
+        "covered {:.3} / {:.3}, truncated {:.3} / {:.3} (2k / full)",
+        coarse.covered, fine.covered, coarse.truncated, fine.truncated
+    );
+    assert!(fine.covered >= coarse.covered - 0.02, "{fine:?}");
+    assert!(fine.truncated <= coarse.truncated + 0.05, "{fine:?}");
+}

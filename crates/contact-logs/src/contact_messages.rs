@@ -503,7 +503,10 @@ pub fn scene_json(
         .filter_map(|f| {
             let surface = model.surface(f.link)?;
             let pose = kin.link_pose(f.link);
-            Some(surface.vertices(f.face).map(|v| Point::from(pose * v)))
+            Some(
+                f.faces(surface)
+                    .flat_map(move |face| surface.vertices(face).map(|v| Point::from(pose * v))),
+            )
         })
         .flatten()
         .collect();

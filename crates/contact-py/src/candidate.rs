@@ -7,13 +7,14 @@ use pyo3::prelude::*;
 use crate::convert::{Out1, Out2, matrix, rows_array, vector3};
 
 /// What one Python `Candidate` stands for: a point hypothesis, a solution-set segment, or a face of a surface
-/// region (with its world-frame vertices, which the core does not store).
+/// region — a patch of faces in the enhanced method's set on a fine mesh — with its faces and their
+/// world-frame vertices (three per face, the representative face's first), which the core does not store.
 #[derive(Clone)]
 pub(crate) enum Member {
     /// Boxed: its covariance makes it three times the size of the others.
     Point(Box<contact_core::Candidate>),
     Segment(Segment),
-    Face(FaceMember, [Point3<f64>; 3]),
+    Face(FaceMember, Vec<usize>, Vec<Point3<f64>>),
 }
 
 /// One feasible contact hypothesis, world frame: a point, a segment of a solution set, or a face of a
@@ -34,7 +35,7 @@ impl PyCandidate {
         match &self.member {
             Member::Point(c) => vec![c.point],
             Member::Segment(s) => vec![s.a, s.b],
-            Member::Face(_, vertices) => vertices.to_vec(),
+            Member::Face(_, _, vertices) => vertices.clone(),
         }
     }
 
@@ -42,7 +43,7 @@ impl PyCandidate {
         match &self.member {
             Member::Point(c) => vec![c.force],
             Member::Segment(s) => vec![s.force_a, s.force_b],
-            Member::Face(f, _) => vec![f.force],
+            Member::Face(f, ..) => vec![f.force],
         }
     }
 }
@@ -64,18 +65,24 @@ impl PyCandidate {
         match &self.member {
             Member::Point(c) => c.link,
             Member::Segment(s) => s.link,
-            Member::Face(f, _) => f.link,
+            Member::Face(f, ..) => f.link,
         }
     }
-    /// Application point p [m], shape (3,): the point, a segment's centre, a face's centroid.
+    /// Application point p [m], shape (3,): the point, a segment's centre, a face's centroid (a patch's
+    /// representative face's, where its force was fitted).
     #[getter]
     #[pyo3(name = "point")]
     fn py_point<'py>(&self, py: Python<'py>) -> Out1<'py> {
         let points = self.points();
+        let points = match &self.member {
+            Member::Face(..) => points.get(..3).unwrap_or(&points[..]),
+            _ => &points[..],
+        };
         let centre = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len() as f64;
         vector3(py, &centre)
     }
-    /// Application points [m]: (1, 3) for a point, (2, 3) for a segment's ends, (3, 3) for a face's vertices.
+    /// Application points [m]: (1, 3) for a point, (2, 3) for a segment's ends, (3m, 3) for the vertices of a
+    /// face member's m faces (m = 1 but on fine meshes, whose sets are grown in patches of faces; see `faces`).
     #[getter]
     #[pyo3(name = "points")]
     fn py_points<'py>(&self, py: Python<'py>) -> Out2<'py> {
@@ -97,13 +104,24 @@ impl PyCandidate {
     fn py_forces<'py>(&self, py: Python<'py>) -> Out2<'py> {
         rows_array(py, self.forces().iter().map(|f| (*f).into()))
     }
-    /// Index of the surface triangle holding the point.
+    /// The surface triangles the member covers: the one holding a point or a segment, a face member's face,
+    /// or the faces of its patch, the representative (`face`) first.
+    #[getter]
+    fn faces(&self) -> Vec<usize> {
+        match &self.member {
+            Member::Point(c) => vec![c.face],
+            Member::Segment(s) => vec![s.face],
+            Member::Face(_, faces, _) => faces.clone(),
+        }
+    }
+    /// Index of the surface triangle holding the point (for a patch of faces, its representative, at whose
+    /// centroid the force was fitted).
     #[getter]
     fn face(&self) -> usize {
         match &self.member {
             Member::Point(c) => c.face,
             Member::Segment(s) => s.face,
-            Member::Face(f, _) => f.face,
+            Member::Face(f, ..) => f.face,
         }
     }
     /// Σ_i (τ_i − [J_kᵀF]_i)² / σ_i² (over all n joints for a point, the first k for a face); None for a
@@ -113,7 +131,7 @@ impl PyCandidate {
         match &self.member {
             Member::Point(c) => Some(c.residual),
             Member::Segment(_) => None,
-            Member::Face(f, _) => Some(f.residual),
+            Member::Face(f, ..) => Some(f.residual),
         }
     }
     /// 6×6 covariance of (F, p) [N, m], or None.
@@ -132,7 +150,7 @@ impl PyCandidate {
         match &self.member {
             Member::Point(c) => c.probability,
             Member::Segment(_) => 0.0,
-            Member::Face(f, _) => f.probability,
+            Member::Face(f, ..) => f.probability,
         }
     }
     /// Rank deficiency d of the solution set a segment belongs to; None for points and faces.

@@ -37,7 +37,12 @@ impl PyEstimate {
         let faces = e.faces().iter().filter_map(|&f| {
             let surface = model.surface(f.link)?;
             let pose = kin.link_pose(f.link);
-            Some(Member::Face(f, surface.vertices(f.face).map(|v| pose * v)))
+            let faces: Vec<usize> = f.faces(surface).collect();
+            let vertices = faces
+                .iter()
+                .flat_map(|&face| surface.vertices(face).map(|v| pose * v))
+                .collect();
+            Some(Member::Face(f, faces, vertices))
         });
         Self {
             kind: e.kind(),

@@ -13,7 +13,8 @@ use crate::wrench::chi2_bound;
 
 impl Estimator<'_> {
     /// The enhanced method's decision (`modes`, `thick_set`, `posterior`): the surface fit on every link of
-    /// the k-range from the geometric candidates and the seed faces, the χ²-thick set grown from those modes,
+    /// the k-range from the geometric candidates and the seed faces, the χ²-thick set grown from those modes
+    /// (and from the faces of a region link's curve of exact solutions, `line_hits::CurveStarts`),
     /// its posterior cut into cells — the candidates, most probable first — and the selection of the most
     /// probable. The history's prediction, when there is one, is a prior on the contact point.
     pub(super) fn decide_by_evidence(
@@ -36,11 +37,7 @@ impl Estimator<'_> {
             region_links: self.region_links,
         };
         modes::collect(&stage, self.estimate.candidates(), bound, &mut self.modes);
-        let set = SetContext {
-            stage: &stage,
-            modes: self.modes.as_slice(),
-            bound,
-        };
+        let set = SetContext::new(&stage, self.modes.as_slice(), bound);
         let mode_starts = self.modes.as_slice().iter().map(|m| Start {
             link: m.link,
             face: m.face,
@@ -53,9 +50,17 @@ impl Estimator<'_> {
                 face,
                 forced: false,
             });
+        let curve_starts =
+            self.curve_starts.faces[..self.curve_starts.len]
+                .iter()
+                .map(|&(link, face)| Start {
+                    link,
+                    face,
+                    forced: false,
+                });
         let truncated = thick_set::grow(
             &set,
-            mode_starts.chain(seed_starts),
+            mode_starts.chain(curve_starts).chain(seed_starts),
             &mut self.thick_set,
             &mut self.estimate,
         );

@@ -1,15 +1,135 @@
 //! Algorithm 9 on the solved action lines: every intersection with the link mesh whose face admits the force
 //! in its friction cone, refined by Algorithm 13 for the enhanced method, and the no-intersection fallback
-//! of Fig. 4.12 where no line meets a feasible point.
+//! of Fig. 4.12 where no line meets a feasible point; and on a link whose torques leave a two-dimensional
+//! family of wrenches, the faces where that family's exact action lines meet the link (the curve of exact
+//! solutions), from which the enhanced method's thick set grows.
 
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 
-use super::{Estimator, LineOnLink, Method, SolvedLine};
+use super::{Estimator, LineOnLink, MAX_SET_FORCE, Method, SolvedLine};
 use crate::estimate::MAX_CANDIDATES;
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
 use crate::refine::FaceContact;
+use crate::wrench::{ActionLine, WrenchFamily};
+
+/// Angles over the half-turn at which the pure-force conic of a two-dimensional family is first sampled
+/// ([`WrenchFamily::pure_forces_at`]), and the most samples within a step whose lines met the link at one
+/// end only or at points farther apart than [`CURVE_SPACING`].
+const CURVE_RAYS: usize = 32;
+const CURVE_REFINEMENT: usize = 8;
+/// Angles the finer sampling may add in all.
+const CURVE_REFINED_BUDGET: usize = 32;
+/// Spacing of the curve's starts along the link \[m\]: finer than the band a noisy sample leaves about it.
+const CURVE_SPACING: f64 = 0.01;
+/// Faces of the curve kept per call, over every region link.
+const MAX_CURVE_STARTS: usize = 96;
+/// Action lines cast per call, over every region link (the stretched arm has four): the work bound.
+const MAX_CURVE_CASTS: usize = 160;
+
+/// The faces (link, face) where the exact action lines of the region links' families met their surfaces
+/// inside the friction cone this call.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct CurveStarts {
+    pub faces: [(usize, usize); MAX_CURVE_STARTS],
+    pub len: usize,
+    /// Action lines cast for them.
+    casts: usize,
+}
+
+impl CurveStarts {
+    pub fn clear(&mut self) {
+        self.len = 0;
+        self.casts = 0;
+    }
+}
+
+impl Default for CurveStarts {
+    fn default() -> Self {
+        Self {
+            faces: [(0, 0); MAX_CURVE_STARTS],
+            len: 0,
+            casts: 0,
+        }
+    }
+}
 
 impl<'m> Estimator<'m> {
+    /// Link k's torques leave the two-dimensional family `family` of wrenches about `p0` and no line: each
+    /// pure force of it ([`WrenchFamily::pure_forces_at`]) has an action line that explains the torques
+    /// exactly, and where the lines meet the link inside the friction cone lies the curve of exact solutions.
+    /// Seed faces spread over the surface may all miss a curve that is narrower than their spacing, and the
+    /// thick set grown from them then misses its pieces (issue 17: link 4 of the six-joint arms); these faces
+    /// start it on the curve itself. The lines sweep through space and meet the link over a small part of
+    /// the half-turn only (a few of the [`CURVE_RAYS`] first angles), so a step whose lines met it at one end
+    /// only, or at points more than [`CURVE_SPACING`] apart, is sampled finer, up to [`CURVE_REFINEMENT`]
+    /// times and [`CURVE_REFINED_BUDGET`] angles in all: at most 2 × 64 line casts per link, and
+    /// [`MAX_CURVE_CASTS`] per call.
+    pub(super) fn curve_starts(&mut self, k: usize, p0: &Point3<f64>, family: &WrenchFamily) {
+        let Some(surface) = self.model.surface(k) else {
+            return;
+        };
+        let pose = *self.kin.link_pose(k);
+        let mu = self.config.friction;
+        let starts = &mut self.curve_starts;
+        // Where the lines at `angle` first meet the link, if they do; their hits inside the cone are kept.
+        let mut cast = |angle: f64| {
+            if starts.len == MAX_CURVE_STARTS || starts.casts + 2 > MAX_CURVE_CASTS {
+                return None;
+            }
+            let (wrenches, count) = family.pure_forces_at(angle);
+            let mut met = None;
+            for wrench in &wrenches[..count] {
+                let Some(line) = ActionLine::from_wrench(p0, wrench)
+                    .filter(|line| line.force.norm() <= MAX_SET_FORCE)
+                else {
+                    continue;
+                };
+                let (origin, dir) = (
+                    pose.inverse_transform_point(&line.point),
+                    pose.inverse_transform_vector(&line.force),
+                );
+                starts.casts += 1;
+                surface.line_hits(&origin, &dir, |hit| {
+                    met = met.or(Some(hit.point));
+                    if starts.len < MAX_CURVE_STARTS
+                        && in_friction_cone(&-surface.normal(hit.face), &dir, mu)
+                    {
+                        starts.faces[starts.len] = (k, hit.face);
+                        starts.len += 1;
+                    }
+                });
+            }
+            met
+        };
+        let step = std::f64::consts::PI / CURVE_RAYS as f64;
+        let mut met = [None; CURVE_RAYS];
+        for (i, m) in met.iter_mut().enumerate() {
+            *m = cast(step * i as f64);
+        }
+        // The step from angle i to i + 1 (the last wraps to the first: a half-turn on, the same lines), cut in
+        // `samples[i]` parts; all of them scaled down alike when they would exceed the budget.
+        let mut samples = [0usize; CURVE_RAYS];
+        for (i, s) in samples.iter_mut().enumerate() {
+            *s = match (met[i], met[(i + 1) % CURVE_RAYS]) {
+                (None, None) => 0,
+                (Some(a), Some(b)) => ((a - b).norm() / CURVE_SPACING) as usize,
+                _ => CURVE_REFINEMENT,
+            }
+            .min(CURVE_REFINEMENT);
+        }
+        let wanted: usize = samples.iter().map(|s| s.saturating_sub(1)).sum();
+        for (i, &s) in samples.iter().enumerate() {
+            let s = if wanted > CURVE_REFINED_BUDGET {
+                1 + (s.saturating_sub(1) * CURVE_REFINED_BUDGET) / wanted
+            } else {
+                s
+            };
+            for j in 1..s {
+                cast(step * (i as f64 + j as f64 / s as f64));
+            }
+        }
+    }
+
     /// Link k's surface and pose, and the action line (point, force direction) in the link frame, where the
     /// mesh queries run.
     pub(super) fn line_on_link(&self, solved: &SolvedLine) -> Option<LineOnLink<'m>> {

@@ -27,6 +27,7 @@ use crate::solution_set::ShoulderSet;
 use crate::wrench::{ActionLine, ExtendedSystem, KRange, Solved, chi2_bound, k_range};
 use contact_tracking::ContactTracker;
 use evidence::{ForceModel, LinkEvidence};
+use line_hits::CurveStarts;
 use modes::Modes;
 use posterior::PosteriorWorkspace;
 use surface_fit::FitContext;
@@ -137,6 +138,9 @@ pub struct Estimator<'m> {
     /// Bit k set: link k's torques leave an exactly singular family with no line or plane of solutions (the
     /// stretched arm): a surface region.
     region_links: u32,
+    /// Where the exact action lines of a region link's two-dimensional family meet its surface: starts of
+    /// the thick set (`line_hits::CurveStarts`).
+    curve_starts: CurveStarts,
     /// Approach 1's running best faces.
     best_faces: BestFits<MAX_CANDIDATES>,
     force_model: ForceModel,
@@ -243,6 +247,7 @@ impl<'m> Estimator<'m> {
             empty_set_links: 0,
             empty_set_planes: [(Point3::origin(), Vector3::zeros()); MAX_JOINTS + 1],
             region_links: 0,
+            curve_starts: CurveStarts::default(),
             force_model,
             evidence: [None; MAX_JOINTS + 1],
             modes: Modes::new(),
@@ -368,6 +373,7 @@ impl<'m> Estimator<'m> {
         self.ambiguous_links = 0;
         self.empty_set_links = 0;
         self.region_links = 0;
+        self.curve_starts.clear();
         let (weights, variances) = (self.weights, self.variances);
         let (weights, variances) = (&weights[..n], &variances[..n]);
         // Algorithm 9 solves (4.4) with the plain pseudoinverse; the enhanced pipeline weights by Σ_τ⁻².
@@ -448,10 +454,13 @@ impl<'m> Estimator<'m> {
             // tested one by one.
             if count == 0 && k >= 4 && family.is_some_and(|f| f.null_dim >= 2) {
                 self.region_links |= 1 << k;
-                // The enhanced method's thick set covers the region (grown from the seed faces); the
-                // published methods scan every face of the link.
+                // The enhanced method's thick set covers the region, grown from the seed faces and from
+                // where the family's exact action lines meet the link; the published methods scan every
+                // face of the link.
                 if self.config.method != Method::Enhanced {
                     self.surface_set(k, tau_ext);
+                } else if let Some(family) = family {
+                    self.curve_starts(k, &p0, &family);
                 }
                 best_d = best_d.min(link_d);
                 continue;

@@ -204,6 +204,7 @@ impl Estimator<'_> {
             self.estimate.push_face(FaceMember {
                 link: k,
                 face,
+                patch: None,
                 force,
                 residual,
                 probability: 0.0,

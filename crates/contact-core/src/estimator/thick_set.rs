@@ -11,6 +11,11 @@
 //! Each member carries the likelihood of its centroid times its area: the Riemann sum of the posterior over
 //! the surface (uniform prior by area).
 //!
+//! **Patches.** The walk's unit is a patch of the surface (`model::surface_patches`), tested at its
+//! representative face with the patch's area: one face on a surface of at most 2048 faces, several on a finer
+//! mesh, so that the set's work and what its budget covers follow the area of the set, not the mesh's
+//! resolution. Below, "face" is the patch's representative where the two differ.
+//!
 //! Growth is a best-first walk over the faces that share an edge, entered only through members, so the work
 //! follows the size of the set, not of the mesh. Every start is tested first; then the member of least
 //! penalised residual is expanded next, whichever start it grew from. It stops after [`FACE_BUDGET`] face
@@ -56,14 +61,14 @@ const MODEL_REACH: f64 = 0.03;
 
 /// Visit marks and the walk's frontier, allocated once per estimator.
 pub(crate) struct ThickSetWorkspace {
-    /// Per link (index k), the generation in which each face was last visited.
+    /// Per link (index k), the generation in which each patch was last visited.
     visited: Vec<Vec<u32>>,
     generation: u32,
     /// Members and bridges still to expand, the least penalised on top: (the penalised residual's bits,
     /// which order as the residual does since it is never negative, and the member's index, or
     /// [`BRIDGE`] plus the bridge's).
     queue: BinaryHeap<Reverse<(u64, u16)>>,
-    /// Faces the walk crosses without taking them in (see [`grow`]): (link, face, the member they were
+    /// Patches the walk crosses without taking them in (see [`grow`]): (link, patch, the member they were
     /// reached through).
     bridges: Vec<(usize, usize, u16)>,
     /// ln(likelihood × area) of each member of the estimate's face list.
@@ -82,8 +87,8 @@ impl ThickSetWorkspace {
     pub fn new(model: &RobotModel) -> Self {
         let visited = (0..=MAX_JOINTS)
             .map(|k| {
-                let faces = model.surface(k).map_or(0, |s| s.face_count());
-                vec![0; faces]
+                let patches = model.surface(k).map_or(0, |s| s.patch_count());
+                vec![0; patches]
             })
             .collect();
         Self {
@@ -112,6 +117,25 @@ pub(crate) struct SetContext<'a> {
     pub modes: &'a [Mode],
     /// The χ² bound a member's residual must pass.
     pub bound: f64,
+    /// Per link (index k), the least width of its modes across their narrowest direction (∞ without one).
+    narrowest: [f64; MAX_JOINTS + 1],
+}
+
+impl<'a> SetContext<'a> {
+    pub fn new(stage: &'a Stage<'a>, modes: &'a [Mode], bound: f64) -> Self {
+        let mut narrowest = [f64::INFINITY; MAX_JOINTS + 1];
+        for m in modes {
+            if let Some(n) = narrowest.get_mut(m.link) {
+                *n = n.min(m.narrowest);
+            }
+        }
+        Self {
+            stage,
+            modes,
+            bound,
+            narrowest,
+        }
+    }
 }
 
 /// A face to start the walk from.
@@ -145,25 +169,32 @@ pub(crate) fn grow(
     let mut bridge_tests = 0;
     while let Some(Reverse((_, entry))) = work.queue.pop() {
         // A bridge's neighbours are reached through the member the bridge was.
-        let (link, face, member) = match entry.checked_sub(BRIDGE) {
+        let (link, patch, member) = match entry.checked_sub(BRIDGE) {
             Some(_) if bridge_tests >= BRIDGE_BUDGET => continue,
             Some(j) => work.bridges[j as usize],
-            None => {
-                let FaceMember { link, face, .. } = estimate.faces[entry as usize];
-                (link, face, entry)
-            }
+            None => match estimate.faces[entry as usize] {
+                FaceMember {
+                    link,
+                    patch: Some(patch),
+                    ..
+                } => (link, patch, entry),
+                _ => continue,
+            },
         };
         let Some(surface) = ctx.stage.model.surface(link) else {
             continue;
         };
-        for &next in surface.neighbours(face) {
+        for &next in surface.patch_neighbours(patch) {
             if tests >= FACE_BUDGET {
                 // Cut short where members are left to expand; bridges left are the search beyond the set.
                 return entry < BRIDGE || work.queue.iter().any(|&Reverse((_, e))| e < BRIDGE);
             }
+            let Some(&representative) = surface.patch_faces(next as usize).first() else {
+                continue;
+            };
             let next = Start {
                 link,
-                face: next as usize,
+                face: representative as usize,
                 forced: false,
             };
             let before = tests;
@@ -176,8 +207,8 @@ pub(crate) fn grow(
     false
 }
 
-/// Tests an unvisited face; a member is recorded and joins the frontier, a face only the friction cone
-/// keeps out joins it as a bridge.
+/// Tests the unvisited patch of a face at its representative face; a member is recorded and joins the
+/// frontier, a patch only the friction cone keeps out joins it as a bridge.
 fn enter(
     ctx: &SetContext,
     work: &mut ThickSetWorkspace,
@@ -191,7 +222,11 @@ fn enter(
     else {
         return;
     };
-    let Some(mark) = work.visited[link].get_mut(face) else {
+    if face >= surface.face_count() {
+        return;
+    }
+    let patch = surface.patch_of(face);
+    let Some(mark) = work.visited[link].get_mut(patch) else {
         return;
     };
     if *mark == work.generation {
@@ -199,17 +234,23 @@ fn enter(
     }
     *mark = work.generation;
     *tests += 1;
+    let Some(&face) = surface.patch_faces(patch).first() else {
+        return;
+    };
+    let face = face as usize;
+    let area = surface.patch_area(patch);
     let centroid = surface.centroid(face);
     let pose = ctx.stage.kin.link_pose(link);
     let inward = -surface.normal(face);
-    // The centroid first; past NEAR_SET times the bound (most faces of a link) nothing more is tried, and
-    // the cone's boundary search is skipped for them.
+    // The centroid first; past the near bound (most faces of a link) nothing more is tried, and the cone's
+    // boundary search is skipped for them.
     // The least penalised residual `near` is asked about: the unconstrained force's wherever the cone
     // turned the force (a lower bound of the fit's), else the fit's own.
     let least = std::cell::Cell::new(f64::INFINITY);
+    let near_bound = near_bound(ctx, link, surface.patch_radius(patch));
     let near = |penalised: f64| {
         least.set(least.get().min(penalised));
-        penalised <= NEAR_SET * ctx.bound
+        penalised <= near_bound
     };
     let at_centroid = evidence.fit_within(&centroid, &inward, ctx.bound, near);
     let fit = match at_centroid {
@@ -221,7 +262,7 @@ fn enter(
             Some(false) => None,
             // The best point can only differ from the centroid's where the set is narrower than the
             // face in some direction: across a curve of solutions, not inside a broad region.
-            None if !narrower_than(ctx, link, surface.area(face).sqrt()) => None,
+            None if ctx.narrowest[link] >= area.sqrt() => None,
             None => ctx
                 .stage
                 .fit_context(link)
@@ -241,18 +282,19 @@ fn enter(
             let key = (ctx.bound + least.get()).to_bits();
             work.queue
                 .push(Reverse((key, BRIDGE + work.bridges.len() as u16)));
-            work.bridges.push((link, face, parent));
+            work.bridges.push((link, patch, parent));
         }
         return;
     };
     if estimate.n_faces < work.log_mass.len() {
-        work.log_mass[estimate.n_faces] = fit.log_likelihood + surface.area(face).ln();
+        work.log_mass[estimate.n_faces] = fit.log_likelihood + area.ln();
         work.parent[estimate.n_faces] = parent;
     }
     let before = estimate.n_faces;
     estimate.push_face(FaceMember {
         link,
         face,
+        patch: Some(patch),
         force: pose.rotation * fit.force,
         residual: fit.residual,
         probability: 0.0,
@@ -263,11 +305,12 @@ fn enter(
     }
 }
 
-/// Whether some mode of the link is narrower than `width` across its narrowest direction.
-fn narrower_than(ctx: &SetContext, link: usize, width: f64) -> bool {
-    ctx.modes
-        .iter()
-        .any(|m| m.link == link && m.narrowest < width)
+/// The penalised residual at a patch's centroid beyond which no point of the patch is sought: [`NEAR_SET`]
+/// times the bound, or where the link has a mode narrower than the patch, the residual a centroid `reach`
+/// from the set's edge has under that mode's width σ: r grows as (d/σ)² across the mode, so a point within
+/// `reach` of the centroid can pass the bound while the centroid's r is up to (√bound + reach/σ)².
+fn near_bound(ctx: &SetContext, link: usize, reach: f64) -> f64 {
+    (NEAR_SET * ctx.bound).max((ctx.bound.sqrt() + reach / ctx.narrowest[link]).powi(2))
 }
 
 /// Whether a mode's quadratic model passes the χ² test at the face's point nearest to that mode, for the

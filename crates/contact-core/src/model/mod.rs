@@ -8,6 +8,7 @@ mod normal_bins;
 mod robot;
 mod seed_faces;
 pub mod surface;
+mod surface_patches;
 
 pub use inertia::{Inertia, InertiaError};
 pub use io::MeshSource;

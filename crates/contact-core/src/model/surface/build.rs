@@ -13,6 +13,7 @@ use super::super::io::mesh::DecodedMesh;
 use super::super::io::mesh_files::decode_file;
 use super::super::normal_bins::NormalBins;
 use super::super::seed_faces::seed_faces;
+use super::super::surface_patches::{FaceGeometry, SurfacePatches};
 use super::{LinkSurface, MeshInput, SurfaceError, SurfaceOptions, to_glam, to_point, to_vector};
 use parry3d_f64::math::Vector as GVec;
 use parry3d_f64::partitioning::TraversalAction;
@@ -192,14 +193,34 @@ impl LinkSurface {
         let box_pad = BOX_PAD_REL * (aabb.maxs - aabb.mins).length();
         let normal_bins = NormalBins::build(&mesh, &normals);
         let clusters = FaceClusters::build(&mesh);
-        let adjacency = FaceAdjacency::build(mesh.indices());
+        let adjacency = FaceAdjacency::build(mesh.indices(), mesh.vertices());
         let centroids: Vec<GVec> = mesh.triangles().map(|t| (t.a + t.b + t.c) / 3.0).collect();
         let seeds = seed_faces(&centroids);
+        let patches = SurfacePatches::build(
+            &adjacency,
+            &FaceGeometry {
+                areas: &areas,
+                centroids: &centroids.iter().map(|c| c.to_array()).collect::<Vec<_>>(),
+                normals: &normals.iter().map(|n| [n.x, n.y, n.z]).collect::<Vec<_>>(),
+                radii: &mesh
+                    .triangles()
+                    .zip(&centroids)
+                    .map(|(t, c)| {
+                        [t.a, t.b, t.c]
+                            .map(|v| v.distance(*c))
+                            .into_iter()
+                            .fold(0.0, f64::max)
+                    })
+                    .collect::<Vec<_>>(),
+                order: &clusters.faces,
+            },
+        );
         Self {
             centroids: centroids.into_iter().map(to_point).collect(),
             normal_bins,
             clusters,
             adjacency,
+            patches,
             seeds,
             bounds: (to_point(aabb.mins), to_point(aabb.maxs)),
             mesh,

@@ -35,6 +35,7 @@ use nalgebra::{Point3, Vector3};
 use super::face_adjacency::FaceAdjacency;
 use super::face_clusters::FaceClusters;
 use super::normal_bins::NormalBins;
+use super::surface_patches::SurfacePatches;
 use parry3d_f64::math::Vector as GVec;
 use parry3d_f64::shape::{TriMesh, Triangle};
 
@@ -189,6 +190,8 @@ pub struct LinkSurface {
     normal_bins: NormalBins,
     clusters: FaceClusters,
     adjacency: FaceAdjacency,
+    /// The patches the χ²-thick set is grown over (see `surface_patches`).
+    patches: SurfacePatches,
     /// Faces spread evenly over the surface (see `seed_faces`).
     seeds: Vec<u32>,
 }
@@ -263,6 +266,42 @@ impl LinkSurface {
     /// The faces sharing an edge with `face` (none for an index out of range).
     pub fn neighbours(&self, face: usize) -> &[u32] {
         self.adjacency.neighbours(face)
+    }
+
+    /// Patches of about equal area the surface is cut into, at most about 2048 whatever the face count: the
+    /// resolution of the χ²-thick solution set (one patch per face on a surface of at most 2048 faces).
+    pub fn patch_count(&self) -> usize {
+        self.patches.count()
+    }
+
+    /// The patch holding `face`.
+    ///
+    /// # Panics
+    /// If `face >= self.face_count()`.
+    pub fn patch_of(&self, face: usize) -> usize {
+        self.patches.of(face).expect("face out of range")
+    }
+
+    /// The faces of `patch`, its representative (the face nearest its centroid) first; empty for a patch
+    /// out of range.
+    pub fn patch_faces(&self, patch: usize) -> &[u32] {
+        self.patches.faces(patch)
+    }
+
+    /// The area of `patch` (0 for a patch out of range).
+    pub fn patch_area(&self, patch: usize) -> f64 {
+        self.patches.area(patch)
+    }
+
+    /// The largest distance from `patch`'s representative centroid to its faces' vertices (0 for a patch out
+    /// of range).
+    pub fn patch_radius(&self, patch: usize) -> f64 {
+        self.patches.radius(patch)
+    }
+
+    /// The patches sharing an edge with `patch` (none for a patch out of range).
+    pub fn patch_neighbours(&self, patch: usize) -> &[u32] {
+        self.patches.neighbours(patch)
     }
 
     /// A fixed number of faces spread evenly over the surface, whatever its face count: starting points of
