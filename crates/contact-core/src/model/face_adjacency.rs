@@ -81,7 +81,9 @@ impl FaceAdjacency {
 
 /// Links the face of each lone edge (face, a, b) with the faces of the lone edges that have a vertex within
 /// [`SEAM_GAP_REL`] of the mesh's diagonal from it (both ways). The lone edges' vertices are binned on a grid
-/// of about their mean length, so an edge visits the cells its box covers.
+/// of about their mean length (at least twice the gap), and an edge visits the cells around points a cell
+/// apart along it: every vertex within the gap of the edge lies within a cell of one of those points, so in
+/// a neighbouring cell, and a long edge visits cells along itself rather than across its bounding box.
 fn close_seams(lone: &[(u32, u32, u32)], positions: &[GVec], lists: &mut [Vec<u32>]) {
     if lone.is_empty() {
         return;
@@ -98,7 +100,7 @@ fn close_seams(lone: &[(u32, u32, u32)], positions: &[GVec], lists: &mut [Vec<u3
         .map(|&(_, a, b)| positions[a as usize].distance(positions[b as usize]))
         .sum::<f64>()
         / lone.len() as f64;
-    let cell = mean.max(diagonal / 256.0);
+    let cell = mean.max(2.0 * gap);
     if !(cell > 0.0 && cell.is_finite()) {
         return;
     }
@@ -113,31 +115,40 @@ fn close_seams(lone: &[(u32, u32, u32)], positions: &[GVec], lists: &mut [Vec<u3
     for &v in at_vertex.keys() {
         grid.entry(key(positions[v as usize])).or_default().push(v);
     }
+    let mut visited: Vec<[i64; 3]> = Vec::new();
     for &(f, a, b) in lone {
         let (pa, pb) = (positions[a as usize], positions[b as usize]);
         let along = pb - pa;
         let length_sq = along.length_squared();
-        let (lo, hi) = (
-            key(pa.min(pb) - GVec::splat(gap)),
-            key(pa.max(pb) + GVec::splat(gap)),
-        );
-        for x in lo[0]..=hi[0] {
-            for y in lo[1]..=hi[1] {
-                for z in lo[2]..=hi[2] {
-                    for &v in grid.get(&[x, y, z]).into_iter().flatten() {
-                        let p = positions[v as usize];
-                        let t = if length_sq > 0.0 {
-                            ((p - pa).dot(along) / length_sq).clamp(0.0, 1.0)
-                        } else {
-                            0.0
-                        };
-                        if (pa + along * t).distance(p) > gap {
+        let steps = (along.length() / cell).ceil() as usize;
+        visited.clear();
+        for step in 0..=steps {
+            let centre = key(pa + along * (step as f64 / steps.max(1) as f64));
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let at = [centre[0] + dx, centre[1] + dy, centre[2] + dz];
+                        // Points along the edge are at most a cell apart, so a cell recurs only among
+                        // the last three points' neighbourhoods (a repeat would only repeat links).
+                        if visited.iter().rev().take(81).any(|c| *c == at) {
                             continue;
                         }
-                        for &g in &at_vertex[&v] {
-                            if g != f {
-                                lists[f as usize].push(g);
-                                lists[g as usize].push(f);
+                        visited.push(at);
+                        for &v in grid.get(&at).into_iter().flatten() {
+                            let p = positions[v as usize];
+                            let t = if length_sq > 0.0 {
+                                ((p - pa).dot(along) / length_sq).clamp(0.0, 1.0)
+                            } else {
+                                0.0
+                            };
+                            if (pa + along * t).distance(p) > gap {
+                                continue;
+                            }
+                            for &g in &at_vertex[&v] {
+                                if g != f {
+                                    lists[f as usize].push(g);
+                                    lists[g as usize].push(f);
+                                }
                             }
                         }
                     }
