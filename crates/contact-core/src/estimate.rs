@@ -1,7 +1,7 @@
 //! What one call of the estimator returns: a fixed-capacity list of candidates, the kind of answer and the
 //! selected candidate. Reused between calls, so producing it never allocates.
 
-use nalgebra::{Matrix6, Point3, Vector3};
+use nalgebra::{Isometry3, Matrix6, Point3, Vector3};
 
 use crate::model::LinkSurface;
 
@@ -271,6 +271,17 @@ impl FaceMember {
         let patch = self.patch.map_or(&[][..], |p| surface.patch_faces(p));
         let alone = self.patch.is_none().then_some(self.face);
         patch.iter().map(|&f| f as usize).chain(alone)
+    }
+
+    /// The vertices of those faces, each face's three, moved by `pose` (link k's, for world coordinates).
+    pub fn triangles<'s>(
+        &self,
+        surface: &'s LinkSurface,
+        pose: &Isometry3<f64>,
+    ) -> impl Iterator<Item = [Point3<f64>; 3]> + 's {
+        let pose = *pose;
+        self.faces(surface)
+            .map(move |f| surface.vertices(f).map(|v| pose * v))
     }
 }
 

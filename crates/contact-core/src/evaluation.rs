@@ -479,11 +479,9 @@ impl SetView<'_> {
     fn triangles(&self, member: &FaceMember) -> impl Iterator<Item = [Point3<f64>; 3]> {
         let surface = self.model.surface(member.link);
         let pose = self.kin.link_pose(member.link);
-        surface.into_iter().flat_map(move |s| {
-            member
-                .faces(s)
-                .map(move |f| s.vertices(f).map(|v| pose * v))
-        })
+        surface
+            .into_iter()
+            .flat_map(move |s| member.triangles(s, pose))
     }
 
     /// Distance from `x` to the nearest member of the reported set (∞ for an empty set).

@@ -503,10 +503,7 @@ pub fn scene_json(
         .filter_map(|f| {
             let surface = model.surface(f.link)?;
             let pose = kin.link_pose(f.link);
-            Some(
-                f.faces(surface)
-                    .flat_map(move |face| surface.vertices(face).map(|v| Point::from(pose * v))),
-            )
+            Some(f.triangles(surface, pose).flatten().map(Point::from))
         })
         .flatten()
         .collect();

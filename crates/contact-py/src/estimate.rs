@@ -38,10 +38,7 @@ impl PyEstimate {
             let surface = model.surface(f.link)?;
             let pose = kin.link_pose(f.link);
             let faces: Vec<usize> = f.faces(surface).collect();
-            let vertices = faces
-                .iter()
-                .flat_map(|&face| surface.vertices(face).map(|v| pose * v))
-                .collect();
+            let vertices = f.triangles(surface, pose).flatten().collect();
             Some(Member::Face(f, faces, vertices))
         });
         Self {

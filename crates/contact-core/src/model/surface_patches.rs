@@ -291,34 +291,23 @@ fn patch_graph(
 ) -> (Vec<u32>, Vec<u32>) {
     let mut offsets = Vec::with_capacity(face_offsets.len());
     let mut neighbours = Vec::new();
+    let mut across = Vec::new();
     offsets.push(0);
     for patch in 0..face_offsets.len() - 1 {
-        let start = neighbours.len();
+        across.clear();
         for &f in rows(face_offsets, faces, patch) {
-            let across = adjacency
+            let patches = adjacency
                 .neighbours(f as usize)
                 .iter()
                 .map(|&h| patch_of[h as usize]);
-            neighbours.extend(across.filter(|&q| q != patch as u32));
+            across.extend(patches.filter(|&q| q != patch as u32));
         }
-        neighbours[start..].sort_unstable();
-        let unique = dedup_in_place(&mut neighbours[start..]);
-        neighbours.truncate(start + unique);
+        across.sort_unstable();
+        across.dedup();
+        neighbours.extend_from_slice(&across);
         offsets.push(neighbours.len() as u32);
     }
     (offsets, neighbours)
-}
-
-/// Removes repeats from a sorted slice in place; returns how many distinct values lead it.
-fn dedup_in_place(sorted: &mut [u32]) -> usize {
-    let mut kept = 0;
-    for i in 0..sorted.len() {
-        if kept == 0 || sorted[i] != sorted[kept - 1] {
-            sorted[kept] = sorted[i];
-            kept += 1;
-        }
-    }
-    kept
 }
 
 #[cfg(test)]
