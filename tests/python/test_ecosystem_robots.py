@@ -124,15 +124,14 @@ def test_noise_free_contacts_on_the_last_three_links_are_recovered(name):
     )
     for row in rows[:3]:
         assert row["failed"] == 0.0 and row["undetected"] == 0.0, row
+        # Within 5 mm of the set, every case.
+        assert row["covered"] == 1.0, row
         if row["link"] >= 5:
             # Five torques or more fix the contact up to a finite set, and the reported set holds the true
             # point and force exactly.
-            assert row["covered"] == 1.0, row
             assert row["point_nearest_max"] < 1e-6 and row["force_nearest_max"] < 1e-6, row
-        else:
-            # Link 4 of a six-joint arm: four torques leave a curve of exact solutions across the link. The set
-            # starts on it (where the torques' exact action lines meet the link), crosses the seams of these
-            # CAD meshes and is grown in patches whatever their resolution. It holds the truth within 5 mm in
-            # all of these ten cases but one of the kinova's, whose part of the curve the sampled action lines
-            # do not reach (in 80-100 % when the set was grown face by face from seed faces alone).
-            assert row["covered"] >= 0.9, row
+        # Link 4 of a six-joint arm: four torques leave a curve of exact solutions across the link (a region on
+        # the UR's, for a force along its three parallel axes, which only joint 1 feels). The set starts on it (where the torques' exact action lines meet the link, or the facet beside that admits
+        # their force), crosses the seams of these CAD meshes and is grown in patches whatever their
+        # resolution (80-100 % of these ten cases when it was grown face by face from seed faces alone, 90 %
+        # for the kinova when it started only where the lines' own facet admitted the force).

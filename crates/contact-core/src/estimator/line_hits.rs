@@ -9,6 +9,7 @@ use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 use super::{Estimator, LineOnLink, MAX_SET_FORCE, Method, SolvedLine};
 use crate::estimate::MAX_CANDIDATES;
 use crate::friction::{in_friction_cone, turn_into_friction_cone};
+use crate::model::{LineHit, LinkSurface};
 use crate::refine::FaceContact;
 use crate::wrench::{ActionLine, WrenchFamily};
 
@@ -53,10 +54,37 @@ impl Default for CurveStarts {
     }
 }
 
+/// The face nearest `hit` (by centroid) that admits the line's force `dir` in its friction cone: the face hit,
+/// or where that one's normal does not, one of its patch or the patches around it. The curve of exact
+/// solutions crosses the mesh's facets, and the cone may admit its force on a facet the sampled lines step
+/// over (a force near the cone's edge, whose in-cone part of the curve is one facet long); `None` where no
+/// face there admits it.
+fn admitting_face(
+    surface: &LinkSurface,
+    hit: &LineHit,
+    dir: &Vector3<f64>,
+    mu: f64,
+) -> Option<usize> {
+    let admits = |face: usize| in_friction_cone(&-surface.normal(face), dir, mu);
+    if admits(hit.face) {
+        return Some(hit.face);
+    }
+    let patch = surface.patch_of(hit.face);
+    std::iter::once(patch)
+        .chain(surface.patch_neighbours(patch).iter().map(|&p| p as usize))
+        .flat_map(|p| surface.patch_faces(p))
+        .map(|&f| f as usize)
+        .filter(|&f| admits(f))
+        .map(|f| ((surface.centroid(f) - hit.point).norm_squared(), f))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, f)| f)
+}
+
 impl<'m> Estimator<'m> {
     /// Link k's torques leave the two-dimensional family `family` of wrenches about `p0` and no line: each
     /// pure force of it ([`WrenchFamily::pure_forces_at`]) has an action line that explains the torques
-    /// exactly, and where the lines meet the link inside the friction cone lies the curve of exact solutions.
+    /// exactly, and where the lines meet the link inside the friction cone lies the curve of exact solutions
+    /// (on the facet the line meets, or the nearest beside it that admits the force: [`admitting_face`]).
     /// Seed faces spread over the surface may all miss a curve that is narrower than their spacing, and the
     /// thick set grown from them then misses its pieces (issue 17: link 4 of the six-joint arms); these faces
     /// start it on the curve itself. The lines sweep through space and meet the link over a small part of
@@ -92,9 +120,9 @@ impl<'m> Estimator<'m> {
                 surface.line_hits(&origin, &dir, |hit| {
                     met = met.or(Some(hit.point));
                     if starts.len < MAX_CURVE_STARTS
-                        && in_friction_cone(&-surface.normal(hit.face), &dir, mu)
+                        && let Some(face) = admitting_face(surface, &hit, &dir, mu)
                     {
-                        starts.faces[starts.len] = (k, hit.face);
+                        starts.faces[starts.len] = (k, face);
                         starts.len += 1;
                     }
                 });
@@ -240,4 +268,71 @@ fn conventional_covariance(
     full.fixed_view_mut::<3, 3>(3, 0)
         .copy_from(&cross.transpose());
     full
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Point3, Vector3};
+
+    use super::admitting_face;
+    use crate::model::{LinkSurface, SurfaceOptions};
+
+    /// The cube [−1, 1]³, two triangles a side, outward normals.
+    fn cube() -> LinkSurface {
+        let v: Vec<Point3<f64>> = (0..8)
+            .map(|i| {
+                let s = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
+                Point3::new(s(1), s(2), s(4))
+            })
+            .collect();
+        let quads = [
+            [0u32, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let f: Vec<[u32; 3]> = quads
+            .iter()
+            .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
+            .collect();
+        LinkSurface::from_triangles(&v, &f, &SurfaceOptions::default()).expect("cube builds")
+    }
+
+    /// The face the line through `at` along `dir` hits at `at`, and the face `admitting_face` gives there.
+    fn admitted_at(
+        surface: &LinkSurface,
+        at: Point3<f64>,
+        dir: Vector3<f64>,
+    ) -> (usize, Option<usize>) {
+        let mut found = None;
+        surface.line_hits(&at, &dir, |hit| {
+            if (hit.point - at).norm() < 1e-9 {
+                found = Some((hit.face, admitting_face(surface, &hit, &dir, 0.6)));
+            }
+        });
+        found.expect("the line meets the cube at `at`")
+    }
+
+    #[test]
+    fn a_force_outside_the_hit_face_s_cone_starts_on_the_neighbour_that_admits_it() {
+        let surface = cube();
+        let at = Point3::new(0.95, 0.1, 1.0);
+        // Pushing into the top face: its own face admits it.
+        let (top, face) = admitted_at(&surface, at, -Vector3::z());
+        assert_eq!(face, Some(top));
+        assert!(surface.normal(top).z > 0.99);
+        // 68° from the top's inward normal, 22° from the +x side's: outside the top's cone of μ = 0.6
+        // (31°), inside the side's, whose face across the edge is the one given.
+        let (hit, face) = admitted_at(&surface, at, Vector3::new(-1.0, 0.0, -0.4));
+        assert_eq!(hit, top);
+        let side = face.expect("the side admits the force");
+        assert!(surface.normal(side).x > 0.99, "{:?}", surface.normal(side));
+        // 55° from every face's inward normal: no face about the hit admits it.
+        assert_eq!(
+            admitted_at(&surface, at, Vector3::new(-1.0, -1.0, -1.0)).1,
+            None
+        );
+    }
 }
