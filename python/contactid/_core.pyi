@@ -195,7 +195,7 @@ class Estimator:
             on the link while the evidence of every call adds up, as ``Estimate.tracked`` and
             ``Estimate.hypotheses``. The candidates are then the single sample's (the tracker replaces
             Hypothesis 8's prior). A call without contact ends the track.
-        search_every: with tracking, while one hypothesis holds ≥ 99 % past its first 50 calls and explains
+        search_every: with tracking, while the most probable hypothesis, past its first 50 calls, explains
             each call's torques within the χ² test, the single-sample search (candidates, sets) runs every
             ``search_every``-th call only, the tracker alone on the others (``Estimate.searched``); 0 or 1
             (the default): every call.
@@ -299,8 +299,8 @@ class Estimate:
         published methods."""
     @property
     def searched(self) -> bool:
-        """Whether this call ran the single-sample search: with tracking and ``search_every`` > 1, a settled
-        contact (one hypothesis of probability ≥ 0.99, its point within 5 mm, explaining the torques) is
+        """Whether this call ran the single-sample search: with tracking and ``search_every`` > 1, a contact
+        the tracker explains (its most probable hypothesis, past its first 50 calls, within the χ² test) is
         followed by the tracker alone between searches, and the candidates are then the tracked contact
         only."""
     @property

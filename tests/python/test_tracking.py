@@ -36,7 +36,7 @@ def test_a_held_push_is_tracked_closer_than_single_samples_place_it(iiwa):
         assert abs(sum(h.probability for h in e.hypotheses) - 1.0) < 1e-9
         assert e.tracked.covariance.shape == (6, 6)
         tracked.append(np.linalg.norm(e.tracked.point - p))
-        # The single sample where it was searched (a settled contact is followed by the tracker alone
+        # The single sample where it was searched (a contact the tracker explains is followed by it alone
         # between searches, and e.point is then the tracked one).
         single.append(np.linalg.norm(e.point - p) if e.searched else np.nan)
         ages.append(e.tracked.age)

@@ -180,7 +180,7 @@ fn two_contact_report(
 /// The arm, the noise and the search rate of a run, for its header line.
 fn conditions(protocol: &TrackingProtocol, options: &Options) -> String {
     format!(
-        "arm {}, noise: {}; single-sample search every {} call(s) of a settled contact",
+        "arm {}, noise: {}; single-sample search every {} call(s) of a contact the tracker explains",
         if protocol.still { "still" } else { "swinging" },
         if options.noise_free {
             "none"

@@ -139,7 +139,8 @@ enum Command {
         /// Turn off the torque noise.
         #[arg(long)]
         noise_free: bool,
-        /// Run the single-sample search on every N-th call of a settled contact only (as for estimate).
+        /// Run the single-sample search on every N-th call only while the tracker explains the contact (as
+        /// for estimate).
         #[arg(long, default_value_t = 1)]
         search_every: usize,
     },

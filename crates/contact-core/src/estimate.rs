@@ -443,9 +443,9 @@ impl Estimate {
     pub fn hypotheses(&self) -> &[Hypothesis] {
         &self.hypotheses[..self.n_hypotheses]
     }
-    /// Whether this call ran the single-sample search. With tracking, a settled contact is followed by the
-    /// tracker alone between searches (`Config::search_every`): the candidates are then the tracked contact
-    /// only, with no solution set.
+    /// Whether this call ran the single-sample search. With tracking, a contact the tracker explains is
+    /// followed by the tracker alone between searches (`Config::search_every`): the candidates are then the
+    /// tracked contact only, with no solution set of the sample (the hypotheses and the tracked set stay).
     pub fn searched(&self) -> bool {
         self.searched
     }

@@ -6,7 +6,7 @@ mod common;
 
 use contact_core::Config;
 use contact_core::tracking_evaluation::{
-    TrackingProtocol, TrackingRow, evaluate_tracking, evaluate_two_contacts,
+    TrackingProtocol, TrackingRow, evaluate_tracking, evaluate_two_contacts, push_truths,
 };
 
 fn rows(truth: &contact_core::RobotModel, protocol: &TrackingProtocol) -> Vec<TrackingRow> {
@@ -140,41 +140,58 @@ fn tracking_off_reports_no_hypotheses() {
 }
 
 #[test]
-fn a_settled_contact_is_searched_every_32nd_call_and_followed_alone_between() {
-    let protocol = TrackingProtocol {
-        links: vec![6],
-        contacts_per_link: 1,
-        seeds: vec![1],
-        ..TrackingProtocol::default()
-    };
-    let series = contact_core::tracking_evaluation::push_series(common::iiwa_full(), &protocol);
-    for search_every in [1, 32] {
-        let config = Config {
-            search_every,
-            ..contact_core::presets::iiwa::config()
+fn a_tracked_contact_is_searched_every_32nd_call_and_followed_alone_between() {
+    // Link 6, whose samples fix the point, and link 4, whose samples leave it free along a curve, so that its
+    // tracked contact does not narrow to a point: both are followed alone while the bank explains them.
+    for link in [6, 4] {
+        let protocol = TrackingProtocol {
+            links: vec![link],
+            contacts_per_link: 1,
+            seeds: vec![1],
+            ..TrackingProtocol::default()
         };
-        let mut estimator = contact_core::Estimator::new(common::iiwa_2k(), config).unwrap();
-        let mut searched = 0;
-        for (q, tau) in &series[0][300..900] {
-            let estimate = estimator.estimate(q, tau).unwrap();
-            searched += usize::from(estimate.searched());
-            if !estimate.searched() {
-                // The tracked contact alone: one candidate, no set.
-                let tracked = estimate.tracked().unwrap();
-                assert_eq!(estimate.candidates().len(), 1);
-                assert_eq!(estimate.selected().unwrap().point, tracked.point);
-                assert!(estimate.faces().is_empty() && estimate.segments().is_empty());
+        let push = &push_truths(common::iiwa_full(), &protocol)[0];
+        let mut medians = Vec::new();
+        for search_every in [1, 32] {
+            let config = Config {
+                search_every,
+                ..contact_core::presets::iiwa::config()
+            };
+            let mut estimator = contact_core::Estimator::new(common::iiwa_2k(), config).unwrap();
+            let mut searched = 0;
+            let mut errors = Vec::new();
+            for (q, tau, _) in &push.samples[300..900] {
+                let estimate = estimator.estimate(q, tau).unwrap();
+                searched += usize::from(estimate.searched());
+                let tracked = *estimate.tracked().unwrap();
+                if !estimate.searched() {
+                    // The tracked contact alone: one candidate, no set of the sample.
+                    assert_eq!(estimate.candidates().len(), 1);
+                    assert_eq!(estimate.selected().unwrap().point, tracked.point);
+                    assert!(estimate.faces().is_empty() && estimate.segments().is_empty());
+                }
+                let truth = estimator.kinematics().link_pose(link) * push.point_local;
+                errors.push((tracked.point - truth).norm());
             }
+            if search_every == 1 {
+                assert_eq!(searched, 600);
+            } else {
+                // One call in 32 while the push holds; more where a call's torques leave the χ² test.
+                assert!(
+                    (600 / 32..=600 / 8).contains(&searched),
+                    "link {link}: {searched} of 600 searched"
+                );
+            }
+            errors.sort_by(f64::total_cmp);
+            medians.push(errors[errors.len() / 2]);
         }
-        if search_every == 1 {
-            assert_eq!(searched, 600);
-        } else {
-            // One call in 32 while the push holds; more where a call's torques leave the χ² test.
-            assert!(
-                (600 / 32..=600 / 8).contains(&searched),
-                "{searched} of 600 searched"
-            );
-        }
+        // Followed alone between searches, the tracked contact stays as close to the truth.
+        assert!(
+            medians[1] <= 1.25 * medians[0] + 1e-3,
+            "link {link}: tracked point median {:.1} mm searched every 32nd call, {:.1} mm every call",
+            1e3 * medians[1],
+            1e3 * medians[0]
+        );
     }
 }
 

@@ -120,8 +120,8 @@ impl PyEstimate {
     fn tracked(&self) -> Option<PyHypothesis> {
         self.hypotheses.first().map(|&h| PyHypothesis(h))
     }
-    /// Whether this call ran the single-sample search (with tracking, a settled contact is followed by the
-    /// tracker alone between searches: the candidates are then the tracked contact only).
+    /// Whether this call ran the single-sample search (with tracking, a contact the tracker explains is
+    /// followed by the tracker alone between searches: the candidates are then the tracked contact only).
     #[getter]
     fn searched(&self) -> bool {
         self.searched

@@ -126,7 +126,7 @@ impl PyEstimator {
     fn tracking(&self) -> bool {
         self.with_config(|c| c.tracking)
     }
-    /// How often the single-sample search runs while a settled contact is tracked (1: every call).
+    /// How often the single-sample search runs while the tracker explains the contact (1: every call).
     #[getter]
     fn search_every(&self) -> usize {
         self.with_config(|c| c.search_every)

@@ -96,12 +96,13 @@ pub struct Config {
     /// to weigh births by); a call without contact ends the track. The candidates are then the single
     /// sample's: Hypothesis 8's prior (`history_length`) would count the calls before twice. On by default.
     pub tracking: bool,
-    /// With tracking: while one hypothesis holds at least 99 % of the bank past its first 50 calls, its point
-    /// within 5 mm, and explains each call's torques within the χ² test, the single-sample search (candidates, sets) runs
-    /// only every `search_every`-th call, the tracker alone on the others ([`Estimate::searched`](crate::Estimate::searched)).
-    /// 0 or 1: every call, the default. 32 makes a log of held contacts on links 5–7 about 10× faster to
-    /// estimate (README); it is off by default because, between searches, the force limits see the tracked
-    /// force alone, without the smaller forces of each sample's set.
+    /// With tracking: while the bank's most probable hypothesis, past its first 50 calls, explains each
+    /// call's torques within the χ² test, the single-sample search (candidates, sets) runs only every
+    /// `search_every`-th call, the tracker alone on the others
+    /// ([`Estimate::searched`](crate::Estimate::searched)); a call it does not explain searches at once.
+    /// 0 or 1: every call, the default. 32 makes the 60 s `random` log about 6× faster to estimate (README);
+    /// it is off by default because, between searches, the force limits see the tracker's hypotheses alone,
+    /// without the smaller forces of each sample's set.
     pub search_every: usize,
 }
 

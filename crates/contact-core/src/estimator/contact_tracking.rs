@@ -212,15 +212,16 @@ impl ContactTracker {
     /// its [`GRACE`], its point within [`SETTLED_SPREAD`] — at the point and force carried from the call
     /// before; `None` while none is settled.
     pub fn settled_residual(&self, input: &TrackingInput) -> Option<f64> {
-        let top = self.settled()?;
-        let evidence = LinkEvidence::new(
-            input.kin,
-            input.tau,
-            input.weights,
-            top.link,
-            input.force_model,
-        );
-        Some(evidence.residual(&top.point, &top.force))
+        Some(residual_of(self.settled()?, input))
+    }
+
+    /// The residual at this call's torques of the most probable hypothesis once past its [`GRACE`], whatever
+    /// its probability and spread (`Config::search_every`): while it explains the calls, the bank carries
+    /// them on without the single sample (the face filter's births go on), and its probabilities say how
+    /// sure it is; `None` before.
+    pub fn followed_residual(&self, input: &TrackingInput) -> Option<f64> {
+        let top = self.tracks[..self.len].first()?;
+        (self.calls - top.born > GRACE).then(|| residual_of(top, input))
     }
 
     /// The estimate of a call the tracker answers alone (`Config::search_every`): the call's torques update
@@ -513,6 +514,18 @@ impl ContactTracker {
         }
         self.set.write(input.kin, estimate);
     }
+}
+
+/// The residual at the call's torques of `track`'s point and force, as carried from the call before.
+fn residual_of(track: &Track, input: &TrackingInput) -> f64 {
+    let evidence = LinkEvidence::new(
+        input.kin,
+        input.tau,
+        input.weights,
+        track.link,
+        input.force_model,
+    );
+    evidence.residual(&track.point, &track.force)
 }
 
 /// The evidence of link k at this call, computed once per call and link.

@@ -1,4 +1,4 @@
-//! One call with the contact tracker (`Config::tracking`): the tracker alone on a settled contact between
+//! One call with the contact tracker (`Config::tracking`): the tracker alone on a contact it explains between
 //! single-sample searches (`Config::search_every`), or the single-sample identification with the tracker fed
 //! its candidates; and whether the call's contact explains its torques.
 
@@ -10,12 +10,12 @@ use crate::model::{MAX_JOINTS, RobotModel};
 use crate::wrench::chi2_bound;
 
 impl Estimator<'_> {
-    /// One tracked call of a single contact on `tau`: the tracker alone on a settled contact, or the
+    /// One tracked call of a single contact on `tau`: the tracker alone on a contact it explains, or the
     /// single-sample identification with the tracker fed its candidates (the single sample runs without
     /// Hypothesis 8's prior: the tracker carries the calls before forward, and the prior would count their
     /// evidence twice). Returns whether a contact was detected; without one the track ends.
     pub(super) fn track(&mut self, tau: &[f64]) -> bool {
-        if self.follow_settled_contact(tau) {
+        if self.follow_tracked_contact(tau) {
             return true;
         }
         self.unsearched = 0;
@@ -39,17 +39,17 @@ impl Estimator<'_> {
     }
 
     /// Whether the estimate's contact explains the call's torques: the selected candidate passes the χ²
-    /// test, or the tracker followed a settled contact alone (which it does only within that test).
+    /// test, or the tracker followed its contact alone (which it does only within that test).
     pub(super) fn explained(&self) -> bool {
         let n = self.model.n_joints();
         !self.estimate.searched() || self.estimate.selected().is_some_and(|c| passes_chi2(c, n))
     }
 
-    /// The tracker alone on a settled contact between single-sample searches (`Config::search_every`): when
-    /// its hypothesis explains the torques within the χ² test of n joints at 99.9 % and a contact is
-    /// detected, the estimate is that hypothesis; otherwise nothing happens and the full call runs. Returns
-    /// whether it answered.
-    fn follow_settled_contact(&mut self, tau: &[f64]) -> bool {
+    /// The tracker alone between single-sample searches (`Config::search_every`): when its most probable
+    /// hypothesis, past its first calls, explains the torques within the χ² test of n joints at 99.9 % and a
+    /// contact is detected, the estimate is the bank's; otherwise nothing happens and the full call runs.
+    /// Returns whether it answered.
+    fn follow_tracked_contact(&mut self, tau: &[f64]) -> bool {
         let n = self.model.n_joints();
         if self.unsearched + 1 >= self.config.search_every.max(1) {
             return false;
@@ -57,7 +57,7 @@ impl Estimator<'_> {
         let input = tracking_input(self.model, &self.kin, &self.weights, self.force_model, tau);
         let explained = self
             .tracker
-            .settled_residual(&input)
+            .followed_residual(&input)
             .is_some_and(|r| r <= chi2_bound(n));
         let Some(range) = self.k_range_of(tau).filter(|_| explained) else {
             return false;

@@ -91,10 +91,10 @@ pub struct EstimateArgs {
     /// samples (`selected` is then the sample's own selection).
     #[arg(long)]
     pub no_tracking: bool,
-    /// While a tracked contact is settled, run the single-sample search (candidates, sets) on every
-    /// N-th sample only, the tracker alone on the others (1: every sample). 32 estimates a log of held
-    /// contacts about 10× faster; between searches the force limits of --handle see the tracked force
-    /// alone.
+    /// While the tracker explains a contact (its most probable hypothesis, past its first 50 samples, within
+    /// the χ² test), run the single-sample search (candidates, sets) on every N-th sample only, the tracker
+    /// alone on the others (1: every sample). 32 estimates the 60 s `random` log about 6× faster; between
+    /// searches the force limits of --handle see the tracker's hypotheses alone.
     #[arg(long, default_value_t = 1)]
     pub search_every: usize,
     /// Copy every input channel into the output.
