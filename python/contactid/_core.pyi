@@ -301,8 +301,9 @@ class Estimate:
     def searched(self) -> bool:
         """Whether this call ran the single-sample search: with tracking and ``search_every`` > 1, a contact
         the tracker explains (its most probable hypothesis, past its first 50 calls, within the χ² test) is
-        followed by the tracker alone between searches, and the candidates are then the tracked contact
-        only."""
+        followed by the tracker alone between searches, and the candidates are then the tracked contact and
+        the last search's plausible candidates refitted at this call's torques (origin "last_search"), with
+        no set."""
     @property
     def hypotheses(self) -> list[Hypothesis]:
         """The contact tracker's hypotheses, most probable first; their probabilities sum to 1."""
@@ -430,10 +431,12 @@ class Candidate:
     @property
     def origin(
         self,
-    ) -> Literal["conventional", "enhanced", "history", "solution_set", "approach1", "surface_fit"]:
-        """Which computation produced the candidate ("history": refined from the contact history predicts;
-        "surface_fit": the constrained fit on the surface from a face of the reported set; segments and
-        faces are "solution_set")."""
+    ) -> Literal["conventional", "enhanced", "history", "solution_set", "approach1", "surface_fit", "last_search"]:
+        """Which computation produced the candidate ("history": refined from the contact history predicts, or
+        the tracked contact on a call the tracker answers alone; "surface_fit": the constrained fit on the
+        surface from a face of the reported set; "last_search": on a call the tracker answers alone, a
+        candidate of the last search, its force refitted at this call's torques; segments and faces are
+        "solution_set")."""
     @property
     def probability(self) -> float:
         """Posterior probability: for a point, that the contact lies within about 1 cm of it on its link

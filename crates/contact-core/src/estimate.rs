@@ -100,6 +100,9 @@ pub enum Origin {
     /// The constrained fit on the link surface (Algorithm 13 walked across faces, with the force prior where
     /// the torques leave the force free) from a face of the thick set that no other hypothesis explains.
     SurfaceFit,
+    /// A candidate of the last single-sample search, its force refitted at this call's torques: on a call the
+    /// tracker answers alone (`Config::search_every`), after the tracked contact.
+    LastSearch,
 }
 
 impl Origin {
@@ -112,6 +115,7 @@ impl Origin {
             Origin::SolutionSet => "solution_set",
             Origin::Approach1 => "approach1",
             Origin::SurfaceFit => "surface_fit",
+            Origin::LastSearch => "last_search",
         }
     }
 }
@@ -445,7 +449,8 @@ impl Estimate {
     }
     /// Whether this call ran the single-sample search. With tracking, a contact the tracker explains is
     /// followed by the tracker alone between searches (`Config::search_every`): the candidates are then the
-    /// tracked contact only, with no solution set of the sample (the hypotheses and the tracked set stay).
+    /// tracked contact (selected) and the last search's plausible candidates refitted at this call's torques
+    /// ([`Origin::LastSearch`]), with no solution set of the sample (the hypotheses and the tracked set stay).
     pub fn searched(&self) -> bool {
         self.searched
     }

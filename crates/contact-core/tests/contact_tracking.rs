@@ -4,10 +4,10 @@
 
 mod common;
 
-use contact_core::Config;
 use contact_core::tracking_evaluation::{
     TrackingProtocol, TrackingRow, evaluate_tracking, evaluate_two_contacts, push_truths,
 };
+use contact_core::{Config, Origin};
 
 fn rows(truth: &contact_core::RobotModel, protocol: &TrackingProtocol) -> Vec<TrackingRow> {
     evaluate_tracking(
@@ -152,6 +152,7 @@ fn a_tracked_contact_is_searched_every_32nd_call_and_followed_alone_between() {
         };
         let push = &push_truths(common::iiwa_full(), &protocol)[0];
         let mut medians = Vec::new();
+        let mut least_forces = Vec::new();
         for search_every in [1, 32] {
             let config = Config {
                 search_every,
@@ -160,16 +161,23 @@ fn a_tracked_contact_is_searched_every_32nd_call_and_followed_alone_between() {
             let mut estimator = contact_core::Estimator::new(common::iiwa_2k(), config).unwrap();
             let mut searched = 0;
             let mut errors = Vec::new();
+            let mut least = Vec::new();
             for (q, tau, _) in &push.samples[300..900] {
                 let estimate = estimator.estimate(q, tau).unwrap();
                 searched += usize::from(estimate.searched());
                 let tracked = *estimate.tracked().unwrap();
                 if !estimate.searched() {
-                    // The tracked contact alone: one candidate, no set of the sample.
-                    assert_eq!(estimate.candidates().len(), 1);
+                    // The tracked contact selected, then the last search's candidates refitted; no set of
+                    // the sample.
                     assert_eq!(estimate.selected().unwrap().point, tracked.point);
+                    let refitted = &estimate.candidates()[1..];
+                    assert!(
+                        !refitted.is_empty()
+                            && refitted.iter().all(|c| c.origin == Origin::LastSearch)
+                    );
                     assert!(estimate.faces().is_empty() && estimate.segments().is_empty());
                 }
+                least.push((estimate.searched(), estimate.least_force().unwrap()));
                 let truth = estimator.kinematics().link_pose(link) * push.point_local;
                 errors.push((tracked.point - truth).norm());
             }
@@ -184,7 +192,26 @@ fn a_tracked_contact_is_searched_every_32nd_call_and_followed_alone_between() {
             }
             errors.sort_by(f64::total_cmp);
             medians.push(errors[errors.len() / 2]);
+            least_forces.push(least);
         }
+        // Between searches the force limits read what a searched call gives them: the least force of the
+        // refitted candidates and the hypotheses, against that of every call's own set.
+        let mut ratios: Vec<f64> = least_forces[1]
+            .iter()
+            .zip(&least_forces[0])
+            .filter(|((searched, _), _)| !searched)
+            .map(|((_, alone), (_, every))| alone / every)
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        let (low, median, high) = (
+            ratios[ratios.len() / 10],
+            ratios[ratios.len() / 2],
+            ratios[9 * ratios.len() / 10],
+        );
+        assert!(
+            (0.95..=1.05).contains(&low) && (0.95..=1.05).contains(&high),
+            "link {link}: least force between searches over every call's, p10 / median / p90 {low:.3} / {median:.3} / {high:.3}"
+        );
         // Followed alone between searches, the tracked contact stays as close to the truth.
         assert!(
             medians[1] <= 1.25 * medians[0] + 1e-3,

@@ -121,7 +121,8 @@ impl PyEstimate {
         self.hypotheses.first().map(|&h| PyHypothesis(h))
     }
     /// Whether this call ran the single-sample search (with tracking, a contact the tracker explains is
-    /// followed by the tracker alone between searches: the candidates are then the tracked contact only).
+    /// followed by the tracker alone between searches: the candidates are then the tracked contact and the
+    /// last search's candidates refitted at this call's torques).
     #[getter]
     fn searched(&self) -> bool {
         self.searched

@@ -100,9 +100,10 @@ pub struct Config {
     /// call's torques within the χ² test, the single-sample search (candidates, sets) runs only every
     /// `search_every`-th call, the tracker alone on the others
     /// ([`Estimate::searched`](crate::Estimate::searched)); a call it does not explain searches at once.
-    /// 0 or 1: every call, the default. 32 makes the 60 s `random` log about 6× faster to estimate (README);
-    /// it is off by default because, between searches, the force limits see the tracker's hypotheses alone,
-    /// without the smaller forces of each sample's set.
+    /// Between searches the candidates are the tracked contact and the last search's plausible candidates
+    /// refitted at the call's torques, so that the force limits read the smaller forces a sample's set
+    /// offers. 0 or 1: every call, the default. 32 makes the 60 s `random` log about 6× faster to estimate
+    /// (README).
     pub search_every: usize,
 }
 

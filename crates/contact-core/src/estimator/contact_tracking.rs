@@ -225,7 +225,8 @@ impl ContactTracker {
     }
 
     /// The estimate of a call the tracker answers alone (`Config::search_every`): the call's torques update
-    /// the bank, and the tracked contact is the estimate's one candidate (no set); `k_range` is the call's.
+    /// the bank, and the tracked contact is the estimate's first candidate, selected (no set); `k_range` is
+    /// the call's.
     pub fn answer_alone(
         &mut self,
         input: &TrackingInput,

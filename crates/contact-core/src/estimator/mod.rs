@@ -32,6 +32,7 @@ use modes::Modes;
 use posterior::PosteriorWorkspace;
 use surface_fit::FitContext;
 use thick_set::ThickSetWorkspace;
+use tracked_call::SearchedPoints;
 use two_contacts::HeldContact;
 
 mod candidates;
@@ -164,6 +165,8 @@ pub struct Estimator<'m> {
     unexplained: usize,
     /// Calls the tracker followed alone since the last single-sample search (`Config::search_every`).
     unsearched: usize,
+    /// The last single-sample search's plausible candidates, refitted on the calls the tracker answers alone.
+    searched_points: SearchedPoints,
     estimate: Estimate,
 }
 
@@ -260,6 +263,7 @@ impl<'m> Estimator<'m> {
             unexplained: 0,
             quiet: 0,
             unsearched: 0,
+            searched_points: SearchedPoints::default(),
             config,
             weights,
             variances,

@@ -98,7 +98,9 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
             Origin::Enhanced | Origin::Conventional | Origin::History => {
                 ctx.mode_at(start, c.covariance, true)
             }
-            Origin::Approach1 | Origin::SolutionSet | Origin::SurfaceFit => ctx.fit(start),
+            Origin::Approach1 | Origin::SolutionSet | Origin::SurfaceFit | Origin::LastSearch => {
+                ctx.fit(start)
+            }
         };
         if let Some(mode) = mode {
             out.offer(Mode {

@@ -290,7 +290,7 @@ fn priority(m: &Mode) -> u8 {
     match m.origin {
         Origin::History => 2,
         Origin::Conventional | Origin::Enhanced => 1,
-        Origin::Approach1 | Origin::SolutionSet | Origin::SurfaceFit => 0,
+        Origin::Approach1 | Origin::SolutionSet | Origin::SurfaceFit | Origin::LastSearch => 0,
     }
 }
 

@@ -2,9 +2,13 @@
 //! single-sample searches (`Config::search_every`), or the single-sample identification with the tracker fed
 //! its candidates; and whether the call's contact explains its torques.
 
+use nalgebra::Point3;
+
 use super::contact_tracking::TrackingInput;
-use super::evidence::ForceModel;
+use super::evidence::{ForceModel, LinkEvidence};
+use super::surface_fit::weighted_residual;
 use super::{Estimator, passes_chi2};
+use crate::estimate::{Candidate, Estimate, MAX_CANDIDATES, Origin, PLAUSIBLE};
 use crate::kinematics::Kinematics;
 use crate::model::{MAX_JOINTS, RobotModel};
 use crate::wrench::chi2_bound;
@@ -21,9 +25,11 @@ impl Estimator<'_> {
         self.unsearched = 0;
         if !self.identify(tau, false) {
             self.tracker.clear();
+            self.searched_points.len = 0;
             return false;
         }
         self.update_tracker(tau);
+        self.searched_points.record(&self.kin, &self.estimate);
         true
     }
 
@@ -64,8 +70,91 @@ impl Estimator<'_> {
         };
         self.tracker
             .answer_alone(&input, (range.k_min, range.k_max), &mut self.estimate);
+        self.searched_points.refit(
+            self.model,
+            &self.kin,
+            tau,
+            &self.weights[..n],
+            self.force_model,
+            &mut self.estimate,
+        );
         self.unsearched += 1;
         true
+    }
+}
+
+/// The plausible candidates (probability at least [`PLAUSIBLE`]) of the last single-sample search, their
+/// points in their links' frames. On the calls the tracker answers alone (`Config::search_every`) each is
+/// refitted at the call's torques and joins the estimate after the tracked contact: where a sample leaves
+/// the point free along a curve, the bank can sit on the wrong part of it with a force the sample's other
+/// members do not need, and the force limits read the least force of them all (`Estimate::least_force`),
+/// as on a searched call.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct SearchedPoints {
+    /// (link, face, point in the link frame, the search's probability).
+    points: [(usize, usize, Point3<f64>, f64); MAX_CANDIDATES],
+    pub len: usize,
+}
+
+impl Default for SearchedPoints {
+    fn default() -> Self {
+        Self {
+            points: [(0, 0, Point3::origin(), 0.0); MAX_CANDIDATES],
+            len: 0,
+        }
+    }
+}
+
+impl SearchedPoints {
+    /// The searched `estimate`'s plausible candidates, their points moved into their links' frames.
+    fn record(&mut self, kin: &Kinematics, estimate: &Estimate) {
+        self.len = 0;
+        for c in estimate
+            .candidates()
+            .iter()
+            .filter(|c| c.probability >= PLAUSIBLE)
+        {
+            let local = kin.link_pose(c.link).inverse_transform_point(&c.point);
+            self.points[self.len] = (c.link, c.face, local, c.probability);
+            self.len += 1;
+        }
+    }
+
+    /// Each recorded point with the force inside its face's cone that best explains `tau` there, into
+    /// `estimate` after what it holds (as many as it has room for).
+    fn refit(
+        &self,
+        model: &RobotModel,
+        kin: &Kinematics,
+        tau: &[f64],
+        weights: &[f64],
+        force_model: ForceModel,
+        estimate: &mut Estimate,
+    ) {
+        let mut evidence: [Option<LinkEvidence>; MAX_JOINTS + 1] = [None; MAX_JOINTS + 1];
+        for &(link, face, local, probability) in &self.points[..self.len] {
+            let Some(surface) = model.surface(link).filter(|s| face < s.face_count()) else {
+                continue;
+            };
+            let link_evidence = *evidence[link]
+                .get_or_insert_with(|| LinkEvidence::new(kin, tau, weights, link, force_model));
+            let Some(fit) = link_evidence.fit(&local, &-surface.normal(face)) else {
+                continue;
+            };
+            let pose = kin.link_pose(link);
+            let (point, force) = (pose * local, pose.rotation * fit.force);
+            estimate.push(Candidate {
+                link,
+                point,
+                force,
+                face,
+                residual: weighted_residual(kin, link, &point, &force, tau, weights),
+                covariance: None,
+                origin: Origin::LastSearch,
+                approximate: true,
+                probability,
+            });
+        }
     }
 }
 
