@@ -97,7 +97,9 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
             assert e["single_sample"] in e["candidates"]
             assert e["single_sample"]["probability"] == max(c["probability"] for c in e["candidates"])
             errors.append(min(np.linalg.norm(np.asarray(c["point"]) - point) for c in e["candidates"]))
-    assert selected > 250
+    # Each 100-sample contact is searched on its first 50 samples and one in 32 after (`--search-every 32`,
+    # the default); the tracker answers the others alone.
+    assert 150 <= selected < 250, selected
     assert np.median(errors) < 1e-6, np.median(errors)
     # The tracked contact heads the tracker's listed hypotheses, whose probabilities sum to at most 1.
     tracked = [e for _, e in estimates if e["tracked"] is not None]
@@ -108,7 +110,7 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
 
     # Each wrench is the selected force and its moment about the base origin, at the estimate's time.
     by_time = {t: e for t, e in estimates}
-    assert len(wrenches) == len(errors)
+    assert len(wrenches) == len(tracked)
     for t, w in wrenches:
         selected = by_time[t]["selected"]
         p, force = np.asarray(selected["point"]), np.asarray(selected["force"])

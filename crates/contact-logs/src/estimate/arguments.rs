@@ -92,10 +92,11 @@ pub struct EstimateArgs {
     #[arg(long)]
     pub no_tracking: bool,
     /// While the tracker explains a contact (its most probable hypothesis, past its first 50 samples, within
-    /// the χ² test), run the single-sample search (candidates, sets) on every N-th sample only, the tracker
-    /// alone on the others (1: every sample). 32 estimates the 60 s `random` log about 6× faster; between
-    /// searches the force limits of --handle see the tracker's hypotheses alone.
-    #[arg(long, default_value_t = 1)]
+    /// the χ² test), run the single-sample search (candidates, sets) on every N-th sample only; the tracker
+    /// answers the others, with the last search's candidates refitted at their torques (1: every sample).
+    /// A log's contacts last seconds, and the default estimates them about 6× faster than searching every
+    /// sample, with the same tracked accuracy and the same emergency stops under --handle (README).
+    #[arg(long, default_value_t = 32)]
     pub search_every: usize,
     /// Copy every input channel into the output.
     #[arg(long)]
