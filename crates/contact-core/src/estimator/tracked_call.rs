@@ -25,7 +25,7 @@ impl Estimator<'_> {
         self.unsearched = 0;
         if !self.identify(tau, false) {
             self.tracker.clear();
-            self.searched_points.len = 0;
+            self.searched_points.clear();
             return false;
         }
         self.update_tracker(tau);
@@ -93,7 +93,7 @@ impl Estimator<'_> {
 pub(super) struct SearchedPoints {
     /// (link, face, point in the link frame, the search's probability).
     points: [(usize, usize, Point3<f64>, f64); MAX_CANDIDATES],
-    pub len: usize,
+    len: usize,
 }
 
 impl Default for SearchedPoints {
@@ -106,6 +106,11 @@ impl Default for SearchedPoints {
 }
 
 impl SearchedPoints {
+    /// None recorded: the track ended.
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
     /// The searched `estimate`'s plausible candidates, their points moved into their links' frames.
     fn record(&mut self, kin: &Kinematics, estimate: &Estimate) {
         self.len = 0;
