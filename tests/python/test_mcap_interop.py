@@ -97,9 +97,10 @@ def test_a_ros2_log_is_estimated_and_the_output_reads_back(tmp_path: Path):
             assert e["single_sample"] in e["candidates"]
             assert e["single_sample"]["probability"] == max(c["probability"] for c in e["candidates"])
             errors.append(min(np.linalg.norm(np.asarray(c["point"]) - point) for c in e["candidates"]))
-    # Each 100-sample contact is searched on its first 50 samples and one in 32 after (`--search-every 32`,
-    # the default); the tracker answers the others alone.
-    assert 150 <= selected < 250, selected
+    # The log's first 50 samples are searched, then one in 32 and those whose torques the tracked contact
+    # does not explain — where the next contact begins (`--search-every 32`, the default); the tracker
+    # answers the others alone.
+    assert 51 <= selected < 100, selected
     assert np.median(errors) < 1e-6, np.median(errors)
     # The tracked contact heads the tracker's listed hypotheses, whose probabilities sum to at most 1.
     tracked = [e for _, e in estimates if e["tracked"] is not None]

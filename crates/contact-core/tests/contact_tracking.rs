@@ -162,9 +162,18 @@ fn a_tracked_contact_is_searched_every_32nd_call_and_followed_alone_between() {
             let mut searched = 0;
             let mut errors = Vec::new();
             let mut least = Vec::new();
+            // The push's onset: the bank is born from searches of its first 50 calls.
+            let (mut tracked_calls, mut searched_calls) = (0, 0);
+            for (q, tau, _) in &push.samples[..300] {
+                let estimate = estimator.estimate(q, tau).unwrap();
+                tracked_calls += usize::from(estimate.tracked().is_some());
+                searched_calls += usize::from(estimate.tracked().is_some() && estimate.searched());
+            }
             for (q, tau, _) in &push.samples[300..900] {
                 let estimate = estimator.estimate(q, tau).unwrap();
                 searched += usize::from(estimate.searched());
+                tracked_calls += 1;
+                searched_calls += usize::from(estimate.searched());
                 let tracked = *estimate.tracked().unwrap();
                 if !estimate.searched() {
                     // The tracked contact selected, then the last search's candidates refitted; no set of
@@ -188,6 +197,13 @@ fn a_tracked_contact_is_searched_every_32nd_call_and_followed_alone_between() {
                 assert!(
                     (600 / 32..=600 / 8).contains(&searched),
                     "link {link}: {searched} of 600 searched"
+                );
+                // From the onset on: its first 50 calls, and about one in 16 after. A hypothesis taking the
+                // bank's lead is followed as the one before it was (84 and 90 of the link-6 and link-4 pushes'
+                // 880 and 864 tracked calls; 127 of the link-6 push's when each had to be 50 calls old).
+                assert!(
+                    searched_calls <= 51 + tracked_calls / 16,
+                    "link {link}: {searched_calls} of {tracked_calls} tracked calls searched"
                 );
             }
             errors.sort_by(f64::total_cmp);

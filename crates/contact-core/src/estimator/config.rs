@@ -103,7 +103,7 @@ pub struct Config {
     /// Between searches the candidates are the tracked contact and the last search's plausible candidates
     /// refitted at the call's torques, so that the force limits read the smaller forces a sample's set
     /// offers. 0 or 1: every call, the default. 32 (`contactid estimate`'s default) makes the 60 s `random` log
-    /// about 3× faster to estimate (README).
+    /// about 4× faster to estimate (README).
     pub search_every: usize,
 }
 

@@ -150,6 +150,8 @@ pub(crate) struct ContactTracker {
     tracks: [Track; MAX_HYPOTHESES],
     len: usize,
     calls: usize,
+    /// The call in which the bank was last born from empty: the contact's onset.
+    onset: usize,
     faces: FaceFilter,
     /// The faces that explain every call since the onset (`tracked_set::TrackedSet`).
     set: TrackedSet,
@@ -164,6 +166,7 @@ impl ContactTracker {
             tracks: [NO_TRACK; MAX_HYPOTHESES],
             len: 0,
             calls: 0,
+            onset: 0,
             faces: FaceFilter::new(model, force_model),
             set: TrackedSet::new(model),
             anchors: [NO_TRACK; ANCHORS],
@@ -215,13 +218,15 @@ impl ContactTracker {
         Some(residual_of(self.settled()?, input))
     }
 
-    /// The residual at this call's torques of the most probable hypothesis once past its [`GRACE`], whatever
-    /// its probability and spread (`Config::search_every`): while it explains the calls, the bank carries
-    /// them on without the single sample (the face filter's births go on), and its probabilities say how
-    /// sure it is; `None` before.
+    /// The residual at this call's torques of the most probable hypothesis once the contact is past its first
+    /// [`GRACE`] calls, whatever the hypothesis's probability, spread and age (`Config::search_every`): the
+    /// bank is born from the first calls' searches, and from then on, while its most probable hypothesis
+    /// explains the calls, it carries them without the single sample (the face filter's births go on) and
+    /// its probabilities say how sure it is; a newer hypothesis taking the lead is the bank's own evidence.
+    /// `None` before.
     pub fn followed_residual(&self, input: &TrackingInput) -> Option<f64> {
         let top = self.tracks[..self.len].first()?;
-        (self.calls - top.born > GRACE).then(|| residual_of(top, input))
+        (self.calls - self.onset > GRACE).then(|| residual_of(top, input))
     }
 
     /// The estimate of a call the tracker answers alone (`Config::search_every`): the call's torques update
@@ -270,6 +275,9 @@ impl ContactTracker {
         self.calls += 1;
         let mut evidence: [Option<LinkEvidence>; MAX_JOINTS + 1] = [None; MAX_JOINTS + 1];
         let onset = self.len == 0;
+        if onset {
+            self.onset = self.calls;
+        }
         let carried = (1.0 - BIRTH).ln();
         let mut kept = 0;
         for j in 0..self.len {

@@ -94,7 +94,7 @@ pub struct EstimateArgs {
     /// While the tracker explains a contact (its most probable hypothesis, past its first 50 samples, within
     /// the χ² test), run the single-sample search (candidates, sets) on every N-th sample only; the tracker
     /// answers the others, with the last search's candidates refitted at their torques (1: every sample).
-    /// A log's contacts last seconds, and the default estimates them about 3× faster than searching every
+    /// A log's contacts last seconds, and the default estimates them about 4× faster than searching every
     /// sample, with the same tracked accuracy and the same emergency stops under --handle (README).
     #[arg(long, default_value_t = 32)]
     pub search_every: usize,
