@@ -47,6 +47,8 @@ pytestmark = pytest.mark.xdist_group("ray-cluster")
 LOG_SECONDS = 4
 LOGS = 4
 CLIENT_SERVER_ATTEMPTS = 3
+# What Ray's proxy answers when the client server of a connection did not start (see the test that retries).
+RAY_CLIENT_SERVER_FAILURES = ("Starting Ray client server failed", "in start_specific_server")
 
 
 def free_port() -> int:
@@ -273,9 +275,11 @@ def test_a_ray_client_address_gives_the_same_outputs(cluster, simulated, cli_est
             break
         except ConnectionAbortedError as e:
             # The head's proxy starts a Ray Client server process per connection; where that process fails to
-            # start (Ray's own failure, before any of contactid runs), the connection is tried again, and in
-            # the end the test is skipped with that process's stderr, shown by pytest -rs.
-            if "Starting Ray client server failed" not in str(e):
+            # start (Ray's own failure, before any of contactid runs: the server's start failed, or the proxy
+            # met a zombie process while it looked for the server's, psutil.ZombieProcess inside Ray's
+            # `start_specific_server`), the connection is tried again, and in the end the test is skipped with
+            # that process's stderr, shown by pytest -rs.
+            if not any(ray_failure in str(e) for ray_failure in RAY_CLIENT_SERVER_FAILURES):
                 raise
             if attempt == CLIENT_SERVER_ATTEMPTS:
                 pytest.skip(f"Ray's client server did not start in {attempt} tries:\n{cluster.client_server_errors()}")
