@@ -63,6 +63,7 @@ use super::evidence::{ForceModel, LinkEvidence};
 use super::face_filter::{FaceFilter, ScoredFace};
 use super::posterior::CELL_RADIUS;
 use super::surface_fit::{face_tangents, weighted_residual};
+use super::tracked_call::SearchedPoints;
 use super::tracked_set::TrackedSet;
 use super::two_contacts::HeldContact;
 use crate::estimate::{Candidate, Estimate, Hypothesis, Kind, MAX_HYPOTHESES, Origin};
@@ -215,7 +216,7 @@ impl ContactTracker {
     /// its [`GRACE`], its point within [`SETTLED_SPREAD`] — at the point and force carried from the call
     /// before; `None` while none is settled.
     pub fn settled_residual(&self, input: &TrackingInput) -> Option<f64> {
-        Some(residual_of(self.settled()?, input))
+        residual_of(self.settled()?, input, &mut [None; MAX_JOINTS + 1])
     }
 
     /// The residual at this call's torques of the most probable hypothesis once the contact is past its first
@@ -223,25 +224,34 @@ impl ContactTracker {
     /// bank is born from the first calls' searches, and from then on, while its most probable hypothesis
     /// explains the calls, it carries them without the single sample (the face filter's births go on) and
     /// its probabilities say how sure it is; a newer hypothesis taking the lead is the bank's own evidence.
-    /// `None` before.
-    pub fn followed_residual(&self, input: &TrackingInput) -> Option<f64> {
+    /// `None` before. The link's evidence joins the call's `evidence`, for [`answer_alone`](Self::answer_alone).
+    pub fn followed_residual(
+        &self,
+        input: &TrackingInput,
+        evidence: &mut EvidenceCache,
+    ) -> Option<f64> {
         let top = self.tracks[..self.len].first()?;
-        (self.calls - self.onset > GRACE).then(|| residual_of(top, input))
+        if self.calls - self.onset <= GRACE {
+            return None;
+        }
+        residual_of(top, input, evidence)
     }
 
     /// The estimate of a call the tracker answers alone (`Config::search_every`): the call's torques update
-    /// the bank, and the tracked contact is the estimate's first candidate, selected (no set); `k_range` is
-    /// the call's.
+    /// the bank, the tracked contact is the estimate's first candidate, selected (no set), and the last
+    /// search's points, refitted, follow it; `k_range` is the call's, `evidence` its links' evidence so far.
     pub fn answer_alone(
         &mut self,
         input: &TrackingInput,
         k_range: (usize, usize),
+        searched: &SearchedPoints,
+        evidence: &mut EvidenceCache,
         estimate: &mut Estimate,
     ) {
         estimate.clear();
         estimate.searched = false;
         estimate.k_range = Some(k_range);
-        self.update(input, estimate);
+        self.update_with(input, estimate, evidence);
         // The bank has taken this call's torques: whatever it holds now is the answer.
         let Some(h) = estimate.tracked().copied() else {
             estimate.kind = Kind::Unidentifiable;
@@ -267,13 +277,23 @@ impl ContactTracker {
             probability: h.probability,
         });
         estimate.selected = Some(0);
+        searched.refit(input, evidence, estimate);
     }
 
     /// One call: carries every hypothesis through the call's torques, gives birth to the estimate's
     /// candidates that no hypothesis explains, merges and prunes, and writes the bank into `estimate`.
     pub fn update(&mut self, input: &TrackingInput, estimate: &mut Estimate) {
+        self.update_with(input, estimate, &mut [None; MAX_JOINTS + 1]);
+    }
+
+    /// [`update`](Self::update) with the call's links' evidence computed so far.
+    fn update_with(
+        &mut self,
+        input: &TrackingInput,
+        estimate: &mut Estimate,
+        evidence: &mut EvidenceCache,
+    ) {
         self.calls += 1;
-        let mut evidence: [Option<LinkEvidence>; MAX_JOINTS + 1] = [None; MAX_JOINTS + 1];
         let onset = self.len == 0;
         if onset {
             self.onset = self.calls;
@@ -284,7 +304,7 @@ impl ContactTracker {
             let mut track = self.tracks[j];
             let (Some(surface), Some(link_evidence)) = (
                 input.model.surface(track.link),
-                link_evidence(&mut evidence, input, track.link),
+                link_evidence(evidence, input, track.link),
             ) else {
                 continue;
             };
@@ -298,9 +318,8 @@ impl ContactTracker {
         self.len = kept;
         self.give_birth(input, estimate, onset);
         if let Some(k_range) = estimate.k_range() {
-            self.faces.add(input.model, k_range, |k| {
-                link_evidence(&mut evidence, input, k)
-            });
+            self.faces
+                .add(input.model, k_range, |k| link_evidence(evidence, input, k));
             if self.faces.step_ended() {
                 self.give_birth_from_faces(input, k_range);
             }
@@ -313,7 +332,7 @@ impl ContactTracker {
             self.set.add(
                 input.model,
                 k_range,
-                |k| link_evidence(&mut evidence, input, k),
+                |k| link_evidence(evidence, input, k),
                 starts,
             );
         }
@@ -526,20 +545,17 @@ impl ContactTracker {
 }
 
 /// The residual at the call's torques of `track`'s point and force, as carried from the call before.
-fn residual_of(track: &Track, input: &TrackingInput) -> f64 {
-    let evidence = LinkEvidence::new(
-        input.kin,
-        input.tau,
-        input.weights,
-        track.link,
-        input.force_model,
-    );
-    evidence.residual(&track.point, &track.force)
+fn residual_of(track: &Track, input: &TrackingInput, evidence: &mut EvidenceCache) -> Option<f64> {
+    let link_evidence = link_evidence(evidence, input, track.link)?;
+    Some(link_evidence.residual(&track.point, &track.force))
 }
 
+/// The evidence of each link at one call (index k), computed once per call and link.
+pub(super) type EvidenceCache = [Option<LinkEvidence>; MAX_JOINTS + 1];
+
 /// The evidence of link k at this call, computed once per call and link.
-fn link_evidence(
-    cache: &mut [Option<LinkEvidence>; MAX_JOINTS + 1],
+pub(super) fn link_evidence(
+    cache: &mut EvidenceCache,
     input: &TrackingInput,
     k: usize,
 ) -> Option<LinkEvidence> {

@@ -4,8 +4,8 @@
 
 use nalgebra::Point3;
 
-use super::contact_tracking::TrackingInput;
-use super::evidence::{ForceModel, LinkEvidence};
+use super::contact_tracking::{EvidenceCache, TrackingInput, link_evidence};
+use super::evidence::ForceModel;
 use super::surface_fit::weighted_residual;
 use super::{Estimator, passes_chi2};
 use crate::estimate::{Candidate, Estimate, MAX_CANDIDATES, Origin, PLAUSIBLE};
@@ -61,21 +61,19 @@ impl Estimator<'_> {
             return false;
         }
         let input = tracking_input(self.model, &self.kin, &self.weights, self.force_model, tau);
+        let mut evidence = [None; MAX_JOINTS + 1];
         let explained = self
             .tracker
-            .followed_residual(&input)
+            .followed_residual(&input, &mut evidence)
             .is_some_and(|r| r <= chi2_bound(n));
         let Some(range) = self.k_range_of(tau).filter(|_| explained) else {
             return false;
         };
-        self.tracker
-            .answer_alone(&input, (range.k_min, range.k_max), &mut self.estimate);
-        self.searched_points.refit(
-            self.model,
-            &self.kin,
-            tau,
-            &self.weights[..n],
-            self.force_model,
+        self.tracker.answer_alone(
+            &input,
+            (range.k_min, range.k_max),
+            &self.searched_points,
+            &mut evidence,
             &mut self.estimate,
         );
         self.unsearched += 1;
@@ -125,35 +123,40 @@ impl SearchedPoints {
         }
     }
 
-    /// Each recorded point with the force inside its face's cone that best explains `tau` there, into
-    /// `estimate` after what it holds (as many as it has room for).
-    fn refit(
+    /// Each recorded point with the force inside its face's cone that best explains the call's torques there
+    /// (`evidence`: the call's links' evidence so far), into `estimate` after what it holds (as many as it
+    /// has room for).
+    pub(super) fn refit(
         &self,
-        model: &RobotModel,
-        kin: &Kinematics,
-        tau: &[f64],
-        weights: &[f64],
-        force_model: ForceModel,
+        input: &TrackingInput,
+        evidence: &mut EvidenceCache,
         estimate: &mut Estimate,
     ) {
-        let mut evidence: [Option<LinkEvidence>; MAX_JOINTS + 1] = [None; MAX_JOINTS + 1];
         for &(link, face, local, probability) in &self.points[..self.len] {
-            let Some(surface) = model.surface(link).filter(|s| face < s.face_count()) else {
+            let (Some(surface), Some(link_evidence)) = (
+                input.model.surface(link).filter(|s| face < s.face_count()),
+                link_evidence(evidence, input, link),
+            ) else {
                 continue;
             };
-            let link_evidence = *evidence[link]
-                .get_or_insert_with(|| LinkEvidence::new(kin, tau, weights, link, force_model));
             let Some(fit) = link_evidence.fit(&local, &-surface.normal(face)) else {
                 continue;
             };
-            let pose = kin.link_pose(link);
+            let pose = input.kin.link_pose(link);
             let (point, force) = (pose * local, pose.rotation * fit.force);
             estimate.push(Candidate {
                 link,
                 point,
                 force,
                 face,
-                residual: weighted_residual(kin, link, &point, &force, tau, weights),
+                residual: weighted_residual(
+                    input.kin,
+                    link,
+                    &point,
+                    &force,
+                    input.tau,
+                    input.weights,
+                ),
                 covariance: None,
                 origin: Origin::LastSearch,
                 approximate: true,
