@@ -57,7 +57,7 @@
 //! at most `MAX_CANDIDATES` candidates and [`FACE_BIRTHS`] faces, the face filter's share of faces and
 //! the tracked set's `SET_FITS` faces.
 
-use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix2, Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3};
 
 use super::evidence::{ForceModel, LinkEvidence};
 use super::face_filter::{FaceFilter, ScoredFace};
@@ -69,6 +69,7 @@ use super::two_contacts::HeldContact;
 use crate::estimate::{Candidate, Estimate, Hypothesis, Kind, MAX_HYPOTHESES, Origin};
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
+use crate::numerics::Spd;
 
 /// Chance per call that the tracked touch ended and another began elsewhere.
 const BIRTH: f64 = 1e-3;
@@ -576,8 +577,8 @@ fn advance(track: &mut Track, evidence: &LinkEvidence, surface: &LinkSurface) ->
     for i in 0..3 {
         predicted[(i, i)] += FORCE_DRIFT * FORCE_DRIFT;
     }
-    let prior = predicted.cholesky()?;
-    let ln_det_prior = 2.0 * prior.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
+    let prior = Spd::factor(&predicted)?;
+    let ln_det_prior = prior.log_det();
     let prior_information = prior.inverse();
     let (start_point, start_force) = (track.point, track.force);
     let deviation = |p: &Point3<f64>, f: &Vector3<f64>| {
@@ -594,16 +595,15 @@ fn advance(track: &mut Track, evidence: &LinkEvidence, surface: &LinkSurface) ->
     let (mut face, mut point, mut force) = (track.face, track.point, track.force);
     for _ in 0..ITERATIONS {
         let (h, g) = evidence.linearised(&point, &force, &tangents);
-        let step = (h + prior_information)
-            .cholesky()?
+        let step = Spd::factor(&(h + prior_information))?
             .solve(&(g - prior_information * deviation(&point, &force)));
         force += step.fixed_rows::<3>(0);
         let moved = point + tangents[0] * step[3] + tangents[1] * step[4];
         (face, point) = surface.walk_to_nearest(face, &moved);
     }
     let (h, _) = evidence.linearised(&point, &force, &tangents);
-    let posterior = (h + prior_information).cholesky()?;
-    let ln_det_posterior = 2.0 * posterior.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
+    let posterior = Spd::factor(&(h + prior_information))?;
+    let ln_det_posterior = posterior.log_det();
     force = evidence.nearest_in_cone(&-surface.normal(face), &force);
     let d = deviation(&point, &force);
     let log_predictive = -0.5
@@ -642,13 +642,18 @@ fn retangent(
     from: &[Vector3<f64>; 2],
     to: &[Vector3<f64>; 2],
 ) -> SMatrix<f64, 5, 5> {
-    let mut change = SMatrix::<f64, 5, 5>::identity();
-    for (i, t) in to.iter().enumerate() {
-        for (j, f) in from.iter().enumerate() {
-            change[(3 + i, 3 + j)] = t.dot(f);
-        }
-    }
-    change * covariance * change.transpose()
+    // The change of basis is the identity on F and the 2×2 R = [tᵢ·fⱼ] on u: C Σ Cᵀ keeps Σ_FF, turns
+    // Σ_Fu into Σ_Fu Rᵀ and Σ_uu into R Σ_uu Rᵀ.
+    let r = Matrix2::from_fn(|i, j| to[i].dot(&from[j]));
+    let mut turned = *covariance;
+    let force_point = covariance.fixed_view::<3, 2>(0, 3) * r.transpose();
+    let point_force = r * covariance.fixed_view::<2, 3>(3, 0);
+    turned.fixed_view_mut::<3, 2>(0, 3).copy_from(&force_point);
+    turned.fixed_view_mut::<2, 3>(3, 0).copy_from(&point_force);
+    turned
+        .fixed_view_mut::<2, 2>(3, 3)
+        .copy_from(&(r * covariance.fixed_view::<2, 2>(3, 3) * r.transpose()));
+    turned
 }
 
 /// cov(F, p) in the world frame of a covariance of (F, u) in the tangent basis `tangents` of a link whose
@@ -718,6 +723,27 @@ mod tests {
     use crate::RobotModel;
     use crate::estimator::Estimator;
     use crate::tracking_evaluation::{TrackingProtocol, push_series};
+
+    use super::*;
+
+    /// The change of tangent basis by blocks equals the dense C Σ Cᵀ, C = diag(I₃, [tᵢ·fⱼ]).
+    #[test]
+    fn a_covariance_changes_tangent_basis_as_the_dense_product() {
+        let root = SMatrix::<f64, 5, 5>::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
+        let covariance = root * root.transpose();
+        let from = [Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0)];
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let to = [Vector3::new(c, s, 0.1), Vector3::new(-s, c, 0.2)];
+        let mut change = SMatrix::<f64, 5, 5>::identity();
+        for (i, t) in to.iter().enumerate() {
+            for (j, f) in from.iter().enumerate() {
+                change[(3 + i, 3 + j)] = t.dot(f);
+            }
+        }
+        let dense = change * covariance * change.transpose();
+        let turned = retangent(&covariance, &from, &to);
+        assert!((turned - dense).norm() <= 1e-12 * dense.norm());
+    }
 
     /// The tracker's own cost per call, apart from the single-sample search it is fed by: every call of 1 kHz
     /// push series (two 1 s pushes per link 3–7, a swinging arm, Table 4.8 noise, the latency example's),

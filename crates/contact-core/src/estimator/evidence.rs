@@ -417,21 +417,44 @@ impl LinkEvidence {
         force: &Vector3<f64>,
         tangents: &[Vector3<f64>; 2],
     ) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
-        let mut jacobian = SMatrix::<f64, 6, 5>::zeros();
-        jacobian
-            .fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&Matrix3::identity());
-        jacobian
-            .fixed_view_mut::<3, 3>(3, 0)
-            .copy_from(&p.coords.cross_matrix());
-        for (j, t) in tangents.iter().enumerate() {
-            jacobian
-                .fixed_view_mut::<3, 1>(3, 3 + j)
-                .copy_from(&t.cross(force));
-        }
-        let weighted = self.information * jacobian;
-        let normal = jacobian.transpose() * weighted;
-        let rhs = jacobian.transpose() * (self.rhs - self.information * wrench_of(p, force));
+        // J = [I 0; P L] with P = [p]× and L = [t₁ × F, t₂ × F], G = [A K; Kᵀ C]: by blocks,
+        // H = [A + KP + (KP)ᵀ + PᵀCP, KL + PᵀCL; ·, LᵀCL] and g = [r_F + Pᵀr_M; Lᵀr_M] for r = h − GW,
+        // without the products of J's identity and zero blocks (half the dense product's work).
+        let g = &self.information;
+        let (a, k, c) = (
+            g.fixed_view::<3, 3>(0, 0),
+            g.fixed_view::<3, 3>(0, 3),
+            g.fixed_view::<3, 3>(3, 3),
+        );
+        let cross = p.coords.cross_matrix();
+        let lever = SMatrix::<f64, 3, 2>::from_columns(&[
+            tangents[0].cross(force),
+            tangents[1].cross(force),
+        ]);
+        let kp = k * cross;
+        let c_lever = c * lever;
+        let force_force = a + kp + kp.transpose() + cross.transpose() * (c * cross);
+        let force_point = k * lever + cross.transpose() * c_lever;
+        let mut normal = SMatrix::<f64, 5, 5>::zeros();
+        normal.fixed_view_mut::<3, 3>(0, 0).copy_from(&force_force);
+        normal.fixed_view_mut::<3, 2>(0, 3).copy_from(&force_point);
+        normal
+            .fixed_view_mut::<2, 3>(3, 0)
+            .copy_from(&force_point.transpose());
+        normal
+            .fixed_view_mut::<2, 2>(3, 3)
+            .copy_from(&(lever.transpose() * c_lever));
+        let r = self.rhs - g * wrench_of(p, force);
+        let (r_force, r_moment) = (r.fixed_rows::<3>(0), r.fixed_rows::<3>(3));
+        let rhs_force = r_force + cross.transpose() * r_moment;
+        let rhs_point = lever.transpose() * r_moment;
+        let rhs = SVector::<f64, 5>::new(
+            rhs_force.x,
+            rhs_force.y,
+            rhs_force.z,
+            rhs_point.x,
+            rhs_point.y,
+        );
         (normal, rhs)
     }
 
@@ -693,6 +716,47 @@ mod tests {
         let inv = cov.clone().try_inverse().unwrap();
         let log_det_sigma: f64 = sigma.iter().map(|s| 2.0 * s.ln()).sum();
         -0.5 * (t.dot(&(&inv * &t))) - 0.5 * (cov.determinant().ln() - log_det_sigma)
+    }
+
+    /// The Gauss–Newton system by blocks equals the dense JᵀGJ and Jᵀ(h − GW) of the 6×5 Jacobian
+    /// J = [I 0; [p]× (t₁ × F, t₂ × F)], built column by column.
+    #[test]
+    fn the_linearised_system_is_the_dense_product() {
+        let model = RobotModel::iiwa14_2k().unwrap();
+        let mut kin = Kinematics::new(&model);
+        kin.update(&model, &[0.3, -0.7, 0.4, 1.1, -0.5, 0.9, 0.2]);
+        let tau = [3.0, -7.5, 1.2, 4.4, -0.6, 0.9, 0.3];
+        for k in 3..=7 {
+            let evidence =
+                LinkEvidence::new(&kin, &tau, &weights(), k, ForceModel::new(100.0, 0.6));
+            let p = Point3::new(0.03, -0.05, 0.11 * k as f64);
+            let force = Vector3::new(12.0, -30.0, 44.0);
+            let tangents = [Vector3::new(0.6, 0.8, 0.0), Vector3::new(0.0, 0.0, 1.0)];
+            let mut jacobian = SMatrix::<f64, 6, 5>::zeros();
+            for i in 0..3 {
+                let unit = Vector3::ith(i, 1.0);
+                let column = [unit, p.coords.cross(&unit)];
+                jacobian.fixed_view_mut::<3, 1>(0, i).copy_from(&column[0]);
+                jacobian.fixed_view_mut::<3, 1>(3, i).copy_from(&column[1]);
+            }
+            for (j, t) in tangents.iter().enumerate() {
+                jacobian
+                    .fixed_view_mut::<3, 1>(3, 3 + j)
+                    .copy_from(&t.cross(&force));
+            }
+            let g = evidence.information;
+            let dense_normal = jacobian.transpose() * g * jacobian;
+            let dense_rhs = jacobian.transpose() * (evidence.rhs - g * wrench_of(&p, &force));
+            let (normal, rhs) = evidence.linearised(&p, &force, &tangents);
+            assert!(
+                (normal - dense_normal).norm() <= 1e-10 * dense_normal.norm(),
+                "link {k}"
+            );
+            assert!(
+                (rhs - dense_rhs).norm() <= 1e-10 * dense_rhs.norm(),
+                "link {k}"
+            );
+        }
     }
 
     #[test]

@@ -22,6 +22,7 @@ use super::evidence::{LinkEvidence, PointFit};
 use crate::estimate::{Candidate, Origin};
 use crate::kinematics::Kinematics;
 use crate::model::LinkSurface;
+use crate::numerics::Spd;
 use crate::refine::{FaceContact, on_face};
 
 /// Step halvings tried before a Gauss–Newton step counts as failed.
@@ -126,7 +127,7 @@ impl FitContext<'_> {
         for _ in 0..self.max_iterations {
             let tangents = face_tangents(self.surface, face);
             let (normal, rhs) = evidence.gauss_newton(&point, &force, &tangents);
-            let Some(step) = normal.cholesky().map(|c| c.solve(&rhs)) else {
+            let Some(step) = Spd::factor(&normal).map(|c| c.solve(&rhs)) else {
                 break;
             };
             let along = tangents[0] * step[3] + tangents[1] * step[4];
@@ -176,7 +177,7 @@ impl FitContext<'_> {
         let tangents = face_tangents(self.surface, face);
         for _ in 0..steps {
             let (normal, rhs) = evidence.gauss_newton(&point, &force, &tangents);
-            let Some(step) = normal.cholesky().map(|c| c.solve(&rhs)) else {
+            let Some(step) = Spd::factor(&normal).map(|c| c.solve(&rhs)) else {
                 break;
             };
             let next = self.surface.closest_point_on_face(
@@ -202,7 +203,7 @@ impl FitContext<'_> {
         let force = pose.inverse_transform_vector(&contact.force);
         let tangents = face_tangents(self.surface, contact.face);
         let (normal, _) = self.evidence.gauss_newton(&point, &force, &tangents);
-        let inverse = normal.cholesky()?.inverse();
+        let inverse = Spd::factor(&normal)?.inverse();
         let mut lift = SMatrix::<f64, 6, 5>::zeros();
         lift.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&Matrix3::identity());

@@ -11,6 +11,7 @@ use super::surface_fit::face_tangents;
 use crate::estimate::{Estimate, MAX_SET_MEMBERS, SetMember};
 use crate::kinematics::Kinematics;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
+use crate::numerics::Spd;
 use crate::wrench::chi2_bound;
 
 /// Faces of the tracked set fitted per call (each a few Gauss–Newton steps on the summed evidence).
@@ -388,7 +389,7 @@ fn fit_face(evidence: &LinkEvidence, surface: &LinkSurface, face: usize) -> Opti
     let mut fit = evidence.fit(&point, &inward)?;
     for _ in 0..SET_STEPS {
         let (normal, rhs) = evidence.gauss_newton(&point, &fit.force, &tangents);
-        let Some(step) = normal.cholesky().map(|c| c.solve(&rhs)) else {
+        let Some(step) = Spd::factor(&normal).map(|c| c.solve(&rhs)) else {
             break;
         };
         let along = tangents[0] * step[3] + tangents[1] * step[4];

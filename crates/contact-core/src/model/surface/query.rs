@@ -16,6 +16,10 @@ use parry3d_f64::shape::Triangle;
 /// in the crack; the price is a possible duplicate hit, which callers dedup.
 const BARY_TOL: f64 = 1e-10;
 
+/// Distance from a face within which [`LinkSurface::walk_to_nearest`] takes a point as lying on it \[m\]:
+/// rounding of a step within the face's plane, far below any mesh's feature.
+const ON_FACE: f64 = 1e-9;
+
 impl LinkSurface {
     /// All intersections of the infinite line `{origin + t · dir : t ∈ ℝ}` with the touchable
     /// faces: the candidate contact points of a force whose line of action this is.
@@ -205,7 +209,9 @@ impl LinkSurface {
     /// hop moves to the neighbour nearest to `p` while that is nearer than the current face. This is what a
     /// point that an iteration pushed just off its face needs — its new face is a neighbour or two away —
     /// at the cost of a few triangle projections instead of a descent of the BVH. After `WALK_HOPS` hops
-    /// (a point far from where it started) it falls back to [`closest_point`](Self::closest_point).
+    /// (a point far from where it started) it falls back to [`closest_point`](Self::closest_point). A
+    /// point that lies on `face` (within [`ON_FACE`]) is its own nearest point, and no neighbour is tried:
+    /// the trackers' steps move a point within its face's plane, and most stay inside the face.
     /// Returns `(face, point)`.
     ///
     /// # Panics
@@ -218,6 +224,9 @@ impl LinkSurface {
             (projection.point.distance_squared(q), projection.point)
         };
         let (mut current, (mut best, mut nearest)) = (face, distance(face));
+        if best <= ON_FACE * ON_FACE {
+            return (current, to_point(nearest));
+        }
         for _ in 0..WALK_HOPS {
             let step = self
                 .neighbours(current)
