@@ -397,8 +397,9 @@ class Candidate:
         """Link index k, 1..n."""
     @property
     def point(self) -> _F64:
-        """Application point p [m], (3,): the point, a segment's centre, a face's centroid (for a patch of faces,
-        its representative's, where the force was fitted)."""
+        """Application point p [m], (3,): the point, a segment's centre, a face's admitted point (where its force
+        was fitted: its representative face's centroid, or where the set is narrower than the face, the face's
+        best point)."""
     @property
     def points(self) -> _F64:
         """Application points [m]: (1, 3) for a point, (2, 3) for a segment's ends, (3m, 3) for the vertices of a

@@ -261,7 +261,10 @@ pub struct FaceMember {
     /// by patch: [`LinkSurface::patch_faces`](crate::LinkSurface::patch_faces)); `None` for the face alone
     /// (a published method's surface region). On a surface of at most 2048 faces a patch is one face.
     pub patch: Option<usize>,
-    /// The best force inside the friction cone at the face's admitted point, world frame \[N\].
+    /// The point of the face that admitted it, world frame \[m\]: the centroid, or where the centroid lies
+    /// off a set narrower than the face, the face's best point.
+    pub point: Point3<f64>,
+    /// The best force inside the friction cone at that point, world frame \[N\].
     pub force: Vector3<f64>,
     /// Σ_τ⁻²-weighted squared torque residual of that force, as [`Candidate::residual`].
     pub residual: f64,
@@ -293,6 +296,7 @@ const EMPTY_FACE: FaceMember = FaceMember {
     link: 0,
     face: 0,
     patch: None,
+    point: Point3::new(0.0, 0.0, 0.0),
     force: Vector3::new(0.0, 0.0, 0.0),
     residual: 0.0,
     probability: 0.0,

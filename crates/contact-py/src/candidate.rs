@@ -68,16 +68,16 @@ impl PyCandidate {
             Member::Face(f, ..) => f.link,
         }
     }
-    /// Application point p [m], shape (3,): the point, a segment's centre, a face's centroid (a patch's
-    /// representative face's, where its force was fitted).
+    /// Application point p [m], shape (3,): the point, a segment's centre, a face's admitted point (where
+    /// its force was fitted: its representative face's centroid, or where the set is narrower than the face,
+    /// the face's best point).
     #[getter]
     #[pyo3(name = "point")]
     fn py_point<'py>(&self, py: Python<'py>) -> Out1<'py> {
+        if let Member::Face(f, ..) = &self.member {
+            return vector3(py, &f.point.coords);
+        }
         let points = self.points();
-        let points = match &self.member {
-            Member::Face(..) => points.get(..3).unwrap_or(&points[..]),
-            _ => &points[..],
-        };
         let centre = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len() as f64;
         vector3(py, &centre)
     }

@@ -312,13 +312,10 @@ pub(crate) fn candidates(
             (Some(i), _) => Some(modes[i].candidate(cell.probability)),
             (None, Some(member)) => {
                 let member = estimate.faces[member];
-                let pose = stage.kin.link_pose(member.link);
-                let centroid = stage
-                    .model
-                    .surface(member.link)
-                    .map(|s| pose * s.centroid(member.face));
-                let start = centroid.map(|point| FaceContact {
-                    point,
+                // The member's own point, where its force and residual were fitted (a centroid's force
+                // need not explain the torques at another point of the face).
+                let start = stage.model.surface(member.link).map(|_| FaceContact {
+                    point: member.point,
                     force: member.force,
                     face: member.face,
                 });

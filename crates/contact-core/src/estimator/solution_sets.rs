@@ -205,6 +205,7 @@ impl Estimator<'_> {
                 link: k,
                 face,
                 patch: None,
+                point,
                 force,
                 residual,
                 probability: 0.0,

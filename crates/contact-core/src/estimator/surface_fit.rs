@@ -166,9 +166,9 @@ impl FitContext<'_> {
 
     /// The fit at the best point of one face: Gauss–Newton steps as in [`fit`](Self::fit) from the
     /// centroid on the unconstrained penalised residual, each point put back into the triangle, then the
-    /// evidence's fit (inside the cone) at the last point. What a face's membership of the thick set reads
-    /// when its centroid lies off a set narrower than the face.
-    pub fn best_on_face(&self, face: usize, steps: usize) -> Option<PointFit> {
+    /// evidence's fit (inside the cone) at the last point, returned with it (link frame). What a face's
+    /// membership of the thick set reads when its centroid lies off a set narrower than the face.
+    pub fn best_on_face(&self, face: usize, steps: usize) -> Option<(Point3<f64>, PointFit)> {
         let evidence = self.evidence;
         let mut point = self.surface.centroid(face);
         let inward = -self.surface.normal(face);
@@ -192,7 +192,7 @@ impl FitContext<'_> {
                 _ => break,
             }
         }
-        evidence.fit(&point, &inward)
+        Some((point, evidence.fit(&point, &inward)?))
     }
 
     /// The posterior covariance of (F, p) (world frame) at a contact on this link: the inverse of the

@@ -254,11 +254,11 @@ fn enter(
     };
     let at_centroid = evidence.fit_within(&centroid, &inward, ctx.bound, near);
     let fit = match at_centroid {
-        Some(fit) if forced || fit.penalised <= ctx.bound => Some(fit),
+        Some(fit) if forced || fit.penalised <= ctx.bound => Some((centroid, fit)),
         // A face whose centroid lies off a set narrower than the face: near a mode, that mode's quadratic
         // model decides (cheap, and exact to first order there); elsewhere the face's best point.
         Some(fit) => match modelled_pass(ctx, link, face, &(pose * centroid)) {
-            Some(true) => Some(fit),
+            Some(true) => Some((centroid, fit)),
             Some(false) => None,
             // The best point can only differ from the centroid's where the set is narrower than the
             // face in some direction: across a curve of solutions, not inside a broad region.
@@ -267,12 +267,12 @@ fn enter(
                 .stage
                 .fit_context(link)
                 .and_then(|c| c.best_on_face(face, FACE_STEPS))
-                .filter(|fit| fit.penalised <= ctx.bound),
+                .filter(|(_, fit)| fit.penalised <= ctx.bound),
         },
-        None if forced => evidence.fit(&centroid, &inward),
+        None if forced => evidence.fit(&centroid, &inward).map(|fit| (centroid, fit)),
         None => None,
     };
-    let Some(fit) = fit else {
+    let Some((admitted, fit)) = fit else {
         // Only the friction cone keeps the face out: the torques' own set goes on through it, and a piece
         // of the set it cut off may lie beyond. The face is crossed after every member in the queue.
         if least.get() <= ctx.bound
@@ -295,6 +295,7 @@ fn enter(
         link,
         face,
         patch: Some(patch),
+        point: pose * admitted,
         force: pose.rotation * fit.force,
         residual: fit.residual,
         probability: 0.0,
