@@ -142,7 +142,14 @@ def test_estimate_result_types(iiwa, method):
         assert c.faces[0] == c.face and len(c.faces) == (len(set(c.faces)) if c.shape == "face" else 1)
         rows = {"point": 1, "segment": 2, "face": 3 * len(c.faces)}[c.shape]
         assert c.points.shape == (rows, 3)
-        np.testing.assert_allclose(c.points[:3].mean(axis=0) if c.shape == "face" else c.points.mean(axis=0), c.point, atol=1e-15)
+        if c.shape == "face":
+            # The point that admitted the face, where its force was fitted: on its representative triangle.
+            a, b, d = c.points[:3]
+            (u, v), *_ = np.linalg.lstsq(np.column_stack([b - a, d - a]), c.point - a, rcond=None)
+            np.testing.assert_allclose(a + u * (b - a) + v * (d - a), c.point, atol=1e-12)
+            assert min(u, v, 1.0 - u - v) >= -1e-9
+        else:
+            np.testing.assert_allclose(c.points.mean(axis=0), c.point, atol=1e-15)
         assert c.forces.shape == (2 if c.shape == "segment" else 1, 3)
         np.testing.assert_allclose(c.forces.mean(axis=0), c.force, atol=1e-12)
         assert c.force.shape == (3,) and isinstance(c.face, int)
