@@ -9,10 +9,11 @@
 //! draws the protocol's cases without noise on the mesh the estimator uses (so that the truth lies exactly
 //! on its surface), and for every selection more than 1 mm from the truth checks independently of the
 //! estimator — from the joint axes and origins alone, τ_i = e_i · ((p − o_i) × F) — whether the selected
-//! contact reproduces the torques and its force lies in its face's cone. It asserts that every such selection
-//! does (the decision never prefers a contact that fits worse than the truth) and that the selection is
-//! within 1 mm on ≥ 99.5 % of the cases where the torques leave no such alternative; and it prints how many
-//! cases have one, the floor of the target.
+//! contact reproduces the torques within the χ² test at the σ the estimator is told, with its force inside its
+//! face's cone. It asserts that every such selection does: the decision never prefers a contact the torques
+//! reject to the truth, so a case to which the torques leave one answer is answered within 1 mm; and it prints how
+//! many cases have another, the floor of the target. With noise, the same independent misfit checks
+//! that every candidate and set member reports the residual of its own point and force.
 
 mod common;
 
@@ -134,4 +135,63 @@ fn told_exact_torques_the_selection_is_the_truth_or_an_exact_alternative() {
 #[test]
 fn told_table_4_8_noise_the_selection_is_one_the_torques_allow() {
     assert_only_alternatives(&IIWA_TORQUE_SIGMA);
+}
+
+/// With Table 4.8's noise, on the protocol's whole mix (links 3–7, the four families), every candidate and
+/// every member of the thick set reports the residual of its own point and force: the weighted misfit
+/// computed here from the joint axes alone. (A member admitted at its face's best point once reported that
+/// point's residual beside the face's centroid.)
+#[test]
+fn every_reported_residual_is_that_of_its_own_point_and_force() {
+    let (model, truth) = (common::iiwa_2k(), common::iiwa_full());
+    let protocol = Protocol {
+        cases: 250,
+        links: vec![3, 4, 5, 6, 7],
+        families: vec![
+            Family::Random,
+            Family::Normal,
+            Family::ThroughAxis,
+            Family::Stretched,
+        ],
+        noise: Some(IIWA_TORQUE_SIGMA.to_vec()),
+        force: 100.0,
+        mu: 0.5,
+        seed: 3,
+    };
+    let cases = draw_cases(truth, &protocol).expect("the bundled iiwa draws every family");
+    let mut estimator = Estimator::new(model, common::independent()).expect("valid config");
+    let mut kin = Kinematics::new(model);
+    let (mut checked, mut wrong) = (0, Vec::new());
+    for (i, case) in cases.iter().enumerate() {
+        kin.update(model, &case.q);
+        let estimate = estimator.estimate(&case.q, &case.tau).expect("valid input");
+        let reported = estimate
+            .candidates()
+            .iter()
+            .map(|c| (c.link, c.point, c.force, c.residual))
+            .chain(
+                estimate
+                    .faces()
+                    .iter()
+                    .map(|f| (f.link, f.point, f.force, f.residual)),
+            );
+        for (link, point, force, residual) in reported {
+            let misfit = weighted_misfit(
+                model,
+                &kin,
+                &case.tau,
+                &IIWA_TORQUE_SIGMA,
+                (link, &point, &force),
+            );
+            checked += 1;
+            if (misfit - residual).abs() > 1e-6 * (1.0 + misfit) {
+                wrong.push(format!(
+                    "case {i}: link {link}, residual {residual:.3e} against {misfit:.3e}"
+                ));
+            }
+        }
+    }
+    println!("{checked} candidates and set members checked");
+    assert!(checked > 10_000, "{checked}");
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
 }
