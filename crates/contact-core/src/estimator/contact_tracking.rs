@@ -616,7 +616,7 @@ fn advance(track: &mut Track, evidence: &LinkEvidence, surface: &LinkSurface) ->
         &tangents,
         &face_tangents(surface, face),
     );
-    // Rounding leaves the inverse off symmetry; the next call's factorisation reads one triangle only.
+    // Rounding leaves R Σ_uu Rᵀ off symmetry; the next call's factorisation reads one triangle only.
     let covariance = (covariance + covariance.transpose()) * 0.5;
     let finite = log_predictive.is_finite() && covariance.iter().all(|c| c.is_finite());
     finite.then(|| {

@@ -320,7 +320,7 @@ pub(crate) fn candidates(
                     face: member.face,
                 });
                 // The surface fit refines the most probable cells only: it costs a Gauss–Newton
-                // run, and the others' centroids are within a cell radius of their best point anyway.
+                // run, and the others' points are within a cell radius of their best point anyway.
                 let fitted = start
                     .filter(|_| refits < REFITTED_CELLS)
                     .and_then(|start| {

@@ -211,7 +211,7 @@ impl LinkSurface {
     /// at the cost of a few triangle projections instead of a descent of the BVH. After `WALK_HOPS` hops
     /// (a point far from where it started) it falls back to [`closest_point`](Self::closest_point). A
     /// point that lies on `face` (within [`ON_FACE`]) is its own nearest point, and no neighbour is tried:
-    /// the trackers' steps move a point within its face's plane, and most stay inside the face.
+    /// the tracker's steps move a point within its face's plane, and most stay inside the face.
     /// Returns `(face, point)`.
     ///
     /// # Panics
