@@ -97,6 +97,16 @@ mod tests {
     use crate::Method;
     use crate::sim::{ForceDirection, Simulator};
 
+    /// An estimator is built on the stack of each batch task (2 MiB on a rayon or test thread): its
+    /// fixed-capacity buffers beyond a few kilobytes live on the heap, allocated once, so that it and the
+    /// temporaries of its construction fit (with the thick set's 2048 members inline it was 378 KB, and this
+    /// file's batch test overflowed its thread's stack).
+    #[test]
+    fn an_estimator_is_small_enough_to_build_on_a_thread_s_stack() {
+        let size = std::mem::size_of::<Estimator>();
+        assert!(size <= 256 * 1024, "{size} bytes");
+    }
+
     #[test]
     fn a_batch_equals_the_serial_estimates_row_by_row() {
         let model = RobotModel::iiwa14_2k().expect("bundled model");

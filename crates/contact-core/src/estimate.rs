@@ -322,7 +322,9 @@ pub struct Estimate {
     pub(crate) len: usize,
     pub(crate) segments: [Segment; MAX_SEGMENTS],
     pub(crate) n_segments: usize,
-    pub(crate) faces: [FaceMember; MAX_FACES],
+    /// On the heap, allocated once with the estimate: 2048 members of 96 bytes would make an estimator too
+    /// large for a thread's stack where it is built (`estimate_batch` builds one per task).
+    pub(crate) faces: Box<[FaceMember; MAX_FACES]>,
     pub(crate) n_faces: usize,
     pub(crate) dropped: usize,
     pub(crate) truncated: bool,
@@ -361,7 +363,10 @@ impl Default for Estimate {
             len: 0,
             segments: [EMPTY_SEGMENT; MAX_SEGMENTS],
             n_segments: 0,
-            faces: [EMPTY_FACE; MAX_FACES],
+            faces: vec![EMPTY_FACE; MAX_FACES]
+                .into_boxed_slice()
+                .try_into()
+                .expect("MAX_FACES members"),
             n_faces: 0,
             dropped: 0,
             truncated: false,
