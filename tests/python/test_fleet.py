@@ -44,7 +44,9 @@ from contactid import fleet  # noqa: E402
 # One cluster for the module: under pytest-xdist (--dist loadgroup) its tests share a worker.
 pytestmark = pytest.mark.xdist_group("ray-cluster")
 
-LOG_SECONDS = 4
+# Long enough that a log's task outlasts several of the killing test's 0.1 s polls of the running workers: a
+# 4 s log estimated in 0.12 s, and a node whose only task ended between two polls was once not seen at all.
+LOG_SECONDS = 12
 LOGS = 4
 CLIENT_SERVER_ATTEMPTS = 3
 # What Ray's proxy answers when the client server of a connection did not start (see the test that retries).
