@@ -37,8 +37,8 @@
 
 use nalgebra::{Matrix3, Point3, Vector3};
 
-use super::contact_tracking::FORCE_DRIFT;
 use super::evidence::{ForceModel, LinkEvidence};
+use super::hypothesis_update::FORCE_DRIFT;
 use crate::model::{LinkSurface, MAX_JOINTS, RobotModel};
 use crate::numerics::Spd3;
 

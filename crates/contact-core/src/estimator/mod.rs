@@ -42,6 +42,7 @@ mod evidence;
 mod evidence_decision;
 mod face_filter;
 mod face_fits;
+mod hypothesis_update;
 mod line_hits;
 mod modes;
 mod posterior;
