@@ -51,8 +51,8 @@ use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3, Vector6};
 use crate::kinematics::Kinematics;
 use crate::numerics::Spd3;
 
-/// Azimuths sampled on the cone boundary before the best one is refined (of the 16 in `UNIT_CIRCLE`).
-const BOUNDARY_SAMPLES: usize = 16;
+/// Azimuths sampled on the cone boundary before the best one is refined: the 16 of `UNIT_CIRCLE`.
+const BOUNDARY_SAMPLES: usize = UNIT_CIRCLE.len();
 /// Newton steps on the boundary from the best sampled azimuth (each step quadratically convergent, so few).
 const BOUNDARY_STEPS: usize = 3;
 
@@ -219,24 +219,40 @@ impl LinkEvidence {
     /// of P is p × e_j, so KP and PCP take a few cross products per column.
     fn normal_equations(&self, p: &Point3<f64>) -> (Matrix3<f64>, Vector3<f64>) {
         let g = &self.information;
-        let p = p.coords;
-        let columns = [
-            Vector3::new(0.0, p.z, -p.y),
-            Vector3::new(-p.z, 0.0, p.x),
-            Vector3::new(p.y, -p.x, 0.0),
-        ];
-        let mut normal = Matrix3::zeros();
-        for (j, column) in columns.iter().enumerate() {
-            let coupled = g.fixed_view::<3, 3>(0, 3) * column;
-            let moment = g.fixed_view::<3, 3>(3, 3) * column;
-            let curvature = -p.cross(&moment);
-            for i in 0..3 {
-                normal[(i, j)] += coupled[i] + curvature[i];
-                normal[(j, i)] += coupled[i];
-            }
-        }
-        normal += g.fixed_view::<3, 3>(0, 0);
-        let rhs = self.rhs.fixed_rows::<3>(0) - p.cross(&self.rhs.fixed_rows::<3>(3));
+        let (x, y, z) = (p.x, p.y, p.z);
+        // Row i of M·P for a 3×3 block M of G (P's columns are (0, z, −y), (−z, 0, x), (y, −x, 0)), written
+        // out: nalgebra's products of views cost three times these few multiplications (a sixth of the
+        // estimator's instructions went to this function), and the order of the sums is theirs, so the
+        // result is the same to the bit.
+        let times_p = |row: usize, col: usize| {
+            let m = |j: usize| g[(row, col + j)];
+            [
+                m(1) * z + m(2) * -y,
+                m(0) * -z + m(2) * x,
+                m(0) * y + m(1) * -x,
+            ]
+        };
+        let coupled = [times_p(0, 3), times_p(1, 3), times_p(2, 3)];
+        let moment = [times_p(3, 3), times_p(4, 3), times_p(5, 3)];
+        // Column j of Pᵀ(CP) = −p × (CP)ⱼ.
+        let curvature = |i: usize, j: usize| {
+            let (mx, my, mz) = (moment[0][j], moment[1][j], moment[2][j]);
+            -[y * mz - z * my, z * mx - x * mz, x * my - y * mx][i]
+        };
+        let entry =
+            |i: usize, j: usize| (coupled[i][j] + curvature(i, j) + coupled[j][i]) + g[(i, j)];
+        let normal = Matrix3::new(
+            entry(0, 0),
+            entry(0, 1),
+            entry(0, 2),
+            entry(1, 0),
+            entry(1, 1),
+            entry(1, 2),
+            entry(2, 0),
+            entry(2, 1),
+            entry(2, 2),
+        );
+        let rhs = self.rhs.fixed_rows::<3>(0) - p.coords.cross(&self.rhs.fixed_rows::<3>(3));
         (normal, rhs)
     }
 
@@ -418,42 +434,34 @@ impl LinkEvidence {
         tangents: &[Vector3<f64>; 2],
     ) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
         // J = [I 0; P L] with P = [p]× and L = [t₁ × F, t₂ × F], G = [A K; Kᵀ C]: by blocks,
-        // H = [A + KP + (KP)ᵀ + PᵀCP, KL + PᵀCL; ·, LᵀCL] and g = [r_F + Pᵀr_M; Lᵀr_M] for r = h − GW,
-        // without the products of J's identity and zero blocks (half the dense product's work).
+        // H = [N(p), KL + PᵀCL; ·, LᵀCL] and g = [r_F + Pᵀr_M; Lᵀr_M] for r = h − GW, N(p) the normal
+        // equations' (`normal_equations`), without the products of J's identity and zero blocks; Pᵀx is
+        // −p × x.
         let g = &self.information;
-        let (a, k, c) = (
-            g.fixed_view::<3, 3>(0, 0),
-            g.fixed_view::<3, 3>(0, 3),
-            g.fixed_view::<3, 3>(3, 3),
-        );
-        let cross = p.coords.cross_matrix();
-        let lever = SMatrix::<f64, 3, 2>::from_columns(&[
-            tangents[0].cross(force),
-            tangents[1].cross(force),
-        ]);
-        let kp = k * cross;
-        let c_lever = c * lever;
-        let force_force = a + kp + kp.transpose() + cross.transpose() * (c * cross);
-        let force_point = k * lever + cross.transpose() * c_lever;
+        let (force_force, _) = self.normal_equations(p);
+        let lever = [tangents[0].cross(force), tangents[1].cross(force)];
         let mut normal = SMatrix::<f64, 5, 5>::zeros();
         normal.fixed_view_mut::<3, 3>(0, 0).copy_from(&force_force);
-        normal.fixed_view_mut::<3, 2>(0, 3).copy_from(&force_point);
-        normal
-            .fixed_view_mut::<2, 3>(3, 0)
-            .copy_from(&force_point.transpose());
-        normal
-            .fixed_view_mut::<2, 2>(3, 3)
-            .copy_from(&(lever.transpose() * c_lever));
+        for (j, l) in lever.iter().enumerate() {
+            let c_l = g.fixed_view::<3, 3>(3, 3) * l;
+            let coupling = g.fixed_view::<3, 3>(0, 3) * l - p.coords.cross(&c_l);
+            for i in 0..3 {
+                normal[(i, 3 + j)] = coupling[i];
+                normal[(3 + j, i)] = coupling[i];
+            }
+            for (i, m) in lever.iter().enumerate() {
+                normal[(3 + i, 3 + j)] = m.dot(&c_l);
+            }
+        }
         let r = self.rhs - g * wrench_of(p, force);
-        let (r_force, r_moment) = (r.fixed_rows::<3>(0), r.fixed_rows::<3>(3));
-        let rhs_force = r_force + cross.transpose() * r_moment;
-        let rhs_point = lever.transpose() * r_moment;
+        let r_moment = Vector3::new(r[3], r[4], r[5]);
+        let rhs_force = Vector3::new(r[0], r[1], r[2]) - p.coords.cross(&r_moment);
         let rhs = SVector::<f64, 5>::new(
             rhs_force.x,
             rhs_force.y,
             rhs_force.z,
-            rhs_point.x,
-            rhs_point.y,
+            lever[0].dot(&r_moment),
+            lever[1].dot(&r_moment),
         );
         (normal, rhs)
     }
@@ -549,37 +557,39 @@ impl LinkEvidence {
         };
         let t1 = inward.cross(&helper).normalize();
         let t2 = inward.cross(&t1);
-        // In the basis (ν, t₁, t₂): N = n₀ + n₁c + n₂s, D = d₀ + 2(e₁c + e₂s) + m₁₁c² + 2m₁₂cs + m₂₂s².
-        let basis = Matrix3::from_columns(&[*inward, t1, t2]);
-        let (ab, bb) = (basis.transpose() * a * basis, basis.transpose() * b);
-        let (n0, n1, n2) = (cos * bb[0], sin * bb[1], sin * bb[2]);
-        let d0 = cos * cos * ab[(0, 0)];
-        let (e1, e2) = (cos * sin * ab[(0, 1)], cos * sin * ab[(0, 2)]);
+        // In the basis (ν, t₁, t₂): N = n₀ + n₁c + n₂s, D = d₀ + 2(e₁c + e₂s) + m₁₁c² + 2m₁₂cs + m₂₂s²,
+        // from A's products with the basis vectors (A is symmetric: three products give its six entries).
+        let (a_inward, a_t1, a_t2) = (a * inward, a * t1, a * t2);
+        let (n0, n1, n2) = (cos * b.dot(inward), sin * b.dot(&t1), sin * b.dot(&t2));
+        let d0 = cos * cos * inward.dot(&a_inward);
+        let (e1, e2) = (cos * sin * t1.dot(&a_inward), cos * sin * t2.dot(&a_inward));
         let (m11, m12, m22) = (
-            sin * sin * ab[(1, 1)],
-            sin * sin * ab[(1, 2)],
-            sin * sin * ab[(2, 2)],
+            sin * sin * t1.dot(&a_t1),
+            sin * sin * t2.dot(&a_t1),
+            sin * sin * t2.dot(&a_t2),
         );
         let numerator = |(c, s): (f64, f64)| n0 + n1 * c + n2 * s;
         let denominator = |(c, s): (f64, f64)| {
             d0 + 2.0 * (e1 * c + e2 * s) + m11 * c * c + 2.0 * m12 * c * s + m22 * s * s
         };
-        let gain = |u: (f64, f64)| {
-            let along = numerator(u);
+        let gain = |along: f64, spread: f64| {
             if along <= 0.0 {
                 0.0
             } else {
-                along * along / denominator(u)
+                along * along / spread
             }
         };
+        // The azimuths in antipodal pairs u, −u: the terms odd in u change sign only, so each pair costs
+        // the products of one azimuth.
         let (mut at, mut best) = ((1.0, 0.0), f64::NEG_INFINITY);
-        for &u in UNIT_CIRCLE
-            .iter()
-            .step_by(UNIT_CIRCLE.len() / BOUNDARY_SAMPLES)
-        {
-            let g = gain(u);
-            if g > best {
-                (at, best) = (u, g);
+        for &(c, s) in &UNIT_CIRCLE[..BOUNDARY_SAMPLES / 2] {
+            let (odd_along, odd_spread) = (n1 * c + n2 * s, 2.0 * (e1 * c + e2 * s));
+            let even_spread = d0 + m11 * c * c + 2.0 * m12 * c * s + m22 * s * s;
+            for (sign, u) in [(1.0, (c, s)), (-1.0, (-c, -s))] {
+                let g = gain(n0 + sign * odd_along, even_spread + sign * odd_spread);
+                if g > best {
+                    (at, best) = (u, g);
+                }
             }
         }
         if best <= 0.0 {
@@ -601,7 +611,7 @@ impl LinkEvidence {
                 limit.copysign(slope)
             };
             let next = rotate(at, step);
-            let g = gain(next);
+            let g = gain(numerator(next), denominator(next));
             // A step that does not gain (or a NaN gain) ends the search.
             if g.partial_cmp(&best) != Some(std::cmp::Ordering::Greater) {
                 break;
