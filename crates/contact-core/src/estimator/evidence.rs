@@ -80,6 +80,9 @@ pub(crate) struct NormalPush {
     pub ln_normal: f64,
     /// ln(1 − w).
     pub ln_isotropic: f64,
+    /// ln(1 − w) + ln(1 + e^B), B = `ln_normal` − ln(1 − w) + 3 ln σ_F, when σ_t ≤ σ_F: the isotropic
+    /// evidence plus this bounds the mixture's from above ([`LinkEvidence::unconstrained_bound`]).
+    pub ln_mixture_bound: Option<f64>,
 }
 
 impl ForceModel {
@@ -112,12 +115,17 @@ impl ForceModel {
         } else {
             0.0
         };
+        let ln_normal = probability.ln() - ln_mass_ratio + 2.0 * (sigma / tangential_sigma).ln()
+            - 3.0 * self.ln_prior_sigma;
+        let ln_isotropic = (-probability).ln_1p();
+        let excess = ln_normal - ln_isotropic + 3.0 * self.ln_prior_sigma;
         Self {
             normal_push: Some(NormalPush {
                 tangential_information: tangential_sigma.powi(-2),
-                ln_normal: probability.ln() - ln_mass_ratio + 2.0 * (sigma / tangential_sigma).ln()
-                    - 3.0 * self.ln_prior_sigma,
-                ln_isotropic: (-probability).ln_1p(),
+                ln_normal,
+                ln_isotropic,
+                ln_mixture_bound: (tangential_sigma <= sigma)
+                    .then(|| ln_isotropic + excess.exp().ln_1p()),
             }),
             ..self
         }
@@ -332,6 +340,38 @@ impl LinkEvidence {
         let penalised = (self.total - rhs.dot(&force)).max(0.0);
         let isotropic = self.log_likelihood(&cholesky)(penalised);
         let log_likelihood = self.mixed(isotropic, &regularised, &rhs, inward, None);
+        log_likelihood.is_finite().then_some(Unconstrained {
+            force,
+            penalised,
+            log_likelihood,
+        })
+    }
+
+    /// [`unconstrained`](Self::unconstrained), but where its penalised residual exceeds `exact_within` the
+    /// likelihood is only an upper bound of the mixture's, without the normal push's own factor: with
+    /// σ_t ≤ σ_F, N + Σ_ν⁻¹ ⪰ N + λI, so the normal push's quadratic t − bᵀ(N + Σ_ν⁻¹)⁻¹b and determinant
+    /// are at least the isotropic component's, and its evidence is at most e^B times the isotropic one,
+    /// B = ln_normal − ln(1 − w) + 3 ln σ_F (module docs): ln p ≤ a + ln(1 + e^B) for the isotropic
+    /// component's a. A ranking that only asks such points whether they can beat others loses nothing.
+    pub fn unconstrained_bound(
+        &self,
+        p: &Point3<f64>,
+        inward: &Vector3<f64>,
+        exact_within: f64,
+    ) -> Option<Unconstrained> {
+        let bound = self.model.normal_push.map(|push| push.ln_mixture_bound);
+        let System {
+            regularised,
+            rhs,
+            cholesky,
+            force,
+        } = self.system(p)?;
+        let penalised = (self.total - rhs.dot(&force)).max(0.0);
+        let isotropic = self.log_likelihood(&cholesky)(penalised);
+        let log_likelihood = match bound {
+            Some(Some(offset)) if penalised > exact_within => isotropic + offset,
+            _ => self.mixed(isotropic, &regularised, &rhs, inward, None),
+        };
         log_likelihood.is_finite().then_some(Unconstrained {
             force,
             penalised,
@@ -823,6 +863,7 @@ mod tests {
                 tangential_information: tangential.powi(-2),
                 ln_normal: w.ln() + 2.0 * (sigma / tangential).ln() - 3.0 * sigma.ln(),
                 ln_isotropic: (1.0 - w).ln(),
+                ln_mixture_bound: None,
             }),
             ..ForceModel::new(sigma, 0.5)
         };
@@ -852,6 +893,56 @@ mod tests {
         }
         // A push along the normal is what the normal component predicts best.
         assert!(normal_wins > 30, "{normal_wins}");
+    }
+
+    /// The seeds' likelihood bound: exactly the mixture's within `exact_within`, above it beyond — over
+    /// pushes along the normal (where the normal push's component dominates, the bound is tightest) and
+    /// at points far from them (where the isotropic component does), on every link 3–7; and the prior's
+    /// σ_t > σ_F, where the bound does not hold, falls back to the exact mixture.
+    #[test]
+    fn the_seeds_likelihood_bound_holds_and_is_exact_within_its_threshold() {
+        let model = RobotModel::iiwa14_2k().unwrap();
+        let mut sim = Simulator::new(&model, 8);
+        let mut kin = Kinematics::new(&model);
+        let mixture = ForceModel::new(100.0, 0.6).with_normal_push(0.6, 0.5, 10.0);
+        let wide = ForceModel::new(100.0, 0.6).with_normal_push(0.6, 0.5, 300.0);
+        let (mut looser, mut cases) = (0.0f64, 0);
+        for case in 0..40 {
+            let link = 3 + case % 5;
+            let (c, tau) = noisy_normal_push(&mut sim, &model, &mut kin, link);
+            let surface = model.surface(link).unwrap();
+            for face in [c.face, (c.face * 7 + 13) % surface.face_count()] {
+                let (p, inward) = (surface.centroid(face), -surface.normal(face));
+                for forces in [mixture, wide] {
+                    let evidence = LinkEvidence::new(&kin, &tau, &weights(), link, forces);
+                    let exact = evidence.unconstrained(&p, &inward).unwrap();
+                    let within = evidence
+                        .unconstrained_bound(&p, &inward, f64::INFINITY)
+                        .unwrap();
+                    assert_eq!(within, exact, "case {case} face {face}");
+                    let bound = evidence.unconstrained_bound(&p, &inward, -1.0).unwrap();
+                    assert_eq!(
+                        (bound.force, bound.penalised),
+                        (exact.force, exact.penalised)
+                    );
+                    if forces.normal_push.unwrap().ln_mixture_bound.is_none() {
+                        assert_eq!(bound, exact, "σ_t > σ_F: case {case} face {face}");
+                        continue;
+                    }
+                    assert!(
+                        bound.log_likelihood >= exact.log_likelihood - 1e-9,
+                        "case {case} face {face}: {} < {}",
+                        bound.log_likelihood,
+                        exact.log_likelihood
+                    );
+                    looser = looser.max(bound.log_likelihood - exact.log_likelihood);
+                    cases += 1;
+                }
+            }
+        }
+        // Never looser than ln(1 + e^B) over the isotropic component alone, which is what B says.
+        let push = mixture.normal_push.unwrap();
+        assert!(cases == 80 && looser <= push.ln_mixture_bound.unwrap() - push.ln_isotropic + 1e-9);
     }
 
     /// The masses of the two components over the cone, ln(P_ν(C)/P_I(C)) in the normal push's weight, are

@@ -127,13 +127,18 @@ pub(crate) fn collect(stage: &Stage, candidates: &[Candidate], bound: f64, out: 
             continue;
         };
         // First the likelihood of the unconstrained force at every seed (an upper bound of the fit's), then
-        // the cone's boundary search only on the seeds that can still enter the best COARSE_STARTS.
+        // the cone's boundary search only on the seeds that can still enter the best COARSE_STARTS. A seed
+        // far from the set (beyond NEAR_SET × bound) is only ever asked whether it can enter them: a looser
+        // bound there, without the normal push's factor, serves as well.
         let mut bounds = [(f64::NEG_INFINITY, 0usize, f64::INFINITY); SEED_FACES];
         let seeds = surface.seed_faces();
         for (slot, &face) in bounds.iter_mut().zip(seeds) {
             let face = face as usize;
-            let Some(at) = evidence.unconstrained(&surface.centroid(face), &-surface.normal(face))
-            else {
+            let Some(at) = evidence.unconstrained_bound(
+                &surface.centroid(face),
+                &-surface.normal(face),
+                NEAR_SET * bound,
+            ) else {
                 continue;
             };
             let (upper, penalised) = (at.log_likelihood, at.penalised);
