@@ -331,20 +331,7 @@ impl LinkEvidence {
     /// The fit at `p` without the cone, for a face of inward normal `inward` (the normal push's): its
     /// penalised residual and likelihood are a lower and an upper bound of those of [`fit`](Self::fit) there.
     pub fn unconstrained(&self, p: &Point3<f64>, inward: &Vector3<f64>) -> Option<Unconstrained> {
-        let System {
-            regularised,
-            rhs,
-            cholesky,
-            force,
-        } = self.system(p)?;
-        let penalised = (self.total - rhs.dot(&force)).max(0.0);
-        let isotropic = self.log_likelihood(&cholesky)(penalised);
-        let log_likelihood = self.mixed(isotropic, &regularised, &rhs, inward, None);
-        log_likelihood.is_finite().then_some(Unconstrained {
-            force,
-            penalised,
-            log_likelihood,
-        })
+        self.unconstrained_bound(p, inward, f64::INFINITY)
     }
 
     /// [`unconstrained`](Self::unconstrained), but where its penalised residual exceeds `exact_within` the
