@@ -18,7 +18,7 @@ use super::Stage;
 use super::surface_fit::Mode;
 use crate::estimate::{Candidate, Estimate, MAX_CANDIDATES, MAX_FACES, Origin};
 use crate::kinematics::Kinematics;
-use crate::model::RobotModel;
+use crate::model::{MAX_JOINTS, RobotModel};
 use crate::refine::FaceContact;
 
 /// Radius of a hypothesis \[m\].
@@ -70,6 +70,10 @@ pub(crate) struct PosteriorWorkspace {
     member_cell: Vec<u16>,
     cells: [Cell; MAX_CELLS],
     n_cells: usize,
+    /// While the members are placed: per link (index k), its cells' indices in the order they were made, so
+    /// that a member's nearest cell is sought among its link's cells only.
+    link_cells: [[u16; MAX_CELLS]; MAX_JOINTS + 1],
+    n_link_cells: [usize; MAX_JOINTS + 1],
 }
 
 impl PosteriorWorkspace {
@@ -79,12 +83,32 @@ impl PosteriorWorkspace {
             member_cell: vec![0; MAX_FACES],
             cells: [EMPTY_CELL; MAX_CELLS],
             n_cells: 0,
+            link_cells: [[0; MAX_CELLS]; MAX_JOINTS + 1],
+            n_link_cells: [0; MAX_JOINTS + 1],
         }
     }
 
     /// The cells of the last ranking, most probable first.
     pub fn cells(&self) -> &[Cell] {
         &self.cells[..self.n_cells]
+    }
+
+    /// Makes `cell` the next one, while there is room; its index.
+    fn open(&mut self, cell: Cell) -> Option<usize> {
+        if self.n_cells == MAX_CELLS {
+            return None;
+        }
+        let index = self.n_cells;
+        self.cells[index] = cell;
+        self.n_cells += 1;
+        if let (Some(list), Some(len)) = (
+            self.link_cells.get_mut(cell.link),
+            self.n_link_cells.get_mut(cell.link),
+        ) {
+            list[*len] = index as u16;
+            *len += 1;
+        }
+        Some(index)
     }
 }
 
@@ -125,6 +149,7 @@ pub(crate) fn rank(
             .then(b.log_likelihood.total_cmp(&a.log_likelihood))
     });
     work.n_cells = 0;
+    work.n_link_cells = [0; MAX_JOINTS + 1];
     let mut lost = f64::NEG_INFINITY;
     // Only modes that explain the torques within the noise seed cells here: a mode that does not is no
     // hypothesis of its own, and the members near it make their own cells.
@@ -222,14 +247,10 @@ fn place(
     let centroid = kin.link_pose(member.link) * surface.centroid(member.face);
     let cell = nearest_cell(work, member.link, &centroid, CELL_RADIUS)
         .or_else(|| {
-            (work.n_cells < MAX_CELLS).then(|| {
-                work.cells[work.n_cells] = Cell {
-                    link: member.link,
-                    centre: centroid,
-                    ..EMPTY_CELL
-                };
-                work.n_cells += 1;
-                work.n_cells - 1
+            work.open(Cell {
+                link: member.link,
+                centre: centroid,
+                ..EMPTY_CELL
             })
         })
         .or_else(|| nearest_cell(work, member.link, &centroid, f64::INFINITY));
@@ -270,14 +291,13 @@ fn seed_cells(work: &mut PosteriorWorkspace, modes: &[Mode], admit: impl Fn(&Mod
             1 => near(true),
             _ => near(false),
         };
-        if !claimed && work.n_cells < MAX_CELLS {
-            work.cells[work.n_cells] = Cell {
+        if !claimed {
+            work.open(Cell {
                 link: mode.link,
                 centre: mode.point,
                 mode: Some(i),
                 ..EMPTY_CELL
-            };
-            work.n_cells += 1;
+            });
         }
     }
 }
@@ -372,11 +392,13 @@ fn nearest_cell(
     p: &Point3<f64>,
     radius: f64,
 ) -> Option<usize> {
-    work.cells[..work.n_cells]
+    let cells = work
+        .n_link_cells
+        .get(link)
+        .map_or(&[][..], |&len| &work.link_cells[link][..len]);
+    cells
         .iter()
-        .enumerate()
-        .filter(|(_, c)| c.link == link)
-        .map(|(i, c)| (i, (c.centre - p).norm()))
+        .map(|&i| (i as usize, (work.cells[i as usize].centre - p).norm()))
         .filter(|(_, d)| *d <= radius)
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(i, _)| i)
