@@ -52,7 +52,8 @@ fn noise_free_pushes_on_a_moving_arm_are_tracked_to_their_exact_point() {
 fn noisy_pushes_on_links_5_to_7_are_tracked_to_millimetres() {
     let protocol = TrackingProtocol {
         // Ten pushes a link: with three, one push whose lead the tracker gives to the other explanation
-        // for half its calls decided the row (a change of the surface walk's rounding moved one so).
+        // for half its calls decided the row (a rounding-level change of the surface walk, tried and not
+        // kept, moved one so).
         contacts_per_link: 10,
         ..pushes(vec![5, 6, 7], false, true)
     };

@@ -229,9 +229,9 @@ impl LinkEvidence {
         let g = &self.information;
         let (x, y, z) = (p.x, p.y, p.z);
         // Row i of M·P for a 3×3 block M of G (P's columns are (0, z, −y), (−z, 0, x), (y, −x, 0)), written
-        // out: nalgebra's products of views cost three times these few multiplications (a sixth of the
-        // estimator's instructions went to this function), and the order of the sums is theirs, so the
-        // result is the same to the bit.
+        // out: 203 instructions a call against 271 for nalgebra's products of views (a tenth of the
+        // estimator's instructions went to this function), with the order of their sums, so the result is
+        // the same to the bit.
         let times_p = |row: usize, col: usize| {
             let m = |j: usize| g[(row, col + j)];
             [

@@ -385,7 +385,8 @@ pub(crate) fn candidates(
     estimate.selected = (estimate.len > 0).then_some(0);
 }
 
-/// The cell on `link` whose centre is nearest to `p`, within `radius`.
+/// The cell on `link` whose centre is nearest to `p`, within `radius`: while the members are placed (the
+/// cells' lists per link are those of the cells' order before [`rank`] sorts them).
 fn nearest_cell(
     work: &PosteriorWorkspace,
     link: usize,
