@@ -34,6 +34,18 @@
 //! [`BLOCK`] calls: about (faces of the filtered links)/[`BLOCK`] face steps per call. The filtered links are
 //! those of the k-range at the onset on which a sample leaves the point free; a link the k-range leaves
 //! later is dropped (its torques rule it out).
+//!
+//! **Pruning.** A face whose log posterior falls more than [`PRUNED`] = 1000 below the best face's at the
+//! end of a step is no longer stepped, so that the work follows the faces the calls still allow rather than
+//! the mesh: a point a few centimetres off the curve a call allows misses its torques by σ or more, a
+//! block of such calls costs it tens to hundreds of nats, and within a few blocks most of a link's faces
+//! are that far behind. Births read the [`FACE_BIRTHS`](super::contact_tracking) best faces and weigh them
+//! within ±ln 10³ of the most probable hypothesis's face (`contact_tracking`), so a pruned face changes
+//! nothing unless every block after it gained it a thousand nats on the best; its score is then reported as
+//! that floor. On `contactid eval-tracking --search-every 32` (60 pushes a link) the tracked point's
+//! medians are the same within 0.6 mm on links 4–7, swinging or still (link 3's 71.6 → 68.2 mm swinging,
+//! link 4's p90 102.6 → 107.0 mm), where a floor of 100 costs links 3 and 4 several millimetres; the
+//! instructions of `Estimator::estimate` over a 10 s `random` log go down by 15 % (2350 M → 1994 M).
 
 use nalgebra::{Matrix3, Point3, Vector3};
 
@@ -47,6 +59,9 @@ use crate::numerics::Spd3;
 pub(crate) const BLOCK: usize = 32;
 /// Contact parameters one sample must fix to place the point: the force's three and the point's two.
 pub(crate) const CONTACT_PARAMETERS: usize = 5;
+/// How far below the best face's log posterior, at the end of a step, a face is pruned: no longer stepped
+/// (module docs, **Pruning**).
+const PRUNED: f64 = 1000.0;
 
 /// Whether one sample's torques leave a contact on link k free along a curve of its surface: fewer torques
 /// than a contact's parameters.
@@ -61,6 +76,8 @@ struct FaceState {
     force: Vector3<f64>,
     covariance: Matrix3<f64>,
     log_marginal: f64,
+    /// Fell more than [`PRUNED`] behind the best face at the end of a step: no longer stepped.
+    pruned: bool,
 }
 
 impl FaceState {
@@ -97,6 +114,10 @@ pub(crate) struct FaceFilter {
     /// Steps every face of the filtered links has taken, and whether the last one just completed.
     steps: usize,
     step_ended: bool,
+    /// The best face's log posterior at the end of the last step, and how far below it a face is pruned
+    /// ([`PRUNED`]).
+    best_score: f64,
+    pruned_below: f64,
     /// Face steps per call, and the force prior's variance σ_F².
     share: usize,
     prior_variance: f64,
@@ -114,6 +135,7 @@ impl FaceFilter {
             force: Vector3::zeros(),
             covariance: Matrix3::zeros(),
             log_marginal: 0.0,
+            pruned: false,
         };
         Self {
             faces: (0..=MAX_JOINTS).map(|k| vec![unset; faces(k)]).collect(),
@@ -125,6 +147,8 @@ impl FaceFilter {
             cursor: None,
             steps: 0,
             step_ended: false,
+            best_score: f64::NEG_INFINITY,
+            pruned_below: PRUNED,
             share: total.div_ceil(BLOCK),
             prior_variance: 1.0 / force_model.prior_information,
             calls: 0,
@@ -216,7 +240,10 @@ impl FaceFilter {
                         force: Vector3::zeros(),
                         covariance: Matrix3::from_diagonal_element(self.prior_variance),
                         log_marginal: 0.0,
+                        pruned: false,
                     };
+                } else if state.pruned {
+                    continue;
                 }
                 step(
                     state,
@@ -237,6 +264,38 @@ impl FaceFilter {
         if under_way {
             self.steps += 1;
             self.step_ended = true;
+            self.prune(model);
+        }
+    }
+
+    /// Marks the faces more than `pruned_below` behind the best at the end of a step, and keeps the best
+    /// score.
+    fn prune(&mut self, model: &RobotModel) {
+        let scores = |k: usize| {
+            let surface = model.surface(k).filter(|_| self.filtered[k]);
+            let states = &self.faces[k];
+            surface.into_iter().flat_map(move |s| {
+                states
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, state)| !state.pruned)
+                    .map(move |(f, state)| state.score(s, f))
+            })
+        };
+        self.best_score = (0..self.faces.len())
+            .flat_map(scores)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let floor = self.best_score - self.pruned_below;
+        for (k, states) in self.faces.iter_mut().enumerate() {
+            let Some(surface) = model.surface(k).filter(|_| self.filtered[k]) else {
+                continue;
+            };
+            for (f, state) in states.iter_mut().enumerate() {
+                // A NaN score (an undefined step) is left as it was: −∞ already.
+                if state.score(surface, f) < floor {
+                    state.pruned = true;
+                }
+            }
         }
     }
 
@@ -258,7 +317,7 @@ impl FaceFilter {
             let Some(surface) = model.surface(k).filter(|_| self.filtered[k]) else {
                 continue;
             };
-            for (face, state) in states.iter().enumerate() {
+            for (face, state) in states.iter().enumerate().filter(|(_, s)| !s.pruned) {
                 let score = state.score(surface, face);
                 // A face no better than the worst of a full list changes nothing: skip it before the
                 // costlier tests (most faces, as the list fills with the best).
@@ -305,7 +364,13 @@ impl FaceFilter {
             .surface(k)
             .filter(|_| self.filtered[k] && self.steps > 0)?;
         let state = self.faces.get(k)?.get(face)?;
-        Some(state.score(surface, face)).filter(|s| s.is_finite())
+        // A pruned face's score is at most the floor it fell under.
+        let score = if state.pruned {
+            self.best_score - self.pruned_below
+        } else {
+            state.score(surface, face)
+        };
+        Some(score).filter(|s| s.is_finite())
     }
 }
 
@@ -346,6 +411,7 @@ fn step(
             force,
             covariance: (covariance + covariance.transpose()) * 0.5,
             log_marginal: state.log_marginal + log_block,
+            pruned: false,
         })
     })();
     *state = stepped.unwrap_or(FaceState {
@@ -362,6 +428,114 @@ mod tests {
     use crate::kinematics::Kinematics;
     use crate::sim::Simulator;
     use crate::{IIWA_TORQUE_SIGMA, RobotModel};
+
+    /// Call s of a contact at the centroid of `face` of link k while the arm swings about `start` (so the
+    /// link frames turn under the calls): its exact torques, the kinematics in `kin`. The force steps by
+    /// `step` per block and axis.
+    fn swinging_contact(
+        model: &RobotModel,
+        kin: &mut Kinematics,
+        start: &[f64],
+        (k, face): (usize, usize),
+        s: usize,
+        step: f64,
+    ) -> [f64; 7] {
+        let q: Vec<f64> = start
+            .iter()
+            .enumerate()
+            .map(|(j, q)| q + 0.3 * (0.05 * s as f64 * (1.0 + j as f64 * 0.3)).sin())
+            .collect();
+        kin.update(model, &q);
+        let point = kin.link_pose(k) * model.surface(k).unwrap().centroid(face);
+        let force =
+            Vector3::new(40.0, -20.0, 30.0) + Vector3::new(step, step, -step) * (s / BLOCK) as f64;
+        let mut tau = [0.0; 7];
+        kin.joint_torques(k, &point, &force, &mut tau);
+        tau
+    }
+
+    /// Pruning leaves what births read: at the end of every step, against the filter that steps every face,
+    /// the faces still stepped hold the same states to the bit, the best face is the same, and every face
+    /// no longer stepped stays more than half of [`PRUNED`] behind the best (a face's lag wanders by tens
+    /// of nats from block to block); and within a few blocks most faces are no longer stepped (here 153
+    /// of 3994 after twelve blocks). (The second and third births may differ: `best` keeps faces apart greedily, in the
+    /// order it meets them, and a face it no longer meets can change which of two near ones it keeps.)
+    #[test]
+    fn pruning_keeps_the_best_faces_and_steps_only_those_the_calls_allow() {
+        let model = RobotModel::iiwa14_2k().unwrap();
+        let mut sim = Simulator::new(&model, 5);
+        let mut kin = Kinematics::new(&model);
+        let weights = IIWA_TORQUE_SIGMA.map(|s| 1.0 / (s * s));
+        let forces = ForceModel {
+            cone: (-1.0, 0.0),
+            ..ForceModel::new(100.0, 0.5)
+        };
+        let mut pruning = FaceFilter::new(&model, forces);
+        let mut every = FaceFilter::new(&model, forces);
+        every.pruned_below = f64::INFINITY;
+        let start = sim.random_configuration(0.0);
+        let unscored = ScoredFace {
+            link: 0,
+            face: 0,
+            score: f64::NEG_INFINITY,
+            force: Vector3::zeros(),
+        };
+        let mut closest = f64::INFINITY;
+        for s in 0..12 * BLOCK {
+            // A steady push and the sensors' noise: the filter's own model.
+            let mut tau = swinging_contact(&model, &mut kin, &start, (4, 640), s, 0.0);
+            sim.add_noise(&mut tau, &IIWA_TORQUE_SIGMA);
+            for filter in [&mut pruning, &mut every] {
+                filter.add(&model, (3, 7), |k| {
+                    Some(LinkEvidence::new(&kin, &tau, &weights, k, forces))
+                });
+            }
+            if !pruning.step_ended() {
+                continue;
+            }
+            let (mut kept, mut all) = ([unscored; 3], [unscored; 3]);
+            pruning.best(&model, 0.02, |_, _| true, &mut kept);
+            every.best(&model, 0.02, |_, _| true, &mut all);
+            assert_eq!(
+                (kept[0].link, kept[0].face, kept[0].score),
+                (all[0].link, all[0].face, all[0].score)
+            );
+            for k in 3..=4 {
+                let surface = model.surface(k).unwrap();
+                for (f, state) in pruning.faces[k].iter().enumerate() {
+                    let reference = every.faces[k][f];
+                    let score = reference.score(surface, f);
+                    if state.pruned {
+                        closest = closest.min(every.best_score - score);
+                    }
+                    assert!(
+                        !state.pruned || score < every.best_score - PRUNED / 2.0,
+                        "link {k} face {f} pruned, now at {score} against the best {}",
+                        every.best_score
+                    );
+                    assert!(
+                        state.pruned
+                            || (state.log_marginal, state.force, state.covariance)
+                                == (
+                                    reference.log_marginal,
+                                    reference.force,
+                                    reference.covariance
+                                ),
+                        "link {k} face {f}"
+                    );
+                }
+            }
+        }
+        let (live, faces) = (3..=4).fold((0, 0), |(live, faces), k| {
+            let states = &pruning.faces[k];
+            (
+                live + states.iter().filter(|s| !s.pruned).count(),
+                faces + states.len(),
+            )
+        });
+        println!("{live} of {faces} faces of links 3–4 still stepped; closest {closest}");
+        assert!(live * 10 < faces, "{live} of {faces} faces still stepped");
+    }
 
     /// The filter's log marginal of a face is the Gaussian density of every torque since the onset under
     /// its model, computed directly: τ (stacked over the calls) ~ N(0, Σ_τ + A C Aᵀ), A_s = J_k(p)ᵀ R_s for
@@ -386,21 +560,9 @@ mod tests {
         let (mut rows, mut torques) = (Vec::new(), Vec::new());
         let probe = [(3, 17), (3, 1200), (4, 640)];
         for s in 0..calls {
-            // The arm swings, so the link frames turn under the calls.
-            let q: Vec<f64> = start
-                .iter()
-                .enumerate()
-                .map(|(j, q)| q + 0.3 * (0.05 * s as f64 * (1.0 + j as f64 * 0.3)).sin())
-                .collect();
-            kin.update(&model, &q);
             // A contact at the first probe whose force steps by 5 N per block, plus a deterministic
             // stand-in for noise: the walk's share of the density is then far above the tolerance.
-            let (k, f) = probe[0];
-            let point = kin.link_pose(k) * model.surface(k).unwrap().centroid(f);
-            let force =
-                Vector3::new(40.0, -20.0, 30.0) + Vector3::new(5.0, 5.0, -5.0) * (s / BLOCK) as f64;
-            let mut tau = [0.0; 7];
-            kin.joint_torques(k, &point, &force, &mut tau);
+            let mut tau = swinging_contact(&model, &mut kin, &start, probe[0], s, 5.0);
             for (i, t) in tau.iter_mut().enumerate() {
                 *t += 0.3 * ((s * 7 + i) as f64 * 0.7).sin();
             }
