@@ -76,6 +76,8 @@ struct FaceState {
     force: Vector3<f64>,
     covariance: Matrix3<f64>,
     log_marginal: f64,
+    /// ln A_f, the face's prior by area (up to the constant of the links' total area).
+    log_area: f64,
     /// Fell more than [`PRUNED`] behind the best face at the end of a step: no longer stepped.
     pruned: bool,
 }
@@ -83,8 +85,8 @@ struct FaceState {
 impl FaceState {
     /// The face's log posterior, ln A_f + ln p(τ_1..t | k, c_f), up to a constant shared by the filtered
     /// faces (module docs).
-    fn score(&self, surface: &LinkSurface, face: usize) -> f64 {
-        self.log_marginal + surface.area(face).ln()
+    fn score(&self) -> f64 {
+        self.log_marginal + self.log_area
     }
 }
 
@@ -126,19 +128,24 @@ pub(crate) struct FaceFilter {
 
 impl FaceFilter {
     pub fn new(model: &RobotModel, force_model: ForceModel) -> Self {
-        let faces = |k: usize| {
-            let surface = model.surface(k).filter(|_| leaves_the_point_free(k));
-            surface.map_or(0, |s| s.face_count())
-        };
-        let total: usize = (0..=MAX_JOINTS).map(faces).sum();
-        let unset = FaceState {
+        let surface = |k: usize| model.surface(k).filter(|_| leaves_the_point_free(k));
+        let unset = |s: &LinkSurface, face: usize| FaceState {
             force: Vector3::zeros(),
             covariance: Matrix3::zeros(),
             log_marginal: 0.0,
+            log_area: s.area(face).ln(),
             pruned: false,
         };
+        let faces: Vec<Vec<FaceState>> = (0..=MAX_JOINTS)
+            .map(|k| {
+                surface(k).map_or_else(Vec::new, |s| {
+                    (0..s.face_count()).map(|f| unset(s, f)).collect()
+                })
+            })
+            .collect();
+        let total: usize = faces.iter().map(Vec::len).sum();
         Self {
-            faces: (0..=MAX_JOINTS).map(|k| vec![unset; faces(k)]).collect(),
+            faces,
             filtered: [false; MAX_JOINTS + 1],
             block: [None; MAX_JOINTS + 1],
             block_calls: 0,
@@ -241,6 +248,7 @@ impl FaceFilter {
                         covariance: Matrix3::from_diagonal_element(self.prior_variance),
                         log_marginal: 0.0,
                         pruned: false,
+                        ..*state
                     };
                 } else if state.pruned {
                     continue;
@@ -264,35 +272,29 @@ impl FaceFilter {
         if under_way {
             self.steps += 1;
             self.step_ended = true;
-            self.prune(model);
+            self.prune();
         }
     }
 
     /// Marks the faces more than `pruned_below` behind the best at the end of a step, and keeps the best
     /// score.
-    fn prune(&mut self, model: &RobotModel) {
-        let scores = |k: usize| {
-            let surface = model.surface(k).filter(|_| self.filtered[k]);
-            let states = &self.faces[k];
-            surface.into_iter().flat_map(move |s| {
-                states
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, state)| !state.pruned)
-                    .map(move |(f, state)| state.score(s, f))
-            })
-        };
-        self.best_score = (0..self.faces.len())
-            .flat_map(scores)
-            .fold(f64::NEG_INFINITY, f64::max);
+    fn prune(&mut self) {
+        let filtered = &self.filtered;
+        let live = self
+            .faces
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| filtered[*k])
+            .flat_map(|(_, states)| states.iter().filter(|s| !s.pruned));
+        self.best_score = live.map(FaceState::score).fold(f64::NEG_INFINITY, f64::max);
         let floor = self.best_score - self.pruned_below;
         for (k, states) in self.faces.iter_mut().enumerate() {
-            let Some(surface) = model.surface(k).filter(|_| self.filtered[k]) else {
+            if !filtered[k] {
                 continue;
-            };
-            for (f, state) in states.iter_mut().enumerate() {
+            }
+            for state in states.iter_mut() {
                 // A NaN score (an undefined step) is left as it was: −∞ already.
-                if state.score(surface, f) < floor {
+                if state.score() < floor {
                     state.pruned = true;
                 }
             }
@@ -318,7 +320,7 @@ impl FaceFilter {
                 continue;
             };
             for (face, state) in states.iter().enumerate().filter(|(_, s)| !s.pruned) {
-                let score = state.score(surface, face);
+                let score = state.score();
                 // A face no better than the worst of a full list changes nothing: skip it before the
                 // costlier tests (most faces, as the list fills with the best).
                 let full = len == out.len();
@@ -360,7 +362,7 @@ impl FaceFilter {
 
     /// The log posterior of `face` of link k (as [`best`](Self::best) scores it), if k is filtered.
     pub fn score(&self, model: &RobotModel, k: usize, face: usize) -> Option<f64> {
-        let surface = model
+        model
             .surface(k)
             .filter(|_| self.filtered[k] && self.steps > 0)?;
         let state = self.faces.get(k)?.get(face)?;
@@ -368,7 +370,7 @@ impl FaceFilter {
         let score = if state.pruned {
             self.best_score - self.pruned_below
         } else {
-            state.score(surface, face)
+            state.score()
         };
         Some(score).filter(|s| s.is_finite())
     }
@@ -411,7 +413,7 @@ fn step(
             force,
             covariance: (covariance + covariance.transpose()) * 0.5,
             log_marginal: state.log_marginal + log_block,
-            pruned: false,
+            ..*state
         })
     })();
     *state = stepped.unwrap_or(FaceState {
@@ -501,10 +503,9 @@ mod tests {
                 (all[0].link, all[0].face, all[0].score)
             );
             for k in 3..=4 {
-                let surface = model.surface(k).unwrap();
                 for (f, state) in pruning.faces[k].iter().enumerate() {
                     let reference = every.faces[k][f];
-                    let score = reference.score(surface, f);
+                    let score = reference.score();
                     if state.pruned {
                         closest = closest.min(every.best_score - score);
                     }
