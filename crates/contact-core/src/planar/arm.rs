@@ -298,7 +298,8 @@ impl PlanarArm {
                 sin,
             };
             *slot = frame;
-            frame.origin += frame.rotate(&Vector2::new(length, 0.0));
+            // R(θ) (L, 0), without R's products with 0 (which add only ±0 to a non-zero origin step).
+            frame.origin += Vector2::new(cos * length, sin * length);
             written += 1;
         }
         if written == self.lengths.len()
