@@ -92,6 +92,11 @@ impl SolutionSet<'_> {
     /// miss.
     pub fn without_history(&self) -> Option<(PlanarContact, bool)> {
         let tip = self.frames.last()?.origin;
+        if self.range.0 == self.range.1 {
+            // One link, nothing to weigh its choice against: its misfit is not needed.
+            let (choice, near_miss, _) = self.link_choice(self.range.0, &tip)?;
+            return Some((choice, near_miss));
+        }
         let tie = RESIDUAL_TIE * (1.0 + self.tau.iter().map(|t| t * t).sum::<f64>().sqrt());
         let mut best: Option<(Misfits, (PlanarContact, bool))> = None;
         // From the tool down, so that a tie keeps the link nearer the tool (Hypothesis 1).
