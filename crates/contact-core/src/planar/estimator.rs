@@ -200,7 +200,11 @@ struct PlanarData {
     frames: Vec<LinkFrame>,
     /// O_1 … O_n.
     joints: Vec<Point2<f64>>,
+    /// The fit of link k at `fits[k − 1]`, for the links of `range`; the others are left from earlier
+    /// estimates, so that none is cleared per call.
     fits: Vec<Option<ExtendedFit>>,
+    /// k_min … k_max of the last estimate; `None` when undetected.
+    range: Option<(usize, usize)>,
     candidates: Candidates,
     history: History,
 }
@@ -212,6 +216,7 @@ impl PlanarData {
             frames: vec![LinkFrame::default(); n + 1],
             joints: vec![Point2::origin(); n],
             fits: vec![None; n],
+            range: None,
             candidates: Candidates::with_capacity(PIECES_PER_SEGMENT * arm.segment_count()),
             history: History::default(),
         }
@@ -223,6 +228,8 @@ impl PlanarData {
 pub struct PlanarEstimator<'a> {
     arm: &'a PlanarArm,
     config: PlanarConfig,
+    /// Σ L_i, the length scale of the link range's fits.
+    reach: f64,
     cone: Cone,
     /// The segments the cone can admit, by the force's direction.
     sectors: ConeSectors,
@@ -236,6 +243,7 @@ impl<'a> PlanarEstimator<'a> {
         Self {
             arm,
             config,
+            reach: arm.reach(),
             cone,
             sectors: ConeSectors::new(arm, &cone),
             data: PlanarData::new(arm),
@@ -261,7 +269,11 @@ impl<'a> PlanarEstimator<'a> {
     /// (rank 3) or the pencil's F(p) (rank 2). `None` for a link outside the range, a rank-1 link (a pencil
     /// of forces at every point) and a point on the joints' line.
     pub fn force_at(&self, link: usize, point: &Point2<f64>) -> Option<Vector2<f64>> {
-        match self.data.fits.get(link.checked_sub(1)?)?.as_ref()?.solution {
+        let (first, last) = self.data.range?;
+        if !(first..=last).contains(&link) {
+            return None;
+        }
+        match self.data.fits.get(link - 1)?.as_ref()?.solution {
             Solution::Line(line) => Some(line.force),
             Solution::Pencil(pencil) => pencil.force_at(point),
             Solution::Pencils(_) => None,
@@ -285,16 +297,16 @@ impl<'a> PlanarEstimator<'a> {
         for (joint, frame) in data.joints.iter_mut().zip(&data.frames) {
             *joint = frame.origin;
         }
-        data.fits.iter_mut().for_each(|f| *f = None);
         data.candidates.clear();
-        let Some(range) = link_range(
+        data.range = link_range(
             &data.joints,
             tau,
-            self.arm.reach(),
+            self.reach,
             self.config.torque_tolerance,
             self.config.residual_tolerance,
             &mut data.fits,
-        ) else {
+        );
+        let Some(range) = data.range else {
             data.history.clear();
             return Ok(PlanarEstimate {
                 kind: PlanarKind::Undetected,

@@ -43,7 +43,7 @@ pub(crate) struct SolutionSet<'a> {
     pub arm: &'a PlanarArm,
     /// Link frames 1 … n, then the tip.
     pub frames: &'a [LinkFrame],
-    /// The fit of link k at `fits[k − 1]`.
+    /// The fit of link k at `fits[k − 1]`, for the links of `range`.
     pub fits: &'a [Option<ExtendedFit>],
     pub range: (usize, usize),
     pub candidates: &'a [Candidate],
