@@ -57,21 +57,24 @@ pub(crate) fn surface_fit(
     let with_cone = |partial: f64, segment: &SurfaceSegment| {
         partial.max(quadratic.cone_bound(&segment.inward, magnitude, cone))
     };
-    // Each segment's bound, and whether it has its cone part: the profile's part alone, the cheaper one,
-    // where that already loses (it only grows with the cone's part). f and v at every node once: a node
-    // ends one segment and starts the next.
-    let mut bounds = [(f64::INFINITY, true); MAX_SEGMENTS_PER_LINK];
+    // Each segment's bound, and whether it has its cone part (a bit per segment): the profile's part
+    // alone, the cheaper one, where that already loses (it only grows with the cone's part). f and v at
+    // every node once: a node ends one segment and starts the next. Every segment's bound is written before
+    // it is read, so the array's initial zeros are never used.
+    let mut bounds = [0.0; MAX_SEGMENTS_PER_LINK];
+    let mut complete = 0_u64;
     let mut first: Option<(usize, f64)> = None;
     let mut start = quadratic.at_node(&segments.first()?.start);
     for (i, segment) in segments.iter().enumerate() {
         let end = quadratic.at_node(&segment.end);
         let partial = profile_bound(std::mem::replace(&mut start, end), end);
         if first.is_some_and(|(_, least)| partial >= least) {
-            bounds[i] = (partial, false);
+            bounds[i] = partial;
             continue;
         }
         let full = with_cone(partial, segment);
-        bounds[i] = (full, true);
+        bounds[i] = full;
+        complete |= 1 << i;
         if first.is_none_or(|(_, least)| full < least) {
             first = Some((i, full));
         }
@@ -80,12 +83,12 @@ pub(crate) fn surface_fit(
     let (first, _) = first?;
     let mut best = quadratic.on_segment(&segments[first], cone);
     // `known` is the bound, or its profile part alone where it is not `complete`.
-    for (i, (segment, &(known, complete))) in segments.iter().zip(&bounds).enumerate() {
+    for (i, (segment, &known)) in segments.iter().zip(&bounds).enumerate() {
         let least = best.map_or(f64::INFINITY, |b| b.excess);
         if i == first || known >= least {
             continue;
         }
-        if !complete && with_cone(known, segment) >= least {
+        if complete & 1 << i == 0 && with_cone(known, segment) >= least {
             continue;
         }
         if let Some(fit) = quadratic.on_segment(segment, cone)
