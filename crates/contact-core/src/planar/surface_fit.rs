@@ -112,6 +112,8 @@ struct Quadratic {
     moment: f64,
     covariance: Symmetric,
     precision: Symmetric,
+    /// F̂ᵀ S F̂: the force part of the excess of F = 0, the most [`Quadratic::cone_bound`] can be.
+    zero_force_excess: f64,
     count: f64,
     /// 1/k, M̂'s variance per unit torque variance.
     moment_variance: f64,
@@ -229,12 +231,15 @@ impl Quadratic {
             xy: -sxy,
             yy: sxx,
         };
+        let force = frame.unrotate(&line.force);
+        let precision = precision.in_frame(frame);
         Some(Self {
             centroid: frame.to_local(&scatter.centroid),
-            force: frame.unrotate(&line.force),
+            force,
             moment,
             covariance: covariance.in_frame(frame),
-            precision: precision.in_frame(frame),
+            precision,
+            zero_force_excess: precision.form(&force, &force),
             count: scatter.count,
             moment_variance: 1.0 / scatter.count,
         })
@@ -248,7 +253,7 @@ impl Quadratic {
         if cone.admits(&self.force, magnitude, inward) {
             return 0.0;
         }
-        let total = self.precision.form(&self.force, &self.force);
+        let total = self.zero_force_excess;
         cone.edges(inward)
             .iter()
             .map(|edge| {
