@@ -263,9 +263,12 @@ pub(crate) fn line_miss(
         return None;
     }
     let mut best: Option<(bool, f64, Point2<f64>)> = None;
+    // The line's side at every node once: a node ends one segment and starts the next.
+    let mut start = local.side(&segments.first()?.start);
     for segment in segments {
         let pushes = local.force.dot(&segment.inward) > 0.0;
-        let (a, b) = (local.side(&segment.start), local.side(&segment.end));
+        let b = local.side(&segment.end);
+        let a = std::mem::replace(&mut start, b);
         let (miss, point) = if a * b <= 0.0 && a != b {
             let t = a / (a - b);
             (0.0, segment.start + t * (segment.end - segment.start))

@@ -40,9 +40,14 @@ pub(crate) fn pencil_pieces(
     out: &mut Candidates,
 ) {
     let local = pencil.in_frame(frame);
+    let Some(first) = segments.first() else {
+        return;
+    };
+    // N and w at every node once: a node ends one segment and starts the next.
+    let mut start = local.parts(&first.start);
     for (i, segment) in segments.iter().enumerate() {
-        let (n_start, w_start) = local.parts(&segment.start);
         let (n_end, w_end) = local.parts(&segment.end);
+        let (n_start, w_start) = std::mem::replace(&mut start, (n_end, w_end));
         // N·n is constant along the segment (N moves along it, ⟂ n): unless w changes sign, F·n = N·n/w
         // keeps one sign, and a segment the whole pencil pulls on is out at once (half of them).
         if w_start * w_end > 0.0 && n_start.dot(&segment.inward) * w_start <= 0.0 {
