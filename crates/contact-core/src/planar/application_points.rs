@@ -185,10 +185,10 @@ impl ConeSectors {
         if !pseudo.is_finite() {
             return 0;
         }
-        // 4 − ε can round to 4: the last sector holds it.
-        let sector =
-            ((pseudo * (DIRECTION_SECTORS as f64 / 4.0)) as usize).min(DIRECTION_SECTORS - 1);
-        masks[sector]
+        // 4 − ε can round to 4: the last sector holds it. The sector's index is in [0, 64], which a byte
+        // holds, and a float converts to a byte in fewer instructions than to a usize.
+        let sector = (pseudo * (DIRECTION_SECTORS as f64 / 4.0)) as u8;
+        masks[usize::from(sector).min(DIRECTION_SECTORS - 1)]
     }
 }
 
