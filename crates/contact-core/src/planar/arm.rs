@@ -281,31 +281,53 @@ impl PlanarArm {
     /// `frames` (n + 1 entries; extra entries are left alone, missing ones not written). `q` must have n
     /// finite entries; a shorter `q` fills only the frames it determines.
     pub fn frames(&self, q: &[f64], frames: &mut [LinkFrame]) {
+        if let Some(last_angle) = self.joint_frames(q, frames) {
+            self.last_frames(last_angle, frames);
+        }
+    }
+
+    /// [`Self::frames`] but for link n's orientation and the tip: the frames of links 1 … n − 1 and link
+    /// n's origin O_n — every joint, all the link range reads — without link n's sin_cos. Returns θ_n for
+    /// [`Self::last_frames`]; `None` when `q` or `frames` is too short for link n (the frames they determine
+    /// are written whole).
+    pub(crate) fn joint_frames(&self, q: &[f64], frames: &mut [LinkFrame]) -> Option<f64> {
         let mut theta = 0.0;
-        let mut frame = LinkFrame::default();
-        let mut written = 0;
-        for (((&qi, &offset), &length), slot) in q
+        let mut origin = Point2::origin();
+        for (link, (((&qi, &offset), &length), slot)) in q
             .iter()
             .zip(&self.offsets)
             .zip(&self.lengths)
             .zip(frames.iter_mut())
+            .enumerate()
         {
             theta += qi + offset;
-            let (sin, cos) = theta.sin_cos();
-            frame = LinkFrame {
-                origin: frame.origin,
-                cos,
-                sin,
-            };
-            *slot = frame;
+            slot.origin = origin;
+            if link + 1 == self.lengths.len() {
+                return Some(theta);
+            }
+            (slot.sin, slot.cos) = theta.sin_cos();
             // R(θ) (L, 0), without R's products with 0 (which add only ±0 to a non-zero origin step).
-            frame.origin += Vector2::new(cos * length, sin * length);
-            written += 1;
+            origin += Vector2::new(slot.cos * length, slot.sin * length);
         }
-        if written == self.lengths.len()
-            && let Some(slot) = frames.get_mut(written)
-        {
-            *slot = frame;
+        None
+    }
+
+    /// Link n's orientation at θ_n = `last_angle` and the tip frame (origin O_{n+1}, link n's orientation),
+    /// after [`Self::joint_frames`].
+    pub(crate) fn last_frames(&self, last_angle: f64, frames: &mut [LinkFrame]) {
+        let n = self.lengths.len();
+        let (Some(&length), Some([last, rest @ ..])) =
+            (self.lengths.last(), n.checked_sub(1).and_then(|i| frames.get_mut(i..)))
+        else {
+            return;
+        };
+        (last.sin, last.cos) = last_angle.sin_cos();
+        let step = Vector2::new(last.cos * length, last.sin * length);
+        if let Some(tip) = rest.first_mut() {
+            *tip = LinkFrame {
+                origin: last.origin + step,
+                ..*last
+            };
         }
     }
 }

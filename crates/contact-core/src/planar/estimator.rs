@@ -196,7 +196,8 @@ pub struct PlanarEstimate {
 /// The per-call workspace of one arm, sized once so an estimate allocates nothing.
 #[derive(Debug, Clone)]
 struct PlanarData {
-    /// Link frames 1 … n, then the tip.
+    /// Link frames 1 … n, then the tip; link n's orientation and the tip only where they are read (see
+    /// [`PlanarEstimator::estimate`]), stale otherwise.
     frames: Vec<LinkFrame>,
     /// O_1 … O_n.
     joints: Vec<Point2<f64>>,
@@ -293,7 +294,7 @@ impl<'a> PlanarEstimator<'a> {
         check(q, n, true)?;
         check(tau, n, false)?;
         let data = &mut self.data;
-        self.arm.frames(q, &mut data.frames);
+        let last_angle = self.arm.joint_frames(q, &mut data.frames);
         for (joint, frame) in data.joints.iter_mut().zip(&data.frames) {
             *joint = frame.origin;
         }
@@ -314,6 +315,10 @@ impl<'a> PlanarEstimator<'a> {
                 links: None,
             });
         };
+        // Link n's frame and the tip are read only by link n's set, the history's prediction and the choice
+        // between members of a rank-3 link (nearest the tip): link n's sin_cos only then.
+        let mut last_placed = (range.1 == n || !data.history.is_empty())
+            && place_last(self.arm, last_angle, &mut data.frames);
         for link in range.0..=range.1 {
             let (Some(Some(fit)), Some(frame)) =
                 (data.fits.get(link - 1), data.frames.get(link - 1))
@@ -334,8 +339,14 @@ impl<'a> PlanarEstimator<'a> {
                 }
             }
         }
+        // A link's members are consecutive.
+        let members = data.candidates.as_slice();
+        if !last_placed && members.windows(2).any(|c| c[0].rank == 3 && c[0].link == c[1].link) {
+            last_placed = place_last(self.arm, last_angle, &mut data.frames);
+        }
         let set = SolutionSet {
             arm: self.arm,
+            tip: data.frames.last().filter(|_| last_placed).map(|tip| tip.origin),
             frames: &data.frames,
             fits: &data.fits,
             range,
@@ -370,6 +381,14 @@ impl<'a> PlanarEstimator<'a> {
             links: Some(range),
         })
     }
+}
+
+/// Link n's orientation and the tip, after [`PlanarArm::joint_frames`] gave θ_n = `last_angle`; whether
+/// they are placed.
+fn place_last(arm: &PlanarArm, last_angle: Option<f64>, frames: &mut [LinkFrame]) -> bool {
+    last_angle
+        .map(|angle| arm.last_frames(angle, frames))
+        .is_some()
 }
 
 fn kind_of(contact: &PlanarContact, candidates: &[Candidate]) -> PlanarKind {

@@ -48,6 +48,11 @@ impl History {
         self.older = self.newer.replace(sample);
     }
 
+    /// Whether there is no past estimate.
+    pub fn is_empty(&self) -> bool {
+        self.newer.is_none()
+    }
+
     /// Forgets the interaction: there is none any more (Algorithm 6's history is deleted when the force is
     /// released).
     pub fn clear(&mut self) {

@@ -41,8 +41,12 @@ const RESIDUAL_TIE: f64 = 1e-9;
 /// What the resolution reads: the arm at the current configuration and the sets of links k_min … k_max.
 pub(crate) struct SolutionSet<'a> {
     pub arm: &'a PlanarArm,
-    /// Link frames 1 … n, then the tip.
+    /// Link frames 1 … n, then the tip; those of links past the range and the tip may be stale (see
+    /// `PlanarEstimator::estimate`).
     pub frames: &'a [LinkFrame],
+    /// The tip O_{n+1}, which Algorithm 7 reads to choose between members of a rank-3 link; `None` when it
+    /// was not placed, as no such link has two members.
+    pub tip: Option<Point2<f64>>,
     /// The fit of link k at `fits[k − 1]`, for the links of `range`.
     pub fits: &'a [Option<ExtendedFit>],
     pub range: (usize, usize),
@@ -91,10 +95,9 @@ impl SolutionSet<'_> {
     /// among the links whose choice explains the torques best (see [`Self::misfit`]); the flag marks a near
     /// miss.
     pub fn without_history(&self) -> Option<(PlanarContact, bool)> {
-        let tip = self.frames.last()?.origin;
         if self.range.0 == self.range.1 {
             // One link, nothing to weigh its choice against: its misfit is not needed.
-            let (choice, near_miss, _) = self.link_choice(self.range.0, &tip)?;
+            let (choice, near_miss, _) = self.link_choice(self.range.0)?;
             return Some((choice, near_miss));
         }
         let tie = RESIDUAL_TIE * (1.0 + self.tau.iter().map(|t| t * t).sum::<f64>().sqrt());
@@ -109,7 +112,7 @@ impl SolutionSet<'_> {
             if best.is_some_and(|(least, _)| misfit > least.exact.max(least.line) + tie) {
                 continue;
             }
-            let Some((choice, near_miss, costs)) = self.link_choice(link, &tip) else {
+            let Some((choice, near_miss, costs)) = self.link_choice(link) else {
                 continue;
             };
             let misfits = Misfits {
@@ -139,16 +142,16 @@ impl SolutionSet<'_> {
     }
 
     /// The contact Algorithm 7 picks on link `link`, or its near miss (flagged, with its costs).
-    fn link_choice(
-        &self,
-        link: usize,
-        tip: &Point2<f64>,
-    ) -> Option<(PlanarContact, bool, NearMissCosts)> {
+    fn link_choice(&self, link: usize) -> Option<(PlanarContact, bool, NearMissCosts)> {
         let members = self.candidates.iter().filter(|c| c.link == link);
         let solution = self.solution(link)?;
         match solution {
             Solution::Line(line) => members
-                .map(|c| (c.start, (c.start - tip).norm_squared()))
+                // The only member of a link needs no tip to be chosen.
+                .map(|c| {
+                    let distance = self.tip.map_or(0.0, |tip| (c.start - tip).norm_squared());
+                    (c.start, distance)
+                })
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .map(|(point, _)| {
                     let choice = PlanarContact {
