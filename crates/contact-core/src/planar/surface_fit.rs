@@ -197,15 +197,16 @@ impl Profile {
 
     /// (t, f²/v) at its least on [0, 1] (infinite when nothing is finite).
     fn least(&self) -> (f64, f64) {
-        self.candidates()
-            .into_iter()
-            .filter(|t| (0.0..=1.0).contains(t))
-            .map(|t| (t, self.at(t)))
-            .filter(|(_, value)| value.is_finite())
-            .fold(
-                (0.0, f64::INFINITY),
-                |best, c| if c.1 < best.1 { c } else { best },
-            )
+        let mut least = (0.0, f64::INFINITY);
+        for t in self.candidates() {
+            if (0.0..=1.0).contains(&t) {
+                let value = self.at(t);
+                if value.is_finite() && value < least.1 {
+                    least = (t, value);
+                }
+            }
+        }
+        least
     }
 }
 
@@ -328,13 +329,18 @@ impl Quadratic {
         }
         // The unconstrained best leaves the cone: the best point inside it has its force on an edge, or is
         // one of the other candidates whose force is inside.
-        let mut best = profile
-            .candidates()
-            .into_iter()
-            .filter(|t| (0.0..=1.0).contains(t))
-            .map(|t| self.unconstrained(&profile, t))
-            .filter(admits)
-            .min_by(|x, y| x.excess.total_cmp(&y.excess));
+        let mut best: Option<SurfaceFit> = None;
+        for other in profile.candidates() {
+            // t itself (the same bits, the same fit) is out.
+            if other.to_bits() == t.to_bits() || !(0.0..=1.0).contains(&other) {
+                continue;
+            }
+            let fit = self.unconstrained(&profile, other);
+            // The first of equal excesses.
+            if admits(&fit) && best.is_none_or(|b| fit.excess.total_cmp(&b.excess).is_lt()) {
+                best = Some(fit);
+            }
+        }
         for edge in cone.edges(inward) {
             if let Some(fit) = self.on_edge(&profile, &edge)
                 && best.is_none_or(|b| fit.excess < b.excess)
@@ -378,15 +384,17 @@ impl Quadratic {
             }
         }
         // The optimum is on a face of λ ≥ 0, 0 ≤ μ ≤ λ: an end of the segment.
-        [0.0, 1.0]
-            .into_iter()
-            .map(|t| {
-                let moment_arm = cross(&(start + t * along), edge);
-                let norm = edge_edge + k * moment_arm * moment_arm;
-                let projection = edge_force + k * moment_arm * self.moment;
-                at(t, (projection / norm).max(0.0))
-            })
-            .filter(|fit| fit.excess.is_finite())
-            .min_by(|x, y| x.excess.total_cmp(&y.excess))
+        let mut best: Option<SurfaceFit> = None;
+        for t in [0.0, 1.0] {
+            let moment_arm = cross(&(start + t * along), edge);
+            let norm = edge_edge + k * moment_arm * moment_arm;
+            let projection = edge_force + k * moment_arm * self.moment;
+            let fit = at(t, (projection / norm).max(0.0));
+            // The first of equal excesses.
+            if fit.excess.is_finite() && best.is_none_or(|b| fit.excess.total_cmp(&b.excess).is_lt()) {
+                best = Some(fit);
+            }
+        }
+        best
     }
 }
