@@ -154,16 +154,20 @@ pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> O
     let (joints, tau) = (joints.get(..k)?, tau.get(..k)?);
     let first = *joints.first()?;
     let kf = k as f64;
-    let centroid = joints.iter().fold(Vector2::zeros(), |s, o| s + o.coords) / kf;
-    let centroid = Point2::from(centroid);
+    let (mut x, mut y) = (0.0, 0.0);
+    for o in joints {
+        x += o.x;
+        y += o.y;
+    }
+    let centroid = Point2::new(x / kf, y / kf);
     let (mut sxx, mut syy, mut sxy, mut sxt, mut syt, mut st) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     for (o, &t) in joints.iter().zip(tau) {
-        let d = centroid - o;
-        sxx += d.x * d.x;
-        syy += d.y * d.y;
-        sxy += d.x * d.y;
-        sxt += d.x * t;
-        syt += d.y * t;
+        let (dx, dy) = (centroid.x - o.x, centroid.y - o.y);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+        sxt += dx * t;
+        syt += dy * t;
         st += t;
     }
     let moment = st / kf;
