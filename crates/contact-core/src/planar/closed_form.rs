@@ -149,6 +149,9 @@ pub(crate) struct ExtendedFit {
 
 /// The extended fit (3.9)–(3.14) of joints at `joints` with torques `tau` (the same length k ≥ 1); `reach`
 /// is the arm's length scale. `None` when the torques are so large that the sums overflow.
+// Out of line: inlined into the link range's loop, its sums spill to the stack (callgrind: 16 instructions
+// more per estimate).
+#[inline(never)]
 pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> Option<ExtendedFit> {
     let k = joints.len().min(tau.len());
     let (joints, tau) = (joints.get(..k)?, tau.get(..k)?);
