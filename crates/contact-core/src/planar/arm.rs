@@ -316,9 +316,10 @@ impl PlanarArm {
     /// after [`Self::joint_frames`].
     pub(crate) fn last_frames(&self, last_angle: f64, frames: &mut [LinkFrame]) {
         let n = self.lengths.len();
-        let (Some(&length), Some([last, rest @ ..])) =
-            (self.lengths.last(), n.checked_sub(1).and_then(|i| frames.get_mut(i..)))
-        else {
+        let (Some(&length), Some([last, rest @ ..])) = (
+            self.lengths.last(),
+            n.checked_sub(1).and_then(|i| frames.get_mut(i..)),
+        ) else {
             return;
         };
         (last.sin, last.cos) = last_angle.sin_cos();

@@ -341,12 +341,20 @@ impl<'a> PlanarEstimator<'a> {
         }
         // A link's members are consecutive.
         let members = data.candidates.as_slice();
-        if !last_placed && members.windows(2).any(|c| c[0].rank == 3 && c[0].link == c[1].link) {
+        if !last_placed
+            && members
+                .windows(2)
+                .any(|c| c[0].rank == 3 && c[0].link == c[1].link)
+        {
             last_placed = place_last(self.arm, last_angle, &mut data.frames);
         }
         let set = SolutionSet {
             arm: self.arm,
-            tip: data.frames.last().filter(|_| last_placed).map(|tip| tip.origin),
+            tip: data
+                .frames
+                .last()
+                .filter(|_| last_placed)
+                .map(|tip| tip.origin),
             frames: &data.frames,
             fits: &data.fits,
             range,

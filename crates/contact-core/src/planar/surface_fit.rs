@@ -391,7 +391,9 @@ impl Quadratic {
             let projection = edge_force + k * moment_arm * self.moment;
             let fit = at(t, (projection / norm).max(0.0));
             // The first of equal excesses.
-            if fit.excess.is_finite() && best.is_none_or(|b| fit.excess.total_cmp(&b.excess).is_lt()) {
+            if fit.excess.is_finite()
+                && best.is_none_or(|b| fit.excess.total_cmp(&b.excess).is_lt())
+            {
                 best = Some(fit);
             }
         }
