@@ -147,24 +147,24 @@ pub(crate) struct ExtendedFit {
     pub scatter: JointScatter,
 }
 
-/// The extended fit (3.9)–(3.14) of joints at `joints` with torques `tau` (the same length k ≥ 1); `reach`
-/// is the arm's length scale. `None` when the torques are so large that the sums overflow.
+/// The extended fit (3.9)–(3.14) of joints at the origins of `joints` (link frames) with torques `tau` (the
+/// same length k ≥ 1); `reach` is the arm's length scale. `None` when the torques are so large that the sums overflow.
 // Out of line: inlined into the link range's loop, its sums spill to the stack (callgrind: 16 instructions
 // more per estimate).
 #[inline(never)]
-pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> Option<ExtendedFit> {
+pub(crate) fn extended_fit(joints: &[LinkFrame], tau: &[f64], reach: f64) -> Option<ExtendedFit> {
     let k = joints.len().min(tau.len());
     let (joints, tau) = (joints.get(..k)?, tau.get(..k)?);
-    let first = *joints.first()?;
+    let first = joints.first()?.origin;
     let kf = k as f64;
     let (mut x, mut y) = (0.0, 0.0);
-    for o in joints {
+    for o in joints.iter().map(|frame| &frame.origin) {
         x += o.x;
         y += o.y;
     }
     let centroid = Point2::new(x / kf, y / kf);
     let (mut sxx, mut syy, mut sxy, mut sxt, mut syt, mut st) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (o, &t) in joints.iter().zip(tau) {
+    for (o, &t) in joints.iter().map(|frame| &frame.origin).zip(tau) {
         let (dx, dy) = (centroid.x - o.x, centroid.y - o.y);
         sxx += dx * dx;
         syy += dy * dy;
@@ -197,7 +197,7 @@ pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> O
         let u = Vector2::new(angle.cos(), angle.sin());
         let along = |o: &Point2<f64>| (o - centroid).dot(&u);
         let (mut ss, mut sst) = (0.0, 0.0);
-        for (o, &t) in joints.iter().zip(tau) {
+        for (o, &t) in joints.iter().map(|frame| &frame.origin).zip(tau) {
             ss += along(o) * along(o);
             sst += along(o) * t;
         }
@@ -249,12 +249,13 @@ pub(crate) fn extended_fit(joints: &[Point2<f64>], tau: &[f64], reach: f64) -> O
 
 /// Σ_i (τ_i − fitted(O_i))².
 fn squared_residual(
-    joints: &[Point2<f64>],
+    joints: &[LinkFrame],
     tau: &[f64],
     fitted: impl Fn(&Point2<f64>) -> f64,
 ) -> f64 {
     joints
         .iter()
+        .map(|frame| &frame.origin)
         .zip(tau)
         .map(|(o, &t)| (t - fitted(o)).powi(2))
         .sum()
@@ -262,10 +263,11 @@ fn squared_residual(
 
 /// The range k_min … k_max of links whose equilibrium the torques satisfy (3.35)–(3.36): k_min is the last
 /// joint with |τ_i| ≥ δ_τ, and k_max the last i from there on whose extended fit of joints 1 … i leaves a
-/// residual ≤ δ_w (the residual only grows with i). The fits of links k_min … k_max are written to
-/// `fits[k − 1]`. `None` when no torque reaches δ_τ (no contact detected, Table 3.2 1.b).
+/// residual ≤ δ_w (the residual only grows with i), with joint i at the origin of `joints[i − 1]` (link
+/// frames; only their origins are read). The fits of links k_min … k_max are written to `fits[k − 1]`.
+/// `None` when no torque reaches δ_τ (no contact detected, Table 3.2 1.b).
 pub(crate) fn link_range(
-    joints: &[Point2<f64>],
+    joints: &[LinkFrame],
     tau: &[f64],
     reach: f64,
     torque_tolerance: f64,
@@ -301,12 +303,16 @@ const INCONSISTENCY_MARGIN: f64 = 1e-12;
 /// unknowns leave a one-dimensional left null space ν ⟂ (1, x_j, y_j), ν_j the doubled signed area of the
 /// other three joints' triangle with alternating signs, and that residual is (νᵀτ)²/|ν|². `false` for
 /// fewer joints, and where rounding could make the bound pass the fit's own residual.
-fn surely_inconsistent(joints: &[Point2<f64>], tau: &[f64], residual_tolerance: f64) -> bool {
+fn surely_inconsistent(joints: &[LinkFrame], tau: &[f64], residual_tolerance: f64) -> bool {
     let (Some([o1, o2, o3, o4]), Some(last)) = (joints.last_chunk::<4>(), tau.last_chunk::<4>())
     else {
         return false;
     };
-    let (a, b, c) = (o2 - o1, o3 - o1, o4 - o1);
+    let (a, b, c) = (
+        o2.origin - o1.origin,
+        o3.origin - o1.origin,
+        o4.origin - o1.origin,
+    );
     let nu = [
         cross(&(b - a), &(c - a)),
         -cross(&b, &c),
@@ -347,7 +353,12 @@ mod tests {
         let (mut reported, mut inconsistent) = (0, 0);
         for trial in 0..20_000 {
             let k = 4 + trial % 3;
-            let joints: Vec<_> = (0..k).map(|_| Point2::new(uniform(), uniform())).collect();
+            let joints: Vec<_> = (0..k)
+                .map(|_| LinkFrame {
+                    origin: Point2::new(uniform(), uniform()),
+                    ..LinkFrame::default()
+                })
+                .collect();
             let (p, f) = (
                 Point2::new(uniform(), uniform()),
                 Vector2::new(uniform(), uniform()),
@@ -359,7 +370,7 @@ mod tests {
             };
             let tau: Vec<_> = joints
                 .iter()
-                .map(|o| cross(&(p - o), &f) + noise * uniform())
+                .map(|o| cross(&(p - o.origin), &f) + noise * uniform())
                 .collect();
             let fit = extended_fit(&joints, &tau, 2.0).unwrap();
             for tolerance in [1e-9, 0.01, 0.05, 0.1] {

@@ -199,8 +199,6 @@ struct PlanarData {
     /// Link frames 1 … n, then the tip; link n's orientation and the tip only where they are read (see
     /// [`PlanarEstimator::estimate`]), stale otherwise.
     frames: Vec<LinkFrame>,
-    /// O_1 … O_n.
-    joints: Vec<Point2<f64>>,
     /// The fit of link k at `fits[k − 1]`, for the links of `range`; the others are left from earlier
     /// estimates, so that none is cleared per call.
     fits: Vec<Option<ExtendedFit>>,
@@ -215,7 +213,6 @@ impl PlanarData {
         let n = arm.joint_count();
         Self {
             frames: vec![LinkFrame::default(); n + 1],
-            joints: vec![Point2::origin(); n],
             fits: vec![None; n],
             range: None,
             candidates: Candidates::with_capacity(PIECES_PER_SEGMENT * arm.segment_count()),
@@ -295,12 +292,9 @@ impl<'a> PlanarEstimator<'a> {
         check(tau, n, false)?;
         let data = &mut self.data;
         let last_angle = self.arm.joint_frames(q, &mut data.frames);
-        for (joint, frame) in data.joints.iter_mut().zip(&data.frames) {
-            *joint = frame.origin;
-        }
         data.candidates.clear();
         data.range = link_range(
-            &data.joints,
+            &data.frames,
             tau,
             self.reach,
             self.config.torque_tolerance,
