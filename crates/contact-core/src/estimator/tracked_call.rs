@@ -66,7 +66,9 @@ impl Estimator<'_> {
             .tracker
             .followed_residual(&input, &mut evidence)
             .is_some_and(|r| r <= chi2_bound(n));
-        let Some(range) = self.k_range_of(tau).filter(|_| explained) else {
+        // The k-range only where the tracker answers: a call it does not explain is searched, and the
+        // search finds its own.
+        let Some(range) = explained.then(|| self.k_range_of(tau)).flatten() else {
             return false;
         };
         self.tracker.answer_alone(
