@@ -362,6 +362,7 @@ impl FaceFilter {
 
     /// The log posterior of `face` of link k (as [`best`](Self::best) scores it), if k is filtered.
     pub fn score(&self, model: &RobotModel, k: usize, face: usize) -> Option<f64> {
+        // Only a filtered link's faces are scored, and only once every face has taken a step.
         model
             .surface(k)
             .filter(|_| self.filtered[k] && self.steps > 0)?;
@@ -460,8 +461,9 @@ mod tests {
     /// the faces still stepped hold the same states to the bit, the best face is the same, and every face
     /// no longer stepped stays more than half of [`PRUNED`] behind the best (a face's lag wanders by tens
     /// of nats from block to block); and within a few blocks most faces are no longer stepped (here 153
-    /// of 3994 after twelve blocks). (The second and third births may differ: `best` keeps faces apart greedily, in the
-    /// order it meets them, and a face it no longer meets can change which of two near ones it keeps.)
+    /// of 3994 after twelve blocks). The second and third births may differ: `best` keeps faces apart
+    /// greedily, in the order it meets them, and a face it no longer meets can change which of two near
+    /// ones it keeps.
     #[test]
     fn pruning_keeps_the_best_faces_and_steps_only_those_the_calls_allow() {
         let model = RobotModel::iiwa14_2k().unwrap();
