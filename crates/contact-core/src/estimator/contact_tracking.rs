@@ -405,7 +405,7 @@ impl ContactTracker {
         let top = tracks
             .iter()
             .max_by(|a, b| a.log_weight.total_cmp(&b.log_weight))
-            .map(|t| (t.log_weight, self.faces.score(input.model, t.link, t.face)));
+            .map(|t| (t.log_weight, self.faces.score(t.link, t.face)));
         let (_, most) = ONSET_POINT_SIGMA;
         let covariance = isotropic(1.0 / input.force_model.prior_information, most * most);
         let bound = -FACE_BIRTH.ln();

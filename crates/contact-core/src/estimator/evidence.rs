@@ -228,20 +228,20 @@ impl LinkEvidence {
     fn normal_equations(&self, p: &Point3<f64>) -> (Matrix3<f64>, Vector3<f64>) {
         let g = &self.information;
         let (x, y, z) = (p.x, p.y, p.z);
-        // Row i of M·P for a 3×3 block M of G (P's columns are (0, z, −y), (−z, 0, x), (y, −x, 0)), written
-        // out: 203 instructions a call against 271 for nalgebra's products of views (a tenth of the
-        // estimator's instructions went to this function), with the order of their sums, so the result is
-        // the same to the bit.
-        let times_p = |row: usize, col: usize| {
-            let m = |j: usize| g[(row, col + j)];
+        // Row `row` of G's right-hand 6×3 block times P (P's columns are (0, z, −y), (−z, 0, x), (y, −x, 0)):
+        // rows 0–2 are K·P, rows 3–5 C·P. Written out: 203 instructions a call against 271 for nalgebra's
+        // products of views (a tenth of the estimator's instructions went to this function), with the order
+        // of their sums, so the result is the same to the bit.
+        let times_p = |row: usize| {
+            let m = |j: usize| g[(row, 3 + j)];
             [
                 m(1) * z + m(2) * -y,
                 m(0) * -z + m(2) * x,
                 m(0) * y + m(1) * -x,
             ]
         };
-        let coupled = [times_p(0, 3), times_p(1, 3), times_p(2, 3)];
-        let moment = [times_p(3, 3), times_p(4, 3), times_p(5, 3)];
+        let coupled = [times_p(0), times_p(1), times_p(2)];
+        let moment = [times_p(3), times_p(4), times_p(5)];
         // Column j of Pᵀ(CP) = −p × (CP)ⱼ.
         let curvature = |i: usize, j: usize| {
             let (mx, my, mz) = (moment[0][j], moment[1][j], moment[2][j]);

@@ -361,11 +361,12 @@ impl FaceFilter {
     }
 
     /// The log posterior of `face` of link k (as [`best`](Self::best) scores it), if k is filtered.
-    pub fn score(&self, model: &RobotModel, k: usize, face: usize) -> Option<f64> {
-        // Only a filtered link's faces are scored, and only once every face has taken a step.
-        model
-            .surface(k)
-            .filter(|_| self.filtered[k] && self.steps > 0)?;
+    pub fn score(&self, k: usize, face: usize) -> Option<f64> {
+        // Only a filtered link's faces are scored (a link is filtered only if it has faces), and only once
+        // every face has taken a step.
+        if self.filtered.get(k) != Some(&true) || self.steps == 0 {
+            return None;
+        }
         let state = self.faces.get(k)?.get(face)?;
         // A pruned face's score is at most the floor it fell under.
         let score = if state.pruned {
